@@ -1,0 +1,34 @@
+# Every target creates the virtual environment .venv (and installs ffid into it) if needed.
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+RUNS ?= 200
+OUT ?= results
+
+.PHONY: venv demo test test-slow test-all bench clean
+
+venv: $(STAMP)
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e ".[test]"
+	touch $(STAMP)
+
+## The main job: reproduce the paper's case studies (figures, tables) into $(OUT)/.
+demo: venv
+	$(BIN)/ffid reproduce case1 --runs $(RUNS) --out $(OUT)/case1
+
+## The default test run (fast tests).
+test: venv
+	$(BIN)/python -m pytest
+
+## The slow tests (200-run Monte Carlo reproductions).
+test-slow: venv
+	$(BIN)/python -m pytest -m slow
+
+## Everything CI runs.
+test-all: test test-slow
+
+clean:
+	rm -rf $(VENV) results .pytest_cache .hypothesis

@@ -1,0 +1,52 @@
+"""ffid: identification for feedforward.
+
+Kernel-regularised estimation of non-causal FIR inverse models from measured
+data (Blanken, van den Meijdenberg & Oomen, "Kernel-Based Regression of
+Non-Causal Systems for Inverse Model Feedforward Estimation").
+
+The public API:
+
+* :func:`fit_fir`, :class:`KernelFIR`, :class:`FIRResult` -- estimation;
+* :mod:`ffid.kernels` -- :class:`~ffid.kernels.OBF` (the paper's kernel),
+  :class:`~ffid.kernels.TC`, :class:`~ffid.kernels.DC`, :class:`~ffid.kernels.SS`,
+  :class:`~ffid.kernels.TwoSided`;
+* :mod:`ffid.structure` -- :class:`LagWindow`, :class:`RegressionData`, :func:`regressor`;
+* :mod:`ffid.basis` -- real orthonormal basis functions;
+* :mod:`ffid.systems` -- discretisation, frequency and two-sided impulse responses;
+* :mod:`ffid.cases` -- the paper's case studies.
+"""
+
+from ffid._validation import ValidationError
+from ffid._version import __version__
+from ffid.estimation import (
+    FIRResult,
+    KernelFIR,
+    NumericalWarning,
+    estimate,
+    fit_fir,
+    log_marginal_likelihood,
+)
+from ffid.kernels import DC, OBF, SS, TC, Kernel, Ridge, Sum, TwoSided
+from ffid.structure import LagWindow, RegressionData, regressor
+
+__all__ = [
+    "__version__",
+    "ValidationError",
+    "NumericalWarning",
+    "fit_fir",
+    "estimate",
+    "log_marginal_likelihood",
+    "FIRResult",
+    "KernelFIR",
+    "Kernel",
+    "OBF",
+    "TC",
+    "DC",
+    "SS",
+    "Ridge",
+    "TwoSided",
+    "Sum",
+    "LagWindow",
+    "RegressionData",
+    "regressor",
+]

@@ -1,0 +1,5 @@
+import sys
+
+from ffid.cli import main
+
+sys.exit(main())

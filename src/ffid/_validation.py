@@ -1,0 +1,140 @@
+"""Input validation shared by every public entry point.
+
+Every check raises :class:`ValidationError` (a :class:`ValueError`) or
+:class:`TypeError` with a message of the form
+``"<name> must be <requirement>; got <value>"``.
+"""
+
+from __future__ import annotations
+
+import numbers
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "ValidationError",
+    "as_signal",
+    "as_nonneg_int",
+    "as_positive_float",
+    "as_choice",
+    "as_poles",
+]
+
+#: Distance from the unit circle below which a pole is rejected.
+UNIT_CIRCLE_TOL = 1e-8
+
+
+class ValidationError(ValueError):
+    """Raised when an argument does not meet its documented requirement."""
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def as_signal(x: ArrayLike, name: str, *, min_length: int = 1) -> NDArray[np.float64]:
+    """Return `x` as a finite, real, 1-D float64 array of at least `min_length` samples."""
+    if isinstance(x, (str, bytes)):
+        raise TypeError(f"{name} must be a 1-D array of real numbers; got {type(x).__name__}")
+    try:
+        arr = np.asarray(x)
+    except Exception as exc:  # pragma: no cover - numpy rarely fails here
+        raise TypeError(f"{name} must be array-like; got {type(x).__name__}") from exc
+    if arr.dtype == object or arr.dtype.kind in "USVM":
+        raise TypeError(f"{name} must contain real numbers; got dtype {arr.dtype}")
+    if np.iscomplexobj(arr):
+        raise ValidationError(f"{name} must be real-valued; got complex dtype {arr.dtype}")
+    if arr.ndim != 1:
+        raise ValidationError(f"{name} must be 1-D; got an array of shape {arr.shape}")
+    if arr.size < min_length:
+        raise ValidationError(
+            f"{name} must have at least {min_length} samples; got {arr.size}"
+        )
+    arr = arr.astype(np.float64, copy=False)
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.flatnonzero(~np.isfinite(arr))[0])
+        raise ValidationError(
+            f"{name} must be finite; got {arr[bad]} at index {bad}"
+        )
+    return arr
+
+
+def as_nonneg_int(value: Any, name: str) -> int:
+    """Return `value` as a Python int >= 0 (bools and non-integral floats rejected)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        if isinstance(value, numbers.Real) and float(value).is_integer() and not isinstance(value, bool):
+            value = int(value)
+        else:
+            raise ValidationError(f"{name} must be a non-negative integer; got {_short(value)}")
+    value = int(value)
+    if value < 0:
+        raise ValidationError(f"{name} must be a non-negative integer; got {value}")
+    return value
+
+
+def as_positive_float(value: Any, name: str) -> float:
+    """Return `value` as a finite float > 0."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ValidationError(f"{name} must be a positive finite number; got {_short(value)}")
+    value = float(value)
+    if not np.isfinite(value) or value <= 0:
+        raise ValidationError(f"{name} must be a positive finite number; got {value}")
+    return value
+
+
+def as_choice(value: Any, name: str, choices: tuple[str, ...]) -> str:
+    """Return `value` if it is one of `choices`."""
+    if not isinstance(value, str) or value not in choices:
+        options = ", ".join(repr(c) for c in choices)
+        raise ValidationError(f"{name} must be one of {options}; got {_short(value)}")
+    return value
+
+
+def as_poles(poles: ArrayLike, name: str = "poles", *, conj_tol: float = 1e-9) -> NDArray[np.complex128]:
+    """Validate a set of poles: finite, off the unit circle, closed under conjugation.
+
+    Returns the poles as a complex array in which each complex pole is
+    immediately followed by its exact conjugate (the partner is snapped to the
+    exact conjugate), and real poles have a zero imaginary part.
+    """
+    arr = np.atleast_1d(np.asarray(poles))
+    if arr.dtype == object or arr.dtype.kind in "USVM":
+        raise TypeError(f"{name} must contain numbers; got dtype {arr.dtype}")
+    if arr.ndim != 1:
+        raise ValidationError(f"{name} must be 1-D; got an array of shape {arr.shape}")
+    arr = arr.astype(np.complex128)
+    if not np.all(np.isfinite(arr)):
+        raise ValidationError(f"{name} must be finite; got {_short(arr.tolist())}")
+    mod = np.abs(arr)
+    on_circle = np.abs(mod - 1.0) < UNIT_CIRCLE_TOL
+    if np.any(on_circle):
+        bad = arr[on_circle][0]
+        raise ValidationError(
+            f"{name} must lie off the unit circle (|p| != 1 within {UNIT_CIRCLE_TOL:g}); got {bad}"
+        )
+    scale = np.maximum(mod, 1.0)
+    out: list[complex] = []
+    remaining = list(range(arr.size))
+    while remaining:
+        i = remaining.pop(0)
+        p = arr[i]
+        if abs(p.imag) <= conj_tol * scale[i]:
+            out.append(complex(p.real, 0.0))
+            continue
+        target = np.conj(p)
+        best = None
+        for j in remaining:
+            if abs(arr[j] - target) <= 1e3 * conj_tol * scale[i]:
+                best = j
+                break
+        if best is None:
+            raise ValidationError(
+                f"{name} must come in complex-conjugate pairs; {p} has no conjugate partner"
+            )
+        remaining.remove(best)
+        upper = complex(p.real, abs(p.imag))
+        out.extend([upper, upper.conjugate()])
+    return np.asarray(out, dtype=np.complex128)
