@@ -1,0 +1,475 @@
+"""Discrete-time LTI systems: discretisation, frequency responses, two-sided impulse responses.
+
+Conventions
+-----------
+A discrete-time transfer function is a pair ``(num, den)`` of 1-D real
+coefficient arrays in *descending* powers of ``z`` (the
+:class:`scipy.signal.dlti` / ``TransferFunction`` convention), e.g.
+``H(z) = (z - 0.5) / (z**2 + 0.1)`` is ``([1, -0.5], [1, 0, 0.1])``.
+
+Lag ``k`` is the coefficient of ``z**-k``: ``H(z) = sum_k h_k z**-k``. An
+improper ``H`` (``deg num > deg den``) therefore has taps at negative lags
+(``z**d`` is lag ``-d``); a negative lag is preview (anticipation). Windows of
+lags are ``k = -n_ac, ..., 0, ..., n_c`` and arrays over a window are ordered
+by increasing lag, the same order as the FIR coefficients ``theta`` of the
+paper (see ``/work/shared/paper/NOTES.md``, "Conventions worth keeping").
+
+Frequencies are in radians per sample: ``w = 2 * pi * f * dt`` for a
+frequency ``f`` in Hz and a sampling time ``dt`` in seconds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.signal
+from numpy.typing import ArrayLike, NDArray
+from scipy.special import binom, gammaln
+
+from ffid._validation import (
+    UNIT_CIRCLE_TOL,
+    ValidationError,
+    as_nonneg_int,
+    as_positive_float,
+    as_signal,
+)
+
+__all__ = [
+    "c2d_zoh",
+    "frequency_response",
+    "two_sided_impulse_response",
+    "impulse_response_dtft",
+]
+
+#: Leading coefficients of a discretised numerator with |c| <= this times
+#: max |c| are numerically zero and trimmed.
+_TRIM_RTOL = 1e-14
+
+#: Grouping tolerances tried, in order, by :func:`_partial_fractions` (the
+#: first is scipy's default; 1e-2 catches high multiplicities, whose computed
+#: roots scatter by ~eps**(1/m); the small ones separate close distinct
+#: roots). A decomposition is accepted only if it
+#: reproduces ``num/den`` on the unit circle to ``_PF_CHECK_RTOL``.
+_RESIDUE_TOLS = (1e-3, 1e-2, 1e-5, 1e-7)
+_PF_CHECK_RTOL = 1e-8
+_PF_CHECK_POINTS = 256
+
+#: Largest imaginary part (relative to the largest tap) accepted when taking
+#: the real part of the two-sided impulse response.
+_IMAG_RTOL = 1e-8
+
+#: Number of (frequency, lag) pairs evaluated at once by impulse_response_dtft.
+_DTFT_CHUNK = 1 << 20
+
+
+# ---------------------------------------------------------------------------
+# validation helpers (private)
+# ---------------------------------------------------------------------------
+
+
+def _as_poly(coeffs: ArrayLike, name: str) -> NDArray[np.float64]:
+    """Finite real 1-D coefficients with exact leading zeros removed; not all zero."""
+    arr = as_signal(coeffs, name)
+    nz = np.flatnonzero(arr)
+    if nz.size == 0:
+        raise ValidationError(
+            f"{name} must have at least one nonzero coefficient; got all zeros "
+            f"(length {arr.size})"
+        )
+    return arr[nz[0]:]
+
+
+def _as_num(coeffs: ArrayLike, name: str) -> NDArray[np.float64]:
+    """Like :func:`_as_poly` but an all-zero numerator is allowed (returned as ``[0.]``)."""
+    arr = as_signal(coeffs, name)
+    nz = np.flatnonzero(arr)
+    if nz.size == 0:
+        return np.zeros(1)
+    return arr[nz[0]:]
+
+
+def _as_frequencies(w: ArrayLike, name: str = "w") -> NDArray[np.float64]:
+    """Finite real frequencies of any shape, as float64."""
+    if isinstance(w, (str, bytes)):
+        raise TypeError(f"{name} must be an array of real numbers; got {type(w).__name__}")
+    arr = np.asarray(w)
+    if arr.dtype == object or arr.dtype.kind in "USVMb":
+        raise TypeError(f"{name} must contain real numbers; got dtype {arr.dtype}")
+    if np.iscomplexobj(arr):
+        raise ValidationError(f"{name} must be real-valued; got complex dtype {arr.dtype}")
+    arr = arr.astype(np.float64, copy=False)
+    if not np.all(np.isfinite(arr)):
+        raise ValidationError(f"{name} must be finite; got a non-finite value")
+    return arr
+
+
+# ---------------------------------------------------------------------------
+# public API
+# ---------------------------------------------------------------------------
+
+
+def c2d_zoh(
+    num: ArrayLike, den: ArrayLike, dt: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Zero-order-hold discretisation of a continuous-time transfer function.
+
+    Parameters
+    ----------
+    num, den : array_like
+        Numerator and denominator of ``G(s)``, 1-D real coefficients in
+        descending powers of ``s``. ``den`` must not be all zero and ``G``
+        must be proper (``deg num <= deg den``).
+    dt : float
+        Sampling time in seconds, finite and > 0.
+
+    Returns
+    -------
+    numd, dend : ndarray
+        1-D coefficients of ``G(z)`` in descending powers of ``z``,
+        normalised so that ``dend[0] == 1``. Leading coefficients of
+        ``numd`` that are numerically zero (``|c| <= 1e-14 * max|c|``) are
+        trimmed, so a strictly proper ``G(s)`` gives a strictly proper
+        ``G(z)``. A zero ``num`` gives ``([0.], [1.])``.
+
+    Raises
+    ------
+    ValidationError
+        If ``dt``, ``num`` or ``den`` violate the requirements above.
+
+    Notes
+    -----
+    Uses :func:`scipy.signal.cont2discrete` with ``method="zoh"``:
+    ``G(z) = (1 - z^-1) Z{ L^-1[G(s)/s](k dt) }``; the poles map as
+    ``p_z = exp(p_s dt)``. The paper's Case I uses ``dt = 0.05`` s
+    (NOTES.md item 1; the printed 0.02 s is a misprint).
+
+    Examples
+    --------
+    >>> numd, dend = c2d_zoh([1.0], [1.0, 1.0], 0.1)
+    >>> bool(np.isclose(dend[1], -np.exp(-0.1)))
+    True
+    """
+    dt = as_positive_float(dt, "dt")
+    num = _as_num(num, "num")
+    den = _as_poly(den, "den")
+    if num.size > den.size:
+        raise ValidationError(
+            "num must not have a higher degree than den (the continuous system must be "
+            f"proper); got deg num = {num.size - 1} > deg den = {den.size - 1}"
+        )
+    if not np.any(num):
+        return np.zeros(1), np.ones(1)
+    if den.size == 1:
+        # Static gain: cont2discrete would return the unreduced (z-1)/(z-1).
+        return num / den[0], np.ones(1)
+
+    numd, dend, _ = scipy.signal.cont2discrete((num, den), dt, method="zoh")
+    numd = np.asarray(numd, dtype=np.float64).ravel()
+    dend = np.asarray(dend, dtype=np.float64).ravel()
+    numd = numd / dend[0]
+    dend = dend / dend[0]
+    scale = np.max(np.abs(numd)) if numd.size else 0.0
+    keep = np.flatnonzero(np.abs(numd) > _TRIM_RTOL * scale)
+    numd = numd[keep[0]:] if keep.size else np.zeros(1)
+    return numd, dend
+
+
+def frequency_response(num: ArrayLike, den: ArrayLike, w: ArrayLike) -> NDArray[np.complex128]:
+    """Frequency response ``H(e^{iw})`` of a discrete-time transfer function.
+
+    Parameters
+    ----------
+    num, den : array_like
+        1-D real coefficients of ``H(z)`` in descending powers of ``z``
+        (``deg num > deg den`` is allowed). ``den`` must not be all zero.
+    w : array_like
+        Frequencies in **radians per sample** (``w = 2 pi f dt`` for ``f``
+        in Hz); any shape, finite.
+
+    Returns
+    -------
+    ndarray of complex
+        ``polyval(num, z) / polyval(den, z)`` at ``z = exp(1j * w)``, same
+        shape as ``w``.
+
+    Raises
+    ------
+    ValidationError
+        If an argument is invalid, or if some ``w`` hits a root of ``den``
+        exactly (where ``H`` is unbounded).
+    """
+    num = _as_num(num, "num")
+    den = _as_poly(den, "den")
+    w = _as_frequencies(w, "w")
+    z = np.exp(1j * w)
+    d = np.polyval(den, z)
+    if np.any(d == 0):
+        bad = w[d == 0].ravel()[0]
+        raise ValidationError(
+            f"w must not hit a root of den on the unit circle; got w = {bad}"
+        )
+    return np.polyval(num, z) / d
+
+
+def impulse_response_dtft(h: ArrayLike, lags: ArrayLike, w: ArrayLike) -> NDArray[np.complex128]:
+    """Discrete-time Fourier transform ``sum_k h_k exp(-1j w k)`` of a finite response.
+
+    Parameters
+    ----------
+    h : array_like
+        1-D taps (real or complex).
+    lags : array_like
+        1-D integer lags of the taps, same length as ``h`` (need not be
+        sorted or contiguous; negative lags are anticipation).
+    w : array_like
+        Frequencies in radians per sample; any shape.
+
+    Returns
+    -------
+    ndarray of complex
+        The DTFT at ``w``, same shape as ``w``. With
+        ``lags = np.arange(-n_ac, n_c + 1)`` and ``h`` from
+        :func:`two_sided_impulse_response` this approximates
+        :func:`frequency_response` once the tails have decayed.
+    """
+    h_arr = np.asarray(h)
+    if h_arr.dtype == object or h_arr.dtype.kind in "USVMb":
+        raise TypeError(f"h must contain numbers; got dtype {h_arr.dtype}")
+    if h_arr.ndim != 1:
+        raise ValidationError(f"h must be 1-D; got an array of shape {h_arr.shape}")
+    h_arr = h_arr.astype(np.complex128)
+    if not np.all(np.isfinite(h_arr)):
+        raise ValidationError("h must be finite; got a non-finite tap")
+    lag_arr = np.asarray(lags)
+    if lag_arr.ndim != 1 or lag_arr.shape != h_arr.shape:
+        raise ValidationError(
+            f"lags must be 1-D with the same length as h ({h_arr.size}); "
+            f"got shape {lag_arr.shape}"
+        )
+    if lag_arr.dtype.kind not in "iu":
+        if lag_arr.dtype.kind != "f" or not np.all(np.isfinite(lag_arr)) or np.any(
+            lag_arr != np.round(lag_arr)
+        ):
+            raise ValidationError(f"lags must be integers; got dtype {lag_arr.dtype}")
+    lag_arr = lag_arr.astype(np.float64)
+    w_arr = _as_frequencies(w, "w")
+    flat = w_arr.ravel()
+    out = np.empty(flat.shape, dtype=np.complex128)
+    step = max(1, _DTFT_CHUNK // max(1, lag_arr.size))
+    for start in range(0, flat.size, step):
+        ws = flat[start:start + step]
+        out[start:start + step] = np.exp(-1j * np.multiply.outer(ws, lag_arr)) @ h_arr
+    return out.reshape(w_arr.shape)
+
+
+def two_sided_impulse_response(
+    num: ArrayLike, den: ArrayLike, *, n_ac: int, n_c: int
+) -> NDArray[np.float64]:
+    """Bounded (L2) two-sided impulse response of ``H(z) = num(z)/den(z)`` on a window.
+
+    Parameters
+    ----------
+    num, den : array_like
+        1-D real coefficients of ``H(z)`` in descending powers of ``z``.
+        ``H`` may be improper (``deg num > deg den``); ``den`` must have no
+        root on the unit circle (``||p| - 1| >= UNIT_CIRCLE_TOL``).
+    n_ac : int
+        Number of anti-causal lags (``k = -n_ac, ..., -1``), >= 0.
+    n_c : int
+        Number of causal lags (``k = 1, ..., n_c``), >= 0.
+
+    Returns
+    -------
+    ndarray of float, shape (n_ac + n_c + 1,)
+        ``h_k`` for ``k = -n_ac, ..., n_c`` (increasing lag), i.e. the
+        coefficients of ``H(z) = sum_k h_k z^-k`` in its region of
+        convergence containing the unit circle. Lags outside the window are
+        simply not returned (no truncation correction).
+
+    Raises
+    ------
+    ValidationError
+        If ``n_ac`` or ``n_c`` is not a non-negative integer, if ``num`` or
+        ``den`` is invalid, if ``den`` has a root on the unit circle, or if
+        the partial-fraction expansion cannot be computed reliably (distinct
+        roots of ``den`` so close that :func:`scipy.signal.residue` cannot
+        separate them).
+
+    Notes
+    -----
+    Partial fractions (:func:`scipy.signal.residue` in descending powers of
+    ``z``) give ``H(z) = sum_i r_i / (z - p_i)^{j_i} + k(z)``. Each term is
+    expanded in the annulus containing the unit circle (NOTES.md,
+    "Conventions worth keeping"):
+
+    * ``|p| < 1`` (causal): ``1/(z-p)^j = z^-j (1 - p z^-1)^-j``, so
+      ``h_t = C(t-1, j-1) p^(t-j)`` for ``t >= j``;
+    * ``|p| > 1`` (anti-causal): ``1/(z-p)^j = (-1/p)^j (1 - z/p)^-j``, so
+      ``h_{-n} = (-1/p)^j C(n+j-1, j-1) p^-n`` for ``n >= 0``;
+    * the polynomial part ``k[0] z^d + ... + k[d]`` gives ``h_{-d+i} = k[i]``.
+
+    Powers are evaluated as ``exp(m log p)`` (never by repeated
+    multiplication), so windows of 10^4 lags with ``|p|`` close to one give
+    finite values. The decomposition is checked against ``num/den`` on the
+    unit circle; if it does not reproduce it to 1e-8 relative for any of the
+    grouping tolerances tried (1e-3, 1e-2, 1e-5, 1e-7), the call is rejected
+    rather than return wrong taps. Multiplicities 2 and 3 are tested to
+    1e-9; high multiplicities (about 5 and more, where the computed roots of
+    ``den`` scatter by ``eps**(1/m)``) are typically rejected. The real part is returned after checking
+    that the imaginary part is negligible.
+
+    Examples
+    --------
+    >>> h = two_sided_impulse_response([1.0], [1.0, -2.0], n_ac=3, n_c=1)
+    >>> np.allclose(h, [-1 / 16, -1 / 8, -1 / 4, -1 / 2, 0.0])
+    True
+    """
+    n_ac = as_nonneg_int(n_ac, "n_ac")
+    n_c = as_nonneg_int(n_c, "n_c")
+    num = _as_num(num, "num")
+    den = _as_poly(den, "den")
+    lags = np.arange(-n_ac, n_c + 1)
+    h = np.zeros(lags.size, dtype=np.complex128)
+    if not np.any(num):
+        return h.real.copy()
+
+    roots = np.roots(den)
+    _check_off_circle(roots)
+
+    if den.size == 1:
+        residues = np.zeros(0, dtype=np.complex128)
+        poles = np.zeros(0, dtype=np.complex128)
+        poly = num / den[0]
+    else:
+        residues, poles, poly = _partial_fractions(num, den, roots)
+        _check_off_circle(poles)
+
+    # Polynomial part: k[0] z^d + ... + k[d] -> h_{-d+i} = k[i].
+    poly = np.atleast_1d(np.asarray(poly, dtype=np.complex128))
+    if poly.size:
+        d = poly.size - 1
+        poly_lags = np.arange(-d, 1)
+        sel = (poly_lags >= -n_ac) & (poly_lags <= n_c)
+        h[poly_lags[sel] + n_ac] += poly[sel]
+
+    for r, p, j in _terms(residues, poles):
+        if r == 0:
+            continue
+        if abs(p) < 1.0:
+            t = lags[lags >= j]
+            if t.size:
+                h[t + n_ac] += r * _binom_power(t - 1, j - 1, p, t - j)
+        else:
+            n = -lags[lags <= 0]
+            if n.size:
+                coef = r * (-1.0 / p) ** j
+                h[n_ac - n] += coef * _binom_power(n + j - 1, j - 1, 1.0 / p, n)
+
+    scale = np.max(np.abs(h)) if h.size else 0.0
+    imag = np.max(np.abs(h.imag)) if h.size else 0.0
+    if imag > _IMAG_RTOL * max(scale, np.finfo(float).tiny):
+        raise ValidationError(
+            "den gives a partial-fraction expansion whose impulse response is not real "
+            f"(max |imag| = {imag:.3g} vs max |h| = {scale:.3g}); its roots are too "
+            "ill-conditioned"
+        )
+    return h.real.copy()
+
+
+# ---------------------------------------------------------------------------
+# private helpers
+# ---------------------------------------------------------------------------
+
+
+def _check_off_circle(poles: NDArray[np.complex128]) -> None:
+    if poles.size == 0:
+        return
+    dist = np.abs(np.abs(poles) - 1.0)
+    if np.any(dist < UNIT_CIRCLE_TOL):
+        bad = complex(poles[np.argmin(dist)])
+        raise ValidationError(
+            "den must have no roots on the unit circle (||p| - 1| >= "
+            f"{UNIT_CIRCLE_TOL:g}); got root {bad:.12g} with |p| = {abs(bad):.12g}"
+        )
+
+
+def _terms(residues: NDArray, poles: NDArray) -> list[tuple[complex, complex, int]]:
+    """(residue, pole, power j) triples from scipy.signal.residue output.
+
+    residue repeats a pole of multiplicity m m times (identical values) with
+    the residues in ascending power order.
+    """
+    out: list[tuple[complex, complex, int]] = []
+    j = 0
+    for i, (r, p) in enumerate(zip(residues, poles)):
+        j = j + 1 if i > 0 and p == poles[i - 1] else 1
+        out.append((complex(r), complex(p), j))
+    return out
+
+
+def _evaluate_pf(residues: NDArray, poles: NDArray, poly: NDArray, z: NDArray) -> NDArray:
+    val = np.polyval(poly, z) if np.size(poly) else np.zeros_like(z)
+    for r, p, j in _terms(residues, poles):
+        val = val + r / (z - p) ** j
+    return val
+
+
+def _partial_fractions(
+    num: NDArray[np.float64], den: NDArray[np.float64], roots: NDArray[np.complex128]
+) -> tuple[NDArray[np.complex128], NDArray[np.complex128], NDArray[np.float64]]:
+    """scipy.signal.residue with a check that the expansion reproduces num/den.
+
+    The check evaluates both sides at points of the unit circle (where the
+    L2 response is defined and both sides are finite). Roots of ``den``
+    closer together than the grouping tolerance are merged by residue; if
+    they are not truly repeated the check fails and a smaller tolerance is
+    tried. If none passes, ``den`` is rejected.
+    """
+    # A uniform grid plus the angles of the roots, so that the resonance peak
+    # of a root close to the unit circle is not missed by the grid.
+    grid = 2.0 * np.pi * (np.arange(_PF_CHECK_POINTS) + 0.5) / _PF_CHECK_POINTS
+    z = np.exp(1j * np.concatenate([grid, np.angle(roots)]))
+    target = np.polyval(num, z) / np.polyval(den, z)
+    scale = np.max(np.abs(target))
+    best_err = np.inf
+    for tol in _RESIDUE_TOLS:
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            r, p, k = scipy.signal.residue(num, den, tol=tol)
+        r = np.asarray(r, dtype=np.complex128)
+        p = np.asarray(p, dtype=np.complex128)
+        k = np.asarray(k, dtype=np.float64)
+        if not (np.all(np.isfinite(r)) and np.all(np.isfinite(p))):
+            continue
+        if np.any(np.abs(np.abs(p) - 1.0) < UNIT_CIRCLE_TOL):
+            # Roots on both sides of the circle merged into one on it.
+            continue
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            err = np.max(np.abs(_evaluate_pf(r, p, k, z) - target)) / scale
+        if not np.isfinite(err):
+            continue
+        if err <= _PF_CHECK_RTOL:
+            return r, p, k
+        best_err = min(best_err, err)
+    raise ValidationError(
+        "den must have roots that are either well separated or exactly repeated; the "
+        "partial-fraction expansion of num/den could not be computed reliably "
+        f"(best relative error {best_err:.2g} on the unit circle)"
+    )
+
+
+def _binom_power(top: NDArray, k: int, q: complex, m: NDArray) -> NDArray[np.complex128]:
+    """``C(top, k) * q**m`` elementwise for integer arrays ``top, m >= 0`` and ``|q| < 1``.
+
+    ``q**m`` is ``exp(m log q)`` (``q = 0`` handled exactly), and the
+    binomial is taken in log form when it would overflow, so the result is
+    finite for any window length.
+    """
+    top = np.asarray(top, dtype=np.float64)
+    m = np.asarray(m, dtype=np.float64)
+    if q == 0:
+        return np.where(m == 0, binom(top, k), 0.0).astype(np.complex128)
+    c = binom(top, k)
+    log_q = np.log(complex(q))
+    if np.all(np.isfinite(c)):
+        return c * np.exp(m * log_q)
+    log_c = gammaln(top + 1.0) - gammaln(k + 1.0) - gammaln(top - k + 1.0)
+    return np.exp(log_c + m * log_q)
