@@ -1,0 +1,449 @@
+"""Least squares and kernel-regularised least squares for non-causal FIR models.
+
+Everything here works from :class:`~ffid.structure.RegressionData`, the
+triangular factor ``R`` of ``[Phi y]``, so no formula touches the N samples:
+
+* least squares (paper eq. 3) by the orthogonal factorisation, never the normal
+  equations (NOTES item 11);
+* ReLS (paper eq. 4-5) in the factored form ``D = L L^T``, ``theta = L beta``
+  (NOTES item 6), which is exact for singular (low-rank) kernels;
+* the posterior covariance of ``theta`` (Remark 2) and the log marginal
+  likelihood of the data under the prior ``theta ~ N(0, D)``.
+
+See ``docs/conventions.md`` for lags, shapes and edges.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from typing import Any, Literal, Sequence
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import ArrayLike, NDArray
+
+from ffid._validation import ValidationError, as_choice, as_positive_float
+from ffid.kernels import Kernel
+from ffid.structure import EDGES, LagWindow, RegressionData, regressor
+
+__all__ = [
+    "FIRResult",
+    "KernelFIR",
+    "NumericalWarning",
+    "estimate",
+    "fit_fir",
+    "log_marginal_likelihood",
+]
+
+
+class NumericalWarning(UserWarning):
+    """A numerical fallback was taken; the message says which."""
+
+
+# ------------------------------------------------------------------ internals
+
+
+def _ls_solution(data: RegressionData) -> NDArray[np.float64]:
+    """Least squares from the triangular factor: ``R_phi theta = Q^T y`` (eq. 3)."""
+    r = data.R_phi
+    n = r.shape[0]
+    if data.n_samples < n:
+        raise ValidationError(
+            f"least squares needs at least n_theta={n} regression rows; got {data.n_samples} "
+            "(use a kernel, or a longer record)"
+        )
+    diag = np.abs(np.diag(r))
+    tol = max(r.shape) * np.finfo(float).eps * (diag.max() if diag.size else 0.0)
+    if diag.size and diag.min() <= tol:
+        warnings.warn(
+            "the regressor Phi is rank deficient to working precision; least squares returns "
+            "the minimum-norm solution (SVD) instead of the unique one",
+            NumericalWarning,
+            stacklevel=3,
+        )
+        return scipy.linalg.lstsq(r, data.r_proj, cond=None, check_finite=False)[0]
+    return scipy.linalg.solve_triangular(r, data.r_proj, check_finite=False)
+
+
+def _estimated_noise_variance(data: RegressionData) -> float:
+    """Unbiased noise variance from least-squares residuals, ``rss / (N - n_theta)``."""
+    n = data.window.n_theta
+    dof = data.n_samples - n
+    if dof <= 0:
+        raise ValidationError(
+            "noise_variance='estimate' needs more regression rows than coefficients "
+            f"(N > n_theta={n}); got N={data.n_samples}. Give noise_variance as a number"
+        )
+    diag = np.abs(np.diag(data.R_phi))
+    if diag.min() <= max(diag.shape[0], 1) * np.finfo(float).eps * diag.max():
+        warnings.warn(
+            "the regressor Phi is rank deficient to working precision; the least-squares "
+            "residual used to estimate the noise variance is the minimum-norm one",
+            NumericalWarning,
+            stacklevel=3,
+        )
+    value = data.rss_ls / dof
+    if not value > 0:
+        raise ValidationError(
+            "noise_variance='estimate' found zero least-squares residual (noise-free data?); "
+            "give noise_variance as a positive number"
+        )
+    return value
+
+
+@dataclass(frozen=True)
+class _Factored:
+    """Factored ReLS solve for one (kernel factor, noise variance)."""
+
+    coef: NDArray[np.float64]
+    cov: NDArray[np.float64]
+    log_ml: float
+
+
+def _rels(data: RegressionData, factor: NDArray[np.float64], noise_variance: float) -> _Factored:
+    """ReLS in factored form (NOTES item 6).
+
+    With ``D = L L^T`` and ``theta = L beta``, eq. (4) becomes
+    ``min ||Q^T y - R_phi L beta||^2 + sigma^2 ||beta||^2``, solved by one QR
+    of ``[[R_phi L, Q^T y], [sigma I, 0]]``. The same factor gives the
+    posterior covariance ``sigma^2 (L Rb^{-1})(L Rb^{-1})^T`` and the log
+    marginal likelihood through the determinant lemma and Woodbury identity:
+
+    ``log det(Phi D Phi^T + s I_N) = (N - r) log s + 2 sum log |diag Rb|``,
+    ``y^T (Phi D Phi^T + s I_N)^{-1} y = (rss_LS + rho^2) / s``,
+
+    where ``rho`` is the last diagonal entry of the augmented factor.
+    """
+    n, rank = factor.shape
+    s = noise_variance
+    n_rows = data.n_samples
+    if rank == 0:
+        quad = data.yty / s
+        log_ml = -0.5 * (quad + n_rows * np.log(2 * np.pi * s))
+        return _Factored(np.zeros(n), np.zeros((n, n)), float(log_ml))
+    a = data.R_phi @ factor
+    aug = np.zeros((n + rank, rank + 1))
+    aug[:n, :rank] = a
+    aug[:n, rank] = data.r_proj
+    aug[n:, :rank] = np.sqrt(s) * np.eye(rank)
+    r_aug = scipy.linalg.qr(aug, mode="r", overwrite_a=True, check_finite=False)[0]
+    rb = r_aug[:rank, :rank]
+    qb = r_aug[:rank, rank]
+    rho2 = r_aug[rank, rank] ** 2 if r_aug.shape[0] > rank else 0.0
+    beta = scipy.linalg.solve_triangular(rb, qb, check_finite=False)
+    coef = factor @ beta
+    w = scipy.linalg.solve_triangular(rb, factor.T, trans="T", check_finite=False)
+    cov = s * (w.T @ w)
+    logdet = (n_rows - rank) * np.log(s) + 2.0 * np.sum(np.log(np.abs(np.diag(rb))))
+    quad = (data.rss_ls + rho2) / s
+    log_ml = -0.5 * (quad + logdet + n_rows * np.log(2 * np.pi))
+    return _Factored(coef, cov, float(log_ml))
+
+
+def _resolve_noise_variance(data: RegressionData, noise_variance: Any) -> tuple[float, str]:
+    if isinstance(noise_variance, str):
+        as_choice(noise_variance, "noise_variance", ("estimate",))
+        return _estimated_noise_variance(data), "ls-residuals"
+    return as_positive_float(noise_variance, "noise_variance"), "given"
+
+
+def _check_kernel(kernel: Any) -> Kernel | None:
+    if kernel is None or isinstance(kernel, Kernel):
+        return kernel
+    raise TypeError(f"kernel must be a ffid.kernels.Kernel or None; got {type(kernel).__name__}")
+
+
+def _frozen(a: NDArray[Any] | None) -> NDArray[Any] | None:
+    if a is None:
+        return None
+    a = np.array(a, copy=True)
+    a.setflags(write=False)
+    return a
+
+
+# -------------------------------------------------------------------- public
+
+
+@dataclass(frozen=True)
+class FIRResult:
+    """An estimated non-causal FIR model ``y = F(q) u + v``.
+
+    Attributes
+    ----------
+    lags : ndarray of int, shape (n_theta,)
+        ``-n_ac, ..., n_c``.
+    coef : ndarray, shape (n_theta,)
+        Estimated coefficients ``theta_k`` in lag order.
+    cov : ndarray, shape (n_theta, n_theta) or None
+        Posterior covariance of ``theta`` (ReLS); None for least squares.
+    noise_variance : float
+        The noise variance used (given or estimated).
+    noise_variance_method : {"given", "ls-residuals"}
+    kernel : Kernel or None
+        The kernel used; None for least squares.
+    log_marginal_likelihood : float or None
+        ``log p(y | kernel, noise_variance)`` for ReLS; None for least squares.
+    n_samples : int
+        Number of regression rows (all records).
+    n_records : int
+    edges : {"zero", "valid"}
+    """
+
+    lags: NDArray[np.int64]
+    coef: NDArray[np.float64]
+    cov: NDArray[np.float64] | None
+    noise_variance: float
+    noise_variance_method: str
+    kernel: Kernel | None
+    log_marginal_likelihood: float | None
+    n_samples: int
+    n_records: int
+    edges: str
+
+    @property
+    def window(self) -> LagWindow:
+        return LagWindow(int(-self.lags[0]), int(self.lags[-1]))
+
+    @property
+    def n_ac(self) -> int:
+        return int(-self.lags[0])
+
+    @property
+    def n_c(self) -> int:
+        return int(self.lags[-1])
+
+    @property
+    def method(self) -> Literal["ls", "rels"]:
+        return "ls" if self.kernel is None else "rels"
+
+    @property
+    def std(self) -> NDArray[np.float64] | None:
+        """Posterior standard deviation of each coefficient (None for least squares)."""
+        if self.cov is None:
+            return None
+        return np.sqrt(np.clip(np.diag(self.cov), 0.0, None))
+
+    def predict(self, u: ArrayLike, *, edges: str | None = None) -> NDArray[np.float64]:
+        """``F(q) u`` on the regression rows of `u` (``Phi(u) @ coef``).
+
+        Parameters
+        ----------
+        u : array_like, shape (N,)
+        edges : {"zero", "valid"}, optional
+            Defaults to the edge convention of the fit.
+        """
+        e = self.edges if edges is None else as_choice(edges, "edges", EDGES)
+        return regressor(u, self.window, edges=e) @ self.coef  # type: ignore[arg-type]
+
+    def frequency_response(self, w: ArrayLike, *, fs: float | None = None) -> NDArray[np.complex128]:
+        """``F(e^{i w}) = sum_k theta_k e^{-i w k}``.
+
+        Parameters
+        ----------
+        w : array_like
+            Frequencies in rad/sample, or in Hz when `fs` is given.
+        fs : float, optional
+            Sampling frequency in Hz.
+        """
+        w = np.asarray(w, dtype=float)
+        if fs is not None:
+            w = 2 * np.pi * w / as_positive_float(fs, "fs")
+        return np.exp(-1j * np.multiply.outer(w, self.lags)) @ self.coef
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary (coefficients, standard deviations, kernel, likelihood)."""
+        std = self.std
+        return {
+            "lags": self.lags.tolist(),
+            "coef": self.coef.tolist(),
+            "std": None if std is None else std.tolist(),
+            "noise_variance": self.noise_variance,
+            "noise_variance_method": self.noise_variance_method,
+            "kernel": None if self.kernel is None else self.kernel.to_dict(),
+            "log_marginal_likelihood": self.log_marginal_likelihood,
+            "n_samples": self.n_samples,
+            "n_records": self.n_records,
+            "edges": self.edges,
+        }
+
+
+def estimate(
+    data: RegressionData,
+    *,
+    kernel: Kernel | None = None,
+    noise_variance: float | Literal["estimate"] = "estimate",
+) -> FIRResult:
+    """Estimate the coefficients from regression data.
+
+    Parameters
+    ----------
+    data : RegressionData
+    kernel : Kernel or None
+        None gives least squares (eq. 3); a kernel gives ReLS (eq. 4-5), the
+        posterior mean under ``theta ~ N(0, D)``.
+    noise_variance : float or "estimate"
+        ``sigma^2`` of eq. (4). ``"estimate"``: ``rss_LS / (N - n_theta)``
+        from the least-squares residuals (the field's default).
+
+    Returns
+    -------
+    FIRResult
+    """
+    if not isinstance(data, RegressionData):
+        raise TypeError(f"data must be a RegressionData; got {type(data).__name__}")
+    kernel = _check_kernel(kernel)
+    common = dict(
+        lags=_frozen(data.window.lags),
+        n_samples=data.n_samples,
+        n_records=data.n_records,
+        edges=data.edges,
+    )
+    s, how = _resolve_noise_variance(data, noise_variance)
+    if kernel is None:
+        coef = _ls_solution(data)
+        return FIRResult(coef=_frozen(coef), cov=None, noise_variance=s, noise_variance_method=how,
+                         kernel=None, log_marginal_likelihood=None, **common)  # type: ignore[arg-type]
+    sol = _rels(data, kernel.factor(data.window), s)
+    return FIRResult(coef=_frozen(sol.coef), cov=_frozen(sol.cov), noise_variance=s,
+                     noise_variance_method=how, kernel=kernel,
+                     log_marginal_likelihood=sol.log_ml, **common)  # type: ignore[arg-type]
+
+
+def log_marginal_likelihood(
+    data: RegressionData,
+    kernel: Kernel,
+    noise_variance: float,
+) -> float:
+    """``log N(y; 0, Phi D Phi^T + sigma^2 I_N)`` from the compressed data.
+
+    Costs ``O(n_theta^2 r)`` for a kernel factor of rank ``r``, independent of
+    the number of samples.
+    """
+    kernel = _check_kernel(kernel)
+    if kernel is None:
+        raise TypeError("kernel must be a ffid.kernels.Kernel; got None")
+    s = as_positive_float(noise_variance, "noise_variance")
+    return _rels(data, kernel.factor(data.window), s).log_ml
+
+
+def fit_fir(
+    u: ArrayLike | Sequence[ArrayLike],
+    y: ArrayLike | Sequence[ArrayLike],
+    *,
+    n_ac: int,
+    n_c: int,
+    kernel: Kernel | None = None,
+    noise_variance: float | Literal["estimate"] = "estimate",
+    edges: Literal["zero", "valid"] = "zero",
+) -> FIRResult:
+    """Estimate a non-causal FIR model ``y = F(q) u + v`` on lags ``-n_ac..n_c``.
+
+    For the inverse model of the paper, `u` is the measured closed-loop output
+    and `y` the reference: ``r = F(q) y_meas + v``.
+
+    Parameters
+    ----------
+    u, y : array_like or list of array_like
+        One record, or a list of records (experiments) of equal lengths pairwise.
+    n_ac, n_c : int
+        Anti-causal (preview) and strictly causal lags.
+    kernel : Kernel or None
+        None: least squares (eq. 3). A kernel: ReLS (eq. 4-5).
+    noise_variance : float or "estimate"
+        ``sigma^2``; ``"estimate"`` uses the least-squares residuals.
+    edges : {"zero", "valid"}
+        Samples outside a record are zero, or the rows that need them are
+        dropped (NOTES item 9).
+
+    Returns
+    -------
+    FIRResult
+
+    Examples
+    --------
+    >>> import numpy as np, ffid
+    >>> rng = np.random.default_rng(0)
+    >>> u = rng.standard_normal(500)
+    >>> y = np.roll(u, -1) + 0.5 * u        # y(t) = u(t + 1) + 0.5 u(t): one preview tap
+    >>> y[-1] = 0.5 * u[-1]
+    >>> res = ffid.fit_fir(u, y, n_ac=2, n_c=2, noise_variance=1e-6)
+    >>> np.round(res.coef, 6) + 0.0
+    array([0. , 1. , 0.5, 0. , 0. ])
+    """
+    window = LagWindow(n_ac, n_c)
+    data = RegressionData.from_signals(u, y, window, edges=edges)
+    return estimate(data, kernel=kernel, noise_variance=noise_variance)
+
+
+class KernelFIR:
+    """Non-causal FIR estimator in the scikit-learn style.
+
+    ``__init__`` only stores the options; :meth:`fit` validates them, fits and
+    returns ``self``. Learned attributes end in ``_``.
+
+    Parameters
+    ----------
+    n_ac, n_c : int
+    kernel : Kernel or None
+    noise_variance : float or "estimate"
+    edges : {"zero", "valid"}
+
+    Attributes
+    ----------
+    result_ : FIRResult
+    coef_, lags_, cov_, noise_variance_, kernel_ : as in :class:`FIRResult`
+    """
+
+    _param_names = ("n_ac", "n_c", "kernel", "noise_variance", "edges")
+
+    def __init__(
+        self,
+        *,
+        n_ac: int,
+        n_c: int,
+        kernel: Kernel | None = None,
+        noise_variance: float | Literal["estimate"] = "estimate",
+        edges: Literal["zero", "valid"] = "zero",
+    ) -> None:
+        self.n_ac = n_ac
+        self.n_c = n_c
+        self.kernel = kernel
+        self.noise_variance = noise_variance
+        self.edges = edges
+
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
+        return {name: getattr(self, name) for name in self._param_names}
+
+    def set_params(self, **params: Any) -> "KernelFIR":
+        for key, value in params.items():
+            if key not in self._param_names:
+                raise ValidationError(
+                    f"unknown parameter {key!r} for KernelFIR; expected one of {list(self._param_names)}"
+                )
+            setattr(self, key, value)
+        return self
+
+    def fit(self, u: ArrayLike | Sequence[ArrayLike], y: ArrayLike | Sequence[ArrayLike]) -> "KernelFIR":
+        self.result_ = fit_fir(u, y, **self.get_params())
+        self.coef_ = self.result_.coef
+        self.lags_ = self.result_.lags
+        self.cov_ = self.result_.cov
+        self.noise_variance_ = self.result_.noise_variance
+        self.kernel_ = self.result_.kernel
+        return self
+
+    def _fitted(self) -> FIRResult:
+        if not hasattr(self, "result_"):
+            raise RuntimeError("this KernelFIR is not fitted yet; call fit(u, y) first")
+        return self.result_
+
+    def predict(self, u: ArrayLike) -> NDArray[np.float64]:
+        return self._fitted().predict(u)
+
+    def frequency_response(self, w: ArrayLike, *, fs: float | None = None) -> NDArray[np.complex128]:
+        return self._fitted().frequency_response(w, fs=fs)
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={getattr(self, k)!r}" for k in self._param_names)
+        return f"KernelFIR({args})"

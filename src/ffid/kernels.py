@@ -1,0 +1,562 @@
+"""Kernels (prior covariances) for non-causal FIR coefficients.
+
+A kernel is an immutable object that gives its matrix ``D`` on a
+:class:`~ffid.structure.LagWindow` and declares its hyperparameters
+(:class:`Hyperparameter`: value, bounds, fixed or free). Kernels combine with
+``+`` (:class:`Sum`) and :class:`TwoSided` (separate causal and anti-causal
+blocks).
+
+* :class:`OBF` -- the paper's non-causal kernel, eq. (7), built from rational
+  orthonormal basis functions (:mod:`ffid.basis`), times a scale.
+* :class:`TC`, :class:`DC`, :class:`SS` -- the standard kernels of the field
+  (tuned/correlated, diagonal/correlated, stable spline). On a window with
+  anti-causal lags they mean their two-sided version: the same kernel on the
+  causal lags ``k >= 1`` (index ``k``) and, independently, on the lags
+  ``k <= 0`` (index ``1 - k``, so the direct term belongs to the anti-causal
+  block, as for the OBF kernel; NOTES item 4).
+
+Every kernel also gives a factor ``L`` with ``L L^T = D`` (:meth:`Kernel.factor`),
+of low rank where the kernel has one; estimators use only the factor, which is
+what makes singular kernels safe.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import numbers
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any, Literal, Union
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ffid._validation import ValidationError, as_nonneg_int, as_poles
+from ffid.basis import orthonormal_basis
+from ffid.structure import LagWindow
+
+__all__ = [
+    "Hyperparameter",
+    "Kernel",
+    "OBF",
+    "TC",
+    "DC",
+    "SS",
+    "Ridge",
+    "TwoSided",
+    "Sum",
+]
+
+Bounds = Union[tuple[float, float], Literal["fixed"]]
+
+#: Relative eigenvalue threshold below which a kernel direction is dropped from its factor.
+FACTOR_RTOL = 1e-12
+
+
+@dataclass(frozen=True)
+class Hyperparameter:
+    """Declaration of one hyperparameter of a kernel.
+
+    Attributes
+    ----------
+    name : str
+        Name, as accepted by :meth:`Kernel.with_params` (composite kernels
+        prefix their parts' names: ``"causal__decay"``, ``"k1__scale"``).
+    kind : {"positive", "unit", "correlation", "poles"}
+        Domain, which fixes the transformation a tuner uses: ``"positive"``
+        (log), ``"unit"`` in (0, 1), ``"correlation"`` in (-1, 1), ``"poles"``
+        a conjugate-closed pole set whose causal members stay inside and whose
+        anti-causal members stay outside the unit circle.
+    value : float or ndarray
+    bounds : tuple of float
+        Interval for a scalar; for ``"poles"``, the interval for the radius of
+        the basis parameters ``xi`` (``|p|`` causal, ``1/|p|`` anti-causal).
+    fixed : bool
+        A fixed hyperparameter is never tuned.
+    """
+
+    name: str
+    kind: str
+    value: Any
+    bounds: tuple[float, float]
+    fixed: bool = False
+
+
+def _check_bounds(value: float, bounds: Bounds, name: str, domain: tuple[float, float]) -> tuple[tuple[float, float], bool]:
+    if isinstance(bounds, str):
+        if bounds != "fixed":
+            raise ValidationError(f"{name}_bounds must be a (low, high) pair or 'fixed'; got {bounds!r}")
+        return domain, True
+    try:
+        low, high = (float(b) for b in bounds)
+    except (TypeError, ValueError):
+        raise ValidationError(f"{name}_bounds must be a (low, high) pair or 'fixed'; got {bounds!r}") from None
+    if not (domain[0] <= low < high <= domain[1]):
+        raise ValidationError(
+            f"{name}_bounds must satisfy {domain[0]:g} <= low < high <= {domain[1]:g}; got ({low:g}, {high:g})"
+        )
+    if not (low <= value <= high):
+        raise ValidationError(f"{name}_bounds ({low:g}, {high:g}) must contain {name}={value:g}")
+    return (low, high), False
+
+
+def _scalar(value: Any, name: str, domain: tuple[float, float], *, open_: bool = True) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ValidationError(f"{name} must be a real number in ({domain[0]:g}, {domain[1]:g}); got {value!r}")
+    value = float(value)
+    lo, hi = domain
+    if not np.isfinite(value) or not (lo < value < hi):
+        raise ValidationError(f"{name} must be a real number in ({lo:g}, {hi:g}); got {value!r}")
+    return value
+
+
+class Kernel(ABC):
+    """Base class of kernels; subclasses are frozen dataclasses."""
+
+    @abstractmethod
+    def matrix(self, window: LagWindow) -> NDArray[np.float64]:
+        """The kernel matrix ``D`` on `window`, shape ``(n_theta, n_theta)``."""
+
+    def factor(self, window: LagWindow) -> NDArray[np.float64]:
+        """A factor ``L`` (``n_theta x rank``) with ``L L^T = D``.
+
+        The default drops eigen-directions with eigenvalue below
+        ``FACTOR_RTOL`` times the largest (they carry no prior variance to
+        double precision), which makes numerically singular kernels safe.
+        """
+        return _eig_factor(self.matrix(window))
+
+    @property
+    @abstractmethod
+    def hyperparameters(self) -> tuple[Hyperparameter, ...]:
+        """The declared hyperparameters, in a fixed order."""
+
+    def get_params(self) -> dict[str, Any]:
+        """Values of all hyperparameters by name."""
+        return {h.name: h.value for h in self.hyperparameters}
+
+    def with_params(self, **values: Any) -> "Kernel":
+        """A copy with some hyperparameter values replaced (bounds and flags kept)."""
+        own = {h.name for h in self.hyperparameters}
+        unknown = sorted(set(values) - own)
+        if unknown:
+            raise ValidationError(
+                f"unknown hyperparameter {unknown[0]!r} for {type(self).__name__}; "
+                f"expected one of {sorted(own)}"
+            )
+        return dataclasses.replace(self, **values)  # type: ignore[type-var]
+
+    @property
+    def name(self) -> str:
+        return type(self).__name__
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready description: name and hyperparameters."""
+        params = {}
+        for h in self.hyperparameters:
+            v = h.value
+            if h.kind == "poles":
+                v = [[float(np.real(p)), float(np.imag(p))] for p in np.asarray(v)]
+            params[h.name] = {"value": v, "bounds": list(h.bounds), "fixed": h.fixed, "kind": h.kind}
+        return {"name": self.name, "hyperparameters": params}
+
+    def __add__(self, other: "Kernel") -> "Sum":
+        if not isinstance(other, Kernel):
+            return NotImplemented
+        return Sum(self, other)
+
+
+# --------------------------------------------------------------------------- OBF
+
+
+@dataclass(frozen=True)
+class OBF(Kernel):
+    """The paper's non-causal kernel, eq. (7), with a scale (NOTES item 7).
+
+    ``D = scale * Psi Psi^T`` where the columns of ``Psi`` are real orthonormal
+    basis functions (:func:`ffid.basis.orthonormal_basis`) for `poles` and
+    `n_inf` poles at infinity.
+
+    Parameters
+    ----------
+    poles : array_like of complex
+        Poles by location: ``|p| < 1`` causal, ``|p| > 1`` anti-causal (the
+        basis uses ``1/p``; NOTES item 2). Complex poles in conjugate pairs;
+        repeated poles allowed.
+    n_inf : int
+        Number of poles at infinity (anti-causal parameters 0): the direct term
+        and ``n_inf - 1`` preview taps. A relative degree ``d`` of T needs
+        ``d + 1``.
+    scale : float
+        Prior variance scale, > 0.
+    scale_bounds : (float, float) or "fixed"
+    poles_bounds : (float, float) or "fixed"
+        Interval for the radius of the basis parameters ``xi`` (causal ``|p|``,
+        anti-causal ``1/|p|``) during tuning. Default ``"fixed"``.
+
+    Notes
+    -----
+    The kernel has rank ``n_funcs = len(poles) + n_inf``; its factor is
+    ``sqrt(scale) * Psi`` and costs no eigendecomposition.
+    """
+
+    poles: Any = ()
+    n_inf: int = 0
+    scale: float = 1.0
+    scale_bounds: Bounds = (1e-10, 1e10)
+    poles_bounds: Bounds = "fixed"
+
+    def __post_init__(self) -> None:
+        poles = as_poles(self.poles, "poles") if np.size(self.poles) else np.zeros(0, complex)
+        object.__setattr__(self, "poles", poles)
+        object.__setattr__(self, "n_inf", as_nonneg_int(self.n_inf, "n_inf"))
+        if poles.size == 0 and self.n_inf == 0:
+            raise ValidationError("OBF needs at least one pole or n_inf >= 1; got no poles and n_inf=0")
+        object.__setattr__(self, "scale", _scalar(self.scale, "scale", (0.0, np.inf)))
+        _check_bounds(self.scale, self.scale_bounds, "scale", (0.0, np.inf))
+        if not isinstance(self.poles_bounds, str):
+            radii = np.where(np.abs(poles) < 1, np.abs(poles), 1 / np.abs(poles))
+            low, high = (float(b) for b in self.poles_bounds)
+            if not (0.0 <= low < high < 1.0):
+                raise ValidationError(
+                    f"poles_bounds must satisfy 0 <= low < high < 1; got ({low:g}, {high:g})"
+                )
+            if radii.size and not (np.all(radii >= low) and np.all(radii <= high)):
+                raise ValidationError(
+                    f"poles_bounds ({low:g}, {high:g}) must contain the radii of the basis "
+                    f"parameters; got radii from {radii.min():g} to {radii.max():g}"
+                )
+        elif self.poles_bounds != "fixed":
+            raise ValidationError(f"poles_bounds must be a (low, high) pair or 'fixed'; got {self.poles_bounds!r}")
+
+    def basis(self, window: LagWindow) -> NDArray[np.float64]:
+        """The orthonormal basis functions on `window`, shape ``(n_theta, n_funcs)``."""
+        return orthonormal_basis(self.poles, n_ac=window.n_ac, n_c=window.n_c, n_inf=self.n_inf)
+
+    def matrix(self, window: LagWindow) -> NDArray[np.float64]:
+        psi = self.basis(window)
+        return self.scale * (psi @ psi.T)
+
+    def factor(self, window: LagWindow) -> NDArray[np.float64]:
+        return np.sqrt(self.scale) * self.basis(window)
+
+    @property
+    def hyperparameters(self) -> tuple[Hyperparameter, ...]:
+        sb, sf = _check_bounds(self.scale, self.scale_bounds, "scale", (0.0, np.inf))
+        if isinstance(self.poles_bounds, str):
+            pb, pf = (0.0, 1.0), True
+        else:
+            pb, pf = tuple(float(b) for b in self.poles_bounds), False  # type: ignore[assignment]
+        return (
+            Hyperparameter("scale", "positive", self.scale, sb, sf),
+            Hyperparameter("poles", "poles", self.poles, pb, pf),  # type: ignore[arg-type]
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        out = super().to_dict()
+        out["n_inf"] = self.n_inf
+        return out
+
+
+# ------------------------------------------------------------ standard kernels
+
+
+@dataclass(frozen=True)
+class Ridge(Kernel):
+    """``D = scale * I``: ridge regression, the plainest prior (no decay, no smoothness).
+
+    Parameters
+    ----------
+    scale : float
+        > 0.
+    scale_bounds : (float, float) or "fixed"
+    """
+
+    scale: float = 1.0
+    scale_bounds: Bounds = (1e-10, 1e10)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "scale", _scalar(self.scale, "scale", (0.0, np.inf)))
+        _ = self.hyperparameters
+
+    def matrix(self, window: LagWindow) -> NDArray[np.float64]:
+        return self.scale * np.eye(window.n_theta)
+
+    def factor(self, window: LagWindow) -> NDArray[np.float64]:
+        return np.sqrt(self.scale) * np.eye(window.n_theta)
+
+    @property
+    def hyperparameters(self) -> tuple[Hyperparameter, ...]:
+        sb, sf = _check_bounds(self.scale, self.scale_bounds, "scale", (0.0, np.inf))
+        return (Hyperparameter("scale", "positive", self.scale, sb, sf),)
+
+
+class _OneSided(Kernel):
+    """A kernel defined on positive indices m = 1, 2, ... and applied two-sidedly.
+
+    On a window, the causal lags k >= 1 use m = k and the lags k <= 0 use
+    m = 1 - k, with no covariance between the two blocks.
+    """
+
+    @abstractmethod
+    def block(self, m: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Kernel matrix on the positive indices `m` (1-D)."""
+
+    def matrix(self, window: LagWindow) -> NDArray[np.float64]:
+        return TwoSided(self, self).matrix(window)
+
+    def factor(self, window: LagWindow) -> NDArray[np.float64]:
+        return TwoSided(self, self).factor(window)
+
+
+def _max(m: NDArray[np.float64]) -> NDArray[np.float64]:
+    return np.maximum.outer(m, m)
+
+
+@dataclass(frozen=True)
+class TC(_OneSided):
+    """Tuned/correlated (first-order stable spline) kernel ``scale * decay^max(i, j)``.
+
+    Parameters
+    ----------
+    scale : float
+        > 0.
+    decay : float
+        In (0, 1).
+    scale_bounds, decay_bounds : (float, float) or "fixed"
+    """
+
+    scale: float = 1.0
+    decay: float = 0.9
+    scale_bounds: Bounds = (1e-10, 1e10)
+    decay_bounds: Bounds = (1e-4, 0.9999)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "scale", _scalar(self.scale, "scale", (0.0, np.inf)))
+        object.__setattr__(self, "decay", _scalar(self.decay, "decay", (0.0, 1.0)))
+        _ = self.hyperparameters
+
+    def block(self, m: NDArray[np.float64]) -> NDArray[np.float64]:
+        return self.scale * self.decay ** _max(m)
+
+    @property
+    def hyperparameters(self) -> tuple[Hyperparameter, ...]:
+        sb, sf = _check_bounds(self.scale, self.scale_bounds, "scale", (0.0, np.inf))
+        db, df = _check_bounds(self.decay, self.decay_bounds, "decay", (0.0, 1.0))
+        return (
+            Hyperparameter("scale", "positive", self.scale, sb, sf),
+            Hyperparameter("decay", "unit", self.decay, db, df),
+        )
+
+
+@dataclass(frozen=True)
+class DC(_OneSided):
+    """Diagonal/correlated kernel ``scale * decay^((i+j)/2) * corr^|i-j|``.
+
+    Parameters
+    ----------
+    scale : float
+        > 0.
+    decay : float
+        In (0, 1).
+    corr : float
+        In (-1, 1).
+    scale_bounds, decay_bounds, corr_bounds : (float, float) or "fixed"
+    """
+
+    scale: float = 1.0
+    decay: float = 0.9
+    corr: float = 0.5
+    scale_bounds: Bounds = (1e-10, 1e10)
+    decay_bounds: Bounds = (1e-4, 0.9999)
+    corr_bounds: Bounds = (-0.9999, 0.9999)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "scale", _scalar(self.scale, "scale", (0.0, np.inf)))
+        object.__setattr__(self, "decay", _scalar(self.decay, "decay", (0.0, 1.0)))
+        object.__setattr__(self, "corr", _scalar(self.corr, "corr", (-1.0, 1.0)))
+        _ = self.hyperparameters
+
+    def block(self, m: NDArray[np.float64]) -> NDArray[np.float64]:
+        half = np.sqrt(self.decay) ** m
+        dist = np.abs(np.subtract.outer(m, m))
+        return self.scale * np.outer(half, half) * self.corr**dist
+
+    @property
+    def hyperparameters(self) -> tuple[Hyperparameter, ...]:
+        sb, sf = _check_bounds(self.scale, self.scale_bounds, "scale", (0.0, np.inf))
+        db, df = _check_bounds(self.decay, self.decay_bounds, "decay", (0.0, 1.0))
+        cb, cf = _check_bounds(self.corr, self.corr_bounds, "corr", (-1.0, 1.0))
+        return (
+            Hyperparameter("scale", "positive", self.scale, sb, sf),
+            Hyperparameter("decay", "unit", self.decay, db, df),
+            Hyperparameter("corr", "correlation", self.corr, cb, cf),
+        )
+
+
+@dataclass(frozen=True)
+class SS(_OneSided):
+    """Second-order stable spline kernel.
+
+    ``scale * (decay^(i+j+max(i,j)) / 2 - decay^(3 max(i,j)) / 6)``.
+
+    Parameters
+    ----------
+    scale : float
+        > 0.
+    decay : float
+        In (0, 1).
+    scale_bounds, decay_bounds : (float, float) or "fixed"
+    """
+
+    scale: float = 1.0
+    decay: float = 0.9
+    scale_bounds: Bounds = (1e-10, 1e10)
+    decay_bounds: Bounds = (1e-4, 0.9999)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "scale", _scalar(self.scale, "scale", (0.0, np.inf)))
+        object.__setattr__(self, "decay", _scalar(self.decay, "decay", (0.0, 1.0)))
+        _ = self.hyperparameters
+
+    def block(self, m: NDArray[np.float64]) -> NDArray[np.float64]:
+        mx = _max(m)
+        s = np.add.outer(m, m)
+        return self.scale * (self.decay ** (s + mx) / 2.0 - self.decay ** (3.0 * mx) / 6.0)
+
+    @property
+    def hyperparameters(self) -> tuple[Hyperparameter, ...]:
+        sb, sf = _check_bounds(self.scale, self.scale_bounds, "scale", (0.0, np.inf))
+        db, df = _check_bounds(self.decay, self.decay_bounds, "decay", (0.0, 1.0))
+        return (
+            Hyperparameter("scale", "positive", self.scale, sb, sf),
+            Hyperparameter("decay", "unit", self.decay, db, df),
+        )
+
+
+# ----------------------------------------------------------------- composites
+
+
+def _prefixed(prefix: str, kernel: Kernel) -> tuple[Hyperparameter, ...]:
+    return tuple(dataclasses.replace(h, name=f"{prefix}__{h.name}") for h in kernel.hyperparameters)
+
+
+def _split_prefixed(values: dict[str, Any], prefixes: tuple[str, ...], owner: str) -> dict[str, dict[str, Any]]:
+    out: dict[str, dict[str, Any]] = {p: {} for p in prefixes}
+    for key, value in values.items():
+        head, sep, tail = key.partition("__")
+        if not sep or head not in out:
+            raise ValidationError(
+                f"unknown hyperparameter {key!r} for {owner}; names start with "
+                + " or ".join(f"'{p}__'" for p in prefixes)
+            )
+        out[head][tail] = value
+    return out
+
+
+@dataclass(frozen=True)
+class TwoSided(Kernel):
+    """Block-diagonal non-causal kernel from a causal and an anti-causal part.
+
+    The causal lags ``k >= 1`` get ``causal`` at indices ``m = k``; the lags
+    ``k <= 0`` get ``anticausal`` at indices ``m = 1 - k``. The two blocks are
+    independent a priori.
+
+    Parameters
+    ----------
+    causal, anticausal : TC, DC or SS
+        One-sided kernels (any kernel with a ``block`` method).
+    """
+
+    causal: Kernel
+    anticausal: Kernel
+
+    def __post_init__(self) -> None:
+        for name in ("causal", "anticausal"):
+            part = getattr(self, name)
+            if not hasattr(part, "block"):
+                raise ValidationError(
+                    f"{name} must be a one-sided kernel such as TC, DC or SS; got {type(part).__name__}"
+                )
+
+    def _blocks(self, window: LagWindow) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        m_ac = (1 - window.lags[window.anticausal]).astype(float)
+        m_c = window.lags[window.causal].astype(float)
+        return self.anticausal.block(m_ac), self.causal.block(m_c)  # type: ignore[attr-defined]
+
+    def matrix(self, window: LagWindow) -> NDArray[np.float64]:
+        d = np.zeros((window.n_theta, window.n_theta))
+        ac, c = self._blocks(window)
+        n = ac.shape[0]
+        d[:n, :n] = ac
+        d[n:, n:] = c
+        return d
+
+    def factor(self, window: LagWindow) -> NDArray[np.float64]:
+        ac, c = self._blocks(window)
+        blocks = [_eig_factor(ac), _eig_factor(c)]
+        n = ac.shape[0]
+        out = np.zeros((window.n_theta, blocks[0].shape[1] + blocks[1].shape[1]))
+        out[:n, : blocks[0].shape[1]] = blocks[0]
+        out[n:, blocks[0].shape[1] :] = blocks[1]
+        return out
+
+    @property
+    def hyperparameters(self) -> tuple[Hyperparameter, ...]:
+        return _prefixed("anticausal", self.anticausal) + _prefixed("causal", self.causal)
+
+    def with_params(self, **values: Any) -> "TwoSided":
+        parts = _split_prefixed(values, ("anticausal", "causal"), "TwoSided")
+        return TwoSided(
+            causal=self.causal.with_params(**parts["causal"]),
+            anticausal=self.anticausal.with_params(**parts["anticausal"]),
+        )
+
+    @property
+    def name(self) -> str:
+        return f"TwoSided({self.anticausal.name}, {self.causal.name})"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": "TwoSided", "anticausal": self.anticausal.to_dict(), "causal": self.causal.to_dict()}
+
+
+def _eig_factor(d: NDArray[np.float64]) -> NDArray[np.float64]:
+    if d.size == 0:
+        return np.zeros((d.shape[0], 0))
+    w, v = np.linalg.eigh(d)
+    keep = w > FACTOR_RTOL * max(w[-1], 0.0)
+    return v[:, keep] * np.sqrt(w[keep])
+
+
+@dataclass(frozen=True)
+class Sum(Kernel):
+    """Sum of two kernels, ``D = D1 + D2``; its factor is ``[L1 L2]``."""
+
+    k1: Kernel
+    k2: Kernel
+
+    def __post_init__(self) -> None:
+        for name in ("k1", "k2"):
+            if not isinstance(getattr(self, name), Kernel):
+                raise TypeError(f"{name} must be a Kernel; got {type(getattr(self, name)).__name__}")
+
+    def matrix(self, window: LagWindow) -> NDArray[np.float64]:
+        return self.k1.matrix(window) + self.k2.matrix(window)
+
+    def factor(self, window: LagWindow) -> NDArray[np.float64]:
+        return np.hstack([self.k1.factor(window), self.k2.factor(window)])
+
+    @property
+    def hyperparameters(self) -> tuple[Hyperparameter, ...]:
+        return _prefixed("k1", self.k1) + _prefixed("k2", self.k2)
+
+    def with_params(self, **values: Any) -> "Sum":
+        parts = _split_prefixed(values, ("k1", "k2"), "Sum")
+        return Sum(self.k1.with_params(**parts["k1"]), self.k2.with_params(**parts["k2"]))
+
+    @property
+    def name(self) -> str:
+        return f"{self.k1.name} + {self.k2.name}"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": "Sum", "k1": self.k1.to_dict(), "k2": self.k2.to_dict()}
