@@ -47,7 +47,7 @@ __all__ = [
     "Sum",
 ]
 
-Bounds = Union[tuple[float, float], Literal["fixed"]]
+Bounds = Union[tuple[float, float], Literal["fixed"], None]
 
 #: Relative eigenvalue threshold below which a kernel direction is dropped from its factor.
 FACTOR_RTOL = 1e-12
@@ -69,8 +69,9 @@ class Hyperparameter:
         anti-causal members stay outside the unit circle.
     value : float or ndarray
     bounds : tuple of float
-        Interval for a scalar; for ``"poles"``, the interval for the radius of
-        the basis parameters ``xi`` (``|p|`` causal, ``1/|p|`` anti-causal).
+        Interval for a scalar (``(value, value)`` when fixed); for ``"poles"``,
+        the interval for the radius of the basis parameters ``xi`` (``|p|``
+        causal, ``1/|p|`` anti-causal).
     fixed : bool
         A fixed hyperparameter is never tuned.
     """
@@ -82,22 +83,51 @@ class Hyperparameter:
     fixed: bool = False
 
 
-def _check_bounds(value: float, bounds: Bounds, name: str, domain: tuple[float, float]) -> tuple[tuple[float, float], bool]:
+#: Default bounds per kind, widened where needed so that they contain the start value.
+_DEFAULT_BOUNDS = {
+    "positive": (1e-10, 1e10),
+    "unit": (1e-4, 0.9999),
+    "correlation": (-0.9999, 0.9999),
+}
+_DOMAINS = {"positive": (0.0, np.inf), "unit": (0.0, 1.0), "correlation": (-1.0, 1.0)}
+
+
+def _check_bounds(value: float, bounds: Bounds | None, name: str, kind: str) -> tuple[tuple[float, float], bool]:
+    """Validate the bounds of a scalar hyperparameter; returns ``(bounds, fixed)``.
+
+    Bounds lie strictly inside the domain of `kind` and are finite (a tuner
+    maps them through a log or logit). ``None`` means the default bounds of the
+    kind, widened to contain `value`; ``"fixed"`` means not tuned.
+    """
+    domain = _DOMAINS[kind]
+    if bounds is None:
+        low, high = _DEFAULT_BOUNDS[kind]
+        if kind == "positive":
+            return (min(low, value / 10.0), max(high, value * 10.0)), False
+        return (min(low, value), max(high, value)), False
     if isinstance(bounds, str):
         if bounds != "fixed":
             raise ValidationError(f"{name}_bounds must be a (low, high) pair or 'fixed'; got {bounds!r}")
-        return domain, True
-    try:
-        low, high = (float(b) for b in bounds)
-    except (TypeError, ValueError):
-        raise ValidationError(f"{name}_bounds must be a (low, high) pair or 'fixed'; got {bounds!r}") from None
-    if not (domain[0] <= low < high <= domain[1]):
+        return (value, value), True
+    low, high = _as_pair(bounds, f"{name}_bounds")
+    if not (domain[0] < low < high < domain[1]) or not np.isfinite(high):
         raise ValidationError(
-            f"{name}_bounds must satisfy {domain[0]:g} <= low < high <= {domain[1]:g}; got ({low:g}, {high:g})"
+            f"{name}_bounds must be finite with {domain[0]:g} < low < high < {domain[1]:g}; "
+            f"got ({low:g}, {high:g})"
         )
     if not (low <= value <= high):
         raise ValidationError(f"{name}_bounds ({low:g}, {high:g}) must contain {name}={value:g}")
     return (low, high), False
+
+
+def _as_pair(bounds: Any, name: str) -> tuple[float, float]:
+    try:
+        items = [float(b) for b in bounds]
+    except (TypeError, ValueError):
+        raise ValidationError(f"{name} must be a (low, high) pair or 'fixed'; got {bounds!r}") from None
+    if len(items) != 2:
+        raise ValidationError(f"{name} must be a (low, high) pair or 'fixed'; got {bounds!r}")
+    return items[0], items[1]
 
 
 def _scalar(value: Any, name: str, domain: tuple[float, float], *, open_: bool = True) -> float:
@@ -137,13 +167,15 @@ class Kernel(ABC):
 
     def with_params(self, **values: Any) -> "Kernel":
         """A copy with some hyperparameter values replaced (bounds and flags kept)."""
-        own = {h.name for h in self.hyperparameters}
-        unknown = sorted(set(values) - own)
+        own = [h.name for h in self.hyperparameters]
+        unknown = sorted(set(values) - set(own))
         if unknown:
             raise ValidationError(
-                f"unknown hyperparameter {unknown[0]!r} for {type(self).__name__}; "
-                f"expected one of {sorted(own)}"
+                f"unknown hyperparameter {unknown[0]!r} for {self.name}; expected one of {own}"
             )
+        return self._replace(values)
+
+    def _replace(self, values: dict[str, Any]) -> "Kernel":
         return dataclasses.replace(self, **values)  # type: ignore[type-var]
 
     @property
@@ -190,9 +222,10 @@ class OBF(Kernel):
     scale : float
         Prior variance scale, > 0.
     scale_bounds : (float, float) or "fixed"
-    poles_bounds : (float, float) or "fixed"
+    poles_bounds : (float, float), "fixed" or None
         Interval for the radius of the basis parameters ``xi`` (causal ``|p|``,
-        anti-causal ``1/|p|``) during tuning. Default ``"fixed"``.
+        anti-causal ``1/|p|``) during tuning; None means ``(0, 0.999)``
+        (widened to contain the poles). Default ``"fixed"``.
 
     Notes
     -----
@@ -203,31 +236,46 @@ class OBF(Kernel):
     poles: Any = ()
     n_inf: int = 0
     scale: float = 1.0
-    scale_bounds: Bounds = (1e-10, 1e10)
+    scale_bounds: Bounds = None
     poles_bounds: Bounds = "fixed"
 
     def __post_init__(self) -> None:
         poles = as_poles(self.poles, "poles") if np.size(self.poles) else np.zeros(0, complex)
-        object.__setattr__(self, "poles", poles)
+        # Kept as a tuple of Python complex numbers: hashable, comparable and immutable.
+        object.__setattr__(self, "poles", tuple(complex(p) for p in poles))
         object.__setattr__(self, "n_inf", as_nonneg_int(self.n_inf, "n_inf"))
         if poles.size == 0 and self.n_inf == 0:
             raise ValidationError("OBF needs at least one pole or n_inf >= 1; got no poles and n_inf=0")
         object.__setattr__(self, "scale", _scalar(self.scale, "scale", (0.0, np.inf)))
-        _check_bounds(self.scale, self.scale_bounds, "scale", (0.0, np.inf))
-        if not isinstance(self.poles_bounds, str):
-            radii = np.where(np.abs(poles) < 1, np.abs(poles), 1 / np.abs(poles))
-            low, high = (float(b) for b in self.poles_bounds)
-            if not (0.0 <= low < high < 1.0):
+        _ = self.hyperparameters
+
+    @property
+    def xi_radii(self) -> NDArray[np.float64]:
+        """Radii of the basis parameters: ``|p|`` for causal, ``1/|p|`` for anti-causal poles."""
+        mod = np.abs(np.asarray(self.poles, dtype=complex))
+        return np.where(mod < 1, mod, 1 / np.maximum(mod, 1e-300))
+
+    def _poles_bounds(self) -> tuple[tuple[float, float], bool]:
+        radii = self.xi_radii
+        if isinstance(self.poles_bounds, str):
+            if self.poles_bounds != "fixed":
                 raise ValidationError(
-                    f"poles_bounds must satisfy 0 <= low < high < 1; got ({low:g}, {high:g})"
+                    f"poles_bounds must be a (low, high) pair or 'fixed'; got {self.poles_bounds!r}"
                 )
-            if radii.size and not (np.all(radii >= low) and np.all(radii <= high)):
-                raise ValidationError(
-                    f"poles_bounds ({low:g}, {high:g}) must contain the radii of the basis "
-                    f"parameters; got radii from {radii.min():g} to {radii.max():g}"
-                )
-        elif self.poles_bounds != "fixed":
-            raise ValidationError(f"poles_bounds must be a (low, high) pair or 'fixed'; got {self.poles_bounds!r}")
+            span = (float(radii.min()), float(radii.max())) if radii.size else (0.0, 0.0)
+            return span, True
+        if self.poles_bounds is None:
+            high = max(0.999, float(radii.max())) if radii.size else 0.999
+            return (0.0, high), False
+        low, high = _as_pair(self.poles_bounds, "poles_bounds")
+        if not (0.0 <= low < high < 1.0):
+            raise ValidationError(f"poles_bounds must satisfy 0 <= low < high < 1; got ({low:g}, {high:g})")
+        if radii.size and not (np.all(radii >= low) and np.all(radii <= high)):
+            raise ValidationError(
+                f"poles_bounds ({low:g}, {high:g}) must contain the radii of the basis "
+                f"parameters; got radii from {radii.min():g} to {radii.max():g}"
+            )
+        return (low, high), False
 
     def basis(self, window: LagWindow) -> NDArray[np.float64]:
         """The orthonormal basis functions on `window`, shape ``(n_theta, n_funcs)``."""
@@ -242,11 +290,8 @@ class OBF(Kernel):
 
     @property
     def hyperparameters(self) -> tuple[Hyperparameter, ...]:
-        sb, sf = _check_bounds(self.scale, self.scale_bounds, "scale", (0.0, np.inf))
-        if isinstance(self.poles_bounds, str):
-            pb, pf = (0.0, 1.0), True
-        else:
-            pb, pf = tuple(float(b) for b in self.poles_bounds), False  # type: ignore[assignment]
+        sb, sf = _check_bounds(self.scale, self.scale_bounds, "scale", "positive")
+        pb, pf = self._poles_bounds()
         return (
             Hyperparameter("scale", "positive", self.scale, sb, sf),
             Hyperparameter("poles", "poles", self.poles, pb, pf),  # type: ignore[arg-type]
@@ -273,7 +318,7 @@ class Ridge(Kernel):
     """
 
     scale: float = 1.0
-    scale_bounds: Bounds = (1e-10, 1e10)
+    scale_bounds: Bounds = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "scale", _scalar(self.scale, "scale", (0.0, np.inf)))
@@ -287,7 +332,7 @@ class Ridge(Kernel):
 
     @property
     def hyperparameters(self) -> tuple[Hyperparameter, ...]:
-        sb, sf = _check_bounds(self.scale, self.scale_bounds, "scale", (0.0, np.inf))
+        sb, sf = _check_bounds(self.scale, self.scale_bounds, "scale", "positive")
         return (Hyperparameter("scale", "positive", self.scale, sb, sf),)
 
 
@@ -328,8 +373,8 @@ class TC(_OneSided):
 
     scale: float = 1.0
     decay: float = 0.9
-    scale_bounds: Bounds = (1e-10, 1e10)
-    decay_bounds: Bounds = (1e-4, 0.9999)
+    scale_bounds: Bounds = None
+    decay_bounds: Bounds = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "scale", _scalar(self.scale, "scale", (0.0, np.inf)))
@@ -341,8 +386,8 @@ class TC(_OneSided):
 
     @property
     def hyperparameters(self) -> tuple[Hyperparameter, ...]:
-        sb, sf = _check_bounds(self.scale, self.scale_bounds, "scale", (0.0, np.inf))
-        db, df = _check_bounds(self.decay, self.decay_bounds, "decay", (0.0, 1.0))
+        sb, sf = _check_bounds(self.scale, self.scale_bounds, "scale", "positive")
+        db, df = _check_bounds(self.decay, self.decay_bounds, "decay", "unit")
         return (
             Hyperparameter("scale", "positive", self.scale, sb, sf),
             Hyperparameter("decay", "unit", self.decay, db, df),
@@ -367,9 +412,9 @@ class DC(_OneSided):
     scale: float = 1.0
     decay: float = 0.9
     corr: float = 0.5
-    scale_bounds: Bounds = (1e-10, 1e10)
-    decay_bounds: Bounds = (1e-4, 0.9999)
-    corr_bounds: Bounds = (-0.9999, 0.9999)
+    scale_bounds: Bounds = None
+    decay_bounds: Bounds = None
+    corr_bounds: Bounds = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "scale", _scalar(self.scale, "scale", (0.0, np.inf)))
@@ -384,9 +429,9 @@ class DC(_OneSided):
 
     @property
     def hyperparameters(self) -> tuple[Hyperparameter, ...]:
-        sb, sf = _check_bounds(self.scale, self.scale_bounds, "scale", (0.0, np.inf))
-        db, df = _check_bounds(self.decay, self.decay_bounds, "decay", (0.0, 1.0))
-        cb, cf = _check_bounds(self.corr, self.corr_bounds, "corr", (-1.0, 1.0))
+        sb, sf = _check_bounds(self.scale, self.scale_bounds, "scale", "positive")
+        db, df = _check_bounds(self.decay, self.decay_bounds, "decay", "unit")
+        cb, cf = _check_bounds(self.corr, self.corr_bounds, "corr", "correlation")
         return (
             Hyperparameter("scale", "positive", self.scale, sb, sf),
             Hyperparameter("decay", "unit", self.decay, db, df),
@@ -411,8 +456,8 @@ class SS(_OneSided):
 
     scale: float = 1.0
     decay: float = 0.9
-    scale_bounds: Bounds = (1e-10, 1e10)
-    decay_bounds: Bounds = (1e-4, 0.9999)
+    scale_bounds: Bounds = None
+    decay_bounds: Bounds = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "scale", _scalar(self.scale, "scale", (0.0, np.inf)))
@@ -426,8 +471,8 @@ class SS(_OneSided):
 
     @property
     def hyperparameters(self) -> tuple[Hyperparameter, ...]:
-        sb, sf = _check_bounds(self.scale, self.scale_bounds, "scale", (0.0, np.inf))
-        db, df = _check_bounds(self.decay, self.decay_bounds, "decay", (0.0, 1.0))
+        sb, sf = _check_bounds(self.scale, self.scale_bounds, "scale", "positive")
+        db, df = _check_bounds(self.decay, self.decay_bounds, "decay", "unit")
         return (
             Hyperparameter("scale", "positive", self.scale, sb, sf),
             Hyperparameter("decay", "unit", self.decay, db, df),
@@ -441,15 +486,11 @@ def _prefixed(prefix: str, kernel: Kernel) -> tuple[Hyperparameter, ...]:
     return tuple(dataclasses.replace(h, name=f"{prefix}__{h.name}") for h in kernel.hyperparameters)
 
 
-def _split_prefixed(values: dict[str, Any], prefixes: tuple[str, ...], owner: str) -> dict[str, dict[str, Any]]:
+def _split_prefixed(values: dict[str, Any], prefixes: tuple[str, ...]) -> dict[str, dict[str, Any]]:
+    """Split ``{"k1__scale": v}`` into ``{"k1": {"scale": v}}`` (names already checked)."""
     out: dict[str, dict[str, Any]] = {p: {} for p in prefixes}
     for key, value in values.items():
-        head, sep, tail = key.partition("__")
-        if not sep or head not in out:
-            raise ValidationError(
-                f"unknown hyperparameter {key!r} for {owner}; names start with "
-                + " or ".join(f"'{p}__'" for p in prefixes)
-            )
+        head, _, tail = key.partition("__")
         out[head][tail] = value
     return out
 
@@ -505,8 +546,8 @@ class TwoSided(Kernel):
     def hyperparameters(self) -> tuple[Hyperparameter, ...]:
         return _prefixed("anticausal", self.anticausal) + _prefixed("causal", self.causal)
 
-    def with_params(self, **values: Any) -> "TwoSided":
-        parts = _split_prefixed(values, ("anticausal", "causal"), "TwoSided")
+    def _replace(self, values: dict[str, Any]) -> "TwoSided":
+        parts = _split_prefixed(values, ("anticausal", "causal"))
         return TwoSided(
             causal=self.causal.with_params(**parts["causal"]),
             anticausal=self.anticausal.with_params(**parts["anticausal"]),
@@ -550,8 +591,8 @@ class Sum(Kernel):
     def hyperparameters(self) -> tuple[Hyperparameter, ...]:
         return _prefixed("k1", self.k1) + _prefixed("k2", self.k2)
 
-    def with_params(self, **values: Any) -> "Sum":
-        parts = _split_prefixed(values, ("k1", "k2"), "Sum")
+    def _replace(self, values: dict[str, Any]) -> "Sum":
+        parts = _split_prefixed(values, ("k1", "k2"))
         return Sum(self.k1.with_params(**parts["k1"]), self.k2.with_params(**parts["k2"]))
 
     @property
