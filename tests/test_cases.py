@@ -1,0 +1,73 @@
+"""Case I of the paper (section VI-A, NOTES item 1)."""
+
+import numpy as np
+import pytest
+
+from ffid import fit_fir
+from ffid.cases import (
+    CASE1_KERNEL_POLES,
+    Case1Setup,
+    case1_inverse_system,
+    case1_true_frequency_response,
+    fit_percent,
+    run_case1,
+)
+from ffid.systems import impulse_response_dtft, two_sided_impulse_response
+
+
+def _pairs(poles):
+    return sorted({(round(p.real, 3), round(abs(p.imag), 3)) for p in poles})
+
+
+def test_case1_discrete_poles_match_paper_to_3_decimals():
+    _, den = case1_inverse_system()
+    assert _pairs(np.roots(den)) == [(0.922, 0.298), (1.02, 0.158)]
+
+
+def test_case1_kernel_poles_are_doubled_damping():
+    _, den = case1_inverse_system(damping_factor=2.0)
+    assert _pairs(np.roots(den)) == _pairs(CASE1_KERNEL_POLES) == [(0.895, 0.285), (1.054, 0.153)]
+
+
+def test_case1_dtft_of_two_sided_response_matches_inverse_system():
+    num, den = case1_inverse_system()
+    n = 2000
+    h = two_sided_impulse_response(num, den, n_ac=n, n_c=n)
+    w = np.linspace(0.01, np.pi - 0.01, 256)
+    ref = case1_true_frequency_response(w)
+    got = impulse_response_dtft(h, np.arange(-n, n + 1), w)
+    assert np.max(np.abs(got - ref)) / np.max(np.abs(ref)) < 1e-9
+
+
+def test_fit_percent_closed_form():
+    truth = np.array([3.0, 4.0])
+    assert fit_percent(truth, truth) == 100.0
+    assert fit_percent(np.zeros(2), truth) == 0.0
+    assert fit_percent(truth + [0.0, 2.5], truth) == pytest.approx(50.0)
+
+
+def test_runs_are_independent_of_run_count():
+    a = run_case1(runs=3, seed=5, setup=Case1Setup(n_samples=300, n_ac=30, n_c=30))
+    b = run_case1(runs=2, seed=5, setup=Case1Setup(n_samples=300, n_ac=30, n_c=30))
+    for name in a.fit:
+        np.testing.assert_array_equal(a.fit[name][:2], b.fit[name])
+
+
+def test_case1_few_runs_regularisation_helps():
+    study = run_case1(runs=5, seed=1)
+    s = study.summary()
+    assert s["ReLS, paper OBF kernel"]["median_fit_percent"] > s["LS"]["median_fit_percent"] + 40
+    # the study's squared errors agree with a fit done by hand on the first run's data
+    first = study.examples["LS"][0]
+    assert study.sq_error["LS"][0] == pytest.approx(np.sum((first.coef - study.theta0) ** 2))
+    assert study.theta0.shape == (401,)
+
+
+@pytest.mark.slow
+def test_case1_200_runs_reproduce_the_paper():
+    study = run_case1(runs=200, seed=0)
+    s = study.summary()
+    ls = s["LS"]["median_fit_percent"]
+    rels = s["ReLS, paper OBF kernel"]["median_fit_percent"]
+    assert 22.0 <= ls <= 33.0, ls
+    assert 83.0 <= rels <= 89.0, rels
