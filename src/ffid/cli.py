@@ -42,8 +42,7 @@ class _Progress:
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     # Imported here so that `ffid --version` stays fast.
-    from ffid.cases import run_case1
-    from ffid.reporting import write_case1
+    from ffid.cases.case1 import run_case1, write_case1
 
     if args.case == "case1":
         progress = _Progress("case1", not args.quiet)

@@ -1,4 +1,4 @@
-"""Figures: impulse responses with credible bands, Bode diagrams, case-study panels.
+"""Figures: impulse responses with credible bands, Bode diagrams.
 
 Compute and plot are separate: these functions take results that were already
 computed and draw them. They use :class:`matplotlib.figure.Figure` directly
@@ -20,9 +20,6 @@ from ffid.estimation import FIRResult
 __all__ = [
     "plot_impulse_response",
     "plot_bode",
-    "plot_case1_impulse",
-    "plot_case1_bode",
-    "plot_case1_fit",
 ]
 
 #: Colours of the paper's figures: truth black, LS red, ReLS blue; more estimators after.
@@ -99,51 +96,4 @@ def plot_bode(
     ax_m.legend(fontsize=8)
     ax_m.grid(True, which="both", lw=0.3)
     ax_p.grid(True, which="both", lw=0.3)
-    return fig
-
-
-def plot_case1_impulse(study) -> Figure:  # noqa: ANN001 - Case1Study, imported lazily
-    """Analogue of the paper's Fig. 4: estimates of every kept run against the truth."""
-    names = list(study.examples)
-    fig = Figure(figsize=(8.0, 2.6 * len(names)), layout="constrained")
-    axes = np.atleast_1d(fig.subplots(len(names), 1, sharex=True, sharey=True))
-    dt = study.setup.dt
-    lags = study.setup.window.lags
-    for i, (ax, name) in enumerate(zip(axes, names)):
-        c = COLOURS[i % len(COLOURS)]
-        for j, res in enumerate(study.examples[name]):
-            ax.plot(lags * dt, res.coef, color=c, lw=0.6, alpha=0.5, label=name if j == 0 else None)
-        ax.plot(lags * dt, study.theta0, color="black", lw=1.3, label="true T^-1")
-        med = float(np.median(study.fit[name]))
-        ax.set_title(f"{name}: median fit {med:.1f} % over {study.runs} runs", fontsize=9)
-        ax.axvline(0.0, color="0.6", lw=0.6)
-        ax.set_ylabel("theta_k")
-        ax.legend(loc="upper right", fontsize=8)
-    axes[-1].set_xlabel("time k*Ts [s]  (negative: anti-causal)")
-    return fig
-
-
-def plot_case1_bode(study, true_response) -> Figure:  # noqa: ANN001
-    """Analogue of the paper's Fig. 5: ``T^{-1}`` and the first run's estimates."""
-    fs = 1.0 / study.setup.dt
-    freq = np.logspace(-2, np.log10(fs / 2), 600)
-    w = 2 * np.pi * freq / fs
-    responses = {"true T^-1": true_response(w)}
-    colors = {"true T^-1": "black"}
-    for i, (name, res) in enumerate(study.examples.items()):
-        responses[name] = res[0].frequency_response(w)
-        colors[name] = COLOURS[i % len(COLOURS)]
-    fig = plot_bode(freq, responses, colors=colors)
-    fig.suptitle("Case I: frequency response of the first Monte Carlo run", fontsize=10)
-    return fig
-
-
-def plot_case1_fit(study) -> Figure:  # noqa: ANN001
-    """Box plot of fit% per estimator over the Monte Carlo runs."""
-    fig, ax = _axes(None, (7.0, 3.2))
-    names = list(study.fit)
-    ax.boxplot([study.fit[n] for n in names], tick_labels=names, vert=True)
-    ax.set_ylabel("fit [%]")
-    ax.set_title(f"Case I: fit over {study.runs} runs (seed {study.seed})", fontsize=10)
-    ax.grid(True, axis="y", lw=0.3)
     return fig

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from ffid import fit_fir
-from ffid.cases import (
+from ffid.cases.case1 import (
     CASE1_KERNEL_POLES,
     Case1Setup,
     case1_inverse_system,

@@ -1,4 +1,4 @@
-"""The paper's case studies.
+"""Case I of the paper: identification of a non-causal fourth-order inverse system.
 
 Case I (paper section VI-A, with NOTES item 1): a fourth-order non-causal
 inverse system
@@ -23,15 +23,20 @@ so a run's data do not depend on how many runs are made or in which order.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Callable, Mapping
 
 import numpy as np
+from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
+from ffid._io import atomic_savefig, atomic_write_json, atomic_write_text
 from ffid._validation import ValidationError, as_nonneg_int
 from ffid.estimation import FIRResult, estimate
-from ffid.kernels import OBF, Kernel
+from ffid.kernels import OBF
+from ffid.plotting import COLOURS, _axes, plot_bode
 from ffid.structure import LagWindow, RegressionData
 from ffid.systems import c2d_zoh, frequency_response, two_sided_impulse_response
 
@@ -43,6 +48,11 @@ __all__ = [
     "case1_kernel",
     "fit_percent",
     "run_case1",
+    "plot_case1_impulse",
+    "plot_case1_bode",
+    "plot_case1_fit",
+    "case1_markdown",
+    "write_case1",
 ]
 
 #: The paper's Case I kernel poles, by location: {0.895 +- 0.285i} x 2 causal and
@@ -255,3 +265,98 @@ def case1_true_frequency_response(w: NDArray[np.float64], setup: Case1Setup | No
     setup = Case1Setup() if setup is None else setup
     num, den = case1_inverse_system(dt=setup.dt)
     return frequency_response(num, den, w)
+
+
+# -------------------------------------------------------------- figures and files
+
+
+def plot_case1_impulse(study: Case1Study) -> Figure:
+    """Analogue of the paper's Fig. 4: estimates of every kept run against the truth."""
+    names = list(study.examples)
+    fig = Figure(figsize=(8.0, 2.6 * len(names)), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(len(names), 1, sharex=True, sharey=True))
+    dt = study.setup.dt
+    lags = study.setup.window.lags
+    for i, (ax, name) in enumerate(zip(axes, names)):
+        c = COLOURS[i % len(COLOURS)]
+        for j, res in enumerate(study.examples[name]):
+            ax.plot(lags * dt, res.coef, color=c, lw=0.6, alpha=0.5, label=name if j == 0 else None)
+        ax.plot(lags * dt, study.theta0, color="black", lw=1.3, label="true T^-1")
+        med = float(np.median(study.fit[name]))
+        ax.set_title(f"{name}: median fit {med:.1f} % over {study.runs} runs", fontsize=9)
+        ax.axvline(0.0, color="0.6", lw=0.6)
+        ax.set_ylabel("theta_k")
+        ax.legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("time k*Ts [s]  (negative: anti-causal)")
+    return fig
+
+
+def plot_case1_bode(study: Case1Study) -> Figure:
+    """Analogue of the paper's Fig. 5: ``T^{-1}`` and the first run's estimates."""
+    fs = 1.0 / study.setup.dt
+    freq = np.logspace(-2, np.log10(fs / 2), 600)
+    w = 2 * np.pi * freq / fs
+    responses = {"true T^-1": case1_true_frequency_response(w, study.setup)}
+    colors = {"true T^-1": "black"}
+    for i, (name, res) in enumerate(study.examples.items()):
+        responses[name] = res[0].frequency_response(w)
+        colors[name] = COLOURS[i % len(COLOURS)]
+    fig = plot_bode(freq, responses, colors=colors)
+    fig.suptitle("Case I: frequency response of the first Monte Carlo run", fontsize=10)
+    return fig
+
+
+def plot_case1_fit(study: Case1Study) -> Figure:
+    """Box plot of fit% per estimator over the Monte Carlo runs."""
+    fig, ax = _axes(None, (7.0, 3.2))
+    names = list(study.fit)
+    ax.boxplot([study.fit[n] for n in names], tick_labels=names, vert=True)
+    ax.set_ylabel("fit [%]")
+    ax.set_title(f"Case I: fit over {study.runs} runs (seed {study.seed})", fontsize=10)
+    ax.grid(True, axis="y", lw=0.3)
+    return fig
+
+
+def case1_markdown(study: Case1Study) -> str:
+    """The Case I results table in Markdown."""
+    s = study.setup
+    lines = [
+        "# Case I: non-causal fourth-order inverse system (paper section VI-A)",
+        "",
+        f"Ts = {s.dt} s, N = {s.n_samples}, n_ac = {s.n_ac}, n_c = {s.n_c}, "
+        f"sigma^2 = {s.noise_variance}, sigma_y^2 = {s.input_variance}; "
+        f"{study.runs} Monte Carlo runs, seed {study.seed} (run i uses default_rng([seed, i])).",
+        "",
+        "Squared error = ||theta_hat - theta0||_2^2 and "
+        "fit% = 100 (1 - ||theta_hat - theta0||_2 / ||theta0||_2), theta0 the true response on the window.",
+        "",
+        "| estimator | mean sq. error | median sq. error | mean fit % | median fit % |",
+        "|---|---:|---:|---:|---:|",
+    ]
+    for name, row in study.summary().items():
+        lines.append(
+            f"| {name} | {row['mean_sq_error']:.4g} | {row['median_sq_error']:.4g} | "
+            f"{row['mean_fit_percent']:.2f} | {row['median_fit_percent']:.2f} |"
+        )
+    lines.append("")
+    return "\n".join(lines)
+
+
+def write_case1(study: Case1Study, out: str | os.PathLike[str]) -> list[Path]:
+    """Write Figures 4 and 5 analogues, a fit box plot, and the results table.
+
+    Returns the paths written: ``fig4_impulse.png``, ``fig5_bode.png``,
+    ``fit_boxplot.png``, ``results.md``, ``results.json`` in `out`.
+    """
+    out = Path(out)
+    written = [
+        atomic_savefig(plot_case1_impulse(study), out / "fig4_impulse.png"),
+        atomic_savefig(
+            plot_case1_bode(study),
+            out / "fig5_bode.png",
+        ),
+        atomic_savefig(plot_case1_fit(study), out / "fit_boxplot.png"),
+        atomic_write_text(out / "results.md", case1_markdown(study)),
+        atomic_write_json(out / "results.json", study.to_dict()),
+    ]
+    return written
