@@ -18,14 +18,8 @@ The public API:
 
 from ffid._validation import ValidationError
 from ffid._version import __version__
-from ffid.estimation import (
-    FIRResult,
-    KernelFIR,
-    NumericalWarning,
-    estimate,
-    fit_fir,
-    log_marginal_likelihood,
-)
+from ffid.estimation import FIRResult, KernelFIR, NumericalWarning, estimate, fit_fir
+from ffid.evidence import gcv, log_marginal_likelihood
 from ffid.kernels import DC, OBF, SS, TC, Kernel, Ridge, Sum, TwoSided
 from ffid.structure import LagWindow, RegressionData, regressor
 
@@ -36,6 +30,7 @@ __all__ = [
     "fit_fir",
     "estimate",
     "log_marginal_likelihood",
+    "gcv",
     "FIRResult",
     "KernelFIR",
     "Kernel",

@@ -24,6 +24,7 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from ffid._validation import ValidationError, as_choice, as_positive_float
+from ffid.evidence import factored_solve
 from ffid.kernels import Kernel
 from ffid.structure import EDGES, LagWindow, RegressionData, regressor
 
@@ -33,7 +34,6 @@ __all__ = [
     "NumericalWarning",
     "estimate",
     "fit_fir",
-    "log_marginal_likelihood",
 ]
 
 
@@ -90,55 +90,6 @@ def _estimated_noise_variance(data: RegressionData) -> float:
             "give noise_variance as a positive number"
         )
     return value
-
-
-@dataclass(frozen=True)
-class _Factored:
-    """Factored ReLS solve for one (kernel factor, noise variance)."""
-
-    coef: NDArray[np.float64]
-    cov: NDArray[np.float64]
-    log_ml: float
-
-
-def _rels(data: RegressionData, factor: NDArray[np.float64], noise_variance: float) -> _Factored:
-    """ReLS in factored form (NOTES item 6).
-
-    With ``D = L L^T`` and ``theta = L beta``, eq. (4) becomes
-    ``min ||Q^T y - R_phi L beta||^2 + sigma^2 ||beta||^2``, solved by one QR
-    of ``[[R_phi L, Q^T y], [sigma I, 0]]``. The same factor gives the
-    posterior covariance ``sigma^2 (L Rb^{-1})(L Rb^{-1})^T`` and the log
-    marginal likelihood through the determinant lemma and Woodbury identity:
-
-    ``log det(Phi D Phi^T + s I_N) = (N - r) log s + 2 sum log |diag Rb|``,
-    ``y^T (Phi D Phi^T + s I_N)^{-1} y = (rss_LS + rho^2) / s``,
-
-    where ``rho`` is the last diagonal entry of the augmented factor.
-    """
-    n, rank = factor.shape
-    s = noise_variance
-    n_rows = data.n_samples
-    if rank == 0:
-        quad = data.yty / s
-        log_ml = -0.5 * (quad + n_rows * np.log(2 * np.pi * s))
-        return _Factored(np.zeros(n), np.zeros((n, n)), float(log_ml))
-    a = data.R_phi @ factor
-    aug = np.zeros((n + rank, rank + 1))
-    aug[:n, :rank] = a
-    aug[:n, rank] = data.r_proj
-    aug[n:, :rank] = np.sqrt(s) * np.eye(rank)
-    r_aug = scipy.linalg.qr(aug, mode="r", overwrite_a=True, check_finite=False)[0]
-    rb = r_aug[:rank, :rank]
-    qb = r_aug[:rank, rank]
-    rho2 = r_aug[rank, rank] ** 2 if r_aug.shape[0] > rank else 0.0
-    beta = scipy.linalg.solve_triangular(rb, qb, check_finite=False)
-    coef = factor @ beta
-    w = scipy.linalg.solve_triangular(rb, factor.T, trans="T", check_finite=False)
-    cov = s * (w.T @ w)
-    logdet = (n_rows - rank) * np.log(s) + 2.0 * np.sum(np.log(np.abs(np.diag(rb))))
-    quad = (data.rss_ls + rho2) / s
-    log_ml = -0.5 * (quad + logdet + n_rows * np.log(2 * np.pi))
-    return _Factored(coef, cov, float(log_ml))
 
 
 def _resolve_noise_variance(data: RegressionData, noise_variance: Any) -> tuple[float, str]:
@@ -304,27 +255,10 @@ def estimate(
         coef = _ls_solution(data)
         return FIRResult(coef=_frozen(coef), cov=None, noise_variance=s, noise_variance_method=how,
                          kernel=None, log_marginal_likelihood=None, **common)  # type: ignore[arg-type]
-    sol = _rels(data, kernel.factor(data.window), s)
-    return FIRResult(coef=_frozen(sol.coef), cov=_frozen(sol.cov), noise_variance=s,
+    sol = factored_solve(data, kernel.factor(data.window), s)
+    return FIRResult(coef=_frozen(sol.coef), cov=_frozen(sol.covariance()), noise_variance=s,
                      noise_variance_method=how, kernel=kernel,
                      log_marginal_likelihood=sol.log_ml, **common)  # type: ignore[arg-type]
-
-
-def log_marginal_likelihood(
-    data: RegressionData,
-    kernel: Kernel,
-    noise_variance: float,
-) -> float:
-    """``log N(y; 0, Phi D Phi^T + sigma^2 I_N)`` from the compressed data.
-
-    Costs ``O(n_theta^2 r)`` for a kernel factor of rank ``r``, independent of
-    the number of samples.
-    """
-    kernel = _check_kernel(kernel)
-    if kernel is None:
-        raise TypeError("kernel must be a ffid.kernels.Kernel; got None")
-    s = as_positive_float(noise_variance, "noise_variance")
-    return _rels(data, kernel.factor(data.window), s).log_ml
 
 
 def fit_fir(

@@ -156,6 +156,14 @@ class Kernel(ABC):
         """
         return _eig_factor(self.matrix(window))
 
+    def matrix_gradient(self, window: LagWindow) -> dict[str, NDArray[np.float64]]:
+        """Derivatives ``dD/dh`` of the matrix by scalar hyperparameter ``h`` (natural units).
+
+        Hyperparameters of kind ``"poles"`` are not included; a tuner
+        differentiates those numerically through the basis functions.
+        """
+        raise NotImplementedError(f"{self.name} has no analytic matrix gradient")
+
     @property
     @abstractmethod
     def hyperparameters(self) -> tuple[Hyperparameter, ...]:
@@ -288,6 +296,10 @@ class OBF(Kernel):
     def factor(self, window: LagWindow) -> NDArray[np.float64]:
         return np.sqrt(self.scale) * self.basis(window)
 
+    def matrix_gradient(self, window: LagWindow) -> dict[str, NDArray[np.float64]]:
+        psi = self.basis(window)
+        return {"scale": psi @ psi.T}
+
     @property
     def hyperparameters(self) -> tuple[Hyperparameter, ...]:
         sb, sf = _check_bounds(self.scale, self.scale_bounds, "scale", "positive")
@@ -330,6 +342,9 @@ class Ridge(Kernel):
     def factor(self, window: LagWindow) -> NDArray[np.float64]:
         return np.sqrt(self.scale) * np.eye(window.n_theta)
 
+    def matrix_gradient(self, window: LagWindow) -> dict[str, NDArray[np.float64]]:
+        return {"scale": np.eye(window.n_theta)}
+
     @property
     def hyperparameters(self) -> tuple[Hyperparameter, ...]:
         sb, sf = _check_bounds(self.scale, self.scale_bounds, "scale", "positive")
@@ -347,11 +362,24 @@ class _OneSided(Kernel):
     def block(self, m: NDArray[np.float64]) -> NDArray[np.float64]:
         """Kernel matrix on the positive indices `m` (1-D)."""
 
+    @abstractmethod
+    def block_gradient(self, m: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
+        """Derivatives of :meth:`block` by each hyperparameter."""
+
+    def block_factor(self, m: NDArray[np.float64]) -> NDArray[np.float64]:
+        """A factor ``L`` with ``L L^T = block(m)`` (eigendecomposition unless overridden)."""
+        return _eig_factor(self.block(m))
+
     def matrix(self, window: LagWindow) -> NDArray[np.float64]:
         return TwoSided(self, self).matrix(window)
 
     def factor(self, window: LagWindow) -> NDArray[np.float64]:
         return TwoSided(self, self).factor(window)
+
+    def matrix_gradient(self, window: LagWindow) -> dict[str, NDArray[np.float64]]:
+        both = TwoSided(self, self).matrix_gradient(window)
+        names = [h.name for h in self.hyperparameters]
+        return {n: both[f"anticausal__{n}"] + both[f"causal__{n}"] for n in names}
 
 
 def _max(m: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -383,6 +411,30 @@ class TC(_OneSided):
 
     def block(self, m: NDArray[np.float64]) -> NDArray[np.float64]:
         return self.scale * self.decay ** _max(m)
+
+    def block_gradient(self, m: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
+        mx = _max(m)
+        return {"scale": self.decay**mx, "decay": self.scale * mx * self.decay ** (mx - 1.0)}
+
+    def block_factor(self, m: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Closed-form factor, no eigendecomposition.
+
+        With the indices sorted increasingly, ``decay^max(m_i, m_j) =
+        sum_{k >= max(i, j)} w_k`` where ``w_k = decay^m_k - decay^m_{k+1}``
+        (and ``w_last = decay^m_last``), so ``L[i, k] = [k >= i] sqrt(scale w_k)``.
+        """
+        if m.size == 0:
+            return np.zeros((0, 0))
+        order = np.argsort(m, kind="stable")
+        pw = self.decay ** m[order]
+        w = np.append(pw[:-1] - pw[1:], pw[-1])
+        w = np.clip(w, 0.0, None)
+        keep = w > FACTOR_RTOL * w.max()  # columns without prior variance, as in _eig_factor
+        upper = np.triu(np.ones((m.size, m.size)))[:, keep]
+        factor_sorted = upper * np.sqrt(self.scale * w[keep])
+        out = np.empty_like(factor_sorted)
+        out[order] = factor_sorted
+        return out
 
     @property
     def hyperparameters(self) -> tuple[Hyperparameter, ...]:
@@ -427,6 +479,18 @@ class DC(_OneSided):
         dist = np.abs(np.subtract.outer(m, m))
         return self.scale * np.outer(half, half) * self.corr**dist
 
+    def block_gradient(self, m: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
+        half = np.sqrt(self.decay) ** m
+        dist = np.abs(np.subtract.outer(m, m))
+        base = np.outer(half, half)
+        d = base * self.corr**dist
+        dcorr = base * dist * np.where(dist > 0, self.corr ** np.maximum(dist - 1.0, 0.0), 0.0)
+        return {
+            "scale": d,
+            "decay": self.scale * d * np.add.outer(m, m) / (2.0 * self.decay),
+            "corr": self.scale * dcorr,
+        }
+
     @property
     def hyperparameters(self) -> tuple[Hyperparameter, ...]:
         sb, sf = _check_bounds(self.scale, self.scale_bounds, "scale", "positive")
@@ -468,6 +532,16 @@ class SS(_OneSided):
         mx = _max(m)
         s = np.add.outer(m, m)
         return self.scale * (self.decay ** (s + mx) / 2.0 - self.decay ** (3.0 * mx) / 6.0)
+
+    def block_gradient(self, m: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
+        mx = _max(m)
+        e1 = np.add.outer(m, m) + mx
+        e2 = 3.0 * mx
+        lam = self.decay
+        return {
+            "scale": lam**e1 / 2.0 - lam**e2 / 6.0,
+            "decay": self.scale * (e1 * lam ** (e1 - 1.0) / 2.0 - e2 * lam ** (e2 - 1.0) / 6.0),
+        }
 
     @property
     def hyperparameters(self) -> tuple[Hyperparameter, ...]:
@@ -521,9 +595,20 @@ class TwoSided(Kernel):
                 )
 
     def _blocks(self, window: LagWindow) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        m_ac = (1 - window.lags[window.anticausal]).astype(float)
-        m_c = window.lags[window.causal].astype(float)
+        m_ac, m_c = self._indices(window)
         return self.anticausal.block(m_ac), self.causal.block(m_c)  # type: ignore[attr-defined]
+
+    def matrix_gradient(self, window: LagWindow) -> dict[str, NDArray[np.float64]]:
+        m_ac, m_c = self._indices(window)
+        n = m_ac.size
+        out = {}
+        for prefix, part, m, sl in (("anticausal", self.anticausal, m_ac, slice(0, n)),
+                                    ("causal", self.causal, m_c, slice(n, None))):
+            for name, g in part.block_gradient(m).items():  # type: ignore[attr-defined]
+                full = np.zeros((window.n_theta, window.n_theta))
+                full[sl, sl] = g
+                out[f"{prefix}__{name}"] = full
+        return out
 
     def matrix(self, window: LagWindow) -> NDArray[np.float64]:
         d = np.zeros((window.n_theta, window.n_theta))
@@ -533,10 +618,13 @@ class TwoSided(Kernel):
         d[n:, n:] = c
         return d
 
+    def _indices(self, window: LagWindow) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        return (1 - window.lags[window.anticausal]).astype(float), window.lags[window.causal].astype(float)
+
     def factor(self, window: LagWindow) -> NDArray[np.float64]:
-        ac, c = self._blocks(window)
-        blocks = [_eig_factor(ac), _eig_factor(c)]
-        n = ac.shape[0]
+        m_ac, m_c = self._indices(window)
+        blocks = [self.anticausal.block_factor(m_ac), self.causal.block_factor(m_c)]  # type: ignore[attr-defined]
+        n = m_ac.size
         out = np.zeros((window.n_theta, blocks[0].shape[1] + blocks[1].shape[1]))
         out[:n, : blocks[0].shape[1]] = blocks[0]
         out[n:, blocks[0].shape[1] :] = blocks[1]
@@ -586,6 +674,13 @@ class Sum(Kernel):
 
     def factor(self, window: LagWindow) -> NDArray[np.float64]:
         return np.hstack([self.k1.factor(window), self.k2.factor(window)])
+
+    def matrix_gradient(self, window: LagWindow) -> dict[str, NDArray[np.float64]]:
+        out = {}
+        for prefix, part in (("k1", self.k1), ("k2", self.k2)):
+            for name, g in part.matrix_gradient(window).items():
+                out[f"{prefix}__{name}"] = g
+        return out
 
     @property
     def hyperparameters(self) -> tuple[Hyperparameter, ...]:

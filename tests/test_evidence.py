@@ -1,0 +1,110 @@
+"""Marginal likelihood gradient and GCV against independent computations."""
+
+import numpy as np
+import pytest
+import scipy.stats
+
+import ffid
+from ffid import DC, OBF, SS, TC, LagWindow, RegressionData, Ridge, TwoSided, regressor
+from ffid.evidence import factored_solve
+
+KERNELS = {
+    "tc": TC(scale=2.0, decay=0.7),
+    "dc": DC(scale=1.5, decay=0.8, corr=0.3),
+    "dc-neg": DC(scale=1.5, decay=0.8, corr=-0.4),
+    "ss": SS(scale=3.0, decay=0.75),
+    "two-sided": TwoSided(causal=TC(1.0, 0.6), anticausal=DC(0.5, 0.7, -0.2)),
+    "obf": OBF([0.6 + 0.3j, 0.6 - 0.3j, 1.5, 0.4], n_inf=2, scale=0.8),
+    "sum": OBF([0.5], n_inf=1, scale=1.0) + TC(0.3, 0.5),
+    "ridge": Ridge(0.4),
+}
+
+
+def _data(seed, n=120, n_ac=5, n_c=7):
+    rng = np.random.default_rng(seed)
+    u = rng.standard_normal(n)
+    w = LagWindow(n_ac, n_c)
+    theta0 = rng.standard_normal(w.n_theta) * 0.7 ** np.abs(w.lags)
+    y = regressor(u, w) @ theta0 + 0.3 * rng.standard_normal(n)
+    return RegressionData.from_signals(u, y, w), u, y, w
+
+
+@pytest.mark.parametrize("name", sorted(KERNELS))
+def test_gradient_matches_central_differences(name):
+    data, *_ = _data(1)
+    kernel = KERNELS[name]
+    s = 0.09
+    value, grad = ffid.log_marginal_likelihood(data, kernel, s, gradient=True)
+    assert value == pytest.approx(ffid.log_marginal_likelihood(data, kernel, s), rel=1e-14)
+    params = kernel.get_params()
+    scalar = [h.name for h in kernel.hyperparameters if h.kind != "poles"]
+    assert set(grad) == set(scalar) | {"noise_variance"}
+    for hp in scalar:
+        h = 1e-6 * abs(params[hp])
+        up = ffid.log_marginal_likelihood(data, kernel.with_params(**{hp: params[hp] + h}), s)
+        down = ffid.log_marginal_likelihood(data, kernel.with_params(**{hp: params[hp] - h}), s)
+        fd = (up - down) / (2 * h)
+        assert grad[hp] == pytest.approx(fd, rel=1e-5, abs=1e-6), hp
+    h = 1e-6 * s
+    fd = (ffid.log_marginal_likelihood(data, kernel, s + h) - ffid.log_marginal_likelihood(data, kernel, s - h)) / (2 * h)
+    assert grad["noise_variance"] == pytest.approx(fd, rel=1e-5, abs=1e-6)
+
+
+@pytest.mark.parametrize("name", ["tc", "obf", "two-sided"])
+def test_gradient_against_direct_gaussian(name):
+    """d/dh log N(y; 0, Sigma) = 1/2 tr((a a^T - Sigma^-1) dSigma) computed with N x N matrices."""
+    data, u, y, w = _data(2, n=80)
+    kernel = KERNELS[name]
+    s = 0.2
+    phi = regressor(u, w)
+    sigma = phi @ kernel.matrix(w) @ phi.T + s * np.eye(len(y))
+    inv = np.linalg.inv(sigma)
+    a = inv @ y
+    _, grad = ffid.log_marginal_likelihood(data, kernel, s, gradient=True)
+    for hp, dd in kernel.matrix_gradient(w).items():
+        ds = phi @ dd @ phi.T
+        direct = 0.5 * (a @ ds @ a - np.trace(inv @ ds))
+        assert grad[hp] == pytest.approx(direct, rel=1e-8, abs=1e-10)
+    direct_s = 0.5 * (a @ a - np.trace(inv))
+    assert grad["noise_variance"] == pytest.approx(direct_s, rel=1e-8)
+    ref = scipy.stats.multivariate_normal(np.zeros(len(y)), sigma).logpdf(y)
+    assert ffid.log_marginal_likelihood(data, kernel, s) == pytest.approx(ref, rel=1e-10)
+
+
+@pytest.mark.parametrize("name", ["tc", "obf", "ss", "sum"])
+def test_gcv_matches_explicit_hat_matrix(name):
+    data, u, y, w = _data(3, n=70)
+    kernel = KERNELS[name]
+    s = 0.15
+    phi = regressor(u, w)
+    d = kernel.matrix(w)
+    # hat matrix of ReLS: H = Phi D Phi^T (Phi D Phi^T + s I)^-1
+    k = phi @ d @ phi.T
+    hat = k @ np.linalg.inv(k + s * np.eye(len(y)))
+    resid = y - hat @ y
+    n = len(y)
+    ref = n * (resid @ resid) / (n - np.trace(hat)) ** 2
+    assert ffid.gcv(data, kernel, s) == pytest.approx(ref, rel=1e-9)
+    sol = factored_solve(data, kernel.factor(w), s)
+    assert sol.dof() == pytest.approx(np.trace(hat), rel=1e-9)
+
+
+def test_gradient_terms_against_dense_forms():
+    data, u, y, w = _data(4, n=60)
+    kernel = KERNELS["two-sided"]
+    s = 0.3
+    phi = regressor(u, w)
+    inv = np.linalg.inv(phi @ kernel.matrix(w) @ phi.T + s * np.eye(len(y)))
+    m, big = factored_solve(data, kernel.factor(w), s).gradient_terms()
+    np.testing.assert_allclose(m, phi.T @ inv @ y, rtol=1e-9, atol=1e-11)
+    np.testing.assert_allclose(big, phi.T @ inv @ phi, rtol=1e-9, atol=1e-10)
+
+
+def test_bad_arguments():
+    data, *_ = _data(5)
+    with pytest.raises(TypeError, match="kernel must be a ffid.kernels.Kernel; got NoneType"):
+        ffid.log_marginal_likelihood(data, None, 0.1)
+    with pytest.raises(ffid.ValidationError, match="noise_variance must be a positive finite number; got 0"):
+        ffid.log_marginal_likelihood(data, TC(), 0.0)
+    with pytest.raises(ffid.ValidationError, match="noise_variance must be a positive finite number"):
+        ffid.gcv(data, TC(), -1.0)
