@@ -5,8 +5,10 @@ import pytest
 
 from ffid import fit_fir
 from ffid.cases.case1 import (
+    CASE1_ESTIMATORS,
     CASE1_KERNEL_POLES,
     Case1Setup,
+    default_case1_estimators,
     case1_inverse_system,
     case1_true_frequency_response,
     fit_percent,
@@ -47,14 +49,16 @@ def test_fit_percent_closed_form():
 
 
 def test_runs_are_independent_of_run_count():
-    a = run_case1(runs=3, seed=5, setup=Case1Setup(n_samples=300, n_ac=30, n_c=30))
-    b = run_case1(runs=2, seed=5, setup=Case1Setup(n_samples=300, n_ac=30, n_c=30))
+    small = Case1Setup(n_samples=300, n_ac=30, n_c=30)
+    a = run_case1(runs=3, seed=5, setup=small)
+    b = run_case1(runs=2, seed=5, setup=small)
+    assert list(a.fit) == list(CASE1_ESTIMATORS)
     for name in a.fit:
         np.testing.assert_array_equal(a.fit[name][:2], b.fit[name])
 
 
 def test_case1_few_runs_regularisation_helps():
-    study = run_case1(runs=5, seed=1)
+    study = run_case1(runs=5, seed=1, estimators=default_case1_estimators(tuned=False))
     s = study.summary()
     assert s["ReLS, paper OBF kernel"]["median_fit_percent"] > s["LS"]["median_fit_percent"] + 40
     # the study's squared errors agree with a fit done by hand on the first run's data

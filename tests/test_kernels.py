@@ -387,10 +387,13 @@ LONG = LagWindow(40, 60)
 def test_obf_matrix_is_scaled_gram_of_basis(name: str, window: LagWindow) -> None:
     k = KERNELS[name]
     assert isinstance(k, OBF)
-    psi = orthonormal_basis(k.poles, n_ac=window.n_ac, n_c=window.n_c, n_inf=k.n_inf)
+    # the kernel uses the (faster) Kautz construction; D is the same for the state-space one
+    psi = orthonormal_basis(k.poles, n_ac=window.n_ac, n_c=window.n_c, n_inf=k.n_inf, method="kautz")
     want = k.scale * psi @ psi.T
     np.testing.assert_allclose(k.matrix(window), want, rtol=0, atol=1e-14 * np.abs(want).max())
     np.testing.assert_allclose(k.factor(window), np.sqrt(k.scale) * psi, rtol=1e-15, atol=0)
+    ss = orthonormal_basis(k.poles, n_ac=window.n_ac, n_c=window.n_c, n_inf=k.n_inf, method="statespace")
+    np.testing.assert_allclose(k.matrix(window), k.scale * ss @ ss.T, rtol=0, atol=1e-12 * np.abs(want).max())
 
 
 @pytest.mark.parametrize(

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
-from typing import Any, Literal, Sequence
+from typing import TYPE_CHECKING, Any, Literal, Sequence
 
 import numpy as np
 import scipy.linalg
@@ -27,6 +27,9 @@ from ffid._validation import ValidationError, as_choice, as_positive_float
 from ffid.evidence import factored_solve
 from ffid.kernels import Kernel
 from ffid.structure import EDGES, LagWindow, RegressionData, regressor
+
+if TYPE_CHECKING:
+    from ffid.tuning import TuningResult
 
 __all__ = [
     "FIRResult",
@@ -139,6 +142,8 @@ class FIRResult:
         Number of regression rows (all records).
     n_records : int
     edges : {"zero", "valid"}
+    tuning : TuningResult or None
+        How the hyperparameters were tuned (``tune="ml"`` or ``"gcv"``).
     """
 
     lags: NDArray[np.int64]
@@ -151,6 +156,7 @@ class FIRResult:
     n_samples: int
     n_records: int
     edges: str
+    tuning: "TuningResult | None" = None
 
     @property
     def window(self) -> LagWindow:
@@ -216,6 +222,7 @@ class FIRResult:
             "n_samples": self.n_samples,
             "n_records": self.n_records,
             "edges": self.edges,
+            "tuning": None if self.tuning is None else self.tuning.to_dict(),
         }
 
 
@@ -223,7 +230,10 @@ def estimate(
     data: RegressionData,
     *,
     kernel: Kernel | None = None,
-    noise_variance: float | Literal["estimate"] = "estimate",
+    noise_variance: float | Literal["estimate", "tune"] = "estimate",
+    tune: Literal["ml", "gcv"] | None = None,
+    n_restarts: int = 0,
+    rng: np.random.Generator | int | None = None,
 ) -> FIRResult:
     """Estimate the coefficients from regression data.
 
@@ -233,9 +243,17 @@ def estimate(
     kernel : Kernel or None
         None gives least squares (eq. 3); a kernel gives ReLS (eq. 4-5), the
         posterior mean under ``theta ~ N(0, D)``.
-    noise_variance : float or "estimate"
+    noise_variance : float, "estimate" or "tune"
         ``sigma^2`` of eq. (4). ``"estimate"``: ``rss_LS / (N - n_theta)``
-        from the least-squares residuals (the field's default).
+        from the least-squares residuals (the field's default). ``"tune"``:
+        tuned jointly with the kernel (``tune="ml"`` only).
+    tune : {"ml", "gcv"} or None
+        Tune the kernel's free hyperparameters first, by marginal likelihood
+        (empirical Bayes) or GCV (:func:`ffid.tuning.tune_kernel`).
+    n_restarts : int
+        Extra random starts for tuning.
+    rng : numpy.random.Generator, int or None
+        Seed for the restarts.
 
     Returns
     -------
@@ -250,6 +268,21 @@ def estimate(
         n_records=data.n_records,
         edges=data.edges,
     )
+    if tune is not None:
+        from ffid.tuning import tune_kernel
+
+        tune = as_choice(tune, "tune", ("ml", "gcv"))  # type: ignore[assignment]
+        if kernel is None:
+            raise ValidationError(f"tune={tune!r} needs a kernel; got kernel=None (least squares has no hyperparameters)")
+        tuning = tune_kernel(data, kernel, method=tune, noise_variance=noise_variance,  # type: ignore[arg-type]
+                             n_restarts=n_restarts, rng=rng)
+        sol = factored_solve(data, tuning.kernel.factor(data.window), tuning.noise_variance)
+        return FIRResult(coef=_frozen(sol.coef), cov=_frozen(sol.covariance()),
+                         noise_variance=tuning.noise_variance,
+                         noise_variance_method=tuning.noise_variance_method, kernel=tuning.kernel,
+                         log_marginal_likelihood=sol.log_ml, tuning=tuning, **common)  # type: ignore[arg-type]
+    if noise_variance == "tune":
+        raise ValidationError("noise_variance='tune' needs tune='ml'; got tune=None")
     s, how = _resolve_noise_variance(data, noise_variance)
     if kernel is None:
         coef = _ls_solution(data)
@@ -268,8 +301,11 @@ def fit_fir(
     n_ac: int,
     n_c: int,
     kernel: Kernel | None = None,
-    noise_variance: float | Literal["estimate"] = "estimate",
+    noise_variance: float | Literal["estimate", "tune"] = "estimate",
     edges: Literal["zero", "valid"] = "zero",
+    tune: Literal["ml", "gcv"] | None = None,
+    n_restarts: int = 0,
+    rng: np.random.Generator | int | None = None,
 ) -> FIRResult:
     """Estimate a non-causal FIR model ``y = F(q) u + v`` on lags ``-n_ac..n_c``.
 
@@ -284,11 +320,20 @@ def fit_fir(
         Anti-causal (preview) and strictly causal lags.
     kernel : Kernel or None
         None: least squares (eq. 3). A kernel: ReLS (eq. 4-5).
-    noise_variance : float or "estimate"
-        ``sigma^2``; ``"estimate"`` uses the least-squares residuals.
+    noise_variance : float, "estimate" or "tune"
+        ``sigma^2``; ``"estimate"`` uses the least-squares residuals;
+        ``"tune"`` tunes it with the kernel (``tune="ml"``).
     edges : {"zero", "valid"}
         Samples outside a record are zero, or the rows that need them are
         dropped (NOTES item 9).
+    tune : {"ml", "gcv"} or None
+        Tune the kernel's free hyperparameters by marginal likelihood or GCV
+        (see :func:`ffid.tuning.tune_kernel`); the result's ``kernel`` is the
+        tuned one and ``tuning`` records every start.
+    n_restarts : int
+        Extra random starts for tuning.
+    rng : numpy.random.Generator, int or None
+        Seed for the restarts.
 
     Returns
     -------
@@ -307,7 +352,8 @@ def fit_fir(
     """
     window = LagWindow(n_ac, n_c)
     data = RegressionData.from_signals(u, y, window, edges=edges)
-    return estimate(data, kernel=kernel, noise_variance=noise_variance)
+    return estimate(data, kernel=kernel, noise_variance=noise_variance, tune=tune,
+                    n_restarts=n_restarts, rng=rng)
 
 
 class KernelFIR:
@@ -320,8 +366,11 @@ class KernelFIR:
     ----------
     n_ac, n_c : int
     kernel : Kernel or None
-    noise_variance : float or "estimate"
+    noise_variance : float, "estimate" or "tune"
     edges : {"zero", "valid"}
+    tune : {"ml", "gcv"} or None
+    n_restarts : int
+    rng : numpy.random.Generator, int or None
 
     Attributes
     ----------
@@ -329,7 +378,7 @@ class KernelFIR:
     coef_, lags_, cov_, noise_variance_, kernel_ : as in :class:`FIRResult`
     """
 
-    _param_names = ("n_ac", "n_c", "kernel", "noise_variance", "edges")
+    _param_names = ("n_ac", "n_c", "kernel", "noise_variance", "edges", "tune", "n_restarts", "rng")
 
     def __init__(
         self,
@@ -337,14 +386,20 @@ class KernelFIR:
         n_ac: int,
         n_c: int,
         kernel: Kernel | None = None,
-        noise_variance: float | Literal["estimate"] = "estimate",
+        noise_variance: float | Literal["estimate", "tune"] = "estimate",
         edges: Literal["zero", "valid"] = "zero",
+        tune: Literal["ml", "gcv"] | None = None,
+        n_restarts: int = 0,
+        rng: np.random.Generator | int | None = None,
     ) -> None:
         self.n_ac = n_ac
         self.n_c = n_c
         self.kernel = kernel
         self.noise_variance = noise_variance
         self.edges = edges
+        self.tune = tune
+        self.n_restarts = n_restarts
+        self.rng = rng
 
     def get_params(self, deep: bool = True) -> dict[str, Any]:
         return {name: getattr(self, name) for name in self._param_names}

@@ -38,7 +38,7 @@ from ffid._validation import as_positive_float
 from ffid.kernels import Kernel
 from ffid.structure import RegressionData
 
-__all__ = ["log_marginal_likelihood", "gcv", "FactoredSolve", "factored_solve"]
+__all__ = ["log_marginal_likelihood", "gcv", "FactoredSolve", "factored_solve", "kernel_gradient", "factor_gradient", "noise_gradient"]
 
 
 @dataclass(frozen=True)
@@ -99,16 +99,32 @@ class FactoredSolve:
         """Degrees of freedom ``tr(Phi (Phi^T Phi + s D^+)^{-1} Phi^T) = r - s tr(P^{-1})``."""
         return self.rank - self.noise_variance * self.trace_p_inv()
 
+    def m_vector(self) -> NDArray[np.float64]:
+        """``m = Phi^T Sigma^{-1} y = Phi^T e / s`` with ``e`` the ReLS residual."""
+        return self.data.R_phi.T @ self.residual_in_column_space() / self.noise_variance
+
+    def m_times_factor(self) -> NDArray[np.float64]:
+        """``M L`` with ``M = Phi^T Sigma^{-1} Phi``, in ``O(n_theta^2 r)`` (no ``M`` formed).
+
+        ``M L = R^T (A - Q1 (Q1^T A)) / s`` with ``A = R_phi L`` and ``Q1 = A Rb^{-1}``.
+        """
+        r = self.data.R_phi
+        a = r @ self.factor
+        if self.rank == 0:
+            return r.T @ a / self.noise_variance
+        q1 = scipy.linalg.solve_triangular(self.rb, a.T, trans="T", check_finite=False).T
+        return r.T @ (a - q1 @ (q1.T @ a)) / self.noise_variance
+
     def gradient_terms(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``m = Phi^T Sigma^{-1} y`` and ``M = Phi^T Sigma^{-1} Phi`` (module docstring)."""
         s = self.noise_variance
         r = self.data.R_phi
-        m = r.T @ self.residual_in_column_space() / s
+        m = self.m_vector()
         if self.rank == 0:
-            return m, r.T @ r / s
+            return m, self.data.gram / s
         q1 = scipy.linalg.solve_triangular(self.rb, (r @ self.factor).T, trans="T", check_finite=False).T
         rq = r.T @ q1
-        big = (r.T @ r - rq @ rq.T) / s
+        big = (self.data.gram - rq @ rq.T) / s
         return m, big
 
 
@@ -169,6 +185,18 @@ def kernel_gradient(sol: FactoredSolve, d_matrices: dict[str, NDArray[np.float64
     """``d log p / d h = 1/2 (m^T D_h m - tr(M D_h))`` for each ``D_h`` given."""
     m, big = sol.gradient_terms()
     return {name: float(0.5 * (m @ dd @ m - np.sum(big * dd))) for name, dd in d_matrices.items()}
+
+
+def factor_gradient(sol: FactoredSolve, d_factors: dict[str, NDArray[np.float64]]) -> dict[str, float]:
+    """Gradient for derivatives of the factor: ``D_h = L_h L^T + L L_h^T``.
+
+    ``d log p / d h = (L_h^T m) . (L^T m) - sum((M L) * L_h)``, ``O(n_theta r)``
+    per hyperparameter once ``M L`` is formed.
+    """
+    m = sol.m_vector()
+    lm = sol.factor.T @ m
+    ml = sol.m_times_factor()
+    return {name: float((dl.T @ m) @ lm - np.sum(ml * dl)) for name, dl in d_factors.items()}
 
 
 def noise_gradient(sol: FactoredSolve) -> float:

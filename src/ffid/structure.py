@@ -15,6 +15,7 @@ N samples).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import Literal, Sequence
 
@@ -225,10 +226,12 @@ class RegressionData:
         """``y^T y``."""
         return float(self.R[:, -1] @ self.R[:, -1])
 
-    @property
+    @functools.cached_property
     def gram(self) -> NDArray[np.float64]:
-        """``Phi^T Phi`` (formed on request; estimators use the factor)."""
-        return self.R_phi.T @ self.R_phi
+        """``Phi^T Phi`` (formed once, on request; estimators use the factor)."""
+        g = self.R_phi.T @ self.R_phi
+        g.setflags(write=False)
+        return g
 
     @property
     def cross(self) -> NDArray[np.float64]:

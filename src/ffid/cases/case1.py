@@ -24,6 +24,8 @@ so a run's data do not depend on how many runs are made or in which order.
 from __future__ import annotations
 
 import os
+import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Mapping
@@ -35,10 +37,11 @@ from numpy.typing import NDArray
 from ffid._io import atomic_savefig, atomic_write_json, atomic_write_text
 from ffid._validation import ValidationError, as_nonneg_int
 from ffid.estimation import FIRResult, estimate
-from ffid.kernels import OBF
+from ffid.kernels import OBF, TC
 from ffid.plotting import COLOURS, _axes, plot_bode
 from ffid.structure import LagWindow, RegressionData
 from ffid.systems import c2d_zoh, frequency_response, two_sided_impulse_response
+from ffid.tuning import BoundaryWarning, select_obf_structure
 
 __all__ = [
     "CASE1_KERNEL_POLES",
@@ -133,13 +136,59 @@ def fit_percent(estimate_: NDArray[np.float64], truth: NDArray[np.float64]) -> f
 Estimator = Callable[[RegressionData], FIRResult]
 
 
-def default_case1_estimators() -> dict[str, Estimator]:
-    """LS (eq. 3) and ReLS with the paper's kernel (eq. 5, 7), noise variance from LS residuals."""
+def _quiet(fn: Estimator) -> Estimator:
+    """Run `fn` with boundary warnings silenced; they are counted from ``result.tuning``."""
+
+    def run(data: RegressionData) -> FIRResult:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", BoundaryWarning)
+            return fn(data)
+
+    return run
+
+
+def _structure_selected(data: RegressionData) -> FIRResult:
+    """OBF kernel whose pair multiplicities (1 or 2) and poles are chosen by marginal likelihood."""
+    causal, anticausal = CASE1_KERNEL_POLES[:2], CASE1_KERNEL_POLES[4:6]
+    sel = select_obf_structure(data, [causal, anticausal], multiplicities=(1, 2), separate_repeats=0.02)
+    best = sel.best
+    return estimate(data, kernel=best.kernel, noise_variance=best.noise_variance)
+
+
+#: Names of the estimators of the Case I study, in table order.
+CASE1_ESTIMATORS = (
+    "LS",
+    "ReLS, paper OBF kernel",
+    "ReLS, two-sided TC (ML)",
+    "ReLS, OBF poles tuned (ML)",
+    "ReLS, OBF multiplicity+poles (ML)",
+)
+
+
+def default_case1_estimators(*, tuned: bool = True) -> dict[str, Estimator]:
+    """The estimators of the Case I study.
+
+    LS (eq. 3) and ReLS with the paper's kernel (eq. 5, 7) with the noise
+    variance from the LS residuals; with `tuned`, also ReLS with a two-sided
+    TC kernel tuned by marginal likelihood, the OBF kernel with its scale and
+    poles tuned by marginal likelihood from the paper's poles (each repeated
+    pair starts identical and stays a double pair), and the OBF kernel whose
+    pair multiplicities (once or twice) are chosen by marginal likelihood, the
+    copies of a doubled pair starting 0.02 apart in radius so that they can
+    separate (:func:`ffid.tuning.select_obf_structure`).
+    """
     kernel = case1_kernel()
-    return {
+    out: dict[str, Estimator] = {
         "LS": lambda data: estimate(data),
         "ReLS, paper OBF kernel": lambda data: estimate(data, kernel=kernel),
     }
+    if tuned:
+        tc = TC(scale=1.0, decay=0.9)
+        obf = OBF(CASE1_KERNEL_POLES, poles_bounds=None)
+        out["ReLS, two-sided TC (ML)"] = _quiet(lambda data: estimate(data, kernel=tc, tune="ml"))
+        out["ReLS, OBF poles tuned (ML)"] = _quiet(lambda data: estimate(data, kernel=obf, tune="ml"))
+        out["ReLS, OBF multiplicity+poles (ML)"] = _quiet(_structure_selected)
+    return out
 
 
 @dataclass(frozen=True)
@@ -158,8 +207,10 @@ class Case1Study:
         fit% per run, by estimator.
     examples : dict of str to list of FIRResult
         Estimates of the first few runs (for figures).
-    kernels : dict of str to dict
-        ``Kernel.to_dict()`` of each estimator's first-run kernel (None for LS).
+    seconds : dict of str to float
+        Mean wall time per run, by estimator.
+    at_bounds : dict of str to int
+        Runs whose tuning ended on a hyperparameter bound, by estimator.
     """
 
     setup: Case1Setup
@@ -168,6 +219,8 @@ class Case1Study:
     sq_error: Mapping[str, NDArray[np.float64]]
     fit: Mapping[str, NDArray[np.float64]]
     examples: Mapping[str, list[FIRResult]] = field(repr=False)
+    seconds: Mapping[str, float] = field(default_factory=dict)
+    at_bounds: Mapping[str, int] = field(default_factory=dict)
 
     @property
     def runs(self) -> int:
@@ -182,6 +235,8 @@ class Case1Study:
                 "median_sq_error": float(np.median(self.sq_error[name])),
                 "mean_fit_percent": float(np.mean(self.fit[name])),
                 "median_fit_percent": float(np.median(self.fit[name])),
+                "seconds_per_run": float(self.seconds.get(name, 0.0)),
+                "runs_ending_on_a_bound": int(self.at_bounds.get(name, 0)),
             }
         return out
 
@@ -244,20 +299,27 @@ def run_case1(
     sq = {name: np.empty(runs) for name in estimators}
     fit = {name: np.empty(runs) for name in estimators}
     examples: dict[str, list[FIRResult]] = {name: [] for name in estimators}
+    seconds = {name: 0.0 for name in estimators}
+    at_bounds = {name: 0 for name in estimators}
     window = setup.window
     for i in range(runs):
         rng = np.random.default_rng([seed, i])
         y, r = simulate_case1(rng, setup, h_long)
         data = RegressionData.from_signals(y, r, window)
         for name, fn in estimators.items():
+            t0 = time.perf_counter()
             res = fn(data)
+            seconds[name] += time.perf_counter() - t0
+            if res.tuning is not None and res.tuning.at_bounds:
+                at_bounds[name] += 1
             sq[name][i] = float(np.sum((res.coef - theta0) ** 2))
             fit[name][i] = fit_percent(res.coef, theta0)
             if i < n_examples:
                 examples[name].append(res)
         if progress is not None:
             progress(i + 1, runs)
-    return Case1Study(setup=setup, seed=seed, theta0=theta0, sq_error=sq, fit=fit, examples=examples)
+    return Case1Study(setup=setup, seed=seed, theta0=theta0, sq_error=sq, fit=fit, examples=examples,
+                      seconds={k: v / runs for k, v in seconds.items()}, at_bounds=at_bounds)
 
 
 def case1_true_frequency_response(w: NDArray[np.float64], setup: Case1Setup | None = None) -> NDArray[np.complex128]:
@@ -330,13 +392,14 @@ def case1_markdown(study: Case1Study) -> str:
         "Squared error = ||theta_hat - theta0||_2^2 and "
         "fit% = 100 (1 - ||theta_hat - theta0||_2 / ||theta0||_2), theta0 the true response on the window.",
         "",
-        "| estimator | mean sq. error | median sq. error | mean fit % | median fit % |",
-        "|---|---:|---:|---:|---:|",
+        "| estimator | mean sq. error | median sq. error | mean fit % | median fit % | s / run | runs on a bound |",
+        "|---|---:|---:|---:|---:|---:|---:|",
     ]
     for name, row in study.summary().items():
         lines.append(
             f"| {name} | {row['mean_sq_error']:.4g} | {row['median_sq_error']:.4g} | "
-            f"{row['mean_fit_percent']:.2f} | {row['median_fit_percent']:.2f} |"
+            f"{row['mean_fit_percent']:.2f} | {row['median_fit_percent']:.2f} | "
+            f"{row['seconds_per_run']:.3f} | {row['runs_ending_on_a_bound']} |"
         )
     lines.append("")
     return "\n".join(lines)

@@ -1,0 +1,606 @@
+"""Hyperparameter tuning by empirical Bayes (marginal likelihood) or GCV.
+
+The paper (section V-C) notes that the kernel's poles "can be treated as
+hyperparameters"; here every free hyperparameter of every kernel is tuned,
+poles included, by bounded quasi-Newton (L-BFGS-B) in transformed
+coordinates:
+
+============  ===================================  ==============================
+kind          coordinate                           range
+============  ===================================  ==============================
+positive      ``log v``                            ``log`` of the bounds
+unit          ``logit v``                          (decay rates in (0, 1))
+correlation   ``atanh v``                          (in (-1, 1))
+pole pair     ``logit |xi|`` and ``angle xi``      radius bounds; angle in (0, pi)
+real pole     ``logit |xi|`` (sign kept)           radius bounds
+noise         ``log sigma^2``                      (1e-8, 1e8) times the start
+============  ===================================  ==============================
+
+``xi = p`` for a causal pole and ``xi = 1/conj(p)`` for an anti-causal one,
+so causal poles stay inside and anti-causal poles outside the unit circle
+(NOTES item 2). The marginal-likelihood gradient is analytic for scalar
+hyperparameters (:mod:`ffid.evidence`) and by central differences of the
+kernel matrix for pole coordinates; GCV uses finite differences.
+
+Start 0 is the kernel as given; ``n_restarts`` more starts are drawn uniformly
+in the transformed box from a seeded generator, so results are reproducible
+and more restarts never give a worse optimum. A :class:`BoundaryWarning` is
+issued when an optimum sits on a bound.
+"""
+
+from __future__ import annotations
+
+import itertools
+import warnings
+from dataclasses import dataclass
+from typing import Any, Callable, Literal, Sequence
+
+import numpy as np
+import scipy.optimize
+from numpy.typing import NDArray
+
+from ffid._validation import ValidationError, as_choice, as_nonneg_int, as_poles, as_positive_float
+from ffid.evidence import factor_gradient, factored_solve, gcv_value, kernel_gradient, noise_gradient
+from ffid.kernels import OBF, Kernel
+from ffid.structure import RegressionData
+
+__all__ = [
+    "BoundaryWarning",
+    "StartRecord",
+    "TuningResult",
+    "tune_kernel",
+    "StructureCandidate",
+    "StructureSelection",
+    "select_obf_structure",
+]
+
+Method = Literal["ml", "gcv"]
+
+_ANGLE_MARGIN = 1e-4
+_RADIUS_FLOOR = 1e-4
+_FD_STEP = 1e-6
+
+
+class BoundaryWarning(UserWarning):
+    """A tuned hyperparameter ended on (or within a hair of) one of its bounds."""
+
+
+@dataclass(frozen=True)
+class StartRecord:
+    """One optimiser start: where it began and ended, and how."""
+
+    start: dict[str, Any]
+    end: dict[str, Any]
+    value: float
+    converged: bool
+    message: str
+    n_evaluations: int
+
+
+@dataclass(frozen=True)
+class TuningResult:
+    """Outcome of :func:`tune_kernel`.
+
+    Attributes
+    ----------
+    method : {"ml", "gcv"}
+    kernel : Kernel
+        The kernel at the best optimum.
+    noise_variance : float
+    noise_variance_method : {"given", "ls-residuals", "tuned"}
+    value : float
+        Log marginal likelihood (``"ml"``) or GCV (``"gcv"``) at the optimum.
+    start_value : float
+        The same criterion at the starting kernel.
+    starts : tuple of StartRecord
+        One record per start; start 0 is the given kernel.
+    at_bounds : tuple of str
+        Coordinates of the optimum that sit on a bound.
+    """
+
+    method: str
+    kernel: Kernel
+    noise_variance: float
+    noise_variance_method: str
+    value: float
+    start_value: float
+    starts: tuple[StartRecord, ...]
+    at_bounds: tuple[str, ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "method": self.method,
+            "kernel": self.kernel.to_dict(),
+            "noise_variance": self.noise_variance,
+            "noise_variance_method": self.noise_variance_method,
+            "value": self.value,
+            "start_value": self.start_value,
+            "at_bounds": list(self.at_bounds),
+            "starts": [
+                {"start": _jsonable(r.start), "end": _jsonable(r.end), "value": r.value,
+                 "converged": r.converged, "message": r.message, "n_evaluations": r.n_evaluations}
+                for r in self.starts
+            ],
+        }
+
+
+def _jsonable(values: dict[str, Any]) -> dict[str, Any]:
+    out = {}
+    for k, v in values.items():
+        if isinstance(v, tuple):
+            out[k] = [[float(np.real(p)), float(np.imag(p))] for p in v]
+        else:
+            out[k] = float(v)
+    return out
+
+
+# ------------------------------------------------------------ parametrisation
+
+
+def _logit(v: float) -> float:
+    return float(np.log(v) - np.log1p(-v))
+
+
+def _expit(x: float) -> float:
+    return float(1.0 / (1.0 + np.exp(-x)))
+
+
+@dataclass(frozen=True)
+class _Coord:
+    label: str
+    hp: str
+    kind: str  # log, logit, atanh, radius, angle, noise
+    lo: float
+    hi: float
+    group: int = -1  # pole group index for radius/angle
+
+
+@dataclass(frozen=True)
+class _PoleGroup:
+    causal: bool
+    pair: bool
+    sign: float  # real poles: sign of xi
+
+
+def _pole_groups(poles: tuple[complex, ...]) -> list[tuple[_PoleGroup, complex]]:
+    """Split a validated pole tuple into groups (pairs as the upper member, reals)."""
+    out = []
+    i = 0
+    while i < len(poles):
+        p = complex(poles[i])
+        causal = abs(p) < 1
+        xi = p if causal else 1.0 / np.conj(p)
+        if p.imag != 0.0:
+            out.append((_PoleGroup(causal, True, 1.0), complex(xi.real, abs(xi.imag))))
+            i += 2
+        else:
+            out.append((_PoleGroup(causal, False, 1.0 if xi.real >= 0 else -1.0), complex(xi.real, 0.0)))
+            i += 1
+    return out
+
+
+def _poles_from_xi(groups: list[_PoleGroup], xis: list[complex]) -> tuple[complex, ...]:
+    out: list[complex] = []
+    for g, xi in zip(groups, xis):
+        p = xi if g.causal else 1.0 / np.conj(xi)
+        if g.pair:
+            out.extend([complex(p), complex(np.conj(p))])
+        else:
+            out.append(complex(p.real, 0.0))
+    return tuple(out)
+
+
+class _Parametrisation:
+    """Maps between a kernel (+ noise variance) and the optimiser's vector."""
+
+    def __init__(self, kernel: Kernel, noise_start: float, tune_noise: bool) -> None:
+        self.kernel = kernel
+        self.noise_start = noise_start
+        self.tune_noise = tune_noise
+        self.coords: list[_Coord] = []
+        self.pole_groups: dict[str, list[_PoleGroup]] = {}
+        x0: list[float] = []
+        for h in kernel.hyperparameters:
+            if h.fixed:
+                continue
+            lo, hi = h.bounds
+            if h.kind == "positive":
+                self.coords.append(_Coord(h.name, h.name, "log", np.log(lo), np.log(hi)))
+                x0.append(np.log(h.value))
+            elif h.kind == "unit":
+                self.coords.append(_Coord(h.name, h.name, "logit", _logit(lo), _logit(hi)))
+                x0.append(_logit(h.value))
+            elif h.kind == "correlation":
+                self.coords.append(_Coord(h.name, h.name, "atanh", np.arctanh(lo), np.arctanh(hi)))
+                x0.append(float(np.arctanh(h.value)))
+            elif h.kind == "poles":
+                groups = _pole_groups(tuple(h.value))
+                self.pole_groups[h.name] = [g for g, _ in groups]
+                rlo, rhi = _logit(max(lo, _RADIUS_FLOOR)), _logit(hi)
+                for j, (g, xi) in enumerate(groups):
+                    radius = min(max(abs(xi), max(lo, _RADIUS_FLOOR)), hi)
+                    side = "causal" if g.causal else "anticausal"
+                    self.coords.append(_Coord(f"{h.name}[{j}].radius ({side})", h.name, "radius", rlo, rhi, j))
+                    x0.append(_logit(radius))
+                    if g.pair:
+                        self.coords.append(_Coord(f"{h.name}[{j}].angle ({side})", h.name, "angle",
+                                                  _ANGLE_MARGIN, np.pi - _ANGLE_MARGIN, j))
+                        x0.append(float(np.clip(np.angle(xi), _ANGLE_MARGIN, np.pi - _ANGLE_MARGIN)))
+            else:  # pragma: no cover - kinds are declared by the kernels
+                raise ValidationError(f"cannot tune hyperparameter {h.name!r} of kind {h.kind!r}")
+        if tune_noise:
+            self.coords.append(_Coord("noise_variance", "noise_variance", "noise",
+                                      np.log(noise_start) - np.log(1e8), np.log(noise_start) + np.log(1e8)))
+            x0.append(np.log(noise_start))
+        self.x0 = np.clip(np.asarray(x0, dtype=float), self.lower, self.upper)
+
+    @property
+    def lower(self) -> NDArray[np.float64]:
+        return np.array([c.lo for c in self.coords])
+
+    @property
+    def upper(self) -> NDArray[np.float64]:
+        return np.array([c.hi for c in self.coords])
+
+    def values(self, x: NDArray[np.float64]) -> tuple[dict[str, Any], float]:
+        """Natural hyperparameter values (kernel names) and the noise variance at `x`."""
+        x = np.clip(x, self.lower, self.upper)
+        params: dict[str, Any] = {}
+        noise = self.noise_start
+        xis: dict[str, list[complex]] = {}
+        for name in self.pole_groups:
+            xis[name] = _start_xis(self.kernel.get_params()[name])
+        for c, v in zip(self.coords, x):
+            if c.kind == "log":
+                params[c.hp] = float(np.exp(v))
+            elif c.kind == "logit":
+                params[c.hp] = _expit(v)
+            elif c.kind == "atanh":
+                params[c.hp] = float(np.tanh(v))
+            elif c.kind == "noise":
+                noise = float(np.exp(v))
+            elif c.kind == "radius":
+                g = self.pole_groups[c.hp][c.group]
+                old = xis[c.hp][c.group]
+                radius = _expit(v)
+                angle = np.angle(old) if g.pair else 0.0
+                xis[c.hp][c.group] = radius * np.exp(1j * angle) if g.pair else complex(g.sign * radius, 0.0)
+            elif c.kind == "angle":
+                old = xis[c.hp][c.group]
+                xis[c.hp][c.group] = abs(old) * np.exp(1j * v)
+        for name, groups in self.pole_groups.items():
+            params[name] = _poles_from_xi(groups, xis[name])
+        return params, noise
+
+    def kernel_at(self, x: NDArray[np.float64]) -> tuple[Kernel, float]:
+        params, noise = self.values(x)
+        return (self.kernel.with_params(**params) if params else self.kernel), noise
+
+
+def _start_xis(poles: tuple[complex, ...]) -> list[complex]:
+    return [xi for _, xi in _pole_groups(tuple(poles))]
+
+
+# ------------------------------------------------------------------ objective
+
+
+def _objective(par: _Parametrisation, data: RegressionData, method: str) -> Callable[[NDArray[np.float64]], Any]:
+    window = data.window
+    scalar_kinds = {"log": lambda v: v, "logit": lambda v: v * (1 - v), "atanh": lambda v: 1 - v * v}
+
+    def ml(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
+        kernel, s = par.kernel_at(x)
+        factor = kernel.factor(window)
+        sol = factored_solve(data, factor, s)
+        value = sol.log_ml
+        if not np.isfinite(value):
+            return 1e300, np.zeros(x.size)
+        grad = np.zeros(x.size)
+        params = kernel.get_params()
+        direct_obf = isinstance(kernel, OBF)
+        d_mats: dict[str, NDArray[np.float64]] = {}
+        d_facs: dict[str, NDArray[np.float64]] = {}
+        if direct_obf:
+            # Low-rank route: derivatives of the factor sqrt(scale) * Psi, O(n r) each.
+            for i, c in enumerate(par.coords):
+                if c.hp == "scale":
+                    d_facs[c.label] = factor / (2.0 * kernel.scale)
+                elif c.kind in ("radius", "angle"):
+                    step = np.zeros(x.size)
+                    step[i] = _FD_STEP
+                    up = par.kernel_at(x + step)[0].factor(window)
+                    dn = par.kernel_at(x - step)[0].factor(window)
+                    d_facs[c.label] = (up - dn) / (2 * _FD_STEP)
+        else:
+            scalar = [c for c in par.coords if c.kind in scalar_kinds]
+            if scalar:
+                all_grads = kernel.matrix_gradient(window)
+                d_mats = {c.label: all_grads[c.hp] for c in scalar}
+            for i, c in enumerate(par.coords):
+                if c.kind in ("radius", "angle"):
+                    step = np.zeros(x.size)
+                    step[i] = _FD_STEP
+                    k_up, _ = par.kernel_at(x + step)
+                    k_dn, _ = par.kernel_at(x - step)
+                    d_mats[c.label] = (k_up.matrix(window) - k_dn.matrix(window)) / (2 * _FD_STEP)
+        g = kernel_gradient(sol, d_mats) if d_mats else {}
+        if d_facs:
+            g.update(factor_gradient(sol, d_facs))
+        for i, c in enumerate(par.coords):
+            if c.kind == "noise":
+                grad[i] = noise_gradient(sol) * s
+            elif c.kind in scalar_kinds:
+                grad[i] = g[c.label] * scalar_kinds[c.kind](params[c.hp])
+            else:
+                grad[i] = g[c.label]
+        return -value, -grad
+
+    def gcv(x: NDArray[np.float64]) -> float:
+        kernel, s = par.kernel_at(x)
+        value = gcv_value(factored_solve(data, kernel.factor(window), s))
+        return value if np.isfinite(value) else 1e300
+
+    return ml if method == "ml" else gcv
+
+
+# ---------------------------------------------------------------------- tune
+
+
+def _as_rng(rng: Any) -> np.random.Generator:
+    if isinstance(rng, np.random.Generator):
+        return rng
+    if rng is None or isinstance(rng, (int, np.integer)):
+        return np.random.default_rng(rng)
+    raise TypeError(f"rng must be a numpy.random.Generator, an int or None; got {type(rng).__name__}")
+
+
+def tune_kernel(
+    data: RegressionData,
+    kernel: Kernel,
+    *,
+    method: Method = "ml",
+    noise_variance: float | Literal["estimate", "tune"] = "estimate",
+    n_restarts: int = 0,
+    rng: np.random.Generator | int | None = None,
+    maxiter: int = 200,
+) -> TuningResult:
+    """Tune the free hyperparameters of `kernel` on `data`.
+
+    Parameters
+    ----------
+    data : RegressionData
+    kernel : Kernel
+        Start values, bounds and fixed flags come from its hyperparameters.
+    method : {"ml", "gcv"}
+        Maximise the log marginal likelihood (empirical Bayes), or minimise
+        generalised cross-validation.
+    noise_variance : float, "estimate" or "tune"
+        Fixed at a given value; fixed at the least-squares residual estimate
+        (the field's default); or tuned jointly (``"ml"`` only; it starts from
+        the least-squares estimate where there is one).
+    n_restarts : int
+        Extra starts drawn uniformly in the transformed bounds.
+    rng : numpy.random.Generator, int or None
+        Seed for the restarts.
+    maxiter : int
+        Iteration limit per start.
+
+    Returns
+    -------
+    TuningResult
+    """
+    from ffid.estimation import _estimated_noise_variance  # local: estimation imports tuning
+
+    if not isinstance(data, RegressionData):
+        raise TypeError(f"data must be a RegressionData; got {type(data).__name__}")
+    if not isinstance(kernel, Kernel):
+        raise TypeError(f"kernel must be a ffid.kernels.Kernel to tune; got {type(kernel).__name__}")
+    method = as_choice(method, "tune", ("ml", "gcv"))  # type: ignore[assignment]
+    n_restarts = as_nonneg_int(n_restarts, "n_restarts")
+    maxiter = as_nonneg_int(maxiter, "maxiter")
+    gen = _as_rng(rng)
+    if isinstance(noise_variance, str):
+        how = as_choice(noise_variance, "noise_variance", ("estimate", "tune"))
+        if how == "estimate":
+            s0, nv_method, tune_noise = _estimated_noise_variance(data), "ls-residuals", False
+        else:
+            if method == "gcv":
+                raise ValidationError(
+                    "noise_variance='tune' is for tune='ml'; GCV depends only on the ratio of kernel "
+                    "scale and noise variance, so give noise_variance as a number or 'estimate'"
+                )
+            if data.n_samples > data.window.n_theta and data.rss_ls > 0:
+                s0 = data.rss_ls / (data.n_samples - data.window.n_theta)
+            else:
+                s0 = max(data.yty / max(data.n_samples, 1), 1e-300)
+            nv_method, tune_noise = "tuned", True
+    else:
+        s0, nv_method, tune_noise = as_positive_float(noise_variance, "noise_variance"), "given", False
+
+    par = _Parametrisation(kernel, s0, tune_noise)
+    fun = _objective(par, data, method)
+    sign = -1.0 if method == "ml" else 1.0  # stored values: log ML (higher better), GCV (lower better)
+
+    def value_of(x: NDArray[np.float64]) -> float:
+        out = fun(x)
+        return float(out[0] if isinstance(out, tuple) else out)
+
+    start_value = sign * value_of(par.x0)
+    if par.x0.size == 0:
+        return TuningResult(method, kernel, s0, nv_method, start_value, start_value, (), ())
+
+    starts = [par.x0] + [gen.uniform(par.lower, par.upper) for _ in range(n_restarts)]
+    bounds = list(zip(par.lower, par.upper))
+    records = []
+    best_x, best_f = par.x0, value_of(par.x0)
+    for x_start in starts:
+        f_start = value_of(x_start)
+        res = scipy.optimize.minimize(
+            fun, x_start, jac=(method == "ml"), method="L-BFGS-B", bounds=bounds,
+            options={"maxiter": maxiter},
+        )
+        x_end, f_end = (res.x, float(res.fun)) if res.fun <= f_start else (x_start, f_start)
+        records.append(StartRecord(
+            start=_named(par, x_start), end=_named(par, x_end), value=sign * f_end,
+            converged=bool(res.success), message=str(res.message), n_evaluations=int(res.nfev),
+        ))
+        if f_end < best_f:
+            best_x, best_f = x_end, f_end
+    tuned, s = par.kernel_at(best_x)
+    span = par.upper - par.lower
+    on = [c.label for c, v, lo, hi, w in zip(par.coords, best_x, par.lower, par.upper, span)
+          if min(v - lo, hi - v) <= 1e-6 * max(w, 1.0)]
+    if on:
+        warnings.warn(
+            f"tuning ({method}) ended on a bound for {', '.join(on)}; widen the bounds or fix "
+            "these hyperparameters",
+            BoundaryWarning,
+            stacklevel=2,
+        )
+    return TuningResult(method, tuned, s, nv_method, sign * best_f, start_value, tuple(records), tuple(on))
+
+
+def _named(par: _Parametrisation, x: NDArray[np.float64]) -> dict[str, Any]:
+    params, noise = par.values(x)
+    if par.tune_noise:
+        params["noise_variance"] = noise
+    return params
+
+
+# ------------------------------------------------------ OBF structure choice
+
+
+@dataclass(frozen=True)
+class StructureCandidate:
+    """One candidate structure of an OBF kernel, tuned, and its log marginal likelihood."""
+
+    multiplicities: tuple[int, ...]
+    n_inf: int
+    kernel: Kernel
+    noise_variance: float
+    log_marginal_likelihood: float
+    at_bounds: tuple[str, ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "multiplicities": list(self.multiplicities),
+            "n_inf": self.n_inf,
+            "log_marginal_likelihood": self.log_marginal_likelihood,
+            "at_bounds": list(self.at_bounds),
+            "kernel": self.kernel.to_dict(),
+        }
+
+
+@dataclass(frozen=True)
+class StructureSelection:
+    """Outcome of :func:`select_obf_structure`: every candidate, best first."""
+
+    candidates: tuple[StructureCandidate, ...]
+
+    @property
+    def best(self) -> StructureCandidate:
+        return self.candidates[0]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"candidates": [c.to_dict() for c in self.candidates]}
+
+
+def select_obf_structure(
+    data: RegressionData,
+    pole_groups: Sequence[Sequence[complex]],
+    *,
+    multiplicities: Sequence[int] = (1, 2),
+    n_inf: Sequence[int] = (0,),
+    scale: float = 1.0,
+    tune_poles: bool = True,
+    separate_repeats: float = 0.0,
+    noise_variance: float | Literal["estimate", "tune"] = "estimate",
+    n_restarts: int = 0,
+    rng: np.random.Generator | int | None = None,
+) -> StructureSelection:
+    """Choose how often each pole group repeats, and ``n_inf``, by marginal likelihood.
+
+    Every combination of a multiplicity per group (from `multiplicities`) and
+    an ``n_inf`` (from `n_inf`) is built as an :class:`~ffid.kernels.OBF`
+    kernel, tuned by marginal likelihood (its scale, and its poles when
+    `tune_poles`), and scored by its log marginal likelihood.
+
+    Parameters
+    ----------
+    data : RegressionData
+    pole_groups : sequence of pole sets
+        Each group is a conjugate pair (``[p, conj(p)]``) or a real pole
+        (``[p]``), given by location.
+    multiplicities : sequence of int
+        Candidate repetition counts per group (each >= 1).
+    n_inf : sequence of int
+        Candidate numbers of poles at infinity.
+    scale : float
+        Starting kernel scale.
+    tune_poles : bool
+        Tune the poles (each copy separately) as well as the scale.
+    separate_repeats : float
+        Repeated copies of a group start identical, and a symmetric optimiser
+        keeps them identical (a repeated pole). A positive value starts copy
+        ``j`` with its radius ``|xi|`` moved by ``j * separate_repeats`` (toward
+        the origin), so that the copies can move apart.
+    noise_variance, n_restarts, rng
+        As in :func:`tune_kernel`.
+    """
+    groups = [as_poles(g, f"pole_groups[{i}]") for i, g in enumerate(pole_groups)]
+    for i, g in enumerate(groups):
+        if not (g.size == 1 or (g.size == 2 and g[0].imag != 0)):
+            raise ValidationError(
+                f"pole_groups[{i}] must be one conjugate pair or one real pole; got {g.tolist()}"
+            )
+    mults = [as_nonneg_int(m, "multiplicities") for m in multiplicities]
+    if not mults or min(mults) < 1:
+        raise ValidationError(f"multiplicities must be integers >= 1; got {list(multiplicities)}")
+    infs = [as_nonneg_int(k, "n_inf") for k in n_inf]
+    if not infs:
+        raise ValidationError("n_inf must list at least one candidate; got none")
+    gen = _as_rng(rng)
+    candidates = []
+    for combo in itertools.product(mults, repeat=len(groups)):
+        poles: list[complex] = []
+        for g, k in zip(groups, combo):
+            for j in range(k):
+                poles.extend(_moved(g, j * separate_repeats))
+        for k_inf in infs:
+            if not poles and k_inf == 0:
+                continue
+            kernel = OBF(tuple(poles), n_inf=k_inf, scale=scale,
+                         poles_bounds=None if tune_poles and poles else "fixed")
+            with warnings.catch_warnings():
+                # Reported once below, for the chosen candidate only.
+                warnings.simplefilter("ignore", BoundaryWarning)
+                res = tune_kernel(data, kernel, method="ml", noise_variance=noise_variance,
+                                  n_restarts=n_restarts, rng=gen)
+            candidates.append(StructureCandidate(tuple(combo), k_inf, res.kernel, res.noise_variance,
+                                                 res.value, res.at_bounds))
+    if not candidates:
+        raise ValidationError("no candidate structure: give pole groups or an n_inf candidate >= 1")
+    candidates.sort(key=lambda c: -c.log_marginal_likelihood)
+    best = candidates[0]
+    if best.at_bounds:
+        warnings.warn(
+            f"the chosen OBF structure (multiplicities {best.multiplicities}, n_inf={best.n_inf}) "
+            f"ended on a bound for {', '.join(best.at_bounds)}",
+            BoundaryWarning,
+            stacklevel=2,
+        )
+    return StructureSelection(tuple(candidates))
+
+
+def _moved(group: NDArray[np.complex128], delta: float) -> list[complex]:
+    """The group with its basis-parameter radius moved toward the origin by `delta`."""
+    if delta == 0.0:
+        return [complex(p) for p in group]
+    out = []
+    for p in group:
+        causal = abs(p) < 1
+        xi = p if causal else 1.0 / np.conj(p)
+        r = max(abs(xi) - delta, _RADIUS_FLOOR)
+        xi = r * np.exp(1j * np.angle(xi))
+        out.append(complex(xi if causal else 1.0 / np.conj(xi)))
+    return out

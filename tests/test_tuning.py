@@ -1,0 +1,200 @@
+"""Empirical Bayes and GCV tuning: optimiser properties and recovery of known hyperparameters."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+import ffid
+from ffid import DC, OBF, SS, TC, LagWindow, RegressionData, TwoSided, regressor
+from ffid.systems import two_sided_impulse_response
+from ffid.tuning import BoundaryWarning, select_obf_structure, tune_kernel
+
+
+def _prior_data(seed, kernel, n=400, n_ac=10, n_c=25, noise=0.05):
+    """Data whose true response is drawn from the kernel's prior."""
+    rng = np.random.default_rng(seed)
+    w = LagWindow(n_ac, n_c)
+    d = kernel.matrix(w)
+    theta0 = np.linalg.cholesky(d + 1e-12 * np.trace(d) * np.eye(w.n_theta)) @ rng.standard_normal(w.n_theta)
+    u = rng.standard_normal(n)
+    y = regressor(u, w) @ theta0 + np.sqrt(noise) * rng.standard_normal(n)
+    return RegressionData.from_signals(u, y, w), theta0
+
+
+def _rational_data(seed, num, den, n=600, n_ac=30, n_c=40, noise=0.01):
+    rng = np.random.default_rng(seed)
+    w = LagWindow(n_ac, n_c)
+    theta0 = two_sided_impulse_response(num, den, n_ac=n_ac, n_c=n_c)
+    u = rng.standard_normal(n)
+    y = regressor(u, w) @ theta0 + np.sqrt(noise) * rng.standard_normal(n)
+    return RegressionData.from_signals(u, y, w), theta0
+
+
+START_KERNELS = {
+    "tc": TC(1.0, 0.5),
+    "dc": DC(1.0, 0.5, 0.1),
+    "ss": SS(1.0, 0.5),
+    "two-sided": TwoSided(causal=TC(1.0, 0.5), anticausal=TC(0.1, 0.3)),
+    "obf-scale": OBF([0.7 + 0.2j, 0.7 - 0.2j, 1.6], n_inf=1, scale=0.01),
+    "obf-poles": OBF([0.6 + 0.3j, 0.6 - 0.3j, 1.6], n_inf=1, scale=0.1, poles_bounds=(0.05, 0.99)),
+}
+
+
+@pytest.fixture(scope="module")
+def rational():
+    # causal pair, anti-causal real pole, direct term
+    num = np.poly([0.3, -0.5]) * 0.5
+    den = np.poly([0.75 + 0.3j, 0.75 - 0.3j, 1.5]).real
+    return _rational_data(1, num, den)
+
+
+@pytest.mark.parametrize("name", sorted(START_KERNELS))
+@pytest.mark.parametrize("method", ["ml", "gcv"])
+def test_tuned_value_never_worse_than_start(rational, name, method):
+    data, _ = rational
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BoundaryWarning)
+        res = tune_kernel(data, START_KERNELS[name], method=method)
+    if method == "ml":
+        assert res.value >= res.start_value
+        assert res.value == pytest.approx(
+            ffid.log_marginal_likelihood(data, res.kernel, res.noise_variance), rel=1e-10
+        )
+    else:
+        assert res.value <= res.start_value
+        assert res.value == pytest.approx(ffid.gcv(data, res.kernel, res.noise_variance), rel=1e-10)
+    assert len(res.starts) == 1
+    assert res.starts[0].value == res.value
+
+
+def test_more_restarts_never_lower_and_seed_reproducible(rational):
+    data, _ = rational
+    kernel = START_KERNELS["obf-poles"]
+    values = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BoundaryWarning)
+        for k in (0, 1, 3):
+            values.append(tune_kernel(data, kernel, n_restarts=k, rng=7).value)
+        again = tune_kernel(data, kernel, n_restarts=3, rng=7)
+    assert values[0] <= values[1] <= values[2]
+    assert again.value == values[2]
+    assert len(again.starts) == 4
+    assert all(set(r.start) == {"scale", "poles"} for r in again.starts)
+
+
+def test_ml_recovers_prior_hyperparameters():
+    true = TC(scale=0.5, decay=0.8)
+    values = []
+    for seed in range(6):
+        data, _ = _prior_data(seed, true)
+        res = tune_kernel(data, TC(1.0, 0.5), noise_variance="tune")
+        values.append((res.kernel.decay, res.kernel.scale, res.noise_variance))
+    decay, scale, noise = np.median(np.array(values), axis=0)
+    assert decay == pytest.approx(0.8, abs=0.05)
+    assert noise == pytest.approx(0.05, rel=0.25)
+    assert 0.1 < scale < 2.5
+
+
+def test_gradient_vanishes_at_interior_optimum(rational):
+    data, _ = rational
+    res = tune_kernel(data, TC(1.0, 0.5), noise_variance="tune")
+    assert not res.at_bounds
+    _, grad = ffid.log_marginal_likelihood(data, res.kernel, res.noise_variance, gradient=True)
+    # gradient in the optimiser's coordinates (log scale, logit decay, log noise)
+    k = res.kernel
+    g = [grad["scale"] * k.scale, grad["decay"] * k.decay * (1 - k.decay), grad["noise_variance"] * res.noise_variance]
+    assert np.max(np.abs(g)) < 1e-3
+
+
+def test_fixed_hyperparameters_stay_fixed(rational):
+    data, _ = rational
+    res = tune_kernel(data, TC(1.0, 0.6, decay_bounds="fixed"))
+    assert res.kernel.decay == 0.6
+    assert res.kernel.scale != 1.0
+    obf = OBF([0.5, 1.6], scale=0.3, scale_bounds="fixed", poles_bounds="fixed")
+    res = tune_kernel(data, obf)
+    assert res.kernel == obf and res.starts == ()
+
+
+def test_poles_stay_on_their_side_and_approach_truth(rational):
+    data, _ = rational
+    res = tune_kernel(data, START_KERNELS["obf-poles"], n_restarts=2, rng=0)
+    poles = np.asarray(res.kernel.poles)
+    assert np.sum(np.abs(poles) < 1) == 2 and np.sum(np.abs(poles) > 1) == 1
+    assert np.min(np.abs(poles - (0.75 + 0.3j))) < 0.05
+    assert np.min(np.abs(poles - 1.5)) < 0.1
+    assert res.value > res.start_value
+
+
+def test_boundary_warning_names_the_coordinate(rational):
+    data, _ = rational
+    with pytest.warns(BoundaryWarning, match="decay"):
+        res = tune_kernel(data, TC(1.0, 0.15, decay_bounds=(0.1, 0.2)))
+    assert "decay" in res.at_bounds
+
+
+def test_fit_fir_tune_and_estimator_class(rational):
+    data, _ = rational
+    rng = np.random.default_rng(3)
+    u = rng.standard_normal(300)
+    y = np.convolve(u, [0.0, 1.0, 0.5, 0.25])[:300] + 0.1 * rng.standard_normal(300)
+    res = ffid.fit_fir(u, y, n_ac=3, n_c=10, kernel=TC(), tune="ml")
+    assert res.tuning is not None and res.tuning.method == "ml"
+    assert res.kernel == res.tuning.kernel and res.kernel != TC()
+    assert res.log_marginal_likelihood == pytest.approx(res.tuning.value, rel=1e-12)
+    est = ffid.KernelFIR(n_ac=3, n_c=10, kernel=TC(), tune="ml").fit(u, y)
+    np.testing.assert_array_equal(est.coef_, res.coef)
+    assert res.to_dict()["tuning"]["starts"][0]["converged"] in (True, False)
+
+
+def test_select_obf_structure_prefers_true_multiplicity():
+    # double causal real pole 0.8, simple anti-causal real pole 1.5
+    num = np.array([1.0, 0.0, 0.0])
+    den = np.poly([0.8, 0.8, 1.5])
+    data, _ = _rational_data(2, num, den, noise=0.001)
+    sel = select_obf_structure(data, [[0.8], [1.5]], multiplicities=(1, 2), n_inf=(0, 1), tune_poles=False)
+    assert len(sel.candidates) == 8
+    lmls = [c.log_marginal_likelihood for c in sel.candidates]
+    assert lmls == sorted(lmls, reverse=True)
+    assert sel.best.multiplicities[0] == 2
+    assert sel.to_dict()["candidates"][0]["multiplicities"] == list(sel.best.multiplicities)
+
+
+@pytest.mark.parametrize(
+    "call, exc, match",
+    [
+        (lambda d: ffid.estimate(d, tune="ml"), ffid.ValidationError, "tune='ml' needs a kernel"),
+        (lambda d: ffid.estimate(d, kernel=TC(), tune="bayes"), ffid.ValidationError, "tune must be one of 'ml', 'gcv'"),
+        (lambda d: ffid.estimate(d, kernel=TC(), noise_variance="tune"), ffid.ValidationError, "needs tune='ml'"),
+        (lambda d: tune_kernel(d, TC(), method="gcv", noise_variance="tune"), ffid.ValidationError, "noise_variance='tune' is for tune='ml'"),
+        (lambda d: tune_kernel(d, TC(), n_restarts=-1), ffid.ValidationError, "n_restarts must be a non-negative integer"),
+        (lambda d: tune_kernel(d, TC(), rng="seed"), TypeError, "rng must be a numpy.random.Generator"),
+        (lambda d: tune_kernel(d, None), TypeError, "kernel must be a ffid.kernels.Kernel to tune"),
+        (lambda d: select_obf_structure(d, [[0.5 + 0.1j]]), ffid.ValidationError, "complex-conjugate pairs"),
+        (lambda d: select_obf_structure(d, [[0.5, 0.6]]), ffid.ValidationError, "one conjugate pair or one real pole"),
+        (lambda d: select_obf_structure(d, [[0.5]], multiplicities=(0,)), ffid.ValidationError, "multiplicities must be integers >= 1"),
+    ],
+)
+def test_bad_tuning_arguments(rational, call, exc, match):
+    data, _ = rational
+    with pytest.raises(exc, match=match):
+        call(data)
+
+
+@pytest.mark.parametrize("name", ["obf-poles", "two-sided", "dc"])
+def test_objective_gradient_in_optimiser_coordinates(rational, name):
+    """The optimiser's gradient (analytic, with pole coordinates by differences of the factor)
+    agrees with central differences of the objective itself."""
+    from ffid.tuning import _objective, _Parametrisation
+
+    data, _ = rational
+    par = _Parametrisation(START_KERNELS[name], 0.02, True)
+    fun = _objective(par, data, "ml")
+    x = par.x0 + 0.01  # off the start, inside the box
+    _, grad = fun(x)
+    for i in range(x.size):
+        step = np.zeros(x.size)
+        step[i] = 1e-5
+        fd = (fun(x + step)[0] - fun(x - step)[0]) / 2e-5
+        assert grad[i] == pytest.approx(fd, rel=1e-5, abs=1e-5), par.coords[i].label
