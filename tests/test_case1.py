@@ -69,9 +69,16 @@ def test_case1_few_runs_regularisation_helps():
 
 @pytest.mark.slow
 def test_case1_200_runs_reproduce_the_paper():
-    study = run_case1(runs=200, seed=0)
-    s = study.summary()
-    ls = s["LS"]["median_fit_percent"]
-    rels = s["ReLS, paper OBF kernel"]["median_fit_percent"]
-    assert 22.0 <= ls <= 33.0, ls
-    assert 83.0 <= rels <= 89.0, rels
+    """Paper section VI-A and the tuning targets, over 200 seeded runs (about 10 min on 2 cores)."""
+    study = run_case1(runs=200, seed=0, jobs=2)
+    med = {name: row["median_fit_percent"] for name, row in study.summary().items()}
+    assert 22.0 <= med["LS"] <= 33.0, med
+    assert 83.0 <= med["ReLS, paper OBF kernel"] <= 89.0, med
+    assert med["ReLS, two-sided TC (ML)"] >= 77.0, med
+    # Poles tuned by marginal likelihood from the paper's pole locations, each pair once.
+    assert med["ReLS, OBF paper poles x1 tuned (ML)"] >= 88.0, med
+    # From the paper's doubled set the tuned double pairs gain little over the fixed kernel:
+    # the likelihood's optimum for a double-pole prior is not at the true (single) poles
+    # (measured: median about 86.5 on 16 runs; restarts did not change it).
+    assert med["ReLS, OBF paper poles x2 tuned (ML)"] >= 85.0, med
+    assert med["ReLS, OBF multiplicity+poles (ML)"] >= 91.0, med

@@ -23,6 +23,7 @@ so a run's data do not depend on how many runs are made or in which order.
 
 from __future__ import annotations
 
+import functools
 import os
 import time
 import warnings
@@ -35,9 +36,9 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from ffid._io import atomic_savefig, atomic_write_json, atomic_write_text
-from ffid._validation import ValidationError, as_nonneg_int
 from ffid.estimation import FIRResult, estimate
 from ffid.kernels import OBF, TC
+from ffid.montecarlo import monte_carlo
 from ffid.plotting import COLOURS, _axes, plot_bode
 from ffid.structure import LagWindow, RegressionData
 from ffid.systems import c2d_zoh, frequency_response, two_sided_impulse_response
@@ -150,7 +151,7 @@ def _quiet(fn: Estimator) -> Estimator:
 def _structure_selected(data: RegressionData) -> FIRResult:
     """OBF kernel whose pair multiplicities (1 or 2) and poles are chosen by marginal likelihood."""
     causal, anticausal = CASE1_KERNEL_POLES[:2], CASE1_KERNEL_POLES[4:6]
-    sel = select_obf_structure(data, [causal, anticausal], multiplicities=(1, 2), separate_repeats=0.02)
+    sel = select_obf_structure(data, [causal, anticausal], multiplicities=(1, 2))
     best = sel.best
     return estimate(data, kernel=best.kernel, noise_variance=best.noise_variance)
 
@@ -160,7 +161,8 @@ CASE1_ESTIMATORS = (
     "LS",
     "ReLS, paper OBF kernel",
     "ReLS, two-sided TC (ML)",
-    "ReLS, OBF poles tuned (ML)",
+    "ReLS, OBF paper poles x2 tuned (ML)",
+    "ReLS, OBF paper poles x1 tuned (ML)",
     "ReLS, OBF multiplicity+poles (ML)",
 )
 
@@ -170,12 +172,14 @@ def default_case1_estimators(*, tuned: bool = True) -> dict[str, Estimator]:
 
     LS (eq. 3) and ReLS with the paper's kernel (eq. 5, 7) with the noise
     variance from the LS residuals; with `tuned`, also ReLS with a two-sided
-    TC kernel tuned by marginal likelihood, the OBF kernel with its scale and
-    poles tuned by marginal likelihood from the paper's poles (each repeated
-    pair starts identical and stays a double pair), and the OBF kernel whose
-    pair multiplicities (once or twice) are chosen by marginal likelihood, the
-    copies of a doubled pair starting 0.02 apart in radius so that they can
-    separate (:func:`ffid.tuning.select_obf_structure`).
+    TC kernel tuned by marginal likelihood; the OBF kernel with its scale and
+    poles tuned by marginal likelihood from the paper's poles, once with the
+    paper's doubled set (each repeated pair starts identical and, under the
+    symmetric optimiser, stays a double pair) and once with each pair once;
+    and the OBF kernel whose pair multiplicities (once or twice) are
+    chosen by marginal likelihood, each candidate with its poles tuned
+    (:func:`ffid.tuning.select_obf_structure`; copies start identical: starting
+    them apart, ``separate_repeats=0.02``, gave lower fits in a 16-run probe).
     """
     kernel = case1_kernel()
     out: dict[str, Estimator] = {
@@ -184,9 +188,11 @@ def default_case1_estimators(*, tuned: bool = True) -> dict[str, Estimator]:
     }
     if tuned:
         tc = TC(scale=1.0, decay=0.9)
-        obf = OBF(CASE1_KERNEL_POLES, poles_bounds=None)
+        obf2 = OBF(CASE1_KERNEL_POLES, poles_bounds=None)
+        obf1 = OBF(CASE1_KERNEL_POLES[:2] + CASE1_KERNEL_POLES[4:6], poles_bounds=None)
         out["ReLS, two-sided TC (ML)"] = _quiet(lambda data: estimate(data, kernel=tc, tune="ml"))
-        out["ReLS, OBF poles tuned (ML)"] = _quiet(lambda data: estimate(data, kernel=obf, tune="ml"))
+        out["ReLS, OBF paper poles x2 tuned (ML)"] = _quiet(lambda data: estimate(data, kernel=obf2, tune="ml"))
+        out["ReLS, OBF paper poles x1 tuned (ML)"] = _quiet(lambda data: estimate(data, kernel=obf1, tune="ml"))
         out["ReLS, OBF multiplicity+poles (ML)"] = _quiet(_structure_selected)
     return out
 
@@ -266,6 +272,7 @@ def run_case1(
     setup: Case1Setup | None = None,
     estimators: Mapping[str, Estimator] | None = None,
     n_examples: int = 10,
+    jobs: int = 1,
     progress: Callable[[int, int], None] | None = None,
 ) -> Case1Study:
     """Monte Carlo study of Case I.
@@ -280,46 +287,57 @@ def run_case1(
     setup : Case1Setup, optional
     estimators : mapping of name to callable, optional
         Each maps :class:`~ffid.structure.RegressionData` to a
-        :class:`~ffid.estimation.FIRResult`. Default: LS and ReLS with the
-        paper's kernel (:func:`default_case1_estimators`).
+        :class:`~ffid.estimation.FIRResult`. Default:
+        :func:`default_case1_estimators` (LS, the paper's kernel, and the
+        kernels tuned by marginal likelihood).
     n_examples : int
         How many runs' estimates to keep for figures.
+    jobs : int
+        Worker processes (:func:`ffid.montecarlo.monte_carlo`); the numbers do
+        not depend on it.
     progress : callable(done, total), optional
         Called after each run.
     """
-    runs = as_nonneg_int(runs, "runs")
-    if runs == 0:
-        raise ValidationError("runs must be a positive integer; got 0")
-    seed = as_nonneg_int(seed, "seed")
     setup = Case1Setup() if setup is None else setup
     estimators = default_case1_estimators() if estimators is None else dict(estimators)
     h_long = _true_response(setup)
     half = setup.sim_half_length
     theta0 = h_long[half - setup.n_ac : half + setup.n_c + 1]
-    sq = {name: np.empty(runs) for name in estimators}
-    fit = {name: np.empty(runs) for name in estimators}
-    examples: dict[str, list[FIRResult]] = {name: [] for name in estimators}
-    seconds = {name: 0.0 for name in estimators}
-    at_bounds = {name: 0 for name in estimators}
-    window = setup.window
-    for i in range(runs):
-        rng = np.random.default_rng([seed, i])
-        y, r = simulate_case1(rng, setup, h_long)
-        data = RegressionData.from_signals(y, r, window)
-        for name, fn in estimators.items():
-            t0 = time.perf_counter()
-            res = fn(data)
-            seconds[name] += time.perf_counter() - t0
-            if res.tuning is not None and res.tuning.at_bounds:
-                at_bounds[name] += 1
-            sq[name][i] = float(np.sum((res.coef - theta0) ** 2))
-            fit[name][i] = fit_percent(res.coef, theta0)
-            if i < n_examples:
-                examples[name].append(res)
-        if progress is not None:
-            progress(i + 1, runs)
+    task = functools.partial(_case1_run, setup=setup, estimators=estimators, h_long=h_long,
+                             theta0=theta0, n_examples=n_examples)
+    rows = monte_carlo(task, runs, seed=seed, jobs=jobs, progress=progress)
+    names = list(estimators)
+    sq = {name: np.array([row[name][0] for row in rows]) for name in names}
+    fit = {name: np.array([row[name][1] for row in rows]) for name in names}
+    seconds = {name: float(np.mean([row[name][2] for row in rows])) for name in names}
+    at_bounds = {name: int(sum(row[name][3] for row in rows)) for name in names}
+    examples = {name: [row[name][4] for row in rows[:n_examples]] for name in names}
     return Case1Study(setup=setup, seed=seed, theta0=theta0, sq_error=sq, fit=fit, examples=examples,
-                      seconds={k: v / runs for k, v in seconds.items()}, at_bounds=at_bounds)
+                      seconds=seconds, at_bounds=at_bounds)
+
+
+def _case1_run(
+    i: int,
+    rng: np.random.Generator,
+    *,
+    setup: Case1Setup,
+    estimators: Mapping[str, Estimator],
+    h_long: NDArray[np.float64],
+    theta0: NDArray[np.float64],
+    n_examples: int,
+) -> dict[str, tuple[float, float, float, bool, FIRResult | None]]:
+    """One Monte Carlo run: (squared error, fit%, seconds, ended on a bound, result if kept)."""
+    y, r = simulate_case1(rng, setup, h_long)
+    data = RegressionData.from_signals(y, r, setup.window)
+    out = {}
+    for name, fn in estimators.items():
+        t0 = time.perf_counter()
+        res = fn(data)
+        elapsed = time.perf_counter() - t0
+        on_bound = bool(res.tuning is not None and res.tuning.at_bounds)
+        out[name] = (float(np.sum((res.coef - theta0) ** 2)), fit_percent(res.coef, theta0), elapsed,
+                     on_bound, res if i < n_examples else None)
+    return out
 
 
 def case1_true_frequency_response(w: NDArray[np.float64], setup: Case1Setup | None = None) -> NDArray[np.complex128]:
