@@ -198,3 +198,32 @@ def test_objective_gradient_in_optimiser_coordinates(rational, name):
         step[i] = 1e-5
         fd = (fun(x + step)[0] - fun(x - step)[0]) / 2e-5
         assert grad[i] == pytest.approx(fd, rel=1e-5, abs=1e-5), par.coords[i].label
+
+
+@pytest.mark.parametrize(
+    "kernel",
+    [TC(0.7, 0.6), TwoSided(causal=TC(1.0, 0.7), anticausal=TC(0.2, 0.4))],
+    ids=["tc", "two-sided-tc"],
+)
+@pytest.mark.parametrize("tune_noise", [False, True])
+def test_structured_tc_objective_equals_general_one(rational, kernel, tune_noise):
+    """The precomputed F diag(w) F^T path for TC kernels gives the same value and gradient."""
+    from ffid.evidence import factored_solve
+    from ffid.tuning import _objective, _Parametrisation
+
+    data, _ = rational
+    par = _Parametrisation(kernel, 0.02, tune_noise)
+    fast = _objective(par, data, "ml")
+    x = par.x0 + 0.05
+    value, grad = fast(x)
+    k, s = par.kernel_at(x)
+    ref = factored_solve(data, k.factor(data.window), s).log_ml
+    assert -value == pytest.approx(ref, rel=1e-10)
+    for i in range(x.size):
+        step = np.zeros(x.size)
+        step[i] = 1e-5
+        up = par.kernel_at(x + step)
+        dn = par.kernel_at(x - step)
+        fd = (factored_solve(data, up[0].factor(data.window), up[1]).log_ml
+              - factored_solve(data, dn[0].factor(data.window), dn[1]).log_ml) / 2e-5
+        assert -grad[i] == pytest.approx(fd, rel=1e-5, abs=1e-6), par.coords[i].label

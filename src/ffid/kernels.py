@@ -156,6 +156,17 @@ class Kernel(ABC):
         """
         return _eig_factor(self.matrix(window))
 
+    def structured_factor(
+        self, window: LagWindow
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], dict[str, NDArray[np.float64]]] | None:
+        """``(F, w, dw)`` with ``D = F diag(w) F^T`` and ``F`` independent of the
+        hyperparameters, where the kernel has that form (TC kernels); else None.
+
+        ``dw`` holds ``dw/dh`` for each scalar hyperparameter. A tuner can then
+        precompute everything that involves ``F`` and the data once.
+        """
+        return None
+
     def matrix_gradient(self, window: LagWindow) -> dict[str, NDArray[np.float64]]:
         """Derivatives ``dD/dh`` of the matrix by scalar hyperparameter ``h`` (natural units).
 
@@ -382,6 +393,14 @@ class _OneSided(Kernel):
     def factor(self, window: LagWindow) -> NDArray[np.float64]:
         return TwoSided(self, self).factor(window)
 
+    def structured_factor(self, window: LagWindow):  # type: ignore[no-untyped-def]
+        out = TwoSided(self, self).structured_factor(window)
+        if out is None:
+            return None
+        f, w, dw = out
+        names = [h.name for h in self.hyperparameters]
+        return f, w, {n: dw[f"anticausal__{n}"] + dw[f"causal__{n}"] for n in names}
+
     def matrix_gradient(self, window: LagWindow) -> dict[str, NDArray[np.float64]]:
         both = TwoSided(self, self).matrix_gradient(window)
         names = [h.name for h in self.hyperparameters]
@@ -421,6 +440,24 @@ class TC(_OneSided):
     def block_gradient(self, m: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
         mx = _max(m)
         return {"scale": self.decay**mx, "decay": self.scale * mx * self.decay ** (mx - 1.0)}
+
+    def block_weights(
+        self, m: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], dict[str, NDArray[np.float64]]]:
+        """``(F, w, dw)`` with ``block(m) = F diag(w) F^T``, ``F[i, k] = [rank(m_i) <= k]``.
+
+        See :meth:`block_factor` for ``w``; ``F`` does not depend on the
+        hyperparameters.
+        """
+        order = np.argsort(m, kind="stable")
+        ms = m[order]
+        pw = self.decay**ms
+        dpw = ms * self.decay ** (ms - 1.0)
+        w = self.scale * np.append(pw[:-1] - pw[1:], pw[-1])
+        ddecay = self.scale * np.append(dpw[:-1] - dpw[1:], dpw[-1])
+        f = np.zeros((m.size, m.size))
+        f[order] = np.triu(np.ones((m.size, m.size)))
+        return f, np.clip(w, 0.0, None), {"scale": w / self.scale, "decay": ddecay}
 
     def block_factor(self, m: NDArray[np.float64]) -> NDArray[np.float64]:
         """Closed-form factor, no eigendecomposition.
@@ -603,6 +640,25 @@ class TwoSided(Kernel):
     def _blocks(self, window: LagWindow) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         m_ac, m_c = self._indices(window)
         return self.anticausal.block(m_ac), self.causal.block(m_c)  # type: ignore[attr-defined]
+
+    def structured_factor(self, window: LagWindow):  # type: ignore[no-untyped-def]
+        if not (hasattr(self.anticausal, "block_weights") and hasattr(self.causal, "block_weights")):
+            return None
+        m_ac, m_c = self._indices(window)
+        n, n_theta = m_ac.size, window.n_theta
+        f = np.zeros((n_theta, n_theta))
+        w = np.zeros(n_theta)
+        dw: dict[str, NDArray[np.float64]] = {}
+        for prefix, part, m, sl in (("anticausal", self.anticausal, m_ac, slice(0, n)),
+                                    ("causal", self.causal, m_c, slice(n, n_theta))):
+            fb, wb, dwb = part.block_weights(m)  # type: ignore[attr-defined]
+            f[sl, sl] = fb
+            w[sl] = wb
+            for name, d in dwb.items():
+                full = np.zeros(n_theta)
+                full[sl] = d
+                dw[f"{prefix}__{name}"] = full
+        return f, w, dw
 
     def matrix_gradient(self, window: LagWindow) -> dict[str, NDArray[np.float64]]:
         m_ac, m_c = self._indices(window)

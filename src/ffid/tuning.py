@@ -36,6 +36,7 @@ from dataclasses import dataclass
 from typing import Any, Callable, Literal, Sequence
 
 import numpy as np
+import scipy.linalg
 import scipy.optimize
 from numpy.typing import NDArray
 
@@ -284,9 +285,76 @@ def _start_xis(poles: tuple[complex, ...]) -> list[complex]:
 # ------------------------------------------------------------------ objective
 
 
+_SCALAR_KINDS: dict[str, Callable[[float], float]] = {
+    "log": lambda v: v,
+    "logit": lambda v: v * (1 - v),
+    "atanh": lambda v: 1 - v * v,
+}
+
+
+def _structured_objective(par: _Parametrisation, data: RegressionData,
+                          f0: NDArray[np.float64]) -> Callable[[NDArray[np.float64]], Any]:
+    """Marginal likelihood for kernels ``D = F diag(w) F^T`` with ``F`` fixed (TC kernels).
+
+    With ``B = R_phi F``, ``H = B^T B`` and ``b = B^T Q^T y`` formed once, one
+    evaluation is a Cholesky factorisation of ``P = U H U + s I``
+    (``U = diag(sqrt w)``) and one triangular solve:
+
+    ``log p = -1/2 [(y^T y - q^T P^{-1} q) / s + (N - n) log s + log det P + N log 2 pi]``,
+    ``q = U b``; with ``z = P^{-1} q`` and ``V = C^{-1} U H`` (``P = C C^T``),
+    ``d log p / d w_k = 1/2 [((b - H U z)_k / s)^2 - (H_kk - ||V_k||^2) / s]``
+    (the general gradient of :mod:`ffid.evidence` with ``D_h = F diag(w_h) F^T``).
+    """
+    window = data.window
+    b_mat = data.R_phi @ f0
+    h_mat = b_mat.T @ b_mat
+    b_vec = b_mat.T @ data.r_proj
+    yty = data.yty
+    n_rows = data.n_samples
+    n = window.n_theta
+    diag_h = np.diag(h_mat).copy()
+
+    def ml(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
+        kernel, s = par.kernel_at(x)
+        _, w, dw = kernel.structured_factor(window)  # type: ignore[misc]
+        u = np.sqrt(w)
+        uh = u[:, None] * h_mat
+        p = uh * u[None, :]
+        p[np.diag_indices(n)] += s
+        try:
+            c = scipy.linalg.cholesky(p, lower=True, check_finite=False)
+        except np.linalg.LinAlgError:
+            return 1e300, np.zeros(x.size)
+        q = u * b_vec
+        t = scipy.linalg.solve_triangular(c, q, lower=True, check_finite=False)
+        z = scipy.linalg.solve_triangular(c, t, lower=True, trans="T", check_finite=False)
+        f = float(q @ z)
+        logdet = 2.0 * np.sum(np.log(np.diag(c)))
+        value = -0.5 * ((yty - f) / s + (n_rows - n) * np.log(s) + logdet + n_rows * np.log(2 * np.pi))
+        v = scipy.linalg.solve_triangular(c, uh, lower=True, check_finite=False)
+        fm = (b_vec - h_mat @ (u * z)) / s
+        g_w = 0.5 * (fm**2 - (diag_h - np.sum(v * v, axis=0)) / s)
+        params = kernel.get_params()
+        grad = np.zeros(x.size)
+        for i, co in enumerate(par.coords):
+            if co.kind == "noise":
+                cinv = scipy.linalg.solve_triangular(c, np.eye(n), lower=True, check_finite=False)
+                tr_pinv = float(np.sum(cinv * cinv))
+                dlds = -0.5 * (-(yty - f) / s**2 + (z @ z) / s + (n_rows - n) / s + tr_pinv)
+                grad[i] = dlds * s
+            else:
+                grad[i] = float(g_w @ dw[co.hp]) * _SCALAR_KINDS[co.kind](params[co.hp])
+        return -value, -grad
+
+    return ml
+
+
 def _objective(par: _Parametrisation, data: RegressionData, method: str) -> Callable[[NDArray[np.float64]], Any]:
     window = data.window
-    scalar_kinds = {"log": lambda v: v, "logit": lambda v: v * (1 - v), "atanh": lambda v: 1 - v * v}
+    scalar_kinds = _SCALAR_KINDS
+    structured = par.kernel.structured_factor(window) if method == "ml" else None
+    if structured is not None:
+        return _structured_objective(par, data, structured[0])
 
     def ml(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
         kernel, s = par.kernel_at(x)
