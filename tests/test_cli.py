@@ -27,23 +27,37 @@ def test_version_is_fast_and_plain():
     assert proc.stdout.strip() == f"ffid {ffid.__version__}"
 
 
+def _numbers(summary):
+    """The reproducible part of a study summary (timings excluded)."""
+    return {name: {k: v for k, v in row.items() if k != "seconds_per_run"} for name, row in summary.items()}
+
+
 def test_reproduce_case1_writes_figures_and_tables(tmp_path):
     out = tmp_path / "c1"
-    proc = _run("reproduce", "case1", "--runs", "3", "--seed", "2", "--out", str(out), "--quiet")
+    proc = _run("reproduce", "case1", "--runs", "3", "--seed", "2", "--out", str(out), "--quiet", "--quick")
     assert proc.returncode == 0, proc.stderr
     summary = json.loads(proc.stdout)
     assert set(summary["summary"]) == {"LS", "ReLS, paper OBF kernel"}
-    for name in ("fig4_impulse.png", "fig5_bode.png", "fit_boxplot.png", "results.md", "results.json"):
+    for name in ("fig4_impulse.png", "fig5_bode.png", "fit_boxplot.png", "results.md", "results.json", "report.html"):
         assert (out / name).stat().st_size > 0
-        assert (out / name).read_bytes()[:4] != b""
     assert (out / "fig4_impulse.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     results = json.loads((out / "results.json").read_text())
     assert results["runs"] == 3 and results["seed"] == 2
     assert results["summary"] == summary["summary"]
     assert not list(out.glob(".*.tmp"))
-    # the same seed gives the same numbers
-    proc2 = _run("reproduce", "case1", "--runs", "3", "--seed", "2", "--out", str(tmp_path / "again"), "--quiet")
-    assert json.loads(proc2.stdout)["summary"] == summary["summary"]
+    # the same seed gives the same numbers, with 1 or 2 worker processes
+    proc2 = _run("reproduce", "case1", "--runs", "3", "--seed", "2", "--out", str(tmp_path / "again"),
+                 "--quiet", "--quick", "--jobs", "2")
+    assert _numbers(json.loads(proc2.stdout)["summary"]) == _numbers(summary["summary"])
+
+
+@pytest.mark.slow
+def test_reproduce_case1_with_tuned_kernels(tmp_path):
+    from ffid.cases.case1 import CASE1_ESTIMATORS
+
+    proc = _run("reproduce", "case1", "--runs", "2", "--out", str(tmp_path), "--quiet", "--jobs", "2")
+    assert proc.returncode == 0, proc.stderr
+    assert list(json.loads(proc.stdout)["summary"]) == list(CASE1_ESTIMATORS)
 
 
 @pytest.mark.parametrize(

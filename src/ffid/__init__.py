@@ -21,6 +21,7 @@ from ffid._version import __version__
 from ffid.estimation import FIRResult, KernelFIR, NumericalWarning, estimate, fit_fir
 from ffid.evidence import gcv, log_marginal_likelihood
 from ffid.kernels import DC, OBF, SS, TC, Kernel, Ridge, Sum, TwoSided
+from ffid.modelfile import SavedModel, load_model, save_model
 from ffid.structure import LagWindow, RegressionData, regressor
 
 __all__ = [
@@ -32,6 +33,9 @@ __all__ = [
     "log_marginal_likelihood",
     "gcv",
     "FIRResult",
+    "SavedModel",
+    "load_model",
+    "save_model",
     "KernelFIR",
     "Kernel",
     "OBF",

@@ -27,7 +27,6 @@ from __future__ import annotations
 from typing import Literal
 
 import numpy as np
-import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
 from ffid._validation import ValidationError, as_choice, as_nonneg_int, as_poles
@@ -243,6 +242,7 @@ def _kautz_responses(xi: NDArray[np.complex128], n: int) -> NDArray[np.float64]:
     of the all-pass of all previous sections, so only first- and second-order
     polynomials are ever formed.
     """
+    import scipy.signal  # imported here: it costs ~1 s, and `import ffid` need not pay it
     # Numerical note: forming the full transfer functions with numpy.polymul
     # (all-pass products times the section, one lfilter per function) is
     # exact in theory but useless in double precision for repeated poles: the

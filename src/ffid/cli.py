@@ -3,6 +3,18 @@
 Results go to stdout as JSON; progress and logs go to stderr. Exit status 0 on
 success, 2 for bad input (a one-line message naming the problem), 1 for a
 failure inside ffid; ``-v`` adds tracebacks.
+
+Commands::
+
+    ffid fit DATA... --u COL --y COL --n-ac N --n-c N [kernel options] [--out MODEL.json] [--plot FIG]
+    ffid apply MODEL.json REFERENCE [--column C] [--out FF.csv]
+    ffid show MODEL.json [--plot FIG]
+    ffid report DATA... --u COL --y COL --n-ac N --n-c N [kernel options] --out REPORT.html
+    ffid reproduce case1 [--runs R] [--seed S] [--out DIR] [--jobs J] [--quick]
+
+Nothing heavy (numpy, scipy, matplotlib) is imported at the top of this
+module, so that ``ffid --version`` and argument errors answer fast; each
+command imports what it needs.
 """
 
 from __future__ import annotations
@@ -10,14 +22,25 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
+import shlex
 import sys
 import time
-from typing import Callable, Sequence
+import warnings
+from pathlib import Path
+from typing import Any, Callable, Sequence
 
-from ffid._validation import ValidationError
 from ffid._version import __version__
 
 log = logging.getLogger("ffid")
+
+#: Figure formats accepted by --plot (matplotlib renders them without extra packages).
+_FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
+_KERNELS = ("none", "obf", "tc", "dc", "ss")
+
+
+class _BadInput(ValueError):
+    """Bad input found by the CLI itself (converted to exit status 2)."""
 
 
 class _Progress:
@@ -40,23 +63,12 @@ class _Progress:
         sys.stderr.flush()
 
 
-def _cmd_reproduce(args: argparse.Namespace) -> int:
-    # Imported here so that `ffid --version` stays fast.
-    from ffid.cases.case1 import run_case1, write_case1
+def _emit(obj: Any) -> None:
+    json.dump(obj, sys.stdout, indent=2, allow_nan=False)
+    sys.stdout.write("\n")
 
-    if args.case == "case1":
-        progress = _Progress("case1", not args.quiet)
-        log.info("case1: %d runs, seed %d", args.runs, args.seed)
-        study = run_case1(runs=args.runs, seed=args.seed, progress=progress)
-        out = args.out or "results/case1"
-        written = write_case1(study, out)
-        for path in written:
-            log.info("wrote %s", path)
-        json.dump({"case": "case1", "summary": study.summary(), "files": [str(p) for p in written]},
-                  sys.stdout, indent=2)
-        sys.stdout.write("\n")
-        return 0
-    raise ValidationError(f"case must be one of 'case1'; got {args.case!r}")  # pragma: no cover
+
+# ------------------------------------------------------------- argument types
 
 
 def _positive_int(text: str) -> int:
@@ -79,9 +91,418 @@ def _nonneg_int(text: str) -> int:
     return value
 
 
+def _float_in(low: float, high: float, what: str) -> Callable[[str], float]:
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be {what}; got {text!r}") from None
+        if not (math.isfinite(value) and low < value < high):
+            raise argparse.ArgumentTypeError(f"must be {what}; got {text!r}")
+        return value
+
+    return parse
+
+
+_positive_float = _float_in(0.0, math.inf, "a positive finite number")
+
+
+def _noise_variance(text: str) -> float | str:
+    if text in ("estimate", "tune"):
+        return text
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be 'estimate', 'tune' or a positive number; got {text!r}")
+    return value
+
+
+def _parse_poles(text: str) -> tuple[list[complex], str | None]:
+    """Poles from ``"p1, p2, ..."`` (Python complex literals) or ``"@FILE"``; returns (poles, file)."""
+    source = None
+    if text.startswith("@"):
+        source = text[1:]
+        try:
+            raw = Path(source).read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise _BadInput(f"--poles: pole file {source!r} does not exist") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise _BadInput(f"--poles: cannot read pole file {source!r}: {exc}") from None
+        lines = [line.split("#", 1)[0] for line in raw.splitlines()]
+        tokens = [t for line in lines for t in line.split(",")]
+        where = f"pole file {source!r} item"
+    else:
+        tokens = text.split(",")
+        where = "item"
+    poles = []
+    for i, token in enumerate(tokens):
+        item = "".join(token.split())
+        if not item:
+            if source is not None:
+                continue
+            raise _BadInput(f"--poles: item {i + 1} is empty; give comma-separated complex numbers like 0.895+0.285j")
+        try:
+            poles.append(complex(item.replace("i", "j") if item.endswith("i") else item))
+        except ValueError:
+            raise _BadInput(
+                f"--poles: {where} {i + 1} {item!r} is not a complex number in Python notation "
+                "(like 0.895+0.285j)"
+            ) from None
+    if not poles:
+        raise _BadInput(f"--poles: {where.removesuffix(' item')} gives no poles")
+    return poles, source
+
+
+# ---------------------------------------------------------------- shared work
+
+
+def _check_output(path: str | None, option: str, inputs: Sequence[str], suffixes: Sequence[str] | None = None) -> None:
+    if path is None:
+        return
+    if suffixes is not None and Path(path).suffix.lower() not in suffixes:
+        raise _BadInput(
+            f"{option}: unsupported file type {Path(path).suffix or '(none)'!r} for {path!r}; "
+            f"use {', '.join(suffixes)}"
+        )
+    target = Path(path)
+    for item in inputs:
+        p = Path(item)
+        if p.exists() and p.resolve() == target.resolve():
+            raise _BadInput(f"{option}: output {path!r} is also an input file; refusing to overwrite it")
+    if target.exists() and target.is_dir():
+        raise _BadInput(f"{option}: output {path!r} is a directory")
+
+
+def _distinct_outputs(*pairs: tuple[str, str | None]) -> None:
+    seen: dict[Path, str] = {}
+    for option, path in pairs:
+        if path is None:
+            continue
+        key = Path(path).resolve()
+        if key in seen:
+            raise _BadInput(f"{option}: output {path!r} is the same file as {seen[key]}")
+        seen[key] = option
+
+
+def _build_kernel(args: argparse.Namespace) -> Any:
+    """The kernel asked for by --kernel and its options; None for least squares."""
+    from ffid._validation import ValidationError, as_poles
+    from ffid.kernels import DC, OBF, SS, TC
+
+    kind = args.kernel
+    # which kernels each kernel option applies to
+    owners = {"--poles": ("obf",), "--n-inf": ("obf",), "--scale": ("obf", "tc", "dc", "ss"),
+              "--decay": ("tc", "dc", "ss"), "--corr": ("dc",)}
+    for opt, kernels in owners.items():
+        if getattr(args, opt[2:].replace("-", "_")) is not None and kind not in kernels:
+            raise _BadInput(f"{opt} applies to --kernel {'/'.join(kernels)}; got --kernel {kind}")
+    scale = 1.0 if args.scale is None else args.scale
+    if kind == "none":
+        return None
+    if kind == "obf":
+        poles: list[complex] = []
+        if args.poles is not None:
+            poles, _ = _parse_poles(args.poles)
+            try:
+                poles = list(as_poles(poles, "--poles"))
+            except (ValidationError, TypeError) as exc:
+                raise _BadInput(str(exc)) from None
+        n_inf = 0 if args.n_inf is None else args.n_inf
+        if not poles and n_inf == 0:
+            raise _BadInput("--kernel obf needs --poles and/or --n-inf >= 1")
+        try:
+            return OBF(poles, n_inf=n_inf, scale=scale)
+        except (ValidationError, TypeError) as exc:
+            raise _BadInput(f"--kernel obf: {exc}") from None
+    decay = 0.9 if args.decay is None else args.decay
+    if kind == "dc":
+        return DC(scale=scale, decay=decay, corr=0.5 if args.corr is None else args.corr)
+    return (TC if kind == "tc" else SS)(scale=scale, decay=decay)
+
+
+def _read_records(args: argparse.Namespace) -> tuple[list[Any], list[Any]]:
+    from ffid.datafiles import read_columns
+
+    us, ys = [], []
+    for path in args.data:
+        u, y = read_columns(path, [args.u, args.y])
+        if u.size != y.size:
+            raise _BadInput(
+                f"{path!r}: --u {args.u!r} has {u.size} samples but --y {args.y!r} has {y.size}; "
+                "they must have equal lengths"
+            )
+        minimum = args.n_ac + args.n_c + 1 if args.edges == "valid" else 1
+        if u.size < minimum:
+            raise _BadInput(
+                f"{path!r}: has {u.size} samples; --edges valid with --n-ac {args.n_ac} --n-c {args.n_c} "
+                f"needs at least {minimum}"
+            )
+        log.debug("read %s: %d samples of --u %r and --y %r", path, u.size, args.u, args.y)
+        us.append(u)
+        ys.append(y)
+    return us, ys
+
+
+def _fit(args: argparse.Namespace) -> tuple[Any, list[Any], list[Any]]:
+    """Read the DATA files and fit the model the options ask for."""
+    import ffid
+    from ffid._validation import ValidationError
+
+    kernel = _build_kernel(args)
+    if args.tune != "none" and kernel is None:
+        raise _BadInput(f"--tune {args.tune} needs a kernel (--kernel obf, tc, dc or ss); least squares has no hyperparameters")
+    if args.noise_variance == "tune" and args.tune != "ml":
+        raise _BadInput(f"--noise-variance tune needs --tune ml; got --tune {args.tune}")
+    us, ys = _read_records(args)
+    kwargs: dict[str, Any] = dict(n_ac=args.n_ac, n_c=args.n_c, kernel=kernel,
+                                  noise_variance=args.noise_variance, edges=args.edges)
+    if args.tune != "none":
+        kwargs.update(tune=args.tune, n_restarts=args.restarts, rng=args.seed)
+        log.info("tuning the kernel by %s (%d start(s), seed %d)", args.tune, args.restarts + 1, args.seed)
+    elif args.restarts:
+        raise _BadInput("--restarts applies to --tune ml/gcv; got --tune none")
+    many = len(us) > 1
+    try:
+        result = ffid.fit_fir(us if many else us[0], ys if many else ys[0], **kwargs)
+    except ValidationError as exc:
+        raise _BadInput(f"cannot fit {', '.join(args.data)}: {exc}") from None
+    log.info("fitted %d coefficients on %d rows (%s)", result.coef.size, result.n_samples,
+             "least squares" if kernel is None else result.kernel.name)
+    return result, us, ys
+
+
+def _summary_figure(result: Any, std: Any, dt: float | None, title: str) -> Any:
+    from ffid.plotting import plot_model_summary
+    from ffid.report import frequency_grid, frequency_response_band
+
+    w = frequency_grid()
+    h, mag_std, phase_std = frequency_response_band(result.lags, result.coef, result.cov, w)
+    freq, unit = (w, "rad/sample") if dt is None else (w / (2 * math.pi * dt), "Hz")
+    return plot_model_summary(result.lags, result.coef, std, freq, h, mag_std=mag_std,
+                              phase_std=phase_std, dt=dt, unit=unit, title=title)
+
+
+def _command_line(argv: Sequence[str] | None) -> str:
+    return shlex.join(["ffid", *(sys.argv[1:] if argv is None else argv)])
+
+
+# ------------------------------------------------------------------- commands
+
+
+def _cmd_fit(args: argparse.Namespace) -> int:
+    inputs = list(args.data) + ([args.poles[1:]] if args.poles and args.poles.startswith("@") else [])
+    _check_output(args.out, "--out", inputs)
+    _check_output(args.plot, "--plot", inputs, _FIGURE_SUFFIXES)
+    _distinct_outputs(("--out", args.out), ("--plot", args.plot))
+    result, _, _ = _fit(args)
+
+    from ffid._io import atomic_savefig
+    from ffid.modelfile import model_to_dict, save_model
+    from ffid.report import model_summary
+
+    if args.plot:
+        fig = _summary_figure(result, result.std, args.dt, f"ffid fit: {', '.join(args.data)}")
+        atomic_savefig(fig, args.plot, inputs=inputs)
+        log.info("wrote %s", args.plot)
+    if args.out is None:
+        _emit(model_to_dict(result, dt=args.dt, command=args.command_line, include_cov=args.save_cov))
+        return 0
+    save_model(result, args.out, dt=args.dt, command=args.command_line, include_cov=args.save_cov, inputs=inputs)
+    log.info("wrote %s", args.out)
+    _emit({"command": "fit", "model": args.out, "plot": args.plot,
+           "summary": model_summary(result, dt=args.dt)})
+    return 0
+
+
+def _cmd_apply(args: argparse.Namespace) -> int:
+    inputs = [args.model, args.reference]
+    _check_output(args.out, "--out", inputs, (".csv", ".npz"))
+    from ffid.datafiles import list_columns, read_column, write_csv
+    from ffid.feedforward import apply_fir
+    from ffid.modelfile import load_model
+
+    model = load_model(args.model)
+    if args.column is None:
+        names = list_columns(args.reference)
+        if len(names) != 1:
+            shown = ", ".join(repr(n) for n in names[:12])
+            raise _BadInput(f"{args.reference!r} has {len(names)} columns ({shown}); choose the reference with --column")
+    r = read_column(args.reference, args.column)
+    signal = apply_fir(model.result, r)
+    t, ff = signal.t, signal.values
+    log.info("feedforward: %d samples, t = %d .. %d (%d of pre-actuation)", ff.size, t[0], t[-1], model.result.n_ac)
+    info: dict[str, Any] = {
+        "command": "apply",
+        "model": args.model,
+        "reference": args.reference,
+        "n_reference": int(r.size),
+        "n": int(ff.size),
+        "t_first": int(t[0]),
+        "t_last": int(t[-1]),
+        "preactuation_samples": model.result.n_ac,
+        "dt": model.dt,
+        "max_abs": float(abs(ff).max()),
+    }
+    columns: dict[str, Any] = {"t": t}
+    if model.dt is not None:
+        columns["time"] = t * model.dt
+    columns["ff"] = ff
+    if args.out is None:
+        info.update({k: v.tolist() for k, v in columns.items()})
+        _emit(info)
+        return 0
+    if Path(args.out).suffix.lower() == ".npz":
+        import io
+
+        import numpy as np
+
+        from ffid._io import atomic_write_bytes
+
+        buf = io.BytesIO()
+        np.savez(buf, **columns)
+        atomic_write_bytes(args.out, buf.getvalue(), inputs=inputs)
+    else:
+        write_csv(args.out, columns, inputs=inputs)
+    log.info("wrote %s", args.out)
+    info["out"] = args.out
+    _emit(info)
+    return 0
+
+
+def _cmd_show(args: argparse.Namespace) -> int:
+    _check_output(args.plot, "--plot", [args.model], _FIGURE_SUFFIXES)
+    from ffid.modelfile import load_model
+    from ffid.report import model_summary
+
+    model = load_model(args.model)
+    if args.plot:
+        from ffid._io import atomic_savefig
+
+        if not model.has_cov and model.std is not None:
+            log.info("%s has no covariance: the Bode diagram has no band (fit with --save-cov)", args.model)
+        fig = _summary_figure(model.result, model.std, model.dt, f"ffid show: {args.model}")
+        atomic_savefig(fig, args.plot, inputs=[args.model])
+        log.info("wrote %s", args.plot)
+    _emit({
+        "command": "show",
+        "model": args.model,
+        "version": model.version,
+        "ffid_version": model.ffid_version,
+        "produced_by": model.command,
+        "has_cov": model.has_cov,
+        "tuning": model.tuning,
+        "plot": args.plot,
+        "summary": model_summary(model.result, std=model.std, dt=model.dt),
+    })
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    inputs = list(args.data) + ([args.poles[1:]] if args.poles and args.poles.startswith("@") else [])
+    _check_output(args.out, "--out", inputs, (".html", ".htm"))
+    result, us, ys = _fit(args)
+    from ffid.datafiles import read_columns
+    from ffid.report import fit_report, model_summary, write_report
+
+    ref_col = args.y if args.reference is None else args.reference
+    reference = ys[0] if ref_col == args.y else read_columns(args.data[0], [ref_col])[0]
+    page = fit_report(result, u=us, y=ys, reference=reference, dt=args.dt, sources=args.data,
+                      columns=(args.u, args.y), reference_label=f"column {ref_col!r} of {args.data[0]}",
+                      command=args.command_line)
+    write_report(args.out, page, inputs=inputs)
+    log.info("wrote %s", args.out)
+    _emit({"command": "report", "out": args.out, "figures": page.count("<img "),
+           "summary": model_summary(result, dt=args.dt)})
+    return 0
+
+
+def _case1_report(study: Any, out: Path, written: Sequence[Path]) -> Path:
+    from ffid.report import Section, html_page, write_report
+
+    figures = [(p.name, p.read_bytes()) for p in written if p.suffix == ".png"]
+    rows = [(name, ", ".join(f"{k.replace('_', ' ')} {v:.4g}" for k, v in row.items()))
+            for name, row in study.summary().items()]
+    s = study.setup
+    page = html_page(
+        "ffid reproduce case1",
+        [Section("Case I (paper section VI-A)",
+                 paragraphs=[f"Ts = {s.dt} s, N = {s.n_samples}, n_ac = {s.n_ac}, n_c = {s.n_c}, "
+                             f"noise variance {s.noise_variance}; {study.runs} Monte Carlo runs, seed {study.seed}."],
+                 table=rows, figures=figures)],
+    )
+    return write_report(out / "report.html", page)
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    # Imported here so that `ffid --version` stays fast.
+    from ffid.cases.case1 import default_case1_estimators, run_case1, write_case1
+
+    if args.case == "case1":
+        progress = _Progress("case1", not args.quiet)
+        log.info("case1: %d runs, seed %d", args.runs, args.seed)
+        estimators = default_case1_estimators(tuned=not args.quick)
+        study = run_case1(runs=args.runs, seed=args.seed, progress=progress, jobs=args.jobs,
+                          estimators=estimators)
+        out = Path(args.out or "results/case1")
+        written = write_case1(study, out)
+        written.append(_case1_report(study, out, written))
+        for path in written:
+            log.info("wrote %s", path)
+        _emit({"case": "case1", "summary": study.summary(), "files": [str(p) for p in written]})
+        return 0
+    raise _BadInput(f"case must be one of 'case1'; got {args.case!r}")  # pragma: no cover
+
+
+# --------------------------------------------------------------------- parser
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, exit status 2
         self.exit(2, f"ffid: error: {message}\n")
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    """-v and -q after the command as well as before it."""
+    p.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
+    p.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
+
+
+def _fit_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("data", nargs="+", metavar="DATA",
+                   help="data files (.csv with a header, .npz, .mat); several files are several experiments")
+    g = p.add_argument_group("data columns")
+    g.add_argument("--u", required=True, metavar="COLUMN",
+                   help="input of the model (for an inverse model: the measured output); name or 0-based index")
+    g.add_argument("--y", required=True, metavar="COLUMN",
+                   help="output of the model (for an inverse model: the reference); name or 0-based index")
+    g.add_argument("--dt", type=_positive_float, default=None, metavar="SECONDS",
+                   help="sampling time (stored in the model file; axes in s and Hz)")
+    m = p.add_argument_group("model")
+    m.add_argument("--n-ac", type=_nonneg_int, required=True, metavar="N", help="anti-causal (preview) lags")
+    m.add_argument("--n-c", type=_nonneg_int, required=True, metavar="N", help="strictly causal lags")
+    m.add_argument("--kernel", choices=_KERNELS, default="none",
+                   help="prior: none (least squares, default), obf (the paper's kernel), tc, dc, ss")
+    m.add_argument("--poles", default=None, metavar="LIST|@FILE",
+                   help="OBF poles by location, comma-separated Python complex numbers with their conjugates "
+                        "(0.895+0.285j,0.895-0.285j,1.054+0.153j,1.054-0.153j), or @FILE; "
+                        "write --poles=-0.5,... when the first pole is negative")
+    m.add_argument("--n-inf", type=_nonneg_int, default=None, metavar="K", help="OBF poles at infinity (default 0)")
+    m.add_argument("--scale", type=_positive_float, default=None, metavar="X", help="kernel scale (default 1)")
+    m.add_argument("--decay", type=_float_in(0.0, 1.0, "a number in (0, 1)"), default=None, metavar="X",
+                   help="TC/DC/SS decay rate (default 0.9)")
+    m.add_argument("--corr", type=_float_in(-1.0, 1.0, "a number in (-1, 1)"), default=None, metavar="X",
+                   help="DC correlation (default 0.5)")
+    m.add_argument("--noise-variance", type=_noise_variance, default="estimate", metavar="VALUE|estimate|tune",
+                   help="noise variance: a number, 'estimate' from least-squares residuals (default), "
+                        "or 'tune' (with --tune ml)")
+    m.add_argument("--tune", choices=("none", "ml", "gcv"), default="none",
+                   help="tune the kernel's hyperparameters by marginal likelihood or GCV (default none)")
+    m.add_argument("--restarts", type=_nonneg_int, default=0, metavar="R", help="extra random starts for --tune")
+    m.add_argument("--seed", type=_nonneg_int, default=0, metavar="S", help="seed of the restarts (default 0)")
+    m.add_argument("--edges", choices=("zero", "valid"), default="zero",
+                   help="signals are zero outside the record (default), or only rows inside it are used")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -91,37 +512,113 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar or log lines")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
-    rep = sub.add_parser("reproduce", help="reproduce a case study of the paper (figures and tables)")
+    fit = sub.add_parser("fit", help="fit a non-causal FIR model to data files; JSON on stdout",
+                         description="Fit y = F(q) u + v on lags -n_ac..n_c. Without --out the model "
+                                     "document is printed to stdout; with --out it is written there and "
+                                     "a summary is printed.")
+    _fit_options(fit)
+    o = fit.add_argument_group("output")
+    o.add_argument("--out", default=None, metavar="MODEL.json", help="write the model file here")
+    o.add_argument("--save-cov", action="store_true", help="also store the full posterior covariance")
+    o.add_argument("--plot", default=None, metavar="FIGURE.png", help="impulse response and Bode diagram (.png/.pdf/.svg)")
+    _common(fit)
+    fit.set_defaults(func=_cmd_fit)
+
+    app = sub.add_parser("apply", help="feedforward F(q) r of a model on a reference signal",
+                         description="The feedforward signal on the extended time axis t = -n_ac..N-1+n_c "
+                                     "(pre-actuation at t < 0). Without --out it is printed as JSON.")
+    app.add_argument("model", metavar="MODEL.json")
+    app.add_argument("reference", metavar="REFERENCE", help="data file with the reference (.csv, .npz, .mat)")
+    app.add_argument("--column", default=None, metavar="C", help="column of the reference (needed if the file has several)")
+    app.add_argument("--out", default=None, metavar="FF.csv", help="write t[, time], ff here (.csv or .npz)")
+    _common(app)
+    app.set_defaults(func=_cmd_apply)
+
+    show = sub.add_parser("show", help="summary of a model file; JSON on stdout")
+    show.add_argument("model", metavar="MODEL.json")
+    show.add_argument("--plot", default=None, metavar="FIGURE.png",
+                      help="impulse response with its band and Bode diagram (band needs --save-cov)")
+    _common(show)
+    show.set_defaults(func=_cmd_show)
+
+    rpt = sub.add_parser("report", help="fit, then write one self-contained HTML report",
+                         description="Fit as `ffid fit` does and write an HTML page with the data, the model, "
+                                     "its uncertainty, its frequency response and its feedforward on the reference.")
+    _fit_options(rpt)
+    rpt.add_argument("--out", required=True, metavar="REPORT.html", help="the HTML file to write")
+    rpt.add_argument("--reference", default=None, metavar="COLUMN",
+                     help="column of the first DATA file to compute the feedforward from (default: the --y column)")
+    _common(rpt)
+    rpt.set_defaults(func=_cmd_report)
+
+    rep = sub.add_parser("reproduce", help="reproduce a case study of the paper (figures, tables, report.html)")
     rep.add_argument("case", choices=["case1"], help="which case study")
     rep.add_argument("--runs", type=_positive_int, default=200, help="Monte Carlo runs (default 200)")
     rep.add_argument("--seed", type=_nonneg_int, default=0, help="seed; run i uses default_rng([seed, i])")
     rep.add_argument("--out", default=None, help="output folder (default results/CASE)")
-    rep.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
+    rep.add_argument("--jobs", type=_positive_int, default=1, help="parallel worker processes (default 1)")
+    rep.add_argument("--quick", action="store_true",
+                     help="only LS and the paper's fixed kernel (no tuned kernels): seconds instead of minutes")
+    _common(rep)
     rep.set_defaults(func=_cmd_reproduce)
     return parser
+
+
+def _configure_logging(level: int) -> None:
+    """Log lines ``ffid: ...`` on the current stderr (replacing the handler of an earlier call)."""
+    logger = logging.getLogger("ffid")
+    for handler in list(logger.handlers):
+        if getattr(handler, "_ffid_cli", False):
+            logger.removeHandler(handler)
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("ffid: %(message)s"))
+    handler._ffid_cli = True  # type: ignore[attr-defined]
+    logger.addHandler(handler)
+    logger.setLevel(level)
+    logger.propagate = False
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ffid`` console script; returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    level = logging.WARNING if args.quiet else (logging.DEBUG if args.verbose else logging.INFO)
-    logging.basicConfig(level=level, format="ffid: %(message)s", stream=sys.stderr)
+    args.command_line = _command_line(argv)
+    _configure_logging(logging.WARNING if args.quiet else (logging.DEBUG if args.verbose else logging.INFO))
     func: Callable[[argparse.Namespace], int] | None = getattr(args, "func", None)
     if func is None:
         parser.print_help(sys.stderr)
         return 2
+
+    def show_warning(message: Any, category: type, filename: str, lineno: int, file: Any = None, line: Any = None) -> None:
+        log.warning("warning: %s", " ".join(str(message).split()))
+
+    from ffid._validation import ValidationError
+
     try:
-        return func(args)
-    except (ValidationError, TypeError, FileNotFoundError, PermissionError) as exc:
+        with warnings.catch_warnings():
+            warnings.showwarning = show_warning  # one line per warning, on stderr
+            return func(args)
+    except BrokenPipeError:  # stdout closed early (`ffid ... | head`): not an error of ffid
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
+    except (_BadInput, ValidationError, OSError) as exc:  # bad input or an unusable path
         if args.verbose:
             raise
-        sys.stderr.write(f"ffid: error: {exc}\n")
+        sys.stderr.write(f"ffid: error: {_one_line(exc)}\n")
         return 2
+    except KeyboardInterrupt:
+        sys.stderr.write("ffid: interrupted\n")
+        return 130
     except Exception as exc:  # noqa: BLE001 - the CLI's last line of defence
         if args.verbose:
             raise
-        sys.stderr.write(f"ffid: internal error: {type(exc).__name__}: {exc} (run with -v for a traceback)\n")
+        sys.stderr.write(f"ffid: internal error: {type(exc).__name__}: {_one_line(exc)} (run with -v for a traceback)\n")
         return 1
 
 

@@ -208,6 +208,13 @@ class FIRResult:
             w = 2 * np.pi * w / as_positive_float(fs, "fs")
         return np.exp(-1j * np.multiply.outer(w, self.lags)) @ self.coef
 
+    def save(self, path: Any, *, dt: float | None = None, command: str | None = None,
+             include_cov: bool = False, inputs: Sequence[Any] = ()) -> Any:
+        """Write a model file (``docs/model-file.md``); see :func:`ffid.modelfile.save_model`."""
+        from ffid.modelfile import save_model
+
+        return save_model(self, path, dt=dt, command=command, include_cov=include_cov, inputs=inputs)
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (coefficients, standard deviations, kernel, likelihood)."""
         std = self.std

@@ -20,6 +20,12 @@ from ffid.estimation import FIRResult
 __all__ = [
     "plot_impulse_response",
     "plot_bode",
+    "plot_coefficients",
+    "plot_std",
+    "plot_bode_band",
+    "plot_signals",
+    "plot_feedforward",
+    "plot_model_summary",
 ]
 
 #: Colours of the paper's figures: truth black, LS red, ReLS blue; more estimators after.
@@ -96,4 +102,185 @@ def plot_bode(
     ax_m.legend(fontsize=8)
     ax_m.grid(True, which="both", lw=0.3)
     ax_p.grid(True, which="both", lw=0.3)
+    return fig
+
+
+# ------------------------------------------------------------------ generic figures
+# These take plain arrays (so they also serve models read back from a model file,
+# whose covariance may not be stored) and return the figure.
+
+
+def _xaxis(lags_or_t: NDArray[np.float64], dt: float | None) -> tuple[NDArray[np.float64], str]:
+    x = np.asarray(lags_or_t, dtype=float)
+    return (x, "") if dt is None else (x * dt, " [s]")
+
+
+def plot_coefficients(
+    lags: NDArray[np.int64],
+    coef: NDArray[np.float64],
+    std: NDArray[np.float64] | None = None,
+    *,
+    ax: Axes | None = None,
+    dt: float | None = None,
+    band: float = 2.0,
+    label: str = "estimate",
+    color: str = "tab:blue",
+) -> Figure:
+    """Impulse response ``theta_k`` against lag (or time ``k * dt``) with a ``band``-sigma band.
+
+    Like :func:`plot_impulse_response`, from arrays: `std` may be given
+    without a covariance. The anti-causal lags ``k <= -1`` are shaded.
+    """
+    fig, ax = _axes(ax)
+    x, unit = _xaxis(lags, dt)
+    if np.any(np.asarray(lags) < 0):
+        ax.axvspan(x[0], (-1 if dt is None else -dt), color="0.93", lw=0, label="anti-causal (preview)")
+    if band and std is not None:
+        ax.fill_between(x, coef - band * std, coef + band * std, color=color, alpha=0.3, lw=0,
+                        label=f"{band:g}-sigma band")
+    ax.plot(x, coef, color=color, lw=1.0, label=label)
+    ax.axvline(0.0, color="0.6", lw=0.6)
+    ax.axhline(0.0, color="0.6", lw=0.4)
+    ax.set_xlabel(("lag k" if dt is None else "time k*dt") + unit)
+    ax.set_ylabel("theta_k")
+    ax.legend(loc="upper right", fontsize=8)
+    return fig
+
+
+def plot_std(
+    lags: NDArray[np.int64],
+    std: NDArray[np.float64],
+    *,
+    ax: Axes | None = None,
+    dt: float | None = None,
+    color: str = "tab:blue",
+) -> Figure:
+    """Posterior standard deviation of each coefficient against lag (or time)."""
+    fig, ax = _axes(ax)
+    x, unit = _xaxis(lags, dt)
+    ax.plot(x, std, color=color, lw=1.0)
+    ax.axvline(0.0, color="0.6", lw=0.6)
+    ax.set_xlabel(("lag k" if dt is None else "time k*dt") + unit)
+    ax.set_ylabel("posterior std of theta_k")
+    ax.set_ylim(bottom=0.0)
+    return fig
+
+
+def plot_bode_band(
+    freq: NDArray[np.float64],
+    h: NDArray[np.complex128],
+    *,
+    mag_std: NDArray[np.float64] | None = None,
+    phase_std: NDArray[np.float64] | None = None,
+    band: float = 2.0,
+    axes: Sequence[Axes] | None = None,
+    unit: str = "Hz",
+    label: str = "F",
+    color: str = "tab:blue",
+) -> Figure:
+    """Bode diagram of one response with ``band``-sigma bands on magnitude and phase.
+
+    `mag_std` is the standard deviation of ``|F|`` (linear units) and
+    `phase_std` that of the phase in radians, as given by
+    :func:`ffid.report.frequency_response_band`.
+    """
+    if axes is None:
+        fig = Figure(figsize=(7.0, 5.0), layout="constrained")
+        ax_m, ax_p = fig.subplots(2, 1, sharex=True)
+    else:
+        ax_m, ax_p = axes
+        fig = ax_m.figure  # type: ignore[assignment]
+    mag = np.abs(h)
+    tiny = 1e-300
+    phase = np.degrees(np.unwrap(np.angle(h)))
+    if band and mag_std is not None:
+        lo = np.maximum(mag - band * mag_std, np.maximum(mag * 1e-3, tiny))
+        hi = mag + band * mag_std
+        ax_m.fill_between(freq, 20 * np.log10(lo), 20 * np.log10(hi), color=color, alpha=0.3, lw=0,
+                          label=f"{band:g}-sigma band")
+    if band and phase_std is not None:
+        d = np.degrees(band * phase_std)
+        ax_p.fill_between(freq, phase - d, phase + d, color=color, alpha=0.3, lw=0)
+    ax_m.semilogx(freq, 20 * np.log10(np.maximum(mag, tiny)), color=color, lw=1.0, label=label)
+    ax_p.semilogx(freq, phase, color=color, lw=1.0)
+    ax_m.set_ylabel("magnitude [dB]")
+    ax_p.set_ylabel("phase [deg]")
+    ax_p.set_xlabel(f"frequency [{unit}]")
+    ax_m.legend(fontsize=8)
+    ax_m.grid(True, which="both", lw=0.3)
+    ax_p.grid(True, which="both", lw=0.3)
+    return fig
+
+
+def plot_signals(
+    t: NDArray[np.float64],
+    signals: Mapping[str, NDArray[np.float64]],
+    *,
+    ax: Axes | None = None,
+    xlabel: str = "sample t",
+    ylabel: str = "",
+    title: str | None = None,
+) -> Figure:
+    """Several signals on one time axis."""
+    fig, ax = _axes(ax)
+    for i, (name, x) in enumerate(signals.items()):
+        ax.plot(t, x, color=COLOURS[i % len(COLOURS)] if i else "black", lw=0.8, label=name)
+    ax.set_xlabel(xlabel)
+    if ylabel:
+        ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title, fontsize=9)
+    ax.grid(True, lw=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+    return fig
+
+
+def plot_feedforward(
+    t: NDArray[np.int64],
+    ff: NDArray[np.float64],
+    *,
+    reference: NDArray[np.float64] | None = None,
+    ax: Axes | None = None,
+    dt: float | None = None,
+) -> Figure:
+    """A feedforward signal on its extended time axis; the pre-actuation (``t < 0``) is shaded.
+
+    `reference`, drawn on ``t = 0..N-1`` if given, is the signal the
+    feedforward was computed from.
+    """
+    fig, ax = _axes(ax)
+    x, unit = _xaxis(t, dt)
+    if t[0] < 0:
+        ax.axvspan(x[0], 0.0, color="0.9", lw=0, label="pre-actuation (t < 0)")
+    ax.plot(x, ff, color="tab:blue", lw=0.9, label="feedforward F(q) r")
+    if reference is not None:
+        xr, _ = _xaxis(np.arange(len(reference)), dt)
+        ax.plot(xr, reference, color="black", lw=0.7, alpha=0.6, label="reference r")
+    ax.set_xlabel(("sample t" if dt is None else "time") + unit)
+    ax.grid(True, lw=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+    return fig
+
+
+def plot_model_summary(
+    lags: NDArray[np.int64],
+    coef: NDArray[np.float64],
+    std: NDArray[np.float64] | None,
+    freq: NDArray[np.float64],
+    h: NDArray[np.complex128],
+    *,
+    mag_std: NDArray[np.float64] | None = None,
+    phase_std: NDArray[np.float64] | None = None,
+    dt: float | None = None,
+    unit: str = "Hz",
+    title: str | None = None,
+) -> Figure:
+    """Impulse response with its band above a Bode diagram with its band (one figure)."""
+    fig = Figure(figsize=(7.5, 8.0), layout="constrained")
+    ax_i, ax_m, ax_p = fig.subplots(3, 1, height_ratios=[1.2, 1, 1])
+    plot_coefficients(lags, coef, std, ax=ax_i, dt=dt)
+    ax_p.sharex(ax_m)
+    plot_bode_band(freq, h, mag_std=mag_std, phase_std=phase_std, axes=(ax_m, ax_p), unit=unit)
+    if title:
+        fig.suptitle(title, fontsize=10)
     return fig

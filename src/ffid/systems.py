@@ -21,7 +21,6 @@ frequency ``f`` in Hz and a sampling time ``dt`` in seconds.
 from __future__ import annotations
 
 import numpy as np
-import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import binom, gammaln
 
@@ -161,6 +160,8 @@ def c2d_zoh(
     if den.size == 1:
         # Static gain: cont2discrete would return the unreduced (z-1)/(z-1).
         return num / den[0], np.ones(1)
+
+    import scipy.signal  # imported here: it costs ~1 s, and `import ffid` need not pay it
 
     numd, dend, _ = scipy.signal.cont2discrete((num, den), dt, method="zoh")
     numd = np.asarray(numd, dtype=np.float64).ravel()
@@ -431,6 +432,8 @@ def _partial_fractions(
     target = np.polyval(num, z) / np.polyval(den, z)
     scale = np.max(np.abs(target))
     best_err = np.inf
+    import scipy.signal  # imported here: see c2d_zoh
+
     for tol in _RESIDUE_TOLS:
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             r, p, k = scipy.signal.residue(num, den, tol=tol)

@@ -390,7 +390,7 @@ def plot_case1_fit(study: Case1Study) -> Figure:
     """Box plot of fit% per estimator over the Monte Carlo runs."""
     fig, ax = _axes(None, (7.0, 3.2))
     names = list(study.fit)
-    ax.boxplot([study.fit[n] for n in names], tick_labels=names, vert=True)
+    ax.boxplot([study.fit[n] for n in names], tick_labels=names)
     ax.set_ylabel("fit [%]")
     ax.set_title(f"Case I: fit over {study.runs} runs (seed {study.seed})", fontsize=10)
     ax.grid(True, axis="y", lw=0.3)

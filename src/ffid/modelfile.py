@@ -1,0 +1,455 @@
+"""The model file: an estimated FIR model saved as versioned JSON.
+
+:func:`save_model` writes a :class:`~ffid.estimation.FIRResult` (with the
+sampling time and the command that produced it) and :func:`load_model` reads
+it back into a :class:`SavedModel`. Coefficients, standard deviations,
+covariance and hyperparameters round-trip exactly: JSON numbers are written
+with Python's ``repr`` of a float, the shortest text that reads back to the
+same double.
+
+The format is documented in ``docs/model-file.md``. Its ``version`` field is
+:data:`MODEL_FILE_VERSION`; a reader refuses other versions.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import numbers
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ffid._io import atomic_write_text
+from ffid._validation import ValidationError
+from ffid._version import __version__
+from ffid.estimation import FIRResult
+from ffid.kernels import DC, OBF, SS, TC, Kernel, Ridge, Sum, TwoSided
+from ffid.structure import EDGES
+
+__all__ = [
+    "MODEL_FILE_FORMAT",
+    "MODEL_FILE_VERSION",
+    "ModelFileError",
+    "SavedModel",
+    "save_model",
+    "load_model",
+    "model_to_dict",
+    "model_from_dict",
+    "kernel_to_dict",
+    "kernel_from_dict",
+]
+
+#: Value of the ``format`` field of every model file.
+MODEL_FILE_FORMAT = "ffid-model"
+#: The model-file version this ffid writes and reads.
+MODEL_FILE_VERSION = 1
+
+#: Kernel classes by the ``name`` written to the file.
+KERNELS: dict[str, type[Kernel]] = {
+    cls.__name__: cls for cls in (OBF, TC, DC, SS, Ridge, TwoSided, Sum)
+}
+
+#: Fields every model file has, in the order they are written.
+_FIELDS = (
+    "format", "version", "ffid_version", "command", "dt",
+    "n_ac", "n_c", "lags", "coef", "std", "cov",
+    "noise_variance", "noise_variance_method", "kernel", "log_marginal_likelihood",
+    "n_samples", "n_records", "edges",
+)
+
+
+class ModelFileError(ValidationError):
+    """A model file is unreadable, of another version, or has missing or malformed fields."""
+
+
+@dataclass(frozen=True)
+class SavedModel:
+    """A model read from a model file.
+
+    Attributes
+    ----------
+    result : FIRResult
+        The estimate. ``result.cov`` is None unless the file holds the
+        covariance (``include_cov=True`` when saved).
+    std : ndarray or None
+        Posterior standard deviations as saved (None for least squares);
+        present whether or not the covariance is.
+    dt : float or None
+        Sampling time in s.
+    command : str or None
+        The command line that produced the model.
+    ffid_version : str
+        The ffid version that wrote the file.
+    version : int
+        The model-file version.
+    tuning : dict or None
+        How the hyperparameters were tuned, as saved (method, criterion
+        value, number of starts, hyperparameters on a bound).
+    """
+
+    result: FIRResult
+    std: NDArray[np.float64] | None
+    dt: float | None
+    command: str | None
+    ffid_version: str
+    version: int = MODEL_FILE_VERSION
+    tuning: dict[str, Any] | None = None
+
+    @property
+    def has_cov(self) -> bool:
+        return self.result.cov is not None
+
+    def save(self, path: str | os.PathLike[str], *, inputs: Iterable[str | os.PathLike[str]] = ()) -> Path:
+        """Write this model again (same fields; the covariance if it was read), atomically."""
+        doc = model_to_dict(self.result, dt=self.dt, command=self.command, include_cov=self.has_cov)
+        if self.std is not None:
+            doc["std"] = [float(s) for s in self.std]
+        doc["ffid_version"] = self.ffid_version
+        if self.tuning is not None:
+            doc["tuning"] = self.tuning
+        return atomic_write_text(path, _dumps(doc), inputs=inputs)
+
+
+# ------------------------------------------------------------------ kernels
+
+
+def _jsonable(value: Any, name: str) -> Any:
+    if value is None or isinstance(value, (bool, str)):
+        return value
+    if isinstance(value, numbers.Integral):
+        return int(value)
+    if isinstance(value, numbers.Real):
+        return float(value)
+    if isinstance(value, (tuple, list, np.ndarray)):
+        return [_jsonable(v, name) for v in value]
+    raise TypeError(f"kernel parameter {name} cannot be written to a model file; got {type(value).__name__}")
+
+
+def kernel_to_dict(kernel: Kernel) -> dict[str, Any]:
+    """The constructor arguments of a kernel as JSON-ready data, with its class ``name``.
+
+    Poles are written as ``[real, imag]`` pairs; bounds as ``null``,
+    ``"fixed"`` or ``[low, high]``; parts of composite kernels as nested
+    dictionaries. :func:`kernel_from_dict` inverts it exactly.
+    """
+    if not isinstance(kernel, Kernel) or not dataclasses.is_dataclass(kernel):
+        raise TypeError(f"kernel must be a ffid kernel; got {type(kernel).__name__}")
+    name = type(kernel).__name__
+    if name not in KERNELS:
+        raise TypeError(f"kernel {name} cannot be written to a model file; known kernels are {sorted(KERNELS)}")
+    out: dict[str, Any] = {"name": name}
+    for f in dataclasses.fields(kernel):
+        value = getattr(kernel, f.name)
+        if isinstance(value, Kernel):
+            out[f.name] = kernel_to_dict(value)
+        elif f.name == "poles":
+            out[f.name] = [[float(p.real), float(p.imag)] for p in np.asarray(value, dtype=complex).ravel()]
+        else:
+            out[f.name] = _jsonable(value, f"{name}.{f.name}")
+    return out
+
+
+def _from_json(value: Any) -> Any:
+    if isinstance(value, list):
+        return tuple(_from_json(v) for v in value)
+    return value
+
+
+def kernel_from_dict(data: Any, *, where: str = "kernel") -> Kernel:
+    """Rebuild a kernel from :func:`kernel_to_dict` output; raises :class:`ModelFileError`."""
+    if not isinstance(data, dict):
+        raise ModelFileError(f"{where} must be an object with a 'name'; got {type(data).__name__}")
+    name = data.get("name")
+    if name not in KERNELS:
+        raise ModelFileError(f"{where}: unknown kernel name {name!r}; expected one of {', '.join(sorted(KERNELS))}")
+    cls = KERNELS[name]
+    fields = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(data) - fields - {"name"})
+    if unknown:
+        raise ModelFileError(f"{where}: kernel {name} has no parameter {unknown[0]!r}; its parameters are {sorted(fields)}")
+    kwargs: dict[str, Any] = {}
+    for key, value in data.items():
+        if key == "name":
+            continue
+        if isinstance(value, dict):
+            kwargs[key] = kernel_from_dict(value, where=f"{where}.{key}")
+        elif key == "poles":
+            kwargs[key] = _poles(value, f"{where}.poles")
+        else:
+            kwargs[key] = _from_json(value)
+    try:
+        return cls(**kwargs)
+    except (ValidationError, TypeError) as exc:
+        raise ModelFileError(f"{where}: {exc}") from None
+
+
+def _poles(value: Any, where: str) -> tuple[complex, ...]:
+    ok = isinstance(value, list) and all(
+        isinstance(p, list) and len(p) == 2 and all(_is_real(x) for x in p) for p in value
+    )
+    if not ok:
+        raise ModelFileError(f"{where} must be a list of [real, imag] pairs; got {_short(value)}")
+    return tuple(complex(re, im) for re, im in value)
+
+
+# -------------------------------------------------------------------- files
+
+
+def _short(value: Any) -> str:
+    text = json.dumps(value) if not isinstance(value, str) else repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _is_real(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def model_to_dict(
+    result: FIRResult,
+    *,
+    dt: float | None = None,
+    command: str | None = None,
+    include_cov: bool = False,
+) -> dict[str, Any]:
+    """The model-file document of `result` (see ``docs/model-file.md``)."""
+    if not isinstance(result, FIRResult):
+        raise TypeError(f"result must be a FIRResult; got {type(result).__name__}")
+    if dt is not None:
+        if isinstance(dt, bool) or not isinstance(dt, numbers.Real) or not (math.isfinite(dt) and dt > 0):
+            raise ValidationError(f"dt must be a positive finite number or None; got {dt!r}")
+        dt = float(dt)
+    if command is not None and not isinstance(command, str):
+        raise TypeError(f"command must be a str or None; got {type(command).__name__}")
+    std = result.std
+    cov = result.cov if include_cov else None
+    return {
+        "format": MODEL_FILE_FORMAT,
+        "version": MODEL_FILE_VERSION,
+        "ffid_version": __version__,
+        "command": command,
+        "dt": dt,
+        "n_ac": result.n_ac,
+        "n_c": result.n_c,
+        "lags": [int(k) for k in result.lags],
+        "coef": [float(c) for c in result.coef],
+        "std": None if std is None else [float(s) for s in std],
+        "cov": None if cov is None else [[float(c) for c in row] for row in cov],
+        "noise_variance": float(result.noise_variance),
+        "noise_variance_method": result.noise_variance_method,
+        "kernel": None if result.kernel is None else kernel_to_dict(result.kernel),
+        "log_marginal_likelihood": (
+            None if result.log_marginal_likelihood is None else float(result.log_marginal_likelihood)
+        ),
+        "n_samples": int(result.n_samples),
+        "n_records": int(result.n_records),
+        "edges": result.edges,
+        "tuning": _tuning_summary(result),
+    }
+
+
+def _tuning_summary(result: FIRResult) -> dict[str, Any] | None:
+    """How the hyperparameters were tuned (informational; not read back into a TuningResult)."""
+    tuning = getattr(result, "tuning", None)
+    if tuning is None:
+        return None
+    return {
+        "method": tuning.method,
+        "value": float(tuning.value),
+        "start_value": float(tuning.start_value),
+        "n_starts": len(tuning.starts),
+        "at_bounds": list(tuning.at_bounds),
+        "noise_variance_method": tuning.noise_variance_method,
+    }
+
+
+def _dumps(doc: dict[str, Any]) -> str:
+    """JSON with one field per line and each numeric vector (covariance row) on one line."""
+    lines = []
+    for key, value in doc.items():
+        if key == "cov" and value is not None:
+            rows = ",\n".join("    " + json.dumps(row, allow_nan=False) for row in value)
+            text = "[\n" + rows + "\n  ]"
+        else:
+            text = json.dumps(value, allow_nan=False)
+        lines.append(f"  {json.dumps(key)}: {text}")
+    return "{\n" + ",\n".join(lines) + "\n}\n"
+
+
+def save_model(
+    result: FIRResult,
+    path: str | os.PathLike[str],
+    *,
+    dt: float | None = None,
+    command: str | None = None,
+    include_cov: bool = False,
+    inputs: Iterable[str | os.PathLike[str]] = (),
+) -> Path:
+    """Write `result` to a model file (JSON), atomically.
+
+    Parameters
+    ----------
+    result : FIRResult
+    path : path-like
+    dt : float, optional
+        Sampling time in s, stored for readers that need physical units.
+    command : str, optional
+        The command line that produced the model.
+    include_cov : bool
+        Also store the full posterior covariance (``n_theta**2`` numbers).
+    inputs : iterable of path-like
+        Files that must not be overwritten (the data the model came from).
+
+    Returns
+    -------
+    Path
+    """
+    doc = model_to_dict(result, dt=dt, command=command, include_cov=include_cov)
+    return atomic_write_text(path, _dumps(doc), inputs=inputs)
+
+
+def _field(doc: dict[str, Any], key: str, where: str) -> Any:
+    if key not in doc:
+        raise ModelFileError(f"{where}: field {key!r} is missing")
+    return doc[key]
+
+
+def _int(doc: dict[str, Any], key: str, where: str, *, minimum: int = 0) -> int:
+    value = _field(doc, key, where)
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ModelFileError(f"{where}: field {key!r} must be an integer >= {minimum}; got {_short(value)}")
+    return value
+
+
+def _vector(doc: dict[str, Any], key: str, where: str, n: int, *, optional: bool = False) -> NDArray[np.float64] | None:
+    value = _field(doc, key, where)
+    if value is None and optional:
+        return None
+    if not isinstance(value, list) or len(value) != n or not all(_is_real(x) for x in value):
+        raise ModelFileError(f"{where}: field {key!r} must be a list of {n} finite numbers; got {_short(value)}")
+    return np.asarray(value, dtype=np.float64)
+
+
+def _frozen(a: NDArray[Any] | None) -> NDArray[Any] | None:
+    if a is not None:
+        a.setflags(write=False)
+    return a
+
+
+def model_from_dict(doc: Any, *, source: str = "model") -> SavedModel:
+    """Validate a model-file document and rebuild the model; raises :class:`ModelFileError`.
+
+    `source` names the document in messages (the file name).
+    """
+    where = source
+    if not isinstance(doc, dict):
+        raise ModelFileError(f"{where}: must be a JSON object; got {type(doc).__name__}")
+    fmt = doc.get("format")
+    if fmt != MODEL_FILE_FORMAT:
+        raise ModelFileError(f"{where}: is not an ffid model file (field 'format' must be {MODEL_FILE_FORMAT!r}; got {_short(fmt)})")
+    version = _field(doc, "version", where)
+    if version != MODEL_FILE_VERSION:
+        raise ModelFileError(
+            f"{where}: has model-file version {_short(version)}; this ffid ({__version__}) reads version {MODEL_FILE_VERSION}"
+        )
+    for key in _FIELDS:
+        _field(doc, key, where)
+    n_ac = _int(doc, "n_ac", where)
+    n_c = _int(doc, "n_c", where)
+    n = n_ac + n_c + 1
+    lags = _field(doc, "lags", where)
+    if lags != list(range(-n_ac, n_c + 1)):
+        raise ModelFileError(f"{where}: field 'lags' must be the integers {-n_ac}..{n_c} in increasing order; got {_short(lags)}")
+    coef = _vector(doc, "coef", where, n)
+    std = _vector(doc, "std", where, n, optional=True)
+    cov_raw = _field(doc, "cov", where)
+    cov = None
+    if cov_raw is not None:
+        ok = isinstance(cov_raw, list) and len(cov_raw) == n and all(
+            isinstance(row, list) and len(row) == n and all(_is_real(x) for x in row) for row in cov_raw
+        )
+        if not ok:
+            raise ModelFileError(f"{where}: field 'cov' must be null or a {n}x{n} list of lists of finite numbers")
+        cov = np.asarray(cov_raw, dtype=np.float64)
+    nv = _field(doc, "noise_variance", where)
+    if not _is_real(nv) or nv <= 0:
+        raise ModelFileError(f"{where}: field 'noise_variance' must be a positive finite number; got {_short(nv)}")
+    method = _field(doc, "noise_variance_method", where)
+    if not isinstance(method, str):
+        raise ModelFileError(f"{where}: field 'noise_variance_method' must be a string; got {_short(method)}")
+    kernel_raw = _field(doc, "kernel", where)
+    kernel = None if kernel_raw is None else kernel_from_dict(kernel_raw, where=f"{where}: field 'kernel'")
+    logml = _field(doc, "log_marginal_likelihood", where)
+    if logml is not None and not _is_real(logml):
+        raise ModelFileError(f"{where}: field 'log_marginal_likelihood' must be null or a finite number; got {_short(logml)}")
+    if kernel is None and (std is not None or cov is not None):
+        raise ModelFileError(f"{where}: a least-squares model (kernel null) has no 'std' or 'cov'")
+    if kernel is not None and std is None:
+        raise ModelFileError(f"{where}: field 'std' must be a list of {n} numbers for a model with a kernel; got null")
+    edges = _field(doc, "edges", where)
+    if edges not in EDGES:
+        raise ModelFileError(f"{where}: field 'edges' must be one of {', '.join(map(repr, EDGES))}; got {_short(edges)}")
+    dt = _field(doc, "dt", where)
+    if dt is not None and (not _is_real(dt) or dt <= 0):
+        raise ModelFileError(f"{where}: field 'dt' must be null or a positive number; got {_short(dt)}")
+    command = _field(doc, "command", where)
+    if command is not None and not isinstance(command, str):
+        raise ModelFileError(f"{where}: field 'command' must be null or a string; got {_short(command)}")
+    ffid_version = _field(doc, "ffid_version", where)
+    if not isinstance(ffid_version, str):
+        raise ModelFileError(f"{where}: field 'ffid_version' must be a string; got {_short(ffid_version)}")
+    tuning = doc.get("tuning")
+    if tuning is not None and not isinstance(tuning, dict):
+        raise ModelFileError(f"{where}: field 'tuning' must be null or an object; got {_short(tuning)}")
+    result = FIRResult(
+        lags=_frozen(np.arange(-n_ac, n_c + 1, dtype=np.int64)),  # type: ignore[arg-type]
+        coef=_frozen(coef),  # type: ignore[arg-type]
+        cov=_frozen(cov),
+        noise_variance=float(nv),
+        noise_variance_method=method,
+        kernel=kernel,
+        log_marginal_likelihood=None if logml is None else float(logml),
+        n_samples=_int(doc, "n_samples", where, minimum=1),
+        n_records=_int(doc, "n_records", where, minimum=1),
+        edges=edges,
+    )
+    return SavedModel(
+        result=result,
+        std=_frozen(std),
+        dt=None if dt is None else float(dt),
+        command=command,
+        ffid_version=ffid_version,
+        version=MODEL_FILE_VERSION,
+        tuning=tuning,
+    )
+
+
+def load_model(path: str | os.PathLike[str]) -> SavedModel:
+    """Read a model file written by :func:`save_model`.
+
+    Raises
+    ------
+    ModelFileError
+        If the file is missing or unreadable, is not JSON, is of another
+        version, or has a missing or malformed field (the message names it).
+    """
+    path = Path(path)
+    where = f"model file {str(path)!r}"
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ModelFileError(f"{where}: no such file") from None
+    except UnicodeDecodeError:
+        raise ModelFileError(f"{where}: is not a UTF-8 JSON file") from None
+    except OSError as exc:
+        raise ModelFileError(f"{where}: cannot read: {exc.strerror or type(exc).__name__}") from None
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ModelFileError(f"{where}: is not valid JSON ({exc.msg} at line {exc.lineno}, column {exc.colno})") from None
+    return model_from_dict(doc, source=where)

@@ -1,0 +1,404 @@
+"""Summaries and self-contained HTML reports of an estimated model.
+
+* :func:`anticausal_share`, :func:`frequency_response_band` and
+  :func:`model_summary` compute what ``ffid show`` prints;
+* :func:`html_page` assembles one HTML page from :class:`Section` objects with
+  figures embedded as base64 PNG (no external files, scripts or styles);
+* :func:`fit_report` is the page of ``ffid report``: the data, the fitted
+  model, its uncertainty, its frequency response and the feedforward it gives
+  on the data's reference.
+
+Compute and draw stay separate: the figures come from :mod:`ffid.plotting`.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ffid._io import atomic_write_text
+from ffid._version import __version__
+from ffid.estimation import FIRResult
+from ffid.feedforward import apply_fir
+from ffid.structure import row_times
+
+__all__ = [
+    "anticausal_share",
+    "frequency_grid",
+    "frequency_response_band",
+    "model_summary",
+    "fit_percent",
+    "figure_png",
+    "Section",
+    "html_page",
+    "fit_report",
+    "write_report",
+]
+
+
+# ------------------------------------------------------------------ numbers
+
+
+def anticausal_share(lags: ArrayLike, coef: ArrayLike) -> float | None:
+    """Energy of the response at lags ``k <= -1`` over its total energy.
+
+    ``sum_{k<0} theta_k^2 / sum_k theta_k^2``; None for an all-zero response.
+    """
+    lags = np.asarray(lags)
+    coef = np.asarray(coef, dtype=float)
+    total = float(coef @ coef)
+    if total == 0.0:
+        return None
+    pre = coef[lags <= -1]
+    return float(pre @ pre) / total
+
+
+def frequency_grid(n: int = 400, *, low: float = 1e-3) -> NDArray[np.float64]:
+    """Logarithmic grid of ``n`` frequencies from ``low * pi`` to ``pi`` rad/sample."""
+    return np.pi * np.logspace(np.log10(low), 0.0, n)
+
+
+def frequency_response_band(
+    lags: ArrayLike,
+    coef: ArrayLike,
+    cov: ArrayLike | None,
+    w: ArrayLike,
+) -> tuple[NDArray[np.complex128], NDArray[np.float64] | None, NDArray[np.float64] | None]:
+    """``F(e^{iw})`` and the posterior standard deviations of its magnitude and phase.
+
+    Parameters
+    ----------
+    lags, coef : array_like
+        The FIR model (lag order, docs/conventions.md).
+    cov : array_like or None
+        Posterior covariance of the coefficients; None gives no band.
+    w : array_like
+        Frequencies in rad/sample.
+
+    Returns
+    -------
+    h : ndarray of complex
+    mag_std, phase_std : ndarray or None
+        First-order (delta-method) standard deviations of ``|F|`` and of
+        ``arg F`` (rad): with ``a_k = e^{-iwk}``,
+        ``d|F|/dtheta = Re(conj(F) a) / |F|`` and
+        ``d arg F / dtheta = Im(conj(F) a) / |F|^2``.
+    """
+    lags = np.asarray(lags, dtype=float)
+    coef = np.asarray(coef, dtype=float)
+    a = np.exp(-1j * np.multiply.outer(np.asarray(w, dtype=float), lags))
+    h = a @ coef
+    if cov is None:
+        return h, None, None
+    cov = np.asarray(cov, dtype=float)
+    mag = np.maximum(np.abs(h), 1e-300)
+    g = np.real(np.conj(h)[:, None] * a) / mag[:, None]
+    p = np.imag(np.conj(h)[:, None] * a) / (mag**2)[:, None]
+    mag_var = np.einsum("ij,jk,ik->i", g, cov, g)
+    phase_var = np.einsum("ij,jk,ik->i", p, cov, p)
+    return h, np.sqrt(np.clip(mag_var, 0.0, None)), np.sqrt(np.clip(phase_var, 0.0, None))
+
+
+def fit_percent(y: ArrayLike, y_hat: ArrayLike) -> float | None:
+    """``100 (1 - ||y - y_hat|| / ||y - mean(y)||)`` (the system-identification fit).
+
+    None when `y` is constant (the fit is undefined).
+    """
+    y = np.asarray(y, dtype=float)
+    den = np.linalg.norm(y - y.mean())
+    if den == 0.0:
+        return None
+    return float(100.0 * (1.0 - np.linalg.norm(y - np.asarray(y_hat)) / den))
+
+
+def _kernel_text(result: FIRResult) -> str:
+    k = result.kernel
+    if k is None:
+        return "none (least squares)"
+    parts = []
+    for h in k.hyperparameters:
+        if h.kind == "poles":
+            poles = ", ".join(_complex_text(p) for p in h.value)
+            parts.append(f"{h.name}=[{poles}]")
+        else:
+            parts.append(f"{h.name}={h.value:.6g}")
+    n_inf = getattr(k, "n_inf", None)
+    if n_inf:
+        parts.append(f"n_inf={n_inf}")
+    return f"{k.name}({', '.join(parts)})"
+
+
+def _complex_text(p: complex) -> str:
+    p = complex(p)
+    if p.imag == 0:
+        return f"{p.real:.6g}"
+    return f"{p.real:.6g}{p.imag:+.6g}j"
+
+
+def model_summary(
+    result: FIRResult,
+    *,
+    std: NDArray[np.float64] | None = None,
+    dt: float | None = None,
+) -> dict[str, Any]:
+    """JSON-ready summary of a model: window, kernel, noise, likelihood, shares, gains.
+
+    `std` overrides ``result.std`` (a model read from a file without its covariance).
+    """
+    std = result.std if std is None else std
+    coef = result.coef
+    peak = int(np.argmax(np.abs(coef)))
+    dc = complex(np.sum(coef))
+    out: dict[str, Any] = {
+        "n_ac": result.n_ac,
+        "n_c": result.n_c,
+        "n_theta": int(coef.size),
+        "dt": dt,
+        "method": result.method,
+        "kernel": _kernel_text(result),
+        "noise_variance": result.noise_variance,
+        "noise_variance_method": result.noise_variance_method,
+        "log_marginal_likelihood": result.log_marginal_likelihood,
+        "n_samples": result.n_samples,
+        "n_records": result.n_records,
+        "edges": result.edges,
+        "anticausal_share": anticausal_share(result.lags, coef),
+        "peak": {"lag": int(result.lags[peak]), "coef": float(coef[peak]),
+                 "std": None if std is None else float(std[peak])},
+        "dc_gain": dc.real,
+        "dc_gain_std": None if result.cov is None else float(np.sqrt(max(np.sum(result.cov), 0.0))),
+        "max_std": None if std is None else float(np.max(std)),
+        "tuning": None,
+    }
+    tuning = getattr(result, "tuning", None)
+    if tuning is not None:
+        out["tuning"] = {"method": tuning.method, "value": float(tuning.value),
+                         "start_value": float(tuning.start_value), "n_starts": len(tuning.starts),
+                         "at_bounds": list(tuning.at_bounds)}
+    return out
+
+
+# ------------------------------------------------------------------- pages
+
+
+def figure_png(fig: Any, *, dpi: int = 100) -> bytes:
+    """Render a matplotlib figure to PNG bytes."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    return buf.getvalue()
+
+
+def _data_uri(png: bytes) -> str:
+    return "data:image/png;base64," + base64.b64encode(png).decode("ascii")
+
+
+@dataclass(frozen=True)
+class Section:
+    """One section of a report page.
+
+    Attributes
+    ----------
+    heading : str
+    paragraphs : sequence of str
+        Plain text (escaped).
+    table : sequence of (str, str), optional
+        Rows of a two-column key/value table (escaped).
+    figures : sequence of (caption, png bytes)
+    preformatted : str, optional
+        Shown verbatim in a monospace block (escaped).
+    """
+
+    heading: str
+    paragraphs: Sequence[str] = ()
+    table: Sequence[tuple[str, str]] = ()
+    figures: Sequence[tuple[str, bytes]] = field(default=(), repr=False)
+    preformatted: str | None = None
+
+
+_CSS = """
+body { font-family: sans-serif; max-width: 1000px; margin: 1.5em auto; padding: 0 1em; color: #222; }
+h1 { font-size: 1.5em; } h2 { font-size: 1.2em; border-bottom: 1px solid #ccc; padding-bottom: .2em; }
+table { border-collapse: collapse; margin: .5em 0; } td, th { border: 1px solid #ddd; padding: .25em .6em; text-align: left; vertical-align: top; }
+td:first-child { color: #555; white-space: nowrap; }
+figure { margin: 1em 0; } figure img { max-width: 100%; height: auto; border: 1px solid #eee; }
+figcaption { font-size: .9em; color: #555; } pre { background: #f6f6f6; padding: .6em; overflow-x: auto; }
+.meta { color: #666; font-size: .9em; }
+"""
+
+
+def html_page(title: str, sections: Iterable[Section], *, subtitle: str | None = None) -> str:
+    """One self-contained HTML page: inline style, figures as ``data:`` PNG URIs, no scripts."""
+    esc = html.escape
+    parts = [
+        "<!DOCTYPE html>",
+        '<html lang="en"><head><meta charset="utf-8">',
+        f"<title>{esc(title)}</title>",
+        f"<style>{_CSS}</style></head><body>",
+        f"<h1>{esc(title)}</h1>",
+        f'<p class="meta">{esc(subtitle or f"written by ffid {__version__}")}</p>',
+    ]
+    n_fig = 0
+    for sec in sections:
+        parts.append(f"<section><h2>{esc(sec.heading)}</h2>")
+        parts.extend(f"<p>{esc(p)}</p>" for p in sec.paragraphs)
+        if sec.table:
+            parts.append("<table>")
+            parts.extend(f"<tr><td>{esc(k)}</td><td>{esc(v)}</td></tr>" for k, v in sec.table)
+            parts.append("</table>")
+        if sec.preformatted:
+            parts.append(f"<pre>{esc(sec.preformatted)}</pre>")
+        for caption, png in sec.figures:
+            n_fig += 1
+            parts.append(
+                f'<figure><img id="fig{n_fig}" alt="{esc(caption)}" src="{_data_uri(png)}">'
+                f"<figcaption>Figure {n_fig}. {esc(caption)}</figcaption></figure>"
+            )
+        parts.append("</section>")
+    parts.append("</body></html>\n")
+    return "\n".join(parts)
+
+
+def _fmt(x: float | None, spec: str = ".6g") -> str:
+    return "n/a" if x is None else format(x, spec)
+
+
+def fit_report(
+    result: FIRResult,
+    *,
+    u: Sequence[ArrayLike],
+    y: Sequence[ArrayLike],
+    reference: ArrayLike,
+    dt: float | None = None,
+    sources: Sequence[str] = (),
+    columns: tuple[str, str] = ("u", "y"),
+    reference_label: str = "reference",
+    command: str | None = None,
+    band: float = 2.0,
+) -> str:
+    """The HTML page of ``ffid report``.
+
+    Parameters
+    ----------
+    result : FIRResult
+        The model fitted on the records `u`, `y`.
+    u, y : sequence of array_like
+        The records (experiments) the model was fitted on.
+    reference : array_like
+        The reference the feedforward is computed from (``F(q) r``).
+    dt : float, optional
+        Sampling time in s (axes in s and Hz).
+    sources : sequence of str
+        Names of the data files, one per record.
+    columns : (str, str)
+        Names of the u and y columns (labels).
+    command : str, optional
+        The command line, shown at the top.
+    band : float
+        Width of the credible bands in posterior standard deviations.
+    """
+    from matplotlib.figure import Figure
+
+    from ffid import plotting
+
+    u = [np.asarray(r, dtype=float) for r in u]
+    y = [np.asarray(r, dtype=float) for r in y]
+    names = list(sources) or [f"record {i}" for i in range(len(u))]
+    time_label = "sample t" if dt is None else "time [s]"
+    std = result.std
+    unit = "rad/sample" if dt is None else "Hz"
+    w = frequency_grid()
+    freq = w if dt is None else w / (2 * np.pi * dt)
+    h, mag_std, phase_std = frequency_response_band(result.lags, result.coef, result.cov, w)
+    summary = model_summary(result, dt=dt)
+
+    # the data
+    n_show = min(len(u), 4)
+    fig = Figure(figsize=(8.0, 2.2 * n_show + 0.4), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(n_show, 1, squeeze=False)[:, 0])
+    fits = []
+    for i, (ui, yi) in enumerate(zip(u, y)):
+        rows = row_times(ui.size, result.window, result.edges)  # type: ignore[arg-type]
+        fits.append(fit_percent(yi[rows], result.predict(ui)))
+    for i, ax in enumerate(axes):
+        t = np.arange(u[i].size) * (1.0 if dt is None else dt)
+        plotting.plot_signals(t, {f"u ({columns[0]})": u[i], f"y ({columns[1]})": y[i]}, ax=ax,
+                              xlabel=time_label, title=names[i])
+    data_fig = figure_png(fig)
+
+    # the model and its uncertainty
+    imp_fig = figure_png(plotting.plot_coefficients(result.lags, result.coef, std, dt=dt, band=band))
+    unc_figs = []
+    if std is not None:
+        unc_figs.append(("Posterior standard deviation of each coefficient.",
+                         figure_png(plotting.plot_std(result.lags, std, dt=dt))))
+    rows0 = row_times(u[0].size, result.window, result.edges)  # type: ignore[arg-type]
+    resid = y[0][rows0] - result.predict(u[0])
+    tr = rows0 * (1.0 if dt is None else dt)
+    unc_figs.append((f"Residual y - F(q) u on {names[0]} (fit {_fmt(fits[0], '.2f')} %).",
+                     figure_png(plotting.plot_signals(tr, {"residual": resid}, xlabel=time_label))))
+    bode_fig = figure_png(plotting.plot_bode_band(freq, h, mag_std=mag_std, phase_std=phase_std,
+                                                  band=band, unit=unit))
+    ff = apply_fir(result, reference)
+    ff_fig = figure_png(plotting.plot_feedforward(ff.t, ff.values, reference=np.asarray(reference, float), dt=dt))
+
+    data_rows = [(names[i], f"{u[i].size} samples") for i in range(len(u))]
+    model_rows = [
+        ("lag window", f"k = -{result.n_ac} .. {result.n_c} ({summary['n_theta']} coefficients)"),
+        ("kernel", summary["kernel"]),
+        ("noise variance", f"{result.noise_variance:.6g} ({result.noise_variance_method})"),
+        ("log marginal likelihood", _fmt(result.log_marginal_likelihood, ".10g")),
+        ("regression rows", f"{result.n_samples} in {result.n_records} record(s), edges={result.edges!r}"),
+        ("anti-causal share", _fmt(summary["anticausal_share"], ".4f") + "  (energy at lags k <= -1 over total)"),
+        ("fit on the data", ", ".join(f"{_fmt(f, '.2f')} %" for f in fits)),
+        ("DC gain F(1)", f"{summary['dc_gain']:.6g}" + (
+            f" +- {summary['dc_gain_std']:.3g}" if summary["dc_gain_std"] is not None else "")),
+    ]
+    if dt is not None:
+        model_rows.insert(1, ("sampling time", f"{dt:g} s"))
+    if summary["tuning"] is not None:
+        tu = summary["tuning"]
+        criterion = "log marginal likelihood" if tu["method"] == "ml" else "GCV"
+        model_rows.insert(3, ("tuning", f"{tu['method']}: {criterion} {tu['start_value']:.6g} -> {tu['value']:.6g} "
+                                        f"over {tu['n_starts']} start(s)"
+                                        + (f"; on a bound: {', '.join(tu['at_bounds'])}" if tu["at_bounds"] else "")))
+    band_note = "" if mag_std is not None else " No band: the model has no covariance (least squares)."
+    sections = [
+        Section("Data", paragraphs=[f"u = column {columns[0]!r}, y = column {columns[1]!r}; the model is "
+                                    "y(t) = sum_k theta_k u(t - k) + v(t) (docs/conventions.md)."],
+                table=data_rows, figures=[("The data: u and y of each record"
+                                           + (f" (first {n_show} of {len(u)})." if len(u) > n_show else "."),
+                                           data_fig)]),
+        Section("Fitted model", table=model_rows,
+                figures=[(f"Impulse response theta_k with its {band:g}-sigma credible band; negative lags "
+                          "are anti-causal (preview).", imp_fig)]),
+        Section("Uncertainty", paragraphs=[] if std is not None else
+                ["Least squares: no posterior covariance."], figures=unc_figs),
+        Section("Frequency response", figures=[(f"Bode diagram of F with its {band:g}-sigma band "
+                                                "(first-order propagation of the posterior covariance)."
+                                                + band_note, bode_fig)]),
+        Section("Feedforward on the reference",
+                paragraphs=[f"F(q) applied to {reference_label}, on the extended time axis "
+                            f"t = -{result.n_ac} .. N-1+{result.n_c}: the shaded part is the pre-actuation "
+                            "before the reference starts."],
+                figures=[("Feedforward signal and the reference it comes from.", ff_fig)]),
+    ]
+    subtitle = f"written by ffid {__version__}" + (f" — {command}" if command else "")
+    return html_page("ffid report", sections, subtitle=subtitle)
+
+
+def write_report(
+    path: str | os.PathLike[str],
+    page: str,
+    *,
+    inputs: Iterable[str | os.PathLike[str]] = (),
+) -> Path:
+    """Write an HTML page atomically, refusing to overwrite any of `inputs`."""
+    return atomic_write_text(path, page, inputs=inputs)

@@ -1,0 +1,128 @@
+"""Applying a non-causal FIR to a finite reference (ffid.feedforward)."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import ffid
+from ffid.feedforward import FeedforwardSignal, apply_fir
+from ffid.structure import LagWindow, regressor
+
+
+def _brute_force(coef, n_ac, r, t):
+    """sum_k theta_k r(t - k), r zero outside 0..N-1, by explicit loops."""
+    lags = np.arange(-n_ac, coef.size - n_ac)
+    out = np.zeros(t.size)
+    for i, ti in enumerate(t):
+        for k, c in zip(lags, coef):
+            s = ti - k
+            if 0 <= s < r.size:
+                out[i] += c * r[s]
+    return out
+
+
+@pytest.mark.parametrize("n_ac, n_c", [(0, 0), (3, 0), (0, 4), (5, 7), (12, 2)])
+def test_equals_regression_phi_theta_on_the_reference_axis(n_ac, n_c):
+    rng = np.random.default_rng([11, n_ac, n_c])
+    r = rng.standard_normal(40)
+    coef = rng.standard_normal(n_ac + n_c + 1)
+    window = LagWindow(n_ac, n_c)
+    ff = apply_fir(coef, r, n_ac=n_ac)
+    phi_theta = regressor(r, window, edges="zero") @ coef
+    np.testing.assert_allclose(ff.on(np.arange(r.size)), phi_theta, rtol=0, atol=1e-12)
+    clipped = apply_fir(coef, r, n_ac=n_ac, clip=True)
+    np.testing.assert_array_equal(clipped.t, np.arange(r.size))
+    np.testing.assert_allclose(clipped.values, phi_theta, rtol=0, atol=1e-12)
+    assert clipped.clipped and clipped.pre_actuation.size == 0 and clipped.tail.size == 0
+
+
+@pytest.mark.parametrize("n_ac, n_c", [(3, 0), (0, 4), (5, 7)])
+def test_extended_axis_equals_independent_convolution(n_ac, n_c):
+    rng = np.random.default_rng([12, n_ac, n_c])
+    r = rng.standard_normal(25)
+    coef = rng.standard_normal(n_ac + n_c + 1)
+    ff = apply_fir(coef, r, n_ac=n_ac)
+    np.testing.assert_array_equal(ff.t, np.arange(-n_ac, r.size + n_c))
+    # an explicit double sum, and numpy's full convolution indexed by t = j - n_ac
+    np.testing.assert_allclose(ff.values, _brute_force(coef, n_ac, r, ff.t), atol=1e-12)
+    full = np.convolve(coef, r)
+    np.testing.assert_allclose(ff.values, full, atol=1e-12)
+    assert ff.pre_actuation.size == n_ac and ff.tail.size == n_c
+    # zero outside the extended axis
+    outside = np.array([-n_ac - 3, -n_ac - 1, r.size + n_c, r.size + n_c + 5])
+    np.testing.assert_allclose(_brute_force(coef, n_ac, r, outside), 0.0, atol=1e-14)
+    np.testing.assert_array_equal(ff.on(outside), 0.0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(n_ac=st.integers(0, 6), n_c=st.integers(0, 6), n=st.integers(1, 30), seed=st.integers(0, 2**31))
+def test_property_shapes_and_regression_identity(n_ac, n_c, n, seed):
+    rng = np.random.default_rng(seed)
+    r = rng.standard_normal(n)
+    coef = rng.standard_normal(n_ac + n_c + 1)
+    ff = apply_fir(coef, r, n_ac=n_ac)
+    assert ff.values.shape == ff.t.shape == (n + n_ac + n_c,)
+    assert (ff.t[0], ff.t[-1]) == (-n_ac, n - 1 + n_c)
+    np.testing.assert_allclose(ff.clip().values, regressor(r, LagWindow(n_ac, n_c)) @ coef, atol=1e-12)
+    # linear in r, and the sum over the extended axis is F(1) * sum(r)
+    np.testing.assert_allclose(ff.values.sum(), coef.sum() * r.sum(), atol=1e-10)
+
+
+def test_pure_preview_shifts_the_reference_earlier():
+    # theta_{-2} = 1: r_tilde(t) = r(t + 2), the whole reference two samples early
+    r = np.array([0.0, 1.0, 3.0, 2.0])
+    ff = apply_fir([1.0, 0.0, 0.0], r, n_ac=2)
+    np.testing.assert_array_equal(ff.t, np.arange(-2, 4))
+    np.testing.assert_array_equal(ff.values, [0.0, 1.0, 3.0, 2.0, 0.0, 0.0])
+    np.testing.assert_array_equal(ff.time(dt=0.5), ff.t * 0.5)
+
+
+def test_from_a_fitted_result_matches_predict():
+    rng = np.random.default_rng(3)
+    u = rng.standard_normal(300)
+    y = np.convolve(u, [0.5, 1.0, -0.25])[1:301] + 0.01 * rng.standard_normal(300)
+    res = ffid.fit_fir(u, y, n_ac=2, n_c=3)
+    r = rng.standard_normal(50)
+    ff = apply_fir(res, r)
+    assert (ff.n_ac, ff.n_c) == (2, 3)
+    np.testing.assert_allclose(ff.clip().values, res.predict(r, edges="zero"), atol=1e-12)
+
+
+def test_result_is_read_only_and_serialisable():
+    ff = apply_fir([1.0, 2.0], [1.0, 1.0], n_ac=1)
+    assert isinstance(ff, FeedforwardSignal)
+    with pytest.raises(ValueError):
+        ff.values[0] = 5.0
+    d = ff.to_dict()
+    assert d["t"] == [-1, 0, 1] and d["values"] == [1.0, 3.0, 2.0]
+
+
+class _Lags:
+    def __init__(self, lags, coef):
+        self.lags = np.asarray(lags)
+        self.coef = np.asarray(coef, dtype=float)
+
+
+@pytest.mark.parametrize(
+    "filt, kwargs, exc, pattern",
+    [
+        ([1.0, 2.0], {}, ValueError, "n_ac must be given"),
+        ([1.0, 2.0], {"n_ac": 2}, ValueError, r"n_ac must be at most len\(coef\) - 1 = 1; got 2"),
+        ([1.0, 2.0], {"n_ac": -1}, ValueError, "n_ac must be a non-negative integer; got -1"),
+        (_Lags([0, 1], [1.0, 2.0]), {"n_ac": 0}, ValueError, "n_ac must not be given"),
+        (_Lags([1, 2], [1.0, 2.0]), {}, ValueError, "contiguous window"),
+        (_Lags([-1, 1], [1.0, 2.0]), {}, ValueError, "contiguous window"),
+        ([np.nan, 1.0], {"n_ac": 0}, ValueError, "coef must be finite"),
+    ],
+)
+def test_bad_filters_are_rejected(filt, kwargs, exc, pattern):
+    with pytest.raises(exc, match=pattern):
+        apply_fir(filt, [1.0, 2.0, 3.0], **kwargs)
+
+
+def test_bad_reference_and_clip():
+    with pytest.raises(ValueError, match="r must be 1-D"):
+        apply_fir([1.0], np.ones((2, 2)), n_ac=0)
+    with pytest.raises(TypeError, match="clip must be a bool"):
+        apply_fir([1.0], [1.0], n_ac=0, clip="yes")
