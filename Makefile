@@ -17,7 +17,8 @@ $(STAMP): pyproject.toml
 
 ## The main job: reproduce the paper's case studies (figures, tables) into $(OUT)/.
 demo: venv
-	$(BIN)/ffid reproduce case1 --runs $(RUNS) --out $(OUT)/case1
+	$(BIN)/ffid reproduce case1 --runs $(RUNS) --jobs 2 --out $(OUT)/case1
+	$(BIN)/ffid reproduce case2 --out $(OUT)/case2
 
 ## The default test run (fast tests).
 test: venv

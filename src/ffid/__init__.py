@@ -13,6 +13,9 @@ The public API:
 * :mod:`ffid.structure` -- :class:`LagWindow`, :class:`RegressionData`, :func:`regressor`;
 * :mod:`ffid.basis` -- real orthonormal basis functions;
 * :mod:`ffid.systems` -- discretisation, frequency and two-sided impulse responses;
+* :mod:`ffid.feedforward`, :mod:`ffid.inversion`, :mod:`ffid.loop` -- applying
+  a non-causal filter, model-based inverses (exact stable inversion, ZPETC),
+  closed-loop simulation;
 * :mod:`ffid.cases` -- the paper's case studies.
 """
 
@@ -20,7 +23,10 @@ from ffid._validation import ValidationError
 from ffid._version import __version__
 from ffid.estimation import FIRResult, KernelFIR, NumericalWarning, estimate, fit_fir
 from ffid.evidence import gcv, log_marginal_likelihood
+from ffid.feedforward import FeedforwardSignal, apply_fir
+from ffid.inversion import stable_inverse, zpetc
 from ffid.kernels import DC, OBF, SS, TC, Kernel, Ridge, Sum, TwoSided
+from ffid.loop import ClosedLoopNoiseWarning, closed_loop, simulate
 from ffid.modelfile import SavedModel, load_model, save_model
 from ffid.structure import LagWindow, RegressionData, regressor
 
@@ -45,6 +51,13 @@ __all__ = [
     "Ridge",
     "TwoSided",
     "Sum",
+    "apply_fir",
+    "FeedforwardSignal",
+    "stable_inverse",
+    "zpetc",
+    "closed_loop",
+    "simulate",
+    "ClosedLoopNoiseWarning",
     "LagWindow",
     "RegressionData",
     "regressor",

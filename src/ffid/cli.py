@@ -11,6 +11,7 @@ Commands::
     ffid show MODEL.json [--plot FIG]
     ffid report DATA... --u COL --y COL --n-ac N --n-c N [kernel options] --out REPORT.html
     ffid reproduce case1 [--runs R] [--seed S] [--out DIR] [--jobs J] [--quick]
+    ffid reproduce case2 [--seed S] [--out DIR]
 
 Nothing heavy (numpy, scipy, matplotlib) is imported at the top of this
 module, so that ``ffid --version`` and argument errors answer fast; each
@@ -452,7 +453,19 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
             log.info("wrote %s", path)
         _emit({"case": "case1", "summary": study.summary(), "files": [str(p) for p in written]})
         return 0
-    raise _BadInput(f"case must be one of 'case1'; got {args.case!r}")  # pragma: no cover
+    if args.case == "case2":
+        from ffid.cases.case2 import run_case2, write_case2
+
+        progress = _Progress("case2", not args.quiet)
+        log.info("case2: seed %d (printer stand-in, docs/printer.md)", args.seed)
+        study = run_case2(seed=args.seed, progress=progress)
+        out = Path(args.out or "results/case2")
+        written = write_case2(study, out)
+        for path in written:
+            log.info("wrote %s", path)
+        _emit({"case": "case2", "summary": study.summary(), "files": [str(p) for p in written]})
+        return 0
+    raise _BadInput(f"case must be one of 'case1', 'case2'; got {args.case!r}")  # pragma: no cover
 
 
 # --------------------------------------------------------------------- parser
@@ -552,7 +565,8 @@ def build_parser() -> argparse.ArgumentParser:
     rpt.set_defaults(func=_cmd_report)
 
     rep = sub.add_parser("reproduce", help="reproduce a case study of the paper (figures, tables, report.html)")
-    rep.add_argument("case", choices=["case1"], help="which case study")
+    rep.add_argument("case", choices=["case1", "case2"],
+                     help="which case study (case2 is one seeded experiment; --runs, --jobs, --quick apply to case1)")
     rep.add_argument("--runs", type=_positive_int, default=200, help="Monte Carlo runs (default 200)")
     rep.add_argument("--seed", type=_nonneg_int, default=0, help="seed; run i uses default_rng([seed, i])")
     rep.add_argument("--out", default=None, help="output folder (default results/CASE)")

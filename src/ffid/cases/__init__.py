@@ -2,6 +2,9 @@
 
 * :mod:`ffid.cases.case1` -- section VI-A, identification of a non-causal
   fourth-order inverse system.
+* :mod:`ffid.cases.case2` -- section VI-B, feedforward for a printer-like
+  motion system (:mod:`ffid.cases.printer`, a documented stand-in for the
+  paper's industrial printer; ``docs/printer.md``).
 """
 
 from ffid.cases.case1 import (
@@ -14,6 +17,8 @@ from ffid.cases.case1 import (
     run_case1,
     write_case1,
 )
+from ffid.cases.case2 import Case2Setup, Case2Study, run_case2, write_case2
+from ffid.cases.printer import PrinterParameters, printer_loop
 
 __all__ = [
     "CASE1_KERNEL_POLES",
@@ -24,4 +29,10 @@ __all__ = [
     "fit_percent",
     "run_case1",
     "write_case1",
+    "Case2Setup",
+    "Case2Study",
+    "run_case2",
+    "write_case2",
+    "PrinterParameters",
+    "printer_loop",
 ]

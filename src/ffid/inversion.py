@@ -1,0 +1,429 @@
+"""Model-based inversion: the exact stable (bounded, non-causal) inverse and ZPETC.
+
+These are the model-based references an estimated feedforward filter is
+compared against (paper section III-B; Case II, section VI-B).
+
+* :func:`stable_inverse` -- the bounded two-sided impulse response of ``T^{-1}``
+  for a rational ``T = num/den`` with zeros on both sides of the unit circle
+  (paper eq. 1): zeros of ``T`` inside the unit circle expand causally, zeros
+  outside anti-causally, and the improper part (relative degree ``d`` of ``T``)
+  gives ``d`` preview taps (NOTES "Conventions worth keeping"). Applied to
+  ``T`` it gives a unit impulse up to the truncation of its tails.
+* :func:`zpetc` -- Tomizuka's zero-phase-error tracking controller (1987): the
+  poles and the acceptable (minimum-phase) zeros of ``T`` are cancelled; each
+  unacceptable zero is replaced by its reflected counterpart, so that
+  ``T F = Bu(z) Bu(1/z) / Bu(1)^2`` is real, non-negative and equal to one at
+  DC.
+
+Both are returned as non-causal FIR filters on a lag window ``-n_ac..n_c``
+(``docs/conventions.md``), either given or chosen from a tolerance on the
+relative energy of the omitted tails, and can be applied with
+:func:`ffid.feedforward.apply_fir`.
+
+Transfer functions are ``(num, den)`` in descending powers of ``z``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ffid._validation import UNIT_CIRCLE_TOL, ValidationError, as_nonneg_int, as_positive_float
+from ffid.structure import LagWindow
+from ffid.systems import impulse_response_dtft, two_sided_impulse_response
+
+__all__ = ["StableInverse", "ZPETC", "stable_inverse", "zpetc", "relative_degree"]
+
+#: Longest one-sided window tried when the window is chosen from a tolerance.
+MAX_HALF_LENGTH = 1 << 18
+_START_HALF_LENGTH = 64
+
+
+# ----------------------------------------------------------------- helpers
+
+
+def _as_tf(num: ArrayLike, den: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Validate a discrete transfer function: real finite 1-D, leading zeros trimmed."""
+    out = []
+    for name, p in (("num", num), ("den", den)):
+        arr = np.atleast_1d(np.asarray(p))
+        if arr.dtype == object or arr.dtype.kind in "USVMb":
+            raise TypeError(f"{name} must contain real numbers; got dtype {arr.dtype}")
+        if np.iscomplexobj(arr):
+            raise ValidationError(f"{name} must be real-valued; got complex dtype {arr.dtype}")
+        if arr.ndim != 1:
+            raise ValidationError(f"{name} must be 1-D; got an array of shape {arr.shape}")
+        arr = arr.astype(np.float64)
+        if not np.all(np.isfinite(arr)):
+            raise ValidationError(f"{name} must be finite; got a non-finite coefficient")
+        nz = np.flatnonzero(arr)
+        if nz.size == 0:
+            raise ValidationError(f"{name} must not be all zero; got {arr.tolist()}")
+        out.append(arr[nz[0]:])
+    return out[0], out[1]
+
+
+def relative_degree(num: ArrayLike, den: ArrayLike) -> int:
+    """``deg den - deg num`` of ``T = num/den`` (leading zeros ignored)."""
+    n, d = _as_tf(num, den)
+    return int(d.size - n.size)
+
+
+def _check_zeros_off_circle(zeros: NDArray[np.complex128]) -> None:
+    if zeros.size == 0:
+        return
+    dist = np.abs(np.abs(zeros) - 1.0)
+    if np.any(dist < UNIT_CIRCLE_TOL):
+        bad = complex(zeros[np.argmin(dist)])
+        raise ValidationError(
+            "num must have no roots on the unit circle (T^-1 would have a pole there; "
+            f"||z| - 1| >= {UNIT_CIRCLE_TOL:g} needed); got zero {bad:.12g}"
+        )
+
+
+def _tail_window(h: NDArray[np.float64], half: int, tol: float) -> tuple[int, int, float]:
+    """Smallest (n_ac, n_c) whose omitted energy per side is <= tol/2 of the total.
+
+    `h` holds the taps on ``-half..half``; returns the window and the relative
+    energy it omits (of `h`).
+    """
+    e = h * h
+    total = float(e.sum())
+    if total == 0.0:
+        return 0, 0, 0.0
+    anti = e[:half][::-1]          # lags -1, -2, ..., -half
+    caus = e[half + 1:]            # lags 1, 2, ..., half
+    # omitted energy when keeping lags down to -n: sum of anti[n:]
+    anti_tail = np.concatenate([np.cumsum(anti[::-1])[::-1], [0.0]])
+    caus_tail = np.concatenate([np.cumsum(caus[::-1])[::-1], [0.0]])
+    limit = 0.5 * tol * total
+    n_ac = int(np.argmax(anti_tail <= limit))
+    n_c = int(np.argmax(caus_tail <= limit))
+    return n_ac, n_c, float((anti_tail[n_ac] + caus_tail[n_c]) / total)
+
+
+def _windowed(
+    taps: Callable[[int, int], NDArray[np.float64]],
+    n_ac: int | None,
+    n_c: int | None,
+    tol: float,
+    min_ac: int,
+) -> tuple[NDArray[np.float64], int, int, float]:
+    """Taps on a given window, or on the smallest window meeting `tol`.
+
+    Returns ``(coef, n_ac, n_c, omitted)`` where `omitted` is the relative
+    energy outside the window (estimated on a window long enough that its
+    own outer half holds less than ``tol * 1e-3`` of the energy).
+    """
+    if (n_ac is None) != (n_c is None):
+        raise ValidationError(
+            "n_ac and n_c must be given together (or both left out to choose the window "
+            f"from tol); got n_ac={n_ac!r}, n_c={n_c!r}"
+        )
+    half = _START_HALF_LENGTH
+    if n_ac is not None and n_c is not None:
+        n_ac = as_nonneg_int(n_ac, "n_ac")
+        n_c = as_nonneg_int(n_c, "n_c")
+        half = max(half, n_ac, n_c)
+    while True:
+        h = taps(2 * half, 2 * half)
+        e = h * h
+        total = float(e.sum())
+        outer = float(e[: half].sum() + e[3 * half + 1:].sum())
+        if total == 0.0 or outer <= 1e-3 * tol * total:
+            break
+        if 2 * half > MAX_HALF_LENGTH:
+            raise ValidationError(
+                f"the inverse does not decay to tol={tol:g} (relative tail energy) within "
+                f"{MAX_HALF_LENGTH} lags on either side; its poles are too close to the unit "
+                "circle. Give n_ac and n_c explicitly, or a larger tol"
+            )
+        half *= 2
+    centre = 2 * half
+    if n_ac is None or n_c is None:
+        n_ac, n_c, _ = _tail_window(h, centre, tol)
+        n_ac = max(n_ac, min_ac)
+    # Omitted energy summed from the tails themselves (a difference of totals
+    # would lose everything below the rounding of the total).
+    lo = max(centre - n_ac, 0)
+    hi = min(centre + n_c + 1, e.size)
+    omitted = float((e[:lo].sum() + e[hi:].sum()) / total) if total > 0 else 0.0
+    return taps(n_ac, n_c), n_ac, n_c, omitted
+
+
+def _ro(a: NDArray[Any]) -> NDArray[Any]:
+    a = np.array(a, copy=True)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class _FIRMixin:
+    lags: NDArray[np.int64]
+    coef: NDArray[np.float64]
+
+    @property
+    def n_ac(self) -> int:
+        return int(-self.lags[0])
+
+    @property
+    def n_c(self) -> int:
+        return int(self.lags[-1])
+
+    @property
+    def window(self) -> LagWindow:
+        return LagWindow(self.n_ac, self.n_c)
+
+    def frequency_response(self, w: ArrayLike, *, fs: float | None = None) -> NDArray[np.complex128]:
+        """DTFT of the taps, ``sum_k coef_k e^{-i w k}`` (rad/sample, or Hz with `fs`)."""
+        w = np.asarray(w, dtype=float)
+        if fs is not None:
+            w = 2 * np.pi * w / as_positive_float(fs, "fs")
+        return impulse_response_dtft(self.coef, self.lags, w)
+
+
+# ---------------------------------------------------------- stable inverse
+
+
+@dataclass(frozen=True)
+class StableInverse(_FIRMixin):
+    """The bounded two-sided inverse ``T^{-1}`` of a rational model, on a lag window.
+
+    Attributes
+    ----------
+    lags : ndarray of int
+        ``-n_ac..n_c``.
+    coef : ndarray
+        Taps of ``T^{-1}`` (paper eq. 1, ``theta^0_k``) on the window.
+    num, den : ndarray
+        ``T^{-1} = num/den`` (the denominator and numerator of ``T``).
+    omitted_energy : float
+        Energy of the taps outside the window relative to the total.
+    relative_degree : int
+        Of ``T``; ``T^{-1}`` has that many preview taps from its improper part.
+    """
+
+    num: NDArray[np.float64]
+    den: NDArray[np.float64]
+    omitted_energy: float
+    relative_degree: int
+
+    @property
+    def anticausal_poles(self) -> NDArray[np.complex128]:
+        """Poles of ``T^{-1}`` outside the unit circle (non-minimum-phase zeros of ``T``)."""
+        p = np.roots(self.den)
+        return p[np.abs(p) > 1]
+
+    @property
+    def causal_poles(self) -> NDArray[np.complex128]:
+        """Poles of ``T^{-1}`` inside the unit circle (minimum-phase zeros of ``T``)."""
+        p = np.roots(self.den)
+        return p[np.abs(p) < 1]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "kind": "stable_inverse",
+            "lags": self.lags.tolist(),
+            "coef": self.coef.tolist(),
+            "num": self.num.tolist(),
+            "den": self.den.tolist(),
+            "omitted_energy": self.omitted_energy,
+            "relative_degree": self.relative_degree,
+        }
+
+
+def stable_inverse(
+    num: ArrayLike,
+    den: ArrayLike,
+    *,
+    n_ac: int | None = None,
+    n_c: int | None = None,
+    tol: float = 1e-20,
+) -> StableInverse:
+    """Exact stable inversion: the bounded non-causal impulse response of ``T^{-1}``.
+
+    Parameters
+    ----------
+    num, den : array_like
+        ``T(z) = num(z)/den(z)`` in descending powers of ``z``. ``num`` must
+        have no root on the unit circle; roots on both sides are allowed.
+    n_ac, n_c : int, optional
+        The lag window. Both left out: the smallest window whose omitted tail
+        energy is at most ``tol`` relative to the total (``tol/2`` per side),
+        and never fewer preview lags than the relative degree of ``T``.
+    tol : float
+        Relative energy of the omitted tails when the window is chosen
+        (default ``1e-20``: tap errors around ``1e-10`` of the largest tap).
+        The energy is dominated by the largest taps: when those are large
+        preview taps (fast sampling, sampling zeros far outside the circle) a
+        slow low-frequency tail may still be ``sqrt(tol) ||h||`` in amplitude;
+        give a smaller `tol` or the window.
+
+    Returns
+    -------
+    StableInverse
+
+    Notes
+    -----
+    ``T^{-1} = den/num`` expanded in the annulus that contains the unit circle
+    (paper eq. 1, section III-B) by
+    :func:`ffid.systems.two_sided_impulse_response`: zeros of ``T`` inside the
+    unit circle give causal terms, zeros outside give anti-causal ones, and
+    the polynomial part of the improper ``den/num`` gives the direct term and
+    ``d`` preview taps, ``d`` the relative degree of ``T``.
+
+    Examples
+    --------
+    >>> inv = stable_inverse([1.0, -2.0], [1.0, 0.0], n_ac=3, n_c=0)   # T = 1 - 2 z^-1
+    >>> inv.coef.tolist()                                                 # -(1/2)^k z^k
+    [-0.0625, -0.125, -0.25, -0.5]
+    """
+    num, den = _as_tf(num, den)
+    tol = as_positive_float(tol, "tol")
+    _check_zeros_off_circle(np.roots(num) if num.size > 1 else np.zeros(0, complex))
+    d = int(den.size - num.size)
+
+    def taps(a: int, c: int) -> NDArray[np.float64]:
+        return two_sided_impulse_response(den, num, n_ac=a, n_c=c)
+
+    coef, n_ac_, n_c_, omitted = _windowed(taps, n_ac, n_c, tol, max(d, 0))
+    return StableInverse(
+        lags=_ro(np.arange(-n_ac_, n_c_ + 1, dtype=np.int64)),
+        coef=_ro(coef),
+        num=_ro(den / num[0]),
+        den=_ro(num / num[0]),
+        omitted_energy=omitted,
+        relative_degree=d,
+    )
+
+
+# ------------------------------------------------------------------- ZPETC
+
+
+@dataclass(frozen=True)
+class ZPETC(_FIRMixin):
+    """Tomizuka's zero-phase-error tracking controller for a model ``T``, on a lag window.
+
+    Attributes
+    ----------
+    lags, coef : ndarray
+        Taps on ``-n_ac..n_c``.
+    num, den : ndarray
+        The rational ``F = num/den`` (descending powers of ``z``).
+    unacceptable_zeros : ndarray of complex
+        Zeros of ``T`` that are not cancelled (``|z| >= radius``).
+    omitted_energy : float
+        Energy of the taps outside the window relative to the total.
+    """
+
+    num: NDArray[np.float64]
+    den: NDArray[np.float64]
+    unacceptable_zeros: NDArray[np.complex128]
+    omitted_energy: float
+
+    @property
+    def preview(self) -> int:
+        """Number of preview taps of the exact filter: ``d + (number of unacceptable zeros)``."""
+        return int(self.num.size - self.den.size)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "kind": "zpetc",
+            "lags": self.lags.tolist(),
+            "coef": self.coef.tolist(),
+            "num": self.num.tolist(),
+            "den": self.den.tolist(),
+            "unacceptable_zeros": [[z.real, z.imag] for z in self.unacceptable_zeros.tolist()],
+            "omitted_energy": self.omitted_energy,
+        }
+
+
+def zpetc(
+    num: ArrayLike,
+    den: ArrayLike,
+    *,
+    n_ac: int | None = None,
+    n_c: int | None = None,
+    tol: float = 1e-20,
+    radius: float = 1.0,
+) -> ZPETC:
+    """Zero-phase-error tracking controller (Tomizuka 1987) as a non-causal FIR.
+
+    Parameters
+    ----------
+    num, den : array_like
+        ``T(z) = num(z)/den(z)`` in descending powers of ``z``, with no zero
+        on the unit circle.
+    n_ac, n_c : int, optional
+        Lag window (give the same as for :func:`stable_inverse` to compare
+        with the same preview); both left out: chosen from `tol` as there.
+    tol : float
+        Relative omitted tail energy when the window is chosen.
+    radius : float
+        Zeros with ``|z| >= radius`` are unacceptable (not cancelled). The
+        default 1 treats exactly the non-minimum-phase zeros so; a value
+        below one also keeps poorly damped zeros close to the circle.
+
+    Returns
+    -------
+    ZPETC
+
+    Notes
+    -----
+    Write ``T(z) = K Ba(z) Bu(z) / A(z)`` with monic ``A`` (poles), ``Ba``
+    (acceptable zeros, cancelled) and ``Bu = prod_i (z - z_i)`` (the ``mu``
+    unacceptable zeros). In Tomizuka's notation ``T = z^-d B_a(z^-1)
+    B_u(z^-1)/A(z^-1)`` and ``F = z^d A(z^-1) B_u(z) / (B_a(z^-1) B_u(1)^2)``;
+    in descending powers of ``z``,
+
+    ``F(z) = A(z) Bu*(z) / (K Ba(z) z^mu Bu(1)^2)``, ``Bu*(z) = prod_i (1 - z_i z)``,
+
+    so that ``T F = Bu(z) Bu(1/z) / Bu(1)^2``, which on the unit circle is
+    ``|Bu(e^{iw})|^2 / Bu(1)^2``: real, non-negative, one at ``w = 0``. Its
+    taps are those of the causal-plus-preview ``A/(K Ba)`` convolved with the
+    causal FIR ``Bu*(z) z^-mu / Bu(1)^2`` (lags ``0..mu``); the filter has
+    ``d + mu`` preview taps.
+    """
+    num, den = _as_tf(num, den)
+    tol = as_positive_float(tol, "tol")
+    radius = as_positive_float(radius, "radius")
+    zeros = np.roots(num) if num.size > 1 else np.zeros(0, complex)
+    _check_zeros_off_circle(zeros)
+    bad = np.abs(zeros) >= radius
+    zu = zeros[bad]
+    k = num[0] / den[0]
+    a = den / den[0]
+    bu = np.real(np.poly(zu)) if zu.size else np.ones(1)
+    # Ba by deflating num (not from its computed roots), so that K Ba Bu reproduces
+    # num to rounding and T F cancels the poles and acceptable zeros exactly.
+    ba, _ = np.polydiv(num / num[0], bu)
+    bu_at_1 = float(np.real(np.prod(1.0 - zu))) if zu.size else 1.0
+    mu = int(zu.size)
+    # Bu*(z) = prod (1 - z_i z) = prod(-z_i) * prod (z - 1/z_i), descending powers of z.
+    bu_star = (np.real(np.prod(-zu)) * np.real(np.poly(1.0 / zu))) if mu else np.ones(1)
+    q = bu_star[::-1] / bu_at_1**2     # coefficient of z^j at index j -> lag mu - j
+    q_lags = mu - np.arange(mu + 1)    # lags of q's entries
+    q_by_lag = np.zeros(mu + 1)
+    q_by_lag[q_lags] = q               # q_by_lag[l] multiplies z^-l, l = 0..mu
+    ba = np.asarray(ba, dtype=np.float64)
+    d_total = int(a.size - ba.size)    # preview of A/(K Ba) = d + mu
+
+    def taps(n_a: int, n_cc: int) -> NDArray[np.float64]:
+        g = two_sided_impulse_response(a, k * ba, n_ac=n_a + mu, n_c=n_cc)
+        full = np.convolve(g, q_by_lag)          # lags -(n_a + mu) .. n_cc + mu
+        return full[mu: mu + n_a + n_cc + 1]     # lags -n_a .. n_cc
+
+    coef, n_ac_, n_c_, omitted = _windowed(taps, n_ac, n_c, tol, max(d_total, 0))
+    num_f = np.real(np.polymul(a, bu_star))
+    den_f = k * bu_at_1**2 * np.polymul(ba, np.concatenate([[1.0], np.zeros(mu)]))
+    return ZPETC(
+        lags=_ro(np.arange(-n_ac_, n_c_ + 1, dtype=np.int64)),
+        coef=_ro(coef),
+        num=_ro(num_f / den_f[0]),
+        den=_ro(den_f / den_f[0]),
+        unacceptable_zeros=_ro(zu.astype(np.complex128)),
+        omitted_energy=omitted,
+    )

@@ -1,0 +1,581 @@
+"""Closed-loop simulation with serial feedforward (paper Fig. 1) and closed-loop experiments.
+
+The configuration of paper section II-A: a plant ``P``, a stabilising feedback
+controller ``C`` and a feedforward filter ``F`` in series before the loop,
+
+.. math:: y = T \\tilde r + S v, \\qquad \\tilde r = F r, \\qquad e = r - y,
+
+with ``T = PC/(1 + PC)``, ``S = 1/(1 + PC)`` and ``v`` a disturbance at the
+plant output (the paper's ``H(q) epsilon``). A non-causal ``F`` acts up to
+``n_ac`` samples before the reference starts, so the simulation runs on the
+extended axis ``t = -n_ac, ..., N - 1 + n_c`` (plus optional settling
+samples), with the loop at rest before its first sample and the reference
+zero outside ``0..N-1`` (``docs/conventions.md``, edges).
+
+Identification data (paper section II-B) come from :func:`closed_loop_experiment`
+in one of two noise settings:
+
+* ``noise="reference"`` -- the paper's setting (Fig. 2b, Case II): ``y = T r``
+  is exact and the *measured reference* is ``r + w``. The backward regression
+  ``r = F(q) y + v`` then has noise only in its target: least squares is
+  unbiased.
+* ``noise="loop"`` -- as a real machine has it: the noise enters through the
+  feedback loop, ``y = T r + S v``, and ``r`` is known exactly. The regressors
+  ``y(t - k)`` of the backward regression are then noisy
+  (errors-in-variables), and least squares is **biased**: it shrinks the
+  estimate in the directions where the noise power ``|S|^2 sigma^2`` is not
+  negligible against the signal power ``|T|^2 Phi_r``.
+  :func:`fit_inverse_model` warns with :class:`ClosedLoopNoiseWarning`.
+  Instrumental variables (the reference as instrument, paper refs. [11, 12])
+  remove this bias; they are not part of ffid.
+
+Transfer functions are ``(num, den)`` in descending powers of ``z``.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Literal, Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ffid._validation import ValidationError, as_choice, as_nonneg_int, as_signal
+from ffid.feedforward import FeedforwardSignal, apply_fir
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ffid.estimation import FIRResult
+
+__all__ = [
+    "ClosedLoop",
+    "ClosedLoopExperiment",
+    "ClosedLoopNoiseWarning",
+    "TrackingResult",
+    "UnstableLoopError",
+    "closed_loop",
+    "closed_loop_experiment",
+    "fit_inverse_model",
+    "simulate",
+    "tracking_measures",
+]
+
+TF = tuple[NDArray[np.float64], NDArray[np.float64]]
+
+
+class UnstableLoopError(ValidationError):
+    """The closed loop (or a given ``T``) has a pole on or outside the unit circle."""
+
+
+class ClosedLoopNoiseWarning(UserWarning):
+    """The backward regression uses a noisy output as regressor: the estimate is biased."""
+
+
+# ----------------------------------------------------------------- helpers
+
+
+def _as_tf(tf: Any, name: str) -> TF:
+    if not isinstance(tf, (tuple, list)) or len(tf) != 2:
+        raise ValidationError(
+            f"{name} must be a (num, den) pair of coefficient arrays; got {type(tf).__name__}"
+            + (f" of length {len(tf)}" if isinstance(tf, (tuple, list)) else "")
+        )
+    out = []
+    for part, p in zip(("num", "den"), tf):
+        arr = np.atleast_1d(np.asarray(p))
+        if arr.dtype == object or arr.dtype.kind in "USVMb" or np.iscomplexobj(arr):
+            raise TypeError(f"{name} {part} must contain real numbers; got dtype {arr.dtype}")
+        if arr.ndim != 1:
+            raise ValidationError(f"{name} {part} must be 1-D; got an array of shape {arr.shape}")
+        arr = arr.astype(np.float64)
+        if not np.all(np.isfinite(arr)):
+            raise ValidationError(f"{name} {part} must be finite; got a non-finite coefficient")
+        nz = np.flatnonzero(arr)
+        if nz.size == 0:
+            if part == "den":
+                raise ValidationError(f"{name} den must not be all zero; got {arr.tolist()}")
+            arr = np.zeros(1)
+        else:
+            arr = arr[nz[0]:]
+        out.append(arr)
+    num, den = out
+    if num.size > den.size:
+        raise ValidationError(
+            f"{name} must be proper (deg num <= deg den) to be simulated causally; got "
+            f"deg num = {num.size - 1} > deg den = {den.size - 1}"
+        )
+    return num, den
+
+
+def _check_stable(den: NDArray[np.float64], name: str) -> None:
+    if den.size <= 1:
+        return
+    poles = np.roots(den)
+    mod = np.abs(poles)
+    if np.any(mod >= 1.0):
+        bad = complex(poles[np.argmax(mod)])
+        raise UnstableLoopError(
+            f"{name} must be stable (all poles inside the unit circle); got a pole at "
+            f"{bad:.6g} with |p| = {abs(bad):.6g}"
+        )
+
+
+def _lfilter(tf: TF, x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``H(q) x`` from rest, for ``H = num/den`` in descending powers of ``z``."""
+    num, den = tf
+    b = np.concatenate([np.zeros(den.size - num.size), num])
+    import scipy.signal  # imported here: it costs ~1 s, and `import ffid` need not pay it
+
+    return scipy.signal.lfilter(b, den, x)
+
+
+def _ro(a: NDArray[Any]) -> NDArray[Any]:
+    a = np.array(a, copy=True)
+    a.setflags(write=False)
+    return a
+
+
+def _rng(rng: np.random.Generator | int | None) -> np.random.Generator:
+    if isinstance(rng, np.random.Generator):
+        return rng
+    if rng is None or (isinstance(rng, (int, np.integer)) and not isinstance(rng, bool)):
+        return np.random.default_rng(rng)
+    raise TypeError(f"rng must be a numpy Generator, an int seed or None; got {type(rng).__name__}")
+
+
+# ----------------------------------------------------------- closed loop
+
+
+@dataclass(frozen=True)
+class ClosedLoop:
+    """A stable closed loop: ``T`` and, when the loop is known, ``S``, ``P`` and ``C``.
+
+    Build one with :func:`closed_loop`.
+
+    Attributes
+    ----------
+    T : (num, den)
+        Complementary sensitivity ``PC/(1+PC)`` (or the given ``T``).
+    S : (num, den) or None
+        Sensitivity ``1/(1+PC)``; None when only ``T`` was given.
+    plant, controller : (num, den) or None
+    """
+
+    T: TF
+    S: TF | None = None
+    plant: TF | None = None
+    controller: TF | None = None
+
+    @property
+    def order(self) -> int:
+        """Order of ``T`` (degree of its denominator)."""
+        return int(self.T[1].size - 1)
+
+    @property
+    def poles(self) -> NDArray[np.complex128]:
+        return np.roots(self.T[1]) if self.T[1].size > 1 else np.zeros(0, complex)
+
+    @property
+    def zeros(self) -> NDArray[np.complex128]:
+        return np.roots(self.T[0]) if self.T[0].size > 1 else np.zeros(0, complex)
+
+    @property
+    def relative_degree(self) -> int:
+        return int(self.T[1].size - self.T[0].size)
+
+    @property
+    def dc_gain(self) -> float:
+        return float(np.polyval(self.T[0], 1.0) / np.polyval(self.T[1], 1.0))
+
+    def T_response(self, w: ArrayLike) -> NDArray[np.complex128]:
+        """``T(e^{iw})`` at `w` rad/sample."""
+        z = np.exp(1j * np.asarray(w, dtype=float))
+        return np.polyval(self.T[0], z) / np.polyval(self.T[1], z)
+
+    def to_dict(self) -> dict[str, Any]:
+        def tf(x: TF | None) -> Any:
+            return None if x is None else {"num": x[0].tolist(), "den": x[1].tolist()}
+
+        return {"T": tf(self.T), "S": tf(self.S), "plant": tf(self.plant), "controller": tf(self.controller)}
+
+
+def closed_loop(
+    plant: tuple[ArrayLike, ArrayLike] | None = None,
+    controller: tuple[ArrayLike, ArrayLike] | None = None,
+    *,
+    T: tuple[ArrayLike, ArrayLike] | None = None,
+) -> ClosedLoop:
+    """The closed loop of paper Fig. 1, from ``P`` and ``C`` or from ``T`` directly.
+
+    Parameters
+    ----------
+    plant, controller : (num, den)
+        Discrete ``P`` and ``C``, proper, descending powers of ``z``.
+    T : (num, den), optional
+        Give ``T`` instead of ``P`` and ``C`` (then ``S`` is unknown and noise
+        through the loop cannot be simulated).
+
+    Returns
+    -------
+    ClosedLoop
+
+    Raises
+    ------
+    UnstableLoopError
+        If ``T`` has a pole on or outside the unit circle.
+
+    Notes
+    -----
+    With ``P = nP/dP`` and ``C = nC/dC``: ``T = nP nC / (dP dC + nP nC)`` and
+    ``S = dP dC / (dP dC + nP nC)`` (numpy polynomial products; no common
+    factors are cancelled).
+    """
+    if T is not None:
+        if plant is not None or controller is not None:
+            raise ValidationError(
+                "give either plant and controller, or T; got both T and "
+                + ("plant" if plant is not None else "controller")
+            )
+        t = _as_tf(T, "T")
+        _check_stable(t[1], "T")
+        scale = t[1][0]
+        return ClosedLoop(T=(_ro(t[0] / scale), _ro(t[1] / scale)))
+    if plant is None or controller is None:
+        raise ValidationError(
+            "plant and controller must both be given (or T alone); got "
+            f"plant={'given' if plant is not None else None}, "
+            f"controller={'given' if controller is not None else None}"
+        )
+    n_p, d_p = _as_tf(plant, "plant")
+    n_c, d_c = _as_tf(controller, "controller")
+    num_l = np.polymul(n_p, n_c)
+    den_l = np.polymul(d_p, d_c)
+    den = np.polyadd(den_l, num_l)
+    nz = np.flatnonzero(den)
+    if nz.size == 0 or den.size - nz[0] < num_l.size:
+        raise ValidationError(
+            "the loop must be well posed (1 + P(inf) C(inf) != 0); got a closed-loop "
+            "denominator of lower degree than the loop numerator"
+        )
+    den = den[nz[0]:]
+    scale = den[0]
+    _check_stable(den, "T = PC/(1+PC)")
+    t = (_ro(num_l / scale), _ro(den / scale))
+    s = (_ro(den_l / scale), t[1])
+    return ClosedLoop(T=t, S=s, plant=(_ro(n_p), _ro(d_p)), controller=(_ro(n_c), _ro(d_c)))
+
+
+# ------------------------------------------------------------ simulation
+
+
+def tracking_measures(e: ArrayLike, motion: ArrayLike | None = None) -> dict[str, float]:
+    """``||e||_2``, ``max |e|``, and the RMS of ``e`` over the motion samples.
+
+    Parameters
+    ----------
+    e : array_like
+        Tracking error.
+    motion : array_like of bool, optional
+        Mask of the samples over which the RMS is taken; all samples if None.
+    """
+    e = as_signal(e, "e")
+    if motion is None:
+        m = np.ones(e.size, dtype=bool)
+    else:
+        m = np.asarray(motion, dtype=bool)
+        if m.shape != e.shape:
+            raise ValidationError(f"motion must have the shape of e {e.shape}; got {m.shape}")
+    rms = float(np.sqrt(np.mean(e[m] ** 2))) if m.any() else 0.0
+    return {
+        "norm2": float(np.linalg.norm(e)),
+        "max_abs": float(np.max(np.abs(e))),
+        "rms_motion": rms,
+    }
+
+
+@dataclass(frozen=True)
+class TrackingResult:
+    """One closed-loop run on the extended time axis.
+
+    Attributes
+    ----------
+    t : ndarray of int
+        Sample indices ``-n_ac .. N - 1 + n_c + settle``; the reference starts at 0.
+    r : ndarray
+        Reference (zero outside ``0..N-1``).
+    r_ff : ndarray
+        Feedforward signal ``r_tilde = F r`` entering the loop.
+    y : ndarray
+        Output ``T r_tilde + S v``.
+    e : ndarray
+        Tracking error ``r - y``.
+    v : ndarray or None
+        Output disturbance, if any.
+    """
+
+    t: NDArray[np.int64]
+    r: NDArray[np.float64]
+    r_ff: NDArray[np.float64]
+    y: NDArray[np.float64]
+    e: NDArray[np.float64]
+    v: NDArray[np.float64] | None = None
+
+    @property
+    def motion(self) -> NDArray[np.bool_]:
+        """Samples from the first to the last change of the reference (inclusive)."""
+        d = np.abs(np.diff(self.r))
+        m = np.zeros(self.r.size, dtype=bool)
+        if d.size and d.max() > 0:
+            moving = np.flatnonzero(d > 1e-12 * d.max())
+            m[moving[0]: moving[-1] + 2] = True
+        return m
+
+    @property
+    def norm2(self) -> float:
+        """``||e||_2`` over the whole axis."""
+        return float(np.linalg.norm(self.e))
+
+    @property
+    def max_abs(self) -> float:
+        return float(np.max(np.abs(self.e)))
+
+    @property
+    def rms_motion(self) -> float:
+        """RMS of ``e`` over :attr:`motion`."""
+        return tracking_measures(self.e, self.motion)["rms_motion"]
+
+    def measures(self) -> dict[str, float]:
+        """``{"norm2", "max_abs", "rms_motion"}``."""
+        return tracking_measures(self.e, self.motion)
+
+    def time(self, *, dt: float) -> NDArray[np.float64]:
+        return self.t * float(dt)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "t": self.t.tolist(),
+            "r": self.r.tolist(),
+            "r_ff": self.r_ff.tolist(),
+            "y": self.y.tolist(),
+            "e": self.e.tolist(),
+            "measures": self.measures(),
+        }
+
+
+def simulate(
+    loop: ClosedLoop,
+    r: ArrayLike,
+    *,
+    feedforward: Any = None,
+    settle: int = 0,
+    v: ArrayLike | None = None,
+    noise_variance: float = 0.0,
+    rng: np.random.Generator | int | None = None,
+) -> TrackingResult:
+    """Track a finite reference with serial feedforward (paper Fig. 1).
+
+    Parameters
+    ----------
+    loop : ClosedLoop
+    r : array_like, shape (N,)
+        Reference on ``t = 0..N-1`` (zero outside).
+    feedforward : FIRResult, StableInverse, ZPETC, FeedforwardSignal or None
+        The filter ``F`` (any object with ``lags`` and ``coef``, applied with
+        :func:`ffid.feedforward.apply_fir`), a precomputed full (unclipped)
+        :class:`~ffid.feedforward.FeedforwardSignal`, or None for no
+        feedforward (``r_tilde = r``, i.e. ``F = 1``).
+    settle : int
+        Extra samples simulated after ``N - 1 + n_c`` (the loop settling
+        once feedforward and reference have ended).
+    v : array_like, optional
+        Output disturbance on the simulation axis (its length must match).
+    noise_variance : float
+        Alternatively, white Gaussian output noise of this variance, drawn
+        from `rng` (``y = T r_tilde + S v``).
+    rng : Generator, int or None
+
+    Returns
+    -------
+    TrackingResult
+
+    Notes
+    -----
+    ``y = T r_tilde + S v`` by :func:`scipy.signal.lfilter` from rest at the
+    first sample ``t = -n_ac``; ``e = r - y`` on the whole axis.
+    """
+    if not isinstance(loop, ClosedLoop):
+        raise TypeError(f"loop must be a ClosedLoop (see closed_loop); got {type(loop).__name__}")
+    r = as_signal(r, "r")
+    settle = as_nonneg_int(settle, "settle")
+    if feedforward is None:
+        ff = FeedforwardSignal(np.arange(r.size), r, r.size, 0, 0)
+    elif isinstance(feedforward, FeedforwardSignal):
+        ff = feedforward
+        if ff.n_samples != r.size or ff.clipped and (ff.n_ac or ff.n_c):
+            raise ValidationError(
+                "feedforward must be the full (unclipped) signal of a reference of length "
+                f"{r.size}; got one for N={ff.n_samples}" + (" that is clipped" if ff.clipped else "")
+            )
+    else:
+        ff = apply_fir(feedforward, r)
+    t = np.arange(int(ff.t[0]), r.size + ff.n_c + settle, dtype=np.int64)
+    r_ext = np.zeros(t.size)
+    r_ext[(t >= 0) & (t < r.size)] = r
+    r_ff = ff.on(t)
+    y = _lfilter(loop.T, r_ff)
+    v_arr = None
+    if v is not None or noise_variance:
+        if loop.S is None:
+            raise ValidationError(
+                "noise through the loop needs S; build the loop from plant and controller "
+                "(closed_loop(plant, controller)), not from T alone"
+            )
+        if v is not None:
+            if noise_variance:
+                raise ValidationError("give v or noise_variance, not both")
+            v_arr = as_signal(v, "v")
+            if v_arr.size != t.size:
+                raise ValidationError(
+                    f"v must have one sample per simulation step ({t.size}); got {v_arr.size}"
+                )
+        else:
+            if not noise_variance > 0:
+                raise ValidationError(f"noise_variance must be >= 0; got {noise_variance}")
+            v_arr = np.sqrt(float(noise_variance)) * _rng(rng).standard_normal(t.size)
+        y = y + _lfilter(loop.S, v_arr)
+    e = r_ext - y
+    return TrackingResult(
+        t=_ro(t), r=_ro(r_ext), r_ff=_ro(r_ff), y=_ro(y), e=_ro(e),
+        v=None if v_arr is None else _ro(v_arr),
+    )
+
+
+# ------------------------------------------------- closed-loop experiments
+
+NoiseSetting = Literal["reference", "loop"]
+NOISE_SETTINGS: tuple[str, ...] = ("reference", "loop")
+
+
+@dataclass(frozen=True)
+class ClosedLoopExperiment:
+    """Identification data ``(r_measured, y)`` from one closed-loop run (no feedforward).
+
+    Attributes
+    ----------
+    r : ndarray
+        The reference applied (exact).
+    r_measured : ndarray
+        The reference as used for identification: ``r + w`` for
+        ``noise="reference"``, ``r`` for ``noise="loop"``.
+    y : ndarray
+        The measured output: ``T r`` for ``noise="reference"``, ``T r + S v``
+        for ``noise="loop"``.
+    noise : {"reference", "loop"}
+    noise_variance : float
+        Variance of ``w`` or ``v``.
+    """
+
+    r: NDArray[np.float64]
+    r_measured: NDArray[np.float64]
+    y: NDArray[np.float64]
+    noise: str
+    noise_variance: float
+
+    @property
+    def biased_backward_regression(self) -> bool:
+        """True when the regressors of ``r = F(q) y + v`` are noisy (errors-in-variables)."""
+        return self.noise == "loop" and self.noise_variance > 0
+
+
+def closed_loop_experiment(
+    loop: ClosedLoop,
+    r: ArrayLike,
+    *,
+    noise: NoiseSetting,
+    noise_variance: float,
+    rng: np.random.Generator | int | None = None,
+) -> ClosedLoopExperiment:
+    """Run the loop on ``r`` (no feedforward) and return identification data.
+
+    Parameters
+    ----------
+    loop : ClosedLoop
+    r : array_like, shape (N,)
+        Reference; the loop starts at rest at ``t = 0``.
+    noise : {"reference", "loop"}
+        ``"reference"``: the paper's setting (Fig. 2b), ``y = T r`` and the
+        measured reference ``r + w``, ``w`` white with `noise_variance`.
+        ``"loop"``: ``y = T r + S v`` with ``v`` white output noise of
+        `noise_variance` entering through the feedback loop; ``r`` exact.
+    noise_variance : float
+        ``>= 0``.
+    rng : Generator, int or None
+
+    Returns
+    -------
+    ClosedLoopExperiment
+    """
+    if not isinstance(loop, ClosedLoop):
+        raise TypeError(f"loop must be a ClosedLoop (see closed_loop); got {type(loop).__name__}")
+    noise = as_choice(noise, "noise", NOISE_SETTINGS)  # type: ignore[assignment]
+    r = as_signal(r, "r")
+    try:
+        s2 = float(noise_variance)
+    except (TypeError, ValueError):
+        raise ValidationError(f"noise_variance must be a number >= 0; got {noise_variance!r}") from None
+    if not np.isfinite(s2) or s2 < 0:
+        raise ValidationError(f"noise_variance must be a finite number >= 0; got {noise_variance!r}")
+    gen = _rng(rng)
+    y = _lfilter(loop.T, r)
+    if noise == "reference":
+        r_meas = r + np.sqrt(s2) * gen.standard_normal(r.size)
+    else:
+        if loop.S is None:
+            raise ValidationError(
+                "noise='loop' needs S; build the loop from plant and controller, not from T alone"
+            )
+        y = y + _lfilter(loop.S, np.sqrt(s2) * gen.standard_normal(r.size))
+        r_meas = r.copy()
+    return ClosedLoopExperiment(
+        r=_ro(r), r_measured=_ro(r_meas), y=_ro(y), noise=noise, noise_variance=s2
+    )
+
+
+def fit_inverse_model(
+    experiment: ClosedLoopExperiment | Sequence[ClosedLoopExperiment],
+    *,
+    n_ac: int,
+    n_c: int,
+    **fit_kwargs: Any,
+) -> "FIRResult":
+    """Backward regression ``r = F(q) y + v`` (paper section II-B) on closed-loop data.
+
+    Calls :func:`ffid.fit_fir` with ``u = y`` (the measured output) and
+    ``y = r_measured``; `fit_kwargs` go through (``kernel``,
+    ``noise_variance``, ``edges``, ...).
+
+    Warns
+    -----
+    ClosedLoopNoiseWarning
+        When the output is noisy (``noise="loop"``): the regressors then
+        contain noise and the estimate is biased towards zero where
+        ``|S|^2 sigma^2`` is not small against ``|T|^2 Phi_r``, whatever the
+        kernel; more data do not remove the bias.
+    """
+    from ffid.estimation import fit_fir
+
+    exps = [experiment] if isinstance(experiment, ClosedLoopExperiment) else list(experiment)
+    if not exps or not all(isinstance(x, ClosedLoopExperiment) for x in exps):
+        raise TypeError("experiment must be a ClosedLoopExperiment or a sequence of them")
+    if any(x.biased_backward_regression for x in exps):
+        warnings.warn(
+            "the measured output y contains noise that entered through the feedback loop "
+            "(noise='loop'); the backward regression r = F(q) y + v then has noisy regressors "
+            "(errors-in-variables) and its estimate is biased. Use data whose noise is on the "
+            "reference side, average repeated experiments, or an instrumental-variable method",
+            ClosedLoopNoiseWarning,
+            stacklevel=2,
+        )
+    u = [x.y for x in exps] if len(exps) > 1 else exps[0].y
+    y = [x.r_measured for x in exps] if len(exps) > 1 else exps[0].r_measured
+    return fit_fir(u, y, n_ac=n_ac, n_c=n_c, **fit_kwargs)
