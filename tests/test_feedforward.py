@@ -126,3 +126,19 @@ def test_bad_reference_and_clip():
         apply_fir([1.0], np.ones((2, 2)), n_ac=0)
     with pytest.raises(TypeError, match="clip must be a bool"):
         apply_fir([1.0], [1.0], n_ac=0, clip="yes")
+
+
+def test_fir_result_feedforward_method_equals_apply_fir():
+    import ffid
+    from ffid.feedforward import apply_fir
+
+    rng = np.random.default_rng(21)
+    u = rng.standard_normal(120)
+    y = np.convolve(u, [0.5, 1.0, 0.25])[1:121]
+    res = ffid.fit_fir(u, y, n_ac=2, n_c=3, kernel=ffid.TC(), noise_variance=0.01)
+    r = rng.standard_normal(40)
+    a, b = res.feedforward(r), apply_fir(res, r)
+    np.testing.assert_array_equal(a.t, b.t)
+    np.testing.assert_array_equal(a.values, b.values)
+    assert a.t[0] == -2 and a.t[-1] == 39 + 3
+    np.testing.assert_allclose(res.feedforward(r, clip=True).values, res.predict(r), rtol=1e-12, atol=1e-14)

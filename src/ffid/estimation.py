@@ -23,7 +23,14 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
-from ffid._validation import ValidationError, as_choice, as_positive_float
+from ffid._validation import (
+    NumericalWarning,
+    ValidationError,
+    as_choice,
+    as_positive_float,
+    as_real_array,
+    require_excitation,
+)
 from ffid.evidence import factored_solve
 from ffid.kernels import Kernel
 from ffid.structure import EDGES, LagWindow, RegressionData, regressor
@@ -38,10 +45,6 @@ __all__ = [
     "estimate",
     "fit_fir",
 ]
-
-
-class NumericalWarning(UserWarning):
-    """A numerical fallback was taken; the message says which."""
 
 
 # ------------------------------------------------------------------ internals
@@ -203,10 +206,20 @@ class FIRResult:
         fs : float, optional
             Sampling frequency in Hz.
         """
-        w = np.asarray(w, dtype=float)
+        w = as_real_array(w, "w")
         if fs is not None:
             w = 2 * np.pi * w / as_positive_float(fs, "fs")
         return np.exp(-1j * np.multiply.outer(w, self.lags)) @ self.coef
+
+    def feedforward(self, r: ArrayLike, *, clip: bool = False) -> Any:
+        """The feedforward signal ``F(q) r`` with its pre-actuation.
+
+        See :func:`ffid.feedforward.apply_fir`: the signal lives on the extended
+        axis ``t = -n_ac .. N-1+n_c`` (``clip=True`` keeps ``0 .. N-1``).
+        """
+        from ffid.feedforward import apply_fir
+
+        return apply_fir(self, r, clip=clip)
 
     def save(self, path: Any, *, dt: float | None = None, command: str | None = None,
              include_cov: bool = False, inputs: Sequence[Any] = ()) -> Any:
@@ -269,6 +282,7 @@ def estimate(
     if not isinstance(data, RegressionData):
         raise TypeError(f"data must be a RegressionData; got {type(data).__name__}")
     kernel = _check_kernel(kernel)
+    require_excitation(data.R_phi, "u")
     common = dict(
         lags=_frozen(data.window.lags),
         n_samples=data.n_samples,
