@@ -227,3 +227,26 @@ def test_structured_tc_objective_equals_general_one(rational, kernel, tune_noise
         fd = (factored_solve(data, up[0].factor(data.window), up[1]).log_ml
               - factored_solve(data, dn[0].factor(data.window), dn[1]).log_ml) / 2e-5
         assert -grad[i] == pytest.approx(fd, rel=1e-5, abs=1e-6), par.coords[i].label
+
+
+def test_tc_tuning_on_badly_conditioned_smooth_input():
+    """A smooth input (cond(Phi) >> 1e6) must not break the TC path: it falls back to QR."""
+    from ffid.tuning import _well_conditioned
+
+    rng = np.random.default_rng(8)
+    t = np.arange(600)
+    # a smooth rest-to-rest motion (raised-cosine up, hold, down): cond(Phi) ~ 5e7
+    u = np.where(t < 100, 0.0, np.where(t < 400, 0.5 * (1 - np.cos(np.pi * (t - 100) / 300)), 1.0))
+    u = np.where(t > 500, 1 - 0.5 * (1 - np.cos(np.pi * np.clip(t - 500, 0, 100) / 100)), u)
+    w = LagWindow(20, 30)
+    theta0 = 0.5 * 0.8 ** np.abs(w.lags)
+    y = regressor(u, w) @ theta0 + 0.01 * rng.standard_normal(600)
+    data = RegressionData.from_signals(u, y, w)
+    assert not _well_conditioned(data)
+    start = TwoSided(causal=TC(1.0, 0.9), anticausal=TC(1.0, 0.9))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BoundaryWarning)
+        res = tune_kernel(data, start)
+    assert res.value > res.start_value + 1.0
+    assert res.kernel != start
+    assert res.value == pytest.approx(ffid.log_marginal_likelihood(data, res.kernel, res.noise_variance), rel=1e-9)

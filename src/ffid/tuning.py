@@ -22,7 +22,8 @@ so causal poles stay inside and anti-causal poles outside the unit circle
 hyperparameters (:mod:`ffid.evidence`) and by central differences of the
 kernel matrix for pole coordinates; GCV uses finite differences.
 
-Start 0 is the kernel as given; ``n_restarts`` more starts are drawn uniformly
+Start 0 is the kernel as given (its free scales moved to the scale of the data
+when they are more than three decades off, see ``_matched_scale``); ``n_restarts`` more starts are drawn uniformly
 in the transformed box from a seeded generator, so results are reproducible
 and more restarts never give a worse optimum. A :class:`BoundaryWarning` is
 issued when an optimum sits on a bound.
@@ -31,18 +32,27 @@ issued when an optimum sits on a bound.
 from __future__ import annotations
 
 import itertools
+import logging
 import warnings
 from dataclasses import dataclass
 from typing import Any, Callable, Literal, Sequence
 
 import numpy as np
 import scipy.linalg
+import scipy.linalg.lapack
 import scipy.optimize
 from numpy.typing import NDArray
 
-from ffid._validation import ValidationError, as_choice, as_nonneg_int, as_poles, as_positive_float
+from ffid._validation import (
+    ValidationError,
+    as_choice,
+    as_nonneg_int,
+    as_poles,
+    as_positive_float,
+    require_excitation,
+)
 from ffid.evidence import factor_gradient, factored_solve, gcv_value, kernel_gradient, noise_gradient
-from ffid.kernels import OBF, Kernel
+from ffid.kernels import OBF, Kernel, _check_bounds
 from ffid.structure import RegressionData
 
 __all__ = [
@@ -60,6 +70,11 @@ Method = Literal["ml", "gcv"]
 _ANGLE_MARGIN = 1e-4
 _RADIUS_FLOOR = 1e-4
 _FD_STEP = 1e-6
+#: A start kernel whose prior output power differs from ``y^T y`` by more than this
+#: factor has its free scale hyperparameters moved to the data first (see tune_kernel).
+_SCALE_MISMATCH = 1e3
+
+log = logging.getLogger("ffid")
 
 
 class BoundaryWarning(UserWarning):
@@ -292,8 +307,25 @@ _SCALAR_KINDS: dict[str, Callable[[float], float]] = {
 }
 
 
+def _well_conditioned(data: RegressionData, limit: float = 1e6) -> bool:
+    """Whether ``Phi`` is far enough from rank deficiency for Gram-type products.
+
+    The structured path forms ``H = B^T B``, which squares the condition number
+    of ``Phi``; for a smooth reference (NOTES item 11, ``cond(Phi) ~ 1e13`` and
+    worse) that loses every digit of ``s I`` against ``U H U``. The condition
+    number of the triangular factor is estimated by LAPACK ``trcon`` in
+    ``O(n^2)``.
+    """
+    r = np.asfortranarray(data.R_phi)
+    if r.size == 0:
+        return False
+    rcond, info = scipy.linalg.lapack.dtrcon(r, norm="1", uplo="U", diag="N")
+    return bool(info == 0 and rcond > 1.0 / limit)
+
+
 def _structured_objective(par: _Parametrisation, data: RegressionData,
-                          f0: NDArray[np.float64]) -> Callable[[NDArray[np.float64]], Any]:
+                          f0: NDArray[np.float64],
+                          fallback: Callable[[NDArray[np.float64]], Any]) -> Callable[[NDArray[np.float64]], Any]:
     """Marginal likelihood for kernels ``D = F diag(w) F^T`` with ``F`` fixed (TC kernels).
 
     With ``B = R_phi F``, ``H = B^T B`` and ``b = B^T Q^T y`` formed once, one
@@ -324,7 +356,7 @@ def _structured_objective(par: _Parametrisation, data: RegressionData,
         try:
             c = scipy.linalg.cholesky(p, lower=True, check_finite=False)
         except np.linalg.LinAlgError:
-            return 1e300, np.zeros(x.size)
+            return fallback(x)  # the QR path of ffid.evidence is exact here too
         q = u * b_vec
         t = scipy.linalg.solve_triangular(c, q, lower=True, check_finite=False)
         z = scipy.linalg.solve_triangular(c, t, lower=True, trans="T", check_finite=False)
@@ -340,8 +372,8 @@ def _structured_objective(par: _Parametrisation, data: RegressionData,
             if co.kind == "noise":
                 cinv = scipy.linalg.solve_triangular(c, np.eye(n), lower=True, check_finite=False)
                 tr_pinv = float(np.sum(cinv * cinv))
-                dlds = -0.5 * (-(yty - f) / s**2 + (z @ z) / s + (n_rows - n) / s + tr_pinv)
-                grad[i] = dlds * s
+                # s * d log p / d s, written without s**2 (which underflows for tiny s)
+                grad[i] = -0.5 * (-(yty - f) / s + (z @ z) + (n_rows - n) + tr_pinv * s)
             else:
                 grad[i] = float(g_w @ dw[co.hp]) * _SCALAR_KINDS[co.kind](params[co.hp])
         return -value, -grad
@@ -351,10 +383,15 @@ def _structured_objective(par: _Parametrisation, data: RegressionData,
 
 def _objective(par: _Parametrisation, data: RegressionData, method: str) -> Callable[[NDArray[np.float64]], Any]:
     window = data.window
-    scalar_kinds = _SCALAR_KINDS
     structured = par.kernel.structured_factor(window) if method == "ml" else None
-    if structured is not None:
-        return _structured_objective(par, data, structured[0])
+    if structured is not None and _well_conditioned(data):
+        return _structured_objective(par, data, structured[0], _general_objective(par, data, method))
+    return _general_objective(par, data, method)
+
+
+def _general_objective(par: _Parametrisation, data: RegressionData, method: str) -> Callable[[NDArray[np.float64]], Any]:
+    window = data.window
+    scalar_kinds = _SCALAR_KINDS
 
     def ml(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
         kernel, s = par.kernel_at(x)
@@ -422,6 +459,40 @@ def _as_rng(rng: Any) -> np.random.Generator:
     raise TypeError(f"rng must be a numpy.random.Generator, an int or None; got {type(rng).__name__}")
 
 
+def _matched_scale(data: RegressionData, kernel: Kernel) -> Kernel:
+    """The start kernel, with its free scale hyperparameters moved to the data if far off.
+
+    The marginal likelihood is flat in a kernel scale that is many decades
+    away from the data (the prior either swamps or vanishes against the
+    noise), so a local optimiser stops at such a start: with ``y`` scaled by
+    ``1e9`` and the default ``scale=1`` the tuned estimate was zero. When the
+    prior output power ``tr(Phi D Phi^T)`` differs from ``y^T y`` by more than
+    :data:`_SCALE_MISMATCH`, every free ``"positive"`` (scale) hyperparameter is
+    multiplied by ``g = y^T y / tr(Phi D Phi^T)``, which makes the start, and so
+    the tuned estimate, equivariant under scaling of ``u`` and ``y``. Default
+    bounds follow the new value (they are widened to contain it); bounds given
+    by the user clip it. Kernels within the factor are left exactly as given.
+    """
+    free = [h for h in kernel.hyperparameters if h.kind == "positive" and not h.fixed]
+    if not free:
+        return kernel
+    a = data.R_phi @ kernel.factor(data.window)
+    prior_power = float(np.sum(a * a))
+    if not (prior_power > 0 and data.yty > 0 and np.isfinite(prior_power)):
+        return kernel
+    g = data.yty / prior_power
+    if 1.0 / _SCALE_MISMATCH <= g <= _SCALE_MISMATCH:
+        return kernel
+    values = {}
+    for h in free:
+        value = float(h.value) * g
+        if h.bounds != _check_bounds(float(h.value), None, h.name, "positive")[0]:
+            value = min(max(value, h.bounds[0]), h.bounds[1])
+        values[h.name] = value
+    log.debug("tuning: start scale hyperparameters multiplied by %.3g to match the data", g)
+    return kernel.with_params(**values)
+
+
 def tune_kernel(
     data: RegressionData,
     kernel: Kernel,
@@ -464,6 +535,7 @@ def tune_kernel(
     if not isinstance(kernel, Kernel):
         raise TypeError(f"kernel must be a ffid.kernels.Kernel to tune; got {type(kernel).__name__}")
     method = as_choice(method, "tune", ("ml", "gcv"))  # type: ignore[assignment]
+    require_excitation(data.R_phi, "u")
     n_restarts = as_nonneg_int(n_restarts, "n_restarts")
     maxiter = as_nonneg_int(maxiter, "maxiter")
     gen = _as_rng(rng)
@@ -477,6 +549,11 @@ def tune_kernel(
                     "noise_variance='tune' is for tune='ml'; GCV depends only on the ratio of kernel "
                     "scale and noise variance, so give noise_variance as a number or 'estimate'"
                 )
+            if not data.yty > 0:
+                raise ValidationError(
+                    "noise_variance='tune' needs a y that is not identically zero on the regression "
+                    "rows; got an all-zero y (give noise_variance as a number)"
+                )
             if data.n_samples > data.window.n_theta and data.rss_ls > 0:
                 s0 = data.rss_ls / (data.n_samples - data.window.n_theta)
             else:
@@ -485,6 +562,7 @@ def tune_kernel(
     else:
         s0, nv_method, tune_noise = as_positive_float(noise_variance, "noise_variance"), "given", False
 
+    kernel = _matched_scale(data, kernel)
     par = _Parametrisation(kernel, s0, tune_noise)
     fun = _objective(par, data, method)
     sign = -1.0 if method == "ml" else 1.0  # stored values: log ML (higher better), GCV (lower better)
