@@ -15,6 +15,9 @@ from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "ValidationError",
+    "NumericalWarning",
+    "as_real_array",
+    "require_excitation",
     "as_signal",
     "as_nonneg_int",
     "as_positive_float",
@@ -28,6 +31,14 @@ UNIT_CIRCLE_TOL = 1e-8
 
 class ValidationError(ValueError):
     """Raised when an argument does not meet its documented requirement."""
+
+
+class NumericalWarning(UserWarning):
+    """A numerical fallback was taken; the message says which.
+
+    Defined here so that every module can warn without importing
+    :mod:`ffid.estimation`; re-exported there and as ``ffid.NumericalWarning``.
+    """
 
 
 def _short(value: Any) -> str:
@@ -60,6 +71,41 @@ def as_signal(x: ArrayLike, name: str, *, min_length: int = 1) -> NDArray[np.flo
             f"{name} must be finite; got {arr[bad]} at index {bad}"
         )
     return arr
+
+
+def as_real_array(x: ArrayLike, name: str) -> NDArray[np.float64]:
+    """Return `x` as a finite, real float64 array of any shape (frequencies, grids)."""
+    if isinstance(x, (str, bytes)):
+        raise TypeError(f"{name} must be an array of real numbers; got {type(x).__name__}")
+    arr = np.asarray(x)
+    if arr.dtype == object or arr.dtype.kind in "USVM":
+        raise TypeError(f"{name} must contain real numbers; got dtype {arr.dtype}")
+    if np.iscomplexobj(arr):
+        raise ValidationError(f"{name} must be real-valued; got complex dtype {arr.dtype}")
+    arr = arr.astype(np.float64, copy=False)
+    if not np.all(np.isfinite(arr)):
+        bad = np.flatnonzero(~np.isfinite(arr.ravel()))[0]
+        raise ValidationError(f"{name} must be finite; got {arr.ravel()[bad]} at flat index {int(bad)}")
+    return arr
+
+
+def require_excitation(r_phi: NDArray[np.float64], name: str = "u") -> None:
+    """Refuse regression data whose regressor is identically zero.
+
+    An all-zero input gives ``Phi = 0``: the data hold no information about
+    ``F``. Least squares is undefined, and ReLS would silently return the
+    prior mean (zero) with the prior as posterior, so this is an error, not a
+    warning. (A *constant* non-zero input is different: with
+    ``edges="valid"`` its columns are collinear and least squares cannot
+    separate the lags, which the estimator reports with a
+    :class:`NumericalWarning`, while ReLS separates them through the prior;
+    with ``edges="zero"`` the edge transients of a step identify every lag.)
+    """
+    if r_phi.size and not np.any(r_phi):
+        raise ValidationError(
+            f"{name} must not be identically zero on the regression rows: Phi = 0 carries no "
+            f"information about F; got an all-zero {name}"
+        )
 
 
 def as_nonneg_int(value: Any, name: str) -> int:
