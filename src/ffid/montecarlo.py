@@ -1,8 +1,8 @@
 """Monte Carlo studies: independent seeded runs, sequential or in parallel processes.
 
 Run ``i`` of a study with seed ``s`` draws from ``numpy.random.default_rng([s, i])``,
-so its numbers do not depend on the number of runs, their order, or the number
-of worker processes.
+and each run uses one BLAS thread, so its numbers do not depend on the number
+of runs, their order, or the number of worker processes.
 """
 
 from __future__ import annotations
@@ -19,7 +19,13 @@ T = TypeVar("T")
 
 
 def _run_one(task: Callable[[int, np.random.Generator], T], seed: int, i: int) -> T:
-    return task(i, np.random.default_rng([seed, i]))
+    # One BLAS thread in every run, in this process or a worker: a BLAS routine's
+    # summation order depends on its thread count, and the numbers of a study must
+    # not depend on how many workers run it (parallelism is across runs instead).
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        return task(i, np.random.default_rng([seed, i]))
 
 
 def monte_carlo(
@@ -43,8 +49,9 @@ def monte_carlo(
     seed : int
         Run ``i`` gets ``numpy.random.default_rng([seed, i])``.
     jobs : int
-        Worker processes; 1 runs in this process. joblib limits each worker's
-        BLAS threads so that the workers do not oversubscribe the cores.
+        Worker processes; 1 runs in this process. Every run uses one BLAS
+        thread (threadpoolctl), in this process and in the workers, so that the
+        results are bit-for-bit the same for any `jobs`.
     progress : callable(done, total), optional
         Called as runs complete, in order.
     """
