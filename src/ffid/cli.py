@@ -261,7 +261,6 @@ def _fit(args: argparse.Namespace) -> tuple[Any, list[Any], list[Any]]:
                                   noise_variance=args.noise_variance, edges=args.edges)
     if args.tune != "none":
         kwargs.update(tune=args.tune, n_restarts=args.restarts, rng=args.seed)
-        log.info("tuning the kernel by %s (%d start(s), seed %d)", args.tune, args.restarts + 1, args.seed)
     elif args.restarts:
         raise _BadInput("--restarts applies to --tune ml/gcv; got --tune none")
     many = len(us) > 1
@@ -269,6 +268,8 @@ def _fit(args: argparse.Namespace) -> tuple[Any, list[Any], list[Any]]:
         result = ffid.fit_fir(us if many else us[0], ys if many else ys[0], **kwargs)
     except ValidationError as exc:
         raise _BadInput(f"cannot fit {', '.join(args.data)}: {exc}") from None
+    if args.tune != "none":  # logged after the fit, so that bad input still gives one line on stderr
+        log.info("tuned the kernel by %s (%d start(s), seed %d)", args.tune, args.restarts + 1, args.seed)
     log.info("fitted %d coefficients on %d rows (%s)", result.coef.size, result.n_samples,
              "least squares" if kernel is None else result.kernel.name)
     return result, us, ys

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import numbers
+import warnings
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any, Literal, Union
@@ -83,7 +84,8 @@ class Hyperparameter:
     fixed: bool = False
 
 
-#: Default bounds per kind, widened where needed so that they contain the start value.
+#: Default bounds per kind, widened where needed so that they contain the start value
+#: (a "positive" start outside the box gets ten decades on that side).
 _DEFAULT_BOUNDS = {
     "positive": (1e-10, 1e10),
     "unit": (1e-4, 0.9999),
@@ -103,7 +105,13 @@ def _check_bounds(value: float, bounds: Bounds | None, name: str, kind: str) -> 
     if bounds is None:
         low, high = _DEFAULT_BOUNDS[kind]
         if kind == "positive":
-            return (min(low, value / 10.0), max(high, value * 10.0)), False
+            # A start outside the default box gets ten decades on its side of the box
+            # (one decade left the optimum of data in other units, e.g. y * 1e9, on the bound).
+            if value / 10.0 < low:
+                low = value / 1e10
+            if value * 10.0 > high:
+                high = value * 1e10
+            return (low, high), False
         return (min(low, value), max(high, value)), False
     if isinstance(bounds, str):
         if bounds != "fixed":
@@ -711,10 +719,25 @@ class TwoSided(Kernel):
         return {"name": "TwoSided", "anticausal": self.anticausal.to_dict(), "causal": self.causal.to_dict()}
 
 
+#: Relative size of a negative eigenvalue beyond round-off: such a "kernel" is not PSD.
+_NOT_PSD_RTOL = 1e-8
+
+
 def _eig_factor(d: NDArray[np.float64]) -> NDArray[np.float64]:
     if d.size == 0:
         return np.zeros((d.shape[0], 0))
+    if not np.all(np.isfinite(d)):
+        raise ValidationError("the kernel matrix must be finite; got NaN or inf entries")
     w, v = np.linalg.eigh(d)
+    if w[0] < -_NOT_PSD_RTOL * max(abs(w[0]), abs(w[-1])):
+        from ffid._validation import NumericalWarning
+
+        warnings.warn(
+            f"the kernel matrix is not positive semi-definite (eigenvalue {w[0]:.3g} against a "
+            f"largest {w[-1]:.3g}); its negative directions are dropped from the factor",
+            NumericalWarning,
+            stacklevel=3,
+        )
     keep = w > FACTOR_RTOL * max(w[-1], 0.0)
     return v[:, keep] * np.sqrt(w[keep])
 

@@ -1,0 +1,599 @@
+"""Reliability (issue 7): bad input, numerical edge cases, atomic output.
+
+The bad-input table ``BAD`` holds one row per kind of bad input. Each row has
+the call through the Python API (exception type and message pattern) and the
+equivalent ``ffid`` command line (exit status 2, exactly one line on stderr,
+message pattern). Both are run for every row: the command line in-process
+through :func:`ffid.cli.main` (the same code as the console script, without
+the interpreter start-up), and a sample through the installed script.
+Bad inputs already covered by test_estimation.py, test_cli_fit.py,
+test_datafiles.py and test_modelfile.py are not repeated with the same values.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import pytest
+import scipy.io
+
+import ffid
+from ffid import LagWindow, RegressionData, ValidationError, estimate, fit_fir
+from ffid.basis import orthonormal_basis
+from ffid.datafiles import DataFileError, read_columns
+from ffid.feedforward import apply_fir
+from ffid.kernels import DC, OBF, SS, TC, Kernel, Ridge, Sum
+from ffid.modelfile import ModelFileError, kernel_from_dict, load_model, save_model
+
+_BESIDE = Path(sys.executable).with_name("ffid")
+FFID = str(_BESIDE) if _BESIDE.exists() else shutil.which("ffid")
+
+N = 120
+_RNG = np.random.default_rng(7)
+U = _RNG.standard_normal(N)
+Y = np.convolve(U, [0.4, 1.0, 0.5, 0.25])[1 : 1 + N] + 0.05 * _RNG.standard_normal(N)
+CIRCLE = (complex(np.exp(0.5j)), complex(np.exp(-0.5j)))  # a conjugate pair on the unit circle
+
+
+def _with(x, i, value):
+    x = np.array(x, dtype=complex if isinstance(value, complex) else float)
+    x[i] = value
+    return x
+
+
+def _csv(path: Path, header: str, rows) -> None:
+    path.write_text(header + "\n" + "".join(",".join(str(v) for v in r) + "\n" for r in rows))
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    """Data and model files for the table (written once)."""
+    d = tmp_path_factory.mktemp("reliability")
+    _csv(d / "good.csv", "u,y", zip(U.tolist(), Y.tolist()))
+    np.savez(d / "nan_u.npz", u=_with(U, 7, np.nan), y=Y)
+    np.savez(d / "inf_y.npz", u=U, y=_with(Y, 11, np.inf))
+    np.savez(d / "unequal.npz", u=U, y=Y[:-1])
+    np.savez(d / "empty.npz", u=np.zeros(0), y=np.zeros(0))
+    np.savez(d / "two_d.npz", u=np.column_stack([U, U]), y=Y)
+    np.savez(d / "complex.npz", u=U + 0.5j, y=Y)
+    np.savez(d / "short.npz", u=U[:6], y=Y[:6])
+    np.savez(d / "zero_u.npz", u=np.zeros(N), y=Y)
+    np.savez(d / "zero_y.npz", u=U, y=np.zeros(N))
+    rows = list(zip(U.tolist(), Y.tolist()))
+    _csv(d / "nan.csv", "u,y", rows[:2] + [(float("nan"), 1.0)] + rows[3:])
+    _csv(d / "no_y.csv", "time,u", zip(range(N), U.tolist()))
+    _csv(d / "cell.csv", "u,y", rows[:5] + [(1.0, "n/a")] + rows[6:])
+    (d / "header_only.csv").write_text("# exported by the logger\nu,y\n# no samples\n")
+    scipy.io.savemat(d / "ref_only.mat", {"u": U[:, None], "ref": Y[None, :]})
+    model = fit_fir(U, Y, n_ac=1, n_c=3)
+    save_model(model, d / "good.json")
+    doc = json.loads((d / "good.json").read_text())
+    (d / "v3.json").write_text(json.dumps({**doc, "version": 3}))
+    (d / "no_nv.json").write_text(json.dumps({k: v for k, v in doc.items() if k != "noise_variance"}))
+    tc = {"name": "TC", "scale": 1.0, "decay": 0.9, "scale_bounds": [2.0, 3.0], "decay_bounds": None}
+    rels = fit_fir(U, Y, n_ac=1, n_c=3, kernel=TC())
+    save_model(rels, d / "rels.json")
+    rdoc = json.loads((d / "rels.json").read_text())
+    (d / "bounds.json").write_text(json.dumps({**rdoc, "kernel": tc}))
+    (d / "hp.json").write_text(json.dumps({**rdoc, "kernel": {**tc, "scale_bounds": None, "rate": 0.5}}))
+    _csv(d / "nan_ref.csv", "r", [(0.0,), (1.0,), ("nan",), (0.5,)])
+    return d
+
+
+@dataclass(frozen=True)
+class Bad:
+    """One bad input: the API call and its error, the command line and its message."""
+
+    id: str
+    api: Callable[[Path], Any]
+    exc: type[BaseException]
+    api_match: str
+    cli: list[str]
+    cli_match: str
+
+
+FIT = ["--u", "u", "--y", "y", "--n-ac", "1", "--n-c", "3"]
+
+
+def _fit(**kw):
+    opts = dict(n_ac=1, n_c=3)
+    opts.update(kw)
+    u = opts.pop("u", U)
+    y = opts.pop("y", Y)
+    return lambda d: fit_fir(u, y, **opts)
+
+
+BAD = [
+    # --- signals
+    Bad("nan in u", _fit(u=_with(U, 7, np.nan)), ValidationError, r"u must be finite; got nan at index 7",
+        ["fit", "nan_u.npz", *FIT], r"'nan_u.npz': array 'u' must be finite; got nan at sample 7"),
+    Bad("inf in y", _fit(y=_with(Y, 11, np.inf)), ValidationError, r"y must be finite; got inf at index 11",
+        ["fit", "inf_y.npz", *FIT], r"array 'y' must be finite; got inf at sample 11"),
+    Bad("nan cell in a csv", lambda d: read_columns(d / "nan.csv", ["u", "y"]), DataFileError,
+        r"line 4, column 'u': must be finite; got 'nan'",
+        ["fit", "nan.csv", *FIT], r"'nan.csv': line 4, column 'u': must be finite; got 'nan'"),
+    Bad("unequal lengths", _fit(y=Y[:-1]), ValidationError, r"u and y must have equal lengths; got 120 and 119",
+        ["fit", "unequal.npz", *FIT], r"--u 'u' has 120 samples but --y 'y' has 119; they must have equal lengths"),
+    Bad("empty signals", _fit(u=np.zeros(0), y=np.zeros(0)), ValidationError, r"u must have at least 1 samples; got 0",
+        ["fit", "empty.npz", *FIT], r"'empty.npz': array 'u' is empty"),
+    Bad("2-D u", _fit(u=np.column_stack([U, U])), ValidationError, r"u must be 1-D; got an array of shape \(120, 2\)",
+        ["fit", "two_d.npz", *FIT], r"array 'u' must be 1-D; got shape 120x2"),
+    Bad("complex u", _fit(u=U + 0.5j), ValidationError, r"u must be real-valued; got complex dtype complex128",
+        ["fit", "complex.npz", *FIT], r"array 'u' must be real-valued; got complex numbers"),
+    Bad("record shorter than the window", _fit(u=U[:6], y=Y[:6], n_ac=4, n_c=4, edges="valid"), ValidationError,
+        r"u must have at least 9 samples for edges='valid' with n_ac=4, n_c=4; got 6",
+        ["fit", "short.npz", "--u", "u", "--y", "y", "--n-ac", "4", "--n-c", "4", "--edges", "valid"],
+        r"has 6 samples; --edges valid with --n-ac 4 --n-c 4 needs at least 9"),
+    Bad("too few rows for least squares", _fit(u=U[:6], y=Y[:6], n_ac=4, n_c=4, noise_variance=1.0), ValidationError,
+        r"least squares needs at least n_theta=9 regression rows; got 6",
+        ["fit", "short.npz", "--u", "u", "--y", "y", "--n-ac", "4", "--n-c", "4", "--noise-variance", "1"],
+        r"cannot fit short.npz: least squares needs at least n_theta=9 regression rows; got 6"),
+    # --- an all-zero input is an error (Phi = 0: no information; see _validation.require_excitation)
+    Bad("all-zero u, least squares", _fit(u=np.zeros(N)), ValidationError,
+        r"u must not be identically zero on the regression rows: Phi = 0 carries no information",
+        ["fit", "zero_u.npz", *FIT], r"cannot fit zero_u.npz: u must not be identically zero"),
+    Bad("all-zero u, ReLS", _fit(u=np.zeros(N), kernel=TC(), noise_variance=0.1), ValidationError,
+        r"got an all-zero u",
+        ["fit", "zero_u.npz", *FIT, "--kernel", "tc", "--noise-variance", "0.1"], r"u must not be identically zero"),
+    Bad("all-zero u, tuned", _fit(u=np.zeros(N), kernel=SS(), noise_variance=0.1, tune="ml"), ValidationError,
+        r"u must not be identically zero",
+        ["fit", "zero_u.npz", *FIT, "--kernel", "ss", "--noise-variance", "0.1", "--tune", "ml"],
+        r"u must not be identically zero"),
+    Bad("all-zero y, noise estimated", _fit(y=np.zeros(N)), ValidationError,
+        r"found zero least-squares residual", ["fit", "zero_y.npz", *FIT], r"found zero least-squares residual"),
+    Bad("all-zero y, noise tuned", _fit(y=np.zeros(N), kernel=TC(), noise_variance="tune", tune="ml"),
+        ValidationError, r"noise_variance='tune' needs a y that is not identically zero",
+        ["fit", "zero_y.npz", *FIT, "--kernel", "tc", "--noise-variance", "tune", "--tune", "ml"],
+        r"got an all-zero y"),
+    # --- lag window
+    Bad("negative n_c", lambda d: ffid.KernelFIR(n_ac=1, n_c=-3).fit(U, Y), ValidationError,
+        r"n_c must be a non-negative integer; got -3",
+        ["fit", "good.csv", "--u", "u", "--y", "y", "--n-ac", "1", "--n-c=-3"],
+        r"argument --n-c: must be a non-negative integer; got '-3'"),
+    Bad("non-integer n_c", lambda d: LagWindow(1, 1.5), ValidationError, r"n_c must be a non-negative integer; got 1.5",
+        ["fit", "good.csv", "--u", "u", "--y", "y", "--n-ac", "1", "--n-c", "1.5"],
+        r"argument --n-c: must be a non-negative integer; got '1.5'"),
+    Bad("n_ac as text", _fit(n_ac="three"), ValidationError, r"n_ac must be a non-negative integer; got 'three'",
+        ["fit", "good.csv", "--u", "u", "--y", "y", "--n-ac", "three", "--n-c", "1"],
+        r"argument --n-ac: must be a non-negative integer; got 'three'"),
+    # --- poles
+    Bad("complex poles on the unit circle", lambda d: OBF(CIRCLE), ValidationError,
+        r"poles must lie off the unit circle \(\|p\| != 1 within 1e-08\)",
+        ["fit", "good.csv", *FIT, "--kernel", "obf", "--poles", ",".join(repr(p) for p in CIRCLE)],
+        r"--poles must lie off the unit circle"),
+    Bad("a complex pole without its conjugate", lambda d: OBF([1.5 + 0.5j, 0.4]), ValidationError,
+        r"poles must come in complex-conjugate pairs; \(1.5\+0.5j\) has no conjugate partner",
+        ["fit", "good.csv", *FIT, "--kernel", "obf", "--poles", "1.5+0.5j,0.4"],
+        r"\(1.5\+0.5j\) has no conjugate partner"),
+    Bad("an infinite pole", lambda d: orthonormal_basis([0.5, np.inf], n_ac=2, n_c=2), ValidationError,
+        r"poles must be finite", ["fit", "good.csv", *FIT, "--kernel", "obf", "--poles", "0.5,inf"],
+        r"--poles must be finite"),
+    # --- noise variance
+    Bad("zero noise variance", _fit(noise_variance=0.0), ValidationError,
+        r"noise_variance must be a positive finite number; got 0.0",
+        ["fit", "good.csv", *FIT, "--noise-variance", "0"], r"--noise-variance: must be 'estimate', 'tune' or a positive number; got '0'"),
+    Bad("infinite noise variance",
+        lambda d: estimate(RegressionData.from_signals(U, Y, LagWindow(1, 3)), kernel=TC(), noise_variance=np.inf),
+        ValidationError, r"noise_variance must be a positive finite number; got inf",
+        ["fit", "good.csv", *FIT, "--kernel", "tc", "--noise-variance", "inf"], r"got 'inf'"),
+    Bad("nan noise variance",
+        lambda d: ffid.log_marginal_likelihood(RegressionData.from_signals(U, Y, LagWindow(1, 3)), TC(), float("nan")),
+        ValidationError, r"noise_variance must be a positive finite number; got nan",
+        ["fit", "good.csv", *FIT, "--kernel", "tc", "--noise-variance", "nan"], r"got 'nan'"),
+    # --- hyperparameters and their bounds
+    Bad("scale bounds that exclude the start", lambda d: TC(scale=1.0, scale_bounds=(2.0, 3.0)), ValidationError,
+        r"scale_bounds \(2, 3\) must contain scale=1",
+        ["show", "bounds.json"], r"field 'kernel': scale_bounds \(2, 3\) must contain scale=1"),
+    Bad("decay bounds that exclude the start", lambda d: DC(decay=0.9, decay_bounds=(0.1, 0.5)), ValidationError,
+        r"decay_bounds \(0.1, 0.5\) must contain decay=0.9",
+        ["apply", "bounds.json", "nan_ref.csv"], r"must contain scale=1"),
+    Bad("unknown hyperparameter", lambda d: TC().with_params(rate=0.5), ValidationError,
+        r"unknown hyperparameter 'rate' for TC; expected one of \['scale', 'decay'\]",
+        ["show", "hp.json"], r"kernel TC has no parameter 'rate'"),
+    # --- names of kernels and options
+    Bad("unknown kernel name", lambda d: kernel_from_dict({"name": "RBF"}), ModelFileError,
+        r"unknown kernel name 'RBF'; expected one of DC, OBF",
+        ["fit", "good.csv", *FIT, "--kernel", "rbf"], r"argument --kernel: invalid choice: 'rbf'"),
+    Bad("misspelt option", _fit(kernal=TC()), TypeError, r"unexpected keyword argument 'kernal'",
+        ["fit", "good.csv", *FIT, "--kernal", "tc"], r"unrecognized arguments: --kernal"),
+    Bad("unknown edges", _fit(edges="circular"), ValidationError, r"edges must be one of 'zero', 'valid'; got 'circular'",
+        ["fit", "good.csv", *FIT, "--edges", "circular"], r"argument --edges: invalid choice: 'circular'"),
+    Bad("unknown tuning method", _fit(kernel=TC(), tune="mle"), ValidationError,
+        r"tune must be one of 'ml', 'gcv'; got 'mle'",
+        ["fit", "good.csv", *FIT, "--kernel", "tc", "--tune", "mle"], r"argument --tune: invalid choice: 'mle'"),
+    Bad("negative restarts", _fit(kernel=TC(), tune="ml", n_restarts=-2), ValidationError,
+        r"n_restarts must be a non-negative integer; got -2",
+        ["fit", "good.csv", *FIT, "--kernel", "tc", "--tune", "ml", "--restarts=-2"],
+        r"argument --restarts: must be a non-negative integer; got '-2'"),
+    # --- model files
+    Bad("model file of another version", lambda d: load_model(d / "v3.json"), ModelFileError,
+        r"has model-file version 3; this ffid .* reads version 1",
+        ["apply", "v3.json", "nan_ref.csv"], r"model file 'v3.json': has model-file version 3"),
+    Bad("model file without a field", lambda d: load_model(d / "no_nv.json"), ModelFileError,
+        r"field 'noise_variance' is missing", ["show", "no_nv.json"], r"model file 'no_nv.json': field 'noise_variance' is missing"),
+    # --- data files
+    Bad("csv without the named column", lambda d: read_columns(d / "no_y.csv", ["u", "y"]), DataFileError,
+        r"no column 'y'; columns are 'time', 'u'",
+        ["fit", "no_y.csv", *FIT], r"'no_y.csv': no column 'y'; columns are 'time', 'u'"),
+    Bad("csv with a non-numeric cell", lambda d: read_columns(d / "cell.csv", ["u", "y"]), DataFileError,
+        r"line 7, column 'y': 'n/a', which is not a number",
+        ["fit", "cell.csv", *FIT], r"'cell.csv': line 7, column 'y': 'n/a', which is not a number"),
+    Bad("csv with a header only", lambda d: read_columns(d / "header_only.csv", ["u"]), DataFileError,
+        r"has a header but no data rows", ["fit", "header_only.csv", *FIT], r"'header_only.csv': has a header but no data rows"),
+    Bad(".mat file without the named variable", lambda d: read_columns(d / "ref_only.mat", ["u", "y"]), DataFileError,
+        r"no variable 'y'; variables are 'u', 'ref'",
+        ["fit", "ref_only.mat", *FIT], r"'ref_only.mat': no variable 'y'; variables are 'u', 'ref'"),
+    Bad("reference with a nan", lambda d: apply_fir(load_model(d / "good.json").result, [0.0, 1.0, np.nan]),
+        ValidationError, r"r must be finite; got nan at index 2",
+        ["apply", "good.json", "nan_ref.csv"], r"'nan_ref.csv': line 4, column 'r': must be finite; got 'nan'"),
+]
+
+
+def test_table_is_large_and_unique():
+    assert len(BAD) >= 30
+    assert len({b.id for b in BAD}) == len(BAD)
+
+
+@pytest.mark.parametrize("bad", BAD, ids=[b.id for b in BAD])
+def test_bad_input_through_the_api(files, bad):
+    with pytest.raises(bad.exc, match=bad.api_match) as info:
+        bad.api(files)
+    assert isinstance(info.value, (ValueError, TypeError))
+    assert "\n" not in str(info.value)
+
+
+def _main(args):
+    from ffid.cli import main
+
+    try:
+        return main(args)
+    except SystemExit as exc:  # argparse errors exit from parse_args
+        return exc.code
+
+
+@pytest.mark.parametrize("bad", BAD, ids=[b.id for b in BAD])
+def test_bad_input_through_the_cli(files, monkeypatch, capsys, bad):
+    monkeypatch.chdir(files)
+    before = sorted(p.name for p in files.iterdir())
+    status = _main(bad.cli)
+    captured = capsys.readouterr()
+    assert status == 2, captured.err
+    lines = captured.err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("ffid: error: "), captured.err
+    assert re.search(bad.cli_match, lines[0]), lines[0]
+    assert captured.out == ""
+    assert sorted(p.name for p in files.iterdir()) == before  # nothing written
+
+
+#: One row of each kind (signal, window, poles, hyperparameters, names, model file, data file),
+#: through the installed console script.
+SCRIPT_SAMPLE = ("nan in u", "all-zero u, ReLS", "non-integer n_c", "an infinite pole",
+                 "scale bounds that exclude the start", "misspelt option", "model file of another version",
+                 ".mat file without the named variable")
+
+
+def test_bad_input_through_the_console_script(files):
+    from concurrent.futures import ThreadPoolExecutor
+
+    assert FFID is not None, "the ffid console script is not installed (pip install -e '.[test]')"
+    rows = [b for b in BAD if b.id in SCRIPT_SAMPLE]
+    assert len(rows) == len(SCRIPT_SAMPLE)
+
+    def run(b):
+        return subprocess.run([FFID, *b.cli], capture_output=True, text=True, cwd=files, timeout=600)
+
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        procs = list(pool.map(run, rows))
+    for b, proc in zip(rows, procs):
+        assert proc.returncode == 2, (b.id, proc.stderr)
+        lines = proc.stderr.splitlines()
+        assert len(lines) == 1, (b.id, proc.stderr)
+        assert re.search(b.cli_match, lines[0]), (b.id, lines[0])
+        assert proc.stdout == ""
+
+
+# ------------------------------------------------------ constant input: a warning
+
+
+def test_constant_input_warns_for_least_squares_and_is_fine_for_rels():
+    """A constant u makes the valid-row columns collinear.
+
+    Least squares cannot separate the lags: it warns (NumericalWarning) and
+    returns the minimum-norm solution, whose sum of taps is still right (the
+    DC gain is what a constant input identifies). ReLS separates the lags
+    through the prior, without a warning. With edges="zero" the edge
+    transients identify every lag (a step experiment), so no warning at all.
+    """
+    u = np.full(200, 2.0)
+    y = 1.5 * u + 0.01 * np.random.default_rng(1).standard_normal(200)
+    with pytest.warns(ffid.NumericalWarning, match="rank deficient"):
+        ls = fit_fir(u, y, n_ac=1, n_c=2, edges="valid", noise_variance=0.01)
+    assert ls.coef.sum() == pytest.approx(1.5, abs=1e-2)
+    rels = fit_fir(u, y, n_ac=1, n_c=2, edges="valid", kernel=TC(), noise_variance=0.01)
+    assert np.all(np.isfinite(rels.coef)) and rels.coef.sum() == pytest.approx(1.5, abs=1e-2)
+    step = fit_fir(u, y, n_ac=1, n_c=2, edges="zero")
+    assert np.all(np.isfinite(step.coef))
+
+
+def test_constant_input_warning_through_the_cli_is_one_line(tmp_path, monkeypatch, capsys):
+    _csv(tmp_path / "c.csv", "u,y", [(2.0, 3.0 + 0.01 * np.sin(i)) for i in range(60)])
+    monkeypatch.chdir(tmp_path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("default")  # as for the console script (pytest turns warnings into errors)
+        status = _main(["fit", "c.csv", *FIT, "--edges", "valid", "--noise-variance", "0.01", "-q"])
+    captured = capsys.readouterr()
+    assert status == 0
+    assert captured.err.splitlines() == [
+        "ffid: warning: the regressor Phi is rank deficient to working precision; least squares returns "
+        "the minimum-norm solution (SVD) instead of the unique one"
+    ]
+
+
+# -------------------------------------------------------- numerical edge cases
+
+
+def _gram_error(psi):
+    return np.abs(psi.T @ psi - np.eye(psi.shape[1])).max()
+
+
+@pytest.mark.parametrize("radius", [0.999, 0.9999])
+@pytest.mark.parametrize("method", ["statespace", "kautz"])
+def test_poles_near_the_unit_circle_are_orthonormal_on_a_long_window(radius, method):
+    """Decision: no error and no warning for a short window (the kernel is the
+    restriction of the infinite-axis kernel, basis.py Notes); on a window long
+    enough for the tail, ``|xi|^(2 n) < 1e-15``, the functions are orthonormal."""
+    poles = [radius, radius * np.exp(0.3j), radius * np.exp(-0.3j), 1 / radius]
+    n = int(np.ceil(np.log(1e-15) / (2 * np.log(radius)))) + 200  # ~17 k / 173 k lags
+    psi = orthonormal_basis(poles, n_ac=n, n_c=n, method=method)
+    assert np.all(np.isfinite(psi))
+    assert _gram_error(psi) < 1e-9
+    # on a short window: finite, and the energy of each function is at most one
+    short = orthonormal_basis(poles, n_ac=20, n_c=20, method=method)
+    assert np.all(np.isfinite(short)) and np.all(np.sum(short**2, axis=0) <= 1 + 1e-12)
+
+
+def test_estimation_with_a_pole_at_radius_09999_on_a_short_window():
+    res = fit_fir(U, Y, n_ac=3, n_c=10, kernel=OBF([0.9999, 1 / 0.9999], n_inf=1), noise_variance=0.01)
+    assert np.all(np.isfinite(res.coef)) and np.all(np.isfinite(res.cov))
+
+
+@pytest.mark.parametrize("method", ["statespace", "kautz"])
+def test_a_pole_pair_repeated_eight_times(method):
+    pair = [0.8 * np.exp(0.4j), 0.8 * np.exp(-0.4j)]
+    psi = orthonormal_basis(pair * 8 + [0.6] * 8, n_ac=0, n_c=600, method=method)
+    assert psi.shape == (601, 24)
+    assert _gram_error(psi) < 1e-10
+    other = orthonormal_basis(pair * 8 + [0.6] * 8, n_ac=0, n_c=600,
+                              method="kautz" if method == "statespace" else "statespace")
+    np.testing.assert_allclose(psi @ psi.T, other @ other.T, atol=1e-10)
+
+
+def test_badly_conditioned_regressor_of_a_smooth_reference():
+    """A smooth reference makes Phi nearly rank deficient (cond ~1e11 here).
+
+    Least squares by the orthogonal factorisation still gives the minimal
+    residual to a relative 1e-8 (the coefficients themselves are not
+    determined to that accuracy, as expected); ReLS is accurate and well posed.
+    """
+    t = np.arange(600)
+    r = np.sin(np.pi * t / 600) ** 4  # a smooth point-to-point profile
+    taps = np.array([0.2, 1.0, -0.3, 0.1, 0.05])  # lags -1..3
+    y = np.convolve(r, taps)[1:601] + 1e-6 * np.random.default_rng(3).standard_normal(600)
+    window = LagWindow(6, 12)
+    phi = ffid.regressor(r, window)
+    assert np.linalg.cond(phi) > 1e8
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ffid.NumericalWarning)  # may warn of rank deficiency: allowed
+        ls = fit_fir(r, y, n_ac=6, n_c=12, noise_variance=1e-12)
+    best = np.linalg.lstsq(phi, y, rcond=None)[0]
+    rss_best = np.sum((y - phi @ best) ** 2)
+    rss_ls = np.sum((y - phi @ ls.coef) ** 2)
+    assert rss_ls <= rss_best * (1 + 1e-6) + 1e-24
+    rels = fit_fir(r, y, n_ac=6, n_c=12, kernel=TC(scale=1.0, decay=0.7), noise_variance=1e-12)
+    assert np.all(np.isfinite(rels.coef)) and np.all(np.isfinite(rels.cov))
+    assert np.sum((y - phi @ rels.coef) ** 2) < 10 * rss_best + 1e-9
+    assert np.abs(phi @ rels.coef - phi @ np.r_[np.zeros(5), taps, np.zeros(9)]).max() < 1e-4
+
+
+_SCALES = (1e-9, 1e9)
+
+
+def _scaled_data():
+    rng = np.random.default_rng(11)
+    u = rng.standard_normal(300)
+    y = np.convolve(u, [0.3, 1.0, 0.5, 0.25, 0.12, 0.06])[1:301] + 0.05 * rng.standard_normal(300)
+    return u, y
+
+
+@pytest.mark.parametrize("a", _SCALES)
+def test_least_squares_scales_with_the_signals(a):
+    u, y = _scaled_data()
+    base = fit_fir(u, y, n_ac=2, n_c=6)
+    np.testing.assert_allclose(fit_fir(u, a * y, n_ac=2, n_c=6).coef, a * base.coef, rtol=1e-10, atol=0)
+    np.testing.assert_allclose(fit_fir(a * u, y, n_ac=2, n_c=6).coef, base.coef / a, rtol=1e-10, atol=0)
+    assert fit_fir(u, a * y, n_ac=2, n_c=6).noise_variance == pytest.approx(a * a * base.noise_variance, rel=1e-10)
+
+
+@pytest.mark.parametrize("a", _SCALES)
+@pytest.mark.parametrize("kernel", [TC(), DC(), SS(), OBF([0.5, 1.5], n_inf=1)], ids=lambda k: k.name)
+def test_tuned_rels_scales_with_the_signals(kernel, a):
+    """y -> a y scales the tuned ReLS estimate by a; u -> b u by 1/b.
+
+    Fixed in tuning.py/kernels.py: the default start scale=1 was 18 decades
+    from the data, the marginal likelihood flat there, and the tuned estimate zero.
+    """
+    u, y = _scaled_data()
+    base = fit_fir(u, y, n_ac=2, n_c=6, kernel=kernel, tune="ml")
+    tol = 1e-5 * np.abs(base.coef).max()
+    up = fit_fir(u, a * y, n_ac=2, n_c=6, kernel=kernel, tune="ml")
+    np.testing.assert_allclose(up.coef / a, base.coef, rtol=0, atol=tol)
+    down = fit_fir(a * u, y, n_ac=2, n_c=6, kernel=kernel, tune="ml")
+    np.testing.assert_allclose(down.coef * a, base.coef, rtol=0, atol=tol)
+
+
+def test_rels_with_given_kernel_and_noise_scales_linearly():
+    """With the kernel scale and noise variance scaled by a^2 the ReLS estimate scales by a exactly."""
+    u, y = _scaled_data()
+    base = fit_fir(u, y, n_ac=2, n_c=6, kernel=TC(scale=2.0, decay=0.5), noise_variance=0.01)
+    for a in _SCALES:
+        res = fit_fir(u, a * y, n_ac=2, n_c=6, kernel=TC(scale=2.0 * a * a, decay=0.5), noise_variance=0.01 * a * a)
+        np.testing.assert_allclose(res.coef, a * base.coef, rtol=1e-9, atol=0)
+
+
+class _Explicit(Kernel):
+    """A kernel given by its matrix (for singular and non-PSD cases)."""
+
+    def __init__(self, d):
+        self.d = np.asarray(d, dtype=float)
+
+    def matrix(self, window):
+        return self.d
+
+    @property
+    def hyperparameters(self):
+        return ()
+
+
+def _primal(phi, y, d, s):
+    return d @ phi.T @ np.linalg.solve(phi @ d @ phi.T + s * np.eye(phi.shape[0]), y)
+
+
+@pytest.mark.parametrize("kernel", [
+    DC(scale=1.0, decay=0.999, corr=0.99999),  # numerically rank deficient
+    TC(scale=1.0, decay=1e-4),                  # decay^m underflows past a few lags
+    Sum(OBF([0.5]), OBF([0.5])),                # exactly rank 1 twice over
+    Ridge(1.0) + OBF([0.7, 1.3], n_inf=1, scale=1e-14),
+], ids=["DC-corr", "TC-tiny-decay", "Sum-rank1", "Ridge+tiny-OBF"])
+def test_numerically_singular_kernels_are_safe(kernel):
+    """The factored form D = L L^T drops directions without prior variance: exact, no crash, no warning."""
+    w = LagWindow(5, 25)
+    phi = ffid.regressor(U, w)
+    res = fit_fir(U, Y, n_ac=5, n_c=25, kernel=kernel, noise_variance=0.01)
+    assert np.all(np.isfinite(res.coef)) and np.all(np.isfinite(res.cov))
+    assert np.isfinite(res.log_marginal_likelihood)
+    d = kernel.matrix(w)
+    np.testing.assert_allclose(res.coef, _primal(phi, Y, d, 0.01), atol=1e-7 * max(1.0, np.abs(res.coef).max()))
+
+
+def test_a_kernel_that_is_not_psd_falls_back_with_a_warning():
+    n = LagWindow(1, 3).n_theta
+    d = np.eye(n)
+    d[0, 0] = -0.5  # not a covariance
+    with pytest.warns(ffid.NumericalWarning, match="not positive semi-definite.*negative directions are dropped"):
+        res = fit_fir(U, Y, n_ac=1, n_c=3, kernel=_Explicit(d), noise_variance=0.01)
+    assert np.all(np.isfinite(res.coef)) and res.coef[0] == 0.0
+
+
+def test_a_kernel_with_nan_entries_is_an_error():
+    d = np.eye(5)
+    d[1, 2] = np.nan
+    with pytest.raises(ValidationError, match="the kernel matrix must be finite"):
+        fit_fir(U, Y, n_ac=1, n_c=3, kernel=_Explicit(d), noise_variance=0.01)
+
+
+@pytest.mark.parametrize("w, exc, match", [
+    ("fast", TypeError, "w must be an array of real numbers; got str"),
+    ([0.1, np.nan], ValidationError, "w must be finite; got nan"),
+    ([0.1 + 1j], ValidationError, "w must be real-valued"),
+])
+def test_frequency_response_validates_its_grid(w, exc, match):
+    res = fit_fir(U, Y, n_ac=1, n_c=3)
+    with pytest.raises(exc, match=match):
+        res.frequency_response(w)
+
+
+# ------------------------------------------------------------------ files
+
+
+def _listing(d):
+    return sorted(p.name for p in Path(d).iterdir())
+
+
+def test_fit_output_is_written_atomically_and_a_failed_write_leaves_nothing(tmp_path, monkeypatch, capsys):
+    _csv(tmp_path / "d.csv", "u,y", zip(U.tolist(), Y.tolist()))
+    monkeypatch.chdir(tmp_path)
+
+    def broken_replace(src, dst):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, "replace", broken_replace)
+    assert _main(["fit", "d.csv", *FIT, "--out", "m.json", "-q"]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and "No space left on device" in err[0]
+    assert _listing(tmp_path) == ["d.csv"]  # no model, no temporary
+    monkeypatch.undo()
+    monkeypatch.chdir(tmp_path)
+    assert _main(["fit", "d.csv", *FIT, "--out", "m.json", "-q"]) == 0
+    assert _listing(tmp_path) == ["d.csv", "m.json"]
+    assert load_model(tmp_path / "m.json").result.coef.shape == (5,)
+
+
+def test_a_failed_figure_leaves_no_file_and_keeps_an_older_one(tmp_path, monkeypatch, capsys):
+    import matplotlib.figure
+
+    _csv(tmp_path / "d.csv", "u,y", zip(U.tolist(), Y.tolist()))
+    (tmp_path / "fig.png").write_bytes(b"old figure")
+    monkeypatch.chdir(tmp_path)
+
+    def broken_savefig(self, *args, **kwargs):
+        raise OSError(5, "Input/output error")
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", broken_savefig)
+    assert _main(["fit", "d.csv", *FIT, "--plot", "fig.png", "--out", "m.json", "-q"]) == 2
+    capsys.readouterr()
+    assert _listing(tmp_path) == ["d.csv", "fig.png"]  # no model file either: the figure comes first
+    assert (tmp_path / "fig.png").read_bytes() == b"old figure"
+
+
+def test_a_failed_write_in_the_middle_removes_the_temporary(tmp_path, monkeypatch):
+    from ffid import _io
+
+    real_fsync = os.fsync
+
+    def broken_fsync(fd):
+        raise OSError(5, "Input/output error")
+
+    monkeypatch.setattr(os, "fsync", broken_fsync)
+    with pytest.raises(OSError, match="Input/output error"):
+        _io.atomic_write_text(tmp_path / "out.csv", "a,b\n1,2\n")
+    assert _listing(tmp_path) == []
+    monkeypatch.setattr(os, "fsync", real_fsync)
+    _io.atomic_write_text(tmp_path / "out.csv", "a,b\n1,2\n")
+    assert _listing(tmp_path) == ["out.csv"]
+
+
+@pytest.mark.parametrize("command", [
+    ["apply", "m.json", "m.json", "--column", "coef", "--out", "m.json"],
+    ["fit", "d.csv", *FIT, "--out", "./d.csv"],
+    ["report", "d.csv", *FIT, "--out", "d.csv"],
+])
+def test_outputs_never_overwrite_an_input(tmp_path, monkeypatch, capsys, command):
+    _csv(tmp_path / "d.csv", "u,y", zip(U.tolist(), Y.tolist()))
+    save_model(fit_fir(U, Y, n_ac=1, n_c=3), tmp_path / "m.json")
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    monkeypatch.chdir(tmp_path)
+    assert _main(command) == 2
+    assert len(capsys.readouterr().err.splitlines()) == 1
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+
+
+def test_library_writers_refuse_to_overwrite_an_input(tmp_path):
+    from ffid.datafiles import write_csv
+
+    src = tmp_path / "in.csv"
+    src.write_text("a\n1\n")
+    with pytest.raises(ValidationError, match="is also an input file; refusing to overwrite it"):
+        write_csv(src, {"a": [1.0]}, inputs=[src])
+    with pytest.raises(ValidationError, match="is also an input file"):
+        save_model(fit_fir(U, Y, n_ac=1, n_c=3), src, inputs=[src])
+    assert src.read_text() == "a\n1\n"
