@@ -16,8 +16,9 @@ N samples).
 from __future__ import annotations
 
 import functools
+import warnings
 from dataclasses import dataclass, field
-from typing import Literal, Sequence
+from typing import Iterable, Literal, Sequence
 
 import numpy as np
 import scipy.linalg
@@ -29,6 +30,15 @@ __all__ = ["LagWindow", "RegressionData", "regressor", "as_records"]
 
 Edges = Literal["zero", "valid"]
 EDGES: tuple[str, ...] = ("zero", "valid")
+Method = Literal["auto", "qr", "gram"]
+METHODS: tuple[str, ...] = ("auto", "qr", "gram")
+
+#: ``method="auto"`` uses QR when the stacked regressor ``[Phi y]`` takes at most this
+#: many bytes (``n_rows * (n_theta + 1) * 8``), and the Gram path otherwise.
+QR_MEMORY_BUDGET: int = 256 * 2**20
+#: Largest condition number of ``Phi^T Phi`` accepted from the Gram path: beyond it, least
+#: squares from the normal equations has lost (almost) all digits (NOTES item 11).
+GRAM_MAX_CONDITION: float = 1e12
 
 
 @dataclass(frozen=True)
@@ -127,7 +137,7 @@ def as_records(x: ArrayLike | Sequence[ArrayLike], name: str) -> list[NDArray[np
     return [as_signal(x, name)]
 
 
-def _triangular_factor(blocks: Sequence[NDArray[np.float64]], width: int) -> NDArray[np.float64]:
+def _triangular_factor(blocks: Iterable[NDArray[np.float64]], width: int) -> NDArray[np.float64]:
     """Square upper-triangular R with R^T R = sum of B^T B over the blocks (QR, no Gram)."""
     r = np.zeros((0, width))
     for block in blocks:
@@ -139,17 +149,76 @@ def _triangular_factor(blocks: Sequence[NDArray[np.float64]], width: int) -> NDA
     return np.triu(r)
 
 
+def _n_rows(n: int, window: LagWindow, edges: str) -> int:
+    return n if edges == "zero" else n - window.n_ac - window.n_c
+
+
+def _qr_factor(us: Sequence[NDArray[np.float64]], ys: Sequence[NDArray[np.float64]],
+               window: LagWindow, edges: str) -> NDArray[np.float64]:
+    """``R`` by Householder QR of the formed regressors, one record at a time."""
+    blocks = (
+        np.column_stack([regressor(ui, window, edges=edges), yi[row_times(ui.size, window, edges)]])  # type: ignore[arg-type]
+        for ui, yi in zip(us, ys)
+    )
+    return _triangular_factor(blocks, window.n_theta + 1)
+
+
+def _gram_factor(g: NDArray[np.float64], c: NDArray[np.float64], yty: float,
+                 jitter: float) -> tuple[NDArray[np.float64], str | None]:
+    """Upper ``R`` with ``R^T R = [[G + jitter I, c], [c^T, yty]]``, and what went wrong (or None)."""
+    n = g.shape[0]
+    a = g.copy()
+    if jitter:
+        a[np.diag_indices(n)] += jitter
+    anorm = float(np.max(np.sum(np.abs(a), axis=0))) if n else 0.0
+    chol, info = scipy.linalg.lapack.dpotrf(a, lower=0, clean=1, overwrite_a=1)
+    del a
+    if info != 0:
+        return np.zeros((0, 0)), "not numerically positive definite (Cholesky failed)"
+    rcond, info = scipy.linalg.lapack.dpocon(chol, anorm, uplo="U")
+    if info != 0 or not rcond * GRAM_MAX_CONDITION >= 1.0:
+        cond = np.inf if rcond <= 0 else 1.0 / rcond
+        return np.zeros((0, 0)), (
+            f"too badly conditioned (estimated cond_1 = {cond:.2g} > {GRAM_MAX_CONDITION:.0g})"
+        )
+    r = np.zeros((n + 1, n + 1))
+    r[:n, :n] = chol
+    proj = scipy.linalg.solve_triangular(chol, c, trans="T", check_finite=False)
+    r[:n, n] = proj
+    r[n, n] = np.sqrt(max(yty - float(proj @ proj), 0.0))
+    return r, None
+
+
 @dataclass(frozen=True)
 class RegressionData:
     """Regression data of one or several records, compressed to N-independent form.
 
     Holds the upper-triangular factor ``R`` of ``[Phi y]`` (all records
-    stacked), obtained by Householder QR, so that ``R^T R = [Phi y]^T [Phi y]``.
-    Least squares, kernel-regularised least squares and the marginal
-    likelihood all follow from ``R`` and the number of rows; the raw signals
-    are not kept.
+    stacked), so that ``R^T R = [Phi y]^T [Phi y]`` (plus ``jitter`` on the
+    diagonal of the ``Phi^T Phi`` block, see below). Least squares,
+    kernel-regularised least squares and the marginal likelihood all follow
+    from ``R`` and the number of rows; the raw signals are not kept.
 
     Use :meth:`from_signals` to build one.
+
+    Attributes
+    ----------
+    window : LagWindow
+    edges : {"zero", "valid"}
+    n_samples : int
+        Number of regression rows, all records.
+    n_records : int
+    R : ndarray, shape (n_theta + 1, n_theta + 1)
+        Upper-triangular factor.
+    method : {"qr", "gram"}
+        How ``R`` was obtained: Householder QR of the formed regressor, or a
+        Cholesky factor of the Gram matrix computed without forming it
+        (:func:`ffid.gram.regression_statistics`).
+    jitter : float
+        Diagonal jitter ``delta`` added to ``Phi^T Phi`` before its Cholesky
+        factorisation (0 unless the Gram path had to regularise):
+        ``R_phi^T R_phi = Phi^T Phi + delta I``, i.e. every estimate from this
+        data carries an extra ridge penalty ``delta ||theta||^2``.
     """
 
     window: LagWindow
@@ -157,6 +226,8 @@ class RegressionData:
     n_samples: int
     n_records: int
     R: NDArray[np.float64] = field(repr=False)
+    method: str = "qr"
+    jitter: float = 0.0
 
     @classmethod
     def from_signals(
@@ -166,6 +237,7 @@ class RegressionData:
         window: LagWindow,
         *,
         edges: Edges = "zero",
+        method: Method = "auto",
     ) -> "RegressionData":
         """Build the regression data of ``y = F(q) u + v`` from one or several records.
 
@@ -177,34 +249,88 @@ class RegressionData:
         window : LagWindow
         edges : {"zero", "valid"}
             See :func:`regressor`.
+        method : {"auto", "qr", "gram"}
+            ``"qr"``: form each record's regressor and compress it by
+            Householder QR (accurate however badly conditioned ``Phi`` is;
+            memory ``O(N n_theta)``). ``"gram"``: compute ``Phi^T Phi``,
+            ``Phi^T y`` and ``y^T y`` by FFT without forming ``Phi``
+            (:func:`ffid.gram.regression_statistics`; memory
+            ``O(N + n_theta^2)``) and take a Cholesky factor. ``"auto"``
+            (default): ``"qr"`` when the stacked ``[Phi y]`` needs at most
+            :data:`QR_MEMORY_BUDGET` bytes (256 MiB), ``"gram"`` otherwise.
+
+        Warns
+        -----
+        NumericalWarning
+            When the Gram path falls back (see Notes).
+
+        Notes
+        -----
+        The Gram path factors ``G = Phi^T Phi = R_phi^T R_phi`` (Cholesky),
+        then ``r_proj = R_phi^{-T} Phi^T y`` and
+        ``R[-1, -1] = sqrt(max(y^T y - ||r_proj||^2, 0))``, so that
+        ``R^T R = [[G, c], [c^T, y^T y]]`` as with QR. Squaring the regressor
+        squares its condition number (NOTES item 11), so the factor is only
+        accepted when the Cholesky succeeds and the LAPACK estimate of
+        ``cond_1(G)`` is at most :data:`GRAM_MAX_CONDITION` (1e12). Otherwise:
+
+        1. if the stacked regressor fits in :data:`QR_MEMORY_BUDGET`, the QR
+           path is used instead, with a ``NumericalWarning``;
+        2. else the smallest ``delta = 10^m * eps * max(diag G)``,
+           ``m = 0, 1, 2, ...``, for which ``G + delta I`` factors with
+           ``cond_1 <= 1e12`` is used, with a ``NumericalWarning`` that gives
+           ``delta``, and recorded in :attr:`jitter`. The data then describe
+           a ridge-regularised problem: least squares becomes ridge with
+           penalty ``delta``, and kernel estimates carry that extra penalty.
         """
         edges = as_choice(edges, "edges", EDGES)  # type: ignore[assignment]
+        method = as_choice(method, "method", METHODS)  # type: ignore[assignment]
         us = as_records(u, "u")
         ys = as_records(y, "y")
-        if len(us) != len(ys):
-            raise ValidationError(
-                f"u and y must hold the same number of records; got {len(us)} and {len(ys)}"
+        from ffid.gram import _check_records  # local: ffid.gram imports this module
+
+        _check_records(us, ys, window, edges)
+        width = window.n_theta + 1
+        n_rows = sum(_n_rows(ui.size, window, edges) for ui in us)
+        fits = n_rows * width * 8 <= QR_MEMORY_BUDGET
+        common = dict(window=window, edges=edges, n_samples=n_rows, n_records=len(us))
+        if method == "qr" or (method == "auto" and fits):
+            return cls(R=_qr_factor(us, ys, window, edges), method="qr", **common)  # type: ignore[arg-type]
+        from ffid.gram import regression_statistics
+
+        g, c, yty, _ = regression_statistics(us, ys, window, edges=edges)
+        r, problem = _gram_factor(g, c, yty, 0.0)
+        if problem is None:
+            return cls(R=r, method="gram", **common)  # type: ignore[arg-type]
+        from ffid.estimation import NumericalWarning  # local: estimation imports this module
+
+        if fits:
+            warnings.warn(
+                f"the Gram matrix Phi^T Phi is {problem}; least squares from it would lose its "
+                "digits (NOTES item 11), so the regression data are computed by QR of the formed "
+                "regressor instead",
+                NumericalWarning,
+                stacklevel=2,
             )
-        minimum = window.min_length(edges)
-        blocks = []
-        n_rows = 0
-        for i, (ui, yi) in enumerate(zip(us, ys)):
-            label = "" if len(us) == 1 else f"[{i}]"
-            if ui.size != yi.size:
-                raise ValidationError(
-                    f"u{label} and y{label} must have equal lengths; got {ui.size} and {yi.size}"
-                )
-            if ui.size < minimum:
-                raise ValidationError(
-                    f"u{label} must have at least {minimum} samples for edges={edges!r} with "
-                    f"n_ac={window.n_ac}, n_c={window.n_c}; got {ui.size}"
-                )
-            phi = regressor(ui, window, edges=edges)
-            target = yi[row_times(ui.size, window, edges)]
-            blocks.append(np.column_stack([phi, target]))
-            n_rows += phi.shape[0]
-        r = _triangular_factor(blocks, window.n_theta + 1)
-        return cls(window=window, edges=edges, n_samples=n_rows, n_records=len(us), R=r)
+            return cls(R=_qr_factor(us, ys, window, edges), method="qr", **common)  # type: ignore[arg-type]
+        del r
+        base = np.finfo(float).eps * max(float(np.max(np.diag(g))), np.finfo(float).tiny)
+        # Terminates: once jitter exceeds about 1e-12 * max eigenvalue, G + jitter I has
+        # cond <= 1e12; that is at most ~5 decades above eps * max(diag G).
+        for m in range(32):
+            jitter = base * 10.0**m
+            r, again = _gram_factor(g, c, yty, jitter)
+            if again is None:
+                break
+        warnings.warn(
+            f"the Gram matrix Phi^T Phi is {problem} and the regressor is too large for QR "
+            f"({n_rows * width * 8 / 2**20:.0f} MiB > {QR_MEMORY_BUDGET / 2**20:.0f} MiB); added "
+            f"jitter={jitter:.3g} to its diagonal (a ridge penalty jitter * ||theta||^2 on every "
+            "estimate; recorded as RegressionData.jitter)",
+            NumericalWarning,
+            stacklevel=2,
+        )
+        return cls(R=r, method="gram", jitter=jitter, **common)  # type: ignore[arg-type]
 
     @property
     def R_phi(self) -> NDArray[np.float64]:

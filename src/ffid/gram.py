@@ -1,0 +1,199 @@
+"""Exact regression statistics of a non-causal FIR model without forming Phi.
+
+For one record, with ``Phi[t, j] = u(t - k_j)`` on the lags ``k_j = -n_ac, ..., n_c``
+(``docs/conventions.md``) and the rows ``t = t0, ..., t1 - 1`` of the edge
+convention (``"zero"``: ``t0 = 0, t1 = N``, samples outside the record are zero;
+``"valid"``: ``t0 = n_c, t1 = N - n_ac``; NOTES item 9), this module computes
+
+* ``G = Phi^T Phi``, ``c = Phi^T y`` and ``y^T y`` over those rows,
+
+in ``O(N log N + n_theta^2)`` time and ``O(N + n_theta^2)`` memory, without the
+``n_rows x n_theta`` regressor (32 GB at ``N = 10^6``, ``n_theta = 4001``).
+
+Notes
+-----
+Write ``U(s)`` for ``u(s)`` inside the record and 0 outside. Then
+
+.. math:: G_{ij} = \\sum_{t=t_0}^{t_1-1} U(t - k_i)\\, U(t - k_j).
+
+Shifting both lags by one shifts the row range by one, so
+
+.. math:: G_{i+1,j+1} - G_{ij} = b_i b_j - e_i e_j,
+          \\quad b_i = U(t_0 - 1 - k_i),\\; e_i = U(t_1 - 1 - k_i),
+
+two boundary products (a rank-2 update). ``G`` is therefore the Toeplitz
+matrix of its first row plus the diagonal cumulative sums of ``b b^T - e e^T``;
+each row follows from the one above in ``O(n_theta)``. The first row,
+
+.. math:: G_{0j} = \\sum_{s=A}^{B} u(s)\\, U(s - j),
+          \\quad A = \\max(t_0 + n_{ac}, 0),\\; B = \\min(t_1 - 1 + n_{ac}, N - 1),
+
+is one cross-correlation of a segment of ``u`` with ``u`` and
+``c_j = \\sum_t y(t) U(t + n_{ac} - j)`` one cross-correlation of the used
+part of ``y`` with ``u``; both are computed with real FFTs of a fast length
+(``scipy.fft.next_fast_len``) that is long enough for no circular aliasing.
+The result is exact up to floating-point rounding of the FFT, which is about
+``eps * log(N) * ||u||^2`` in absolute terms (so ``G`` agrees with the dense
+``Phi^T Phi`` to about 1e-13 relative to its largest entry). The recursion
+keeps ``G`` exactly symmetric.
+
+Several records (experiments) stack their rows, so their statistics add.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+import scipy.fft
+from numpy.typing import ArrayLike, NDArray
+
+from ffid._validation import ValidationError, as_choice
+from ffid.structure import EDGES, Edges, LagWindow, as_records
+
+__all__ = ["regression_statistics"]
+
+
+def _correlate(fa: NDArray[np.complex128], na: int, fb: NDArray[np.complex128], nb: int,
+               nfft: int, lags: NDArray[np.int64]) -> NDArray[np.float64]:
+    """``x(m) = sum_p a(p) b(p + m)`` at the integer lags `m`, zero where there is no overlap.
+
+    `fa`, `fb` are ``rfft(a, nfft)``, ``rfft(b, nfft)`` of signals of lengths `na`, `nb`,
+    with ``nfft >= na + nb - 1`` so the circular correlation has no aliasing.
+    """
+    out = np.zeros(lags.size)
+    if na == 0 or nb == 0:
+        return out
+    corr = scipy.fft.irfft(np.conj(fa) * fb, nfft)
+    inside = (lags > -na) & (lags < nb)
+    out[inside] = corr[lags[inside] % nfft]
+    return out
+
+
+def _one_record(u: NDArray[np.float64], y: NDArray[np.float64], window: LagWindow,
+                edges: str) -> tuple[NDArray[np.float64], NDArray[np.float64], float, int]:
+    n = u.size
+    n_ac, n_theta = window.n_ac, window.n_theta
+    t0, t1 = (0, n) if edges == "zero" else (window.n_c, n - n_ac)
+    n_rows = t1 - t0
+    j = np.arange(n_theta, dtype=np.int64)
+
+    # First row G[0, j] = sum_{s=A}^{B} u(s) U(s - j) = sum_p u(p) w(p - A + j), w = u[A:B+1].
+    a_lo, a_hi = max(t0 + n_ac, 0), min(t1 - 1 + n_ac, n - 1)
+    w = u[a_lo : a_hi + 1] if a_hi >= a_lo else u[:0]
+    yw = y[t0:t1]
+    nfft = scipy.fft.next_fast_len(n + max(w.size, yw.size) - 1, real=True)
+    fu = scipy.fft.rfft(u, nfft)
+    first = _correlate(fu, n, scipy.fft.rfft(w, nfft), w.size, nfft, j - a_lo)
+    # c[j] = sum_{t=t0}^{t1-1} y(t) U(t + n_ac - j) = sum_p yw(p) u(p + t0 + n_ac - j).
+    c = _correlate(scipy.fft.rfft(yw, nfft), yw.size, fu, n, nfft, t0 + n_ac - j)
+
+    # Boundary samples b_i = U(t0 - 1 - k_i), e_i = U(t1 - 1 - k_i), i = 0..n_theta-2.
+    def boundary(start: int) -> NDArray[np.float64]:
+        idx = start + n_ac - j[:-1]
+        vals = np.zeros(idx.size)
+        ok = (idx >= 0) & (idx < n)
+        vals[ok] = u[idx[ok]]
+        return vals
+
+    b, e = boundary(t0 - 1), boundary(t1 - 1)
+    g = np.empty((n_theta, n_theta))
+    g[0] = first
+    g[:, 0] = first
+    for i in range(n_theta - 1):
+        # G[i+1, j+1] = G[i, j] + b_i b_j - e_i e_j; the same operations in the same order
+        # for (i, j) and (j, i), so G stays exactly symmetric.
+        np.add(g[i, :-1], b[i] * b, out=g[i + 1, 1:])
+        g[i + 1, 1:] -= e[i] * e
+    return g, c, float(yw @ yw), n_rows
+
+
+def regression_statistics(
+    u: ArrayLike | Sequence[ArrayLike],
+    y: ArrayLike | Sequence[ArrayLike],
+    window: LagWindow,
+    *,
+    edges: Edges = "zero",
+) -> tuple[NDArray[np.float64], NDArray[np.float64], float, int]:
+    """``Phi^T Phi``, ``Phi^T y``, ``y^T y`` and the number of rows, without forming Phi.
+
+    Parameters
+    ----------
+    u, y : array_like or list of array_like
+        Input and output of one record, or lists of records (experiments) of
+        equal lengths pairwise; the statistics of several records are summed.
+    window : LagWindow
+        Lags ``-n_ac, ..., n_c`` (``docs/conventions.md``).
+    edges : {"zero", "valid"}
+        ``"zero"``: all ``N`` rows, zeros outside the record. ``"valid"``: rows
+        ``t = n_c, ..., N-1-n_ac`` (NOTES item 9).
+
+    Returns
+    -------
+    G : ndarray, shape (n_theta, n_theta)
+        ``Phi^T Phi`` (exactly symmetric).
+    c : ndarray, shape (n_theta,)
+        ``Phi^T y``.
+    yty : float
+        ``y^T y`` over the regression rows.
+    n_rows : int
+        Number of regression rows, all records.
+
+    Notes
+    -----
+    One FFT cross-correlation for the first row of ``G`` and one for ``c``,
+    then a rank-2 recursion along the diagonals for the edge terms (module
+    docstring). Time ``O(N log N + n_theta^2)``, memory ``O(N + n_theta^2)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ffid.structure import LagWindow, regressor
+    >>> rng = np.random.default_rng(0)
+    >>> u, y = rng.standard_normal(50), rng.standard_normal(50)
+    >>> w = LagWindow(2, 3)
+    >>> G, c, yty, n = regression_statistics(u, y, w)
+    >>> phi = regressor(u, w)
+    >>> bool(np.allclose(G, phi.T @ phi) and np.allclose(c, phi.T @ y)), n
+    (True, 50)
+    """
+    if not isinstance(window, LagWindow):
+        raise TypeError(f"window must be a ffid.structure.LagWindow; got {type(window).__name__}")
+    edges = as_choice(edges, "edges", EDGES)  # type: ignore[assignment]
+    us, ys = as_records(u, "u"), as_records(y, "y")
+    _check_records(us, ys, window, edges)
+    n_theta = window.n_theta
+    g = np.zeros((n_theta, n_theta))
+    c = np.zeros(n_theta)
+    yty, n_rows = 0.0, 0
+    for ui, yi in zip(us, ys):
+        gi, ci, yi2, ni = _one_record(ui, yi, window, edges)
+        if len(us) == 1:
+            g = gi
+        else:
+            g += gi
+        c += ci
+        yty += yi2
+        n_rows += ni
+    return g, c, yty, n_rows
+
+
+def _check_records(us: list[NDArray[np.float64]], ys: list[NDArray[np.float64]],
+                   window: LagWindow, edges: str) -> None:
+    """The record checks of :meth:`ffid.structure.RegressionData.from_signals`."""
+    if len(us) != len(ys):
+        raise ValidationError(
+            f"u and y must hold the same number of records; got {len(us)} and {len(ys)}"
+        )
+    minimum = window.min_length(edges)  # type: ignore[arg-type]
+    for i, (ui, yi) in enumerate(zip(us, ys)):
+        label = "" if len(us) == 1 else f"[{i}]"
+        if ui.size != yi.size:
+            raise ValidationError(
+                f"u{label} and y{label} must have equal lengths; got {ui.size} and {yi.size}"
+            )
+        if ui.size < minimum:
+            raise ValidationError(
+                f"u{label} must have at least {minimum} samples for edges={edges!r} with "
+                f"n_ac={window.n_ac}, n_c={window.n_c}; got {ui.size}"
+            )

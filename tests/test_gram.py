@@ -1,0 +1,270 @@
+"""Regression statistics without forming Phi (ffid.gram) and the Gram path of RegressionData."""
+
+from __future__ import annotations
+
+import re
+import tracemalloc
+
+import numpy as np
+import pytest
+import scipy.signal
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import ffid.structure
+from ffid.cases.case1 import Case1Setup, _true_response, case1_kernel, simulate_case1
+from ffid.estimation import NumericalWarning, estimate
+from ffid.gram import regression_statistics
+from ffid.kernels import TC, TwoSided
+from ffid.structure import LagWindow, RegressionData, regressor, row_times
+from ffid._validation import ValidationError
+
+
+def _dense(us, ys, window, edges):
+    """Phi^T Phi, Phi^T y, y^T y and rows from the formed regressor (the reference)."""
+    g = np.zeros((window.n_theta, window.n_theta))
+    c = np.zeros(window.n_theta)
+    yty, rows = 0.0, 0
+    for u, y in zip(us, ys):
+        phi = regressor(u, window, edges=edges)
+        t = y[row_times(u.size, window, edges)]
+        g += phi.T @ phi
+        c += phi.T @ t
+        yty += float(t @ t)
+        rows += phi.shape[0]
+    return g, c, yty, rows
+
+
+@st.composite
+def _problem(draw):
+    n_ac = draw(st.integers(0, 15))
+    n_c = draw(st.integers(0, 15))
+    edges = draw(st.sampled_from(["zero", "valid"]))
+    window = LagWindow(n_ac, n_c)
+    # edges="zero" includes records shorter than the window.
+    low = 1 if edges == "zero" else window.n_theta
+    lengths = draw(st.lists(st.integers(low, low + 80), min_size=1, max_size=3))
+    seed = draw(st.integers(0, 2**32 - 1))
+    return window, edges, lengths, seed
+
+
+@settings(deadline=None, max_examples=150)
+@given(_problem())
+def test_statistics_equal_dense(problem):
+    window, edges, lengths, seed = problem
+    rng = np.random.default_rng(seed)
+    # Offsets and scales so that the relative comparison is not flattered by zero means.
+    us = [rng.standard_normal(n) * rng.uniform(0.1, 10) + rng.uniform(-3, 3) for n in lengths]
+    ys = [rng.standard_normal(n) * rng.uniform(0.1, 10) for n in lengths]
+    arg_u, arg_y = (us[0], ys[0]) if len(us) == 1 and seed % 2 else (us, ys)
+    g, c, yty, rows = regression_statistics(arg_u, arg_y, window, edges=edges)
+    g0, c0, yty0, rows0 = _dense(us, ys, window, edges)
+    assert rows == rows0
+    assert g.shape == (window.n_theta,) * 2 and c.shape == (window.n_theta,)
+    np.testing.assert_array_equal(g, g.T)
+    # Relative to the scales the FFT error is proportional to: max |G| (the largest
+    # energy of a column) and ||u|| ||y|| (the Cauchy-Schwarz bound of c).
+    g_scale = max(np.abs(g0).max(), 1e-300)
+    assert np.abs(g - g0).max() <= 1e-10 * g_scale
+    c_scale = max(np.sqrt(sum(u @ u for u in us) * sum(y @ y for y in ys)), 1e-300)
+    assert np.abs(c - c0).max() <= 1e-10 * c_scale
+    assert yty == pytest.approx(yty0, rel=1e-12)
+
+
+def test_statistics_docstring_sizes():
+    rng = np.random.default_rng(3)
+    window = LagWindow(40, 60)
+    u, y = rng.standard_normal(3000), rng.standard_normal(3000)
+    for edges in ("zero", "valid"):
+        g, c, yty, rows = regression_statistics(u, y, window, edges=edges)
+        g0, c0, yty0, rows0 = _dense([u], [y], window, edges)
+        assert rows == rows0
+        assert np.abs(g - g0).max() <= 1e-12 * np.abs(g0).max()
+        assert np.abs(c - c0).max() <= 1e-12 * np.sqrt((u @ u) * (y @ y))
+
+
+@pytest.mark.parametrize(
+    ("u", "y", "window", "kwargs", "exc", "pattern"),
+    [
+        (np.ones(5), np.ones(4), LagWindow(1, 1), {}, ValidationError, "equal lengths; got 5 and 4"),
+        ([np.ones(5)], [np.ones(5), np.ones(5)], LagWindow(1, 1), {}, ValidationError,
+         "same number of records; got 1 and 2"),
+        (np.ones(2), np.ones(2), LagWindow(1, 1), {"edges": "valid"}, ValidationError,
+         "at least 3 samples"),
+        (np.ones(5), np.ones(5), LagWindow(1, 1), {"edges": "periodic"}, ValidationError, "edges"),
+        (np.ones(5), np.ones(5), (1, 1), {}, TypeError, "window must be a ffid.structure.LagWindow"),
+        (np.array([1.0, np.nan]), np.ones(2), LagWindow(0, 0), {}, ValidationError, "u"),
+    ],
+)
+def test_statistics_bad_input(u, y, window, kwargs, exc, pattern):
+    with pytest.raises(exc, match=re.escape(pattern) if " " in pattern else pattern):
+        regression_statistics(u, y, window, **kwargs)
+
+
+def test_from_signals_bad_method():
+    with pytest.raises(ValidationError, match="method"):
+        RegressionData.from_signals(np.ones(5), np.ones(5), LagWindow(1, 1), method="svd")
+
+
+# ------------------------------------------------------------ RegressionData, Gram path
+
+
+@pytest.fixture(scope="module")
+def case1_data():
+    setup = Case1Setup()
+    h_long = _true_response(setup)
+    rng = np.random.default_rng(12)
+    y, r = simulate_case1(rng, setup, h_long)
+    qr = RegressionData.from_signals(y, r, setup.window, method="qr")
+    gram = RegressionData.from_signals(y, r, setup.window, method="gram")
+    return setup, qr, gram
+
+
+def _rel(a, b):
+    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
+
+
+def test_case1_gram_factor(case1_data):
+    _, qr, gram = case1_data
+    assert (qr.method, gram.method, gram.jitter) == ("qr", "gram", 0.0)
+    assert gram.n_samples == qr.n_samples and gram.n_records == qr.n_records == 1
+    np.testing.assert_array_equal(gram.R, np.triu(gram.R))
+    assert _rel(gram.R.T @ gram.R, qr.R.T @ qr.R) < 1e-12
+    assert gram.yty == pytest.approx(qr.yty, rel=1e-12)
+    assert gram.rss_ls == pytest.approx(qr.rss_ls, rel=1e-8)
+    assert _rel(gram.gram, qr.gram) < 1e-12 and _rel(gram.cross, qr.cross) < 1e-12
+
+
+@pytest.mark.parametrize("kernel", [case1_kernel(scale=1.0),
+                                    TwoSided(causal=TC(scale=1.0, decay=0.9),
+                                             anticausal=TC(scale=0.5, decay=0.8))],
+                         ids=["obf", "tc"])
+def test_case1_rels_gram_equals_qr(case1_data, kernel):
+    setup, qr, gram = case1_data
+    a = estimate(qr, kernel=kernel, noise_variance=setup.noise_variance)
+    b = estimate(gram, kernel=kernel, noise_variance=setup.noise_variance)
+    assert _rel(b.coef, a.coef) < 1e-8
+    assert b.log_marginal_likelihood == pytest.approx(a.log_marginal_likelihood, rel=1e-8)
+    assert _rel(b.cov, a.cov) < 1e-8
+
+
+def test_case1_ls_gram_equals_qr(case1_data):
+    # White-noise input: cond(Phi) is small, so the normal equations lose nothing that matters.
+    _, qr, gram = case1_data
+    a, b = estimate(qr), estimate(gram)
+    assert _rel(b.coef, a.coef) < 1e-8
+    assert b.noise_variance == pytest.approx(a.noise_variance, rel=1e-8)
+
+
+def test_auto_picks_by_memory(case1_data, monkeypatch):
+    setup, qr, _ = case1_data
+    rng = np.random.default_rng(0)
+    u, y = rng.standard_normal(300), rng.standard_normal(300)
+    w = LagWindow(5, 5)
+    assert RegressionData.from_signals(u, y, w).method == "qr"
+    monkeypatch.setattr(ffid.structure, "QR_MEMORY_BUDGET", 300 * 12 * 8 - 1)
+    auto = RegressionData.from_signals(u, y, w)
+    assert auto.method == "gram"
+    ref = RegressionData.from_signals(u, y, w, method="qr")
+    assert _rel(auto.R.T @ auto.R, ref.R.T @ ref.R) < 1e-12
+
+
+def test_several_records_gram_equals_qr():
+    rng = np.random.default_rng(5)
+    us = [rng.standard_normal(n) for n in (120, 90, 200)]
+    ys = [rng.standard_normal(n) for n in (120, 90, 200)]
+    w = LagWindow(7, 11)
+    for edges in ("zero", "valid"):
+        a = RegressionData.from_signals(us, ys, w, edges=edges, method="qr")
+        b = RegressionData.from_signals(us, ys, w, edges=edges, method="gram")
+        assert (b.n_samples, b.n_records) == (a.n_samples, 3)
+        assert _rel(b.R.T @ b.R, a.R.T @ a.R) < 1e-12
+        assert _rel(estimate(b).coef, estimate(a).coef) < 1e-8
+
+
+# ------------------------------------------------------------ badly conditioned inputs
+
+
+def _case2_signals():
+    from ffid.cases.case2 import Case2Setup
+    from ffid.cases.printer import printer_loop
+    from ffid.loop import closed_loop_experiment
+
+    setup = Case2Setup()
+    loop = printer_loop(setup.printer)
+    r1 = setup.estimation_task.reference(setup.dt)
+    exp = closed_loop_experiment(loop, r1, noise="reference", noise_variance=setup.noise_variance,
+                                 rng=np.random.default_rng([0, 0]))
+    return exp.y, exp.r_measured, setup.window
+
+
+def _smooth_signals(n=1500, seed=7):
+    """Cumulative sum of low-pass-filtered noise (cond(Phi) far beyond 1e6) and a noisy FIR output."""
+    rng = np.random.default_rng(seed)
+    b, a = scipy.signal.butter(4, 0.02)
+    u = np.cumsum(scipy.signal.lfilter(b, a, rng.standard_normal(n)))
+    w = LagWindow(30, 30)
+    theta = 0.1 * np.exp(-np.abs(w.lags) / 5.0)
+    y = regressor(u, w) @ theta + 0.01 * rng.standard_normal(n)
+    return u, y, w
+
+
+@pytest.mark.parametrize("signals", [_case2_signals, _smooth_signals], ids=["case2", "cumsum"])
+def test_ill_conditioned_falls_back_to_qr(signals):
+    u, y, w = signals()
+    ref = RegressionData.from_signals(u, y, w, method="qr")
+    with pytest.warns(NumericalWarning, match="QR of the formed regressor"):
+        data = RegressionData.from_signals(u, y, w, method="gram")
+    assert data.method == "qr" and data.jitter == 0.0
+    assert data.rss_ls == pytest.approx(ref.rss_ls, rel=1e-2)
+    np.testing.assert_array_equal(data.R, ref.R)
+
+
+def test_ill_conditioned_too_large_adds_jitter(monkeypatch):
+    u, y, w = _smooth_signals()
+    ref = RegressionData.from_signals(u, y, w, method="qr")
+    monkeypatch.setattr(ffid.structure, "QR_MEMORY_BUDGET", 0)
+    with pytest.warns(NumericalWarning, match=r"jitter=\S+ to its diagonal"):
+        data = RegressionData.from_signals(u, y, w, method="gram")
+    assert data.method == "gram" and data.jitter > 0
+    g, c, yty, _ = regression_statistics(u, y, w)
+    # R^T R is the Gram matrix with the recorded jitter on the Phi^T Phi block, and the
+    # factor meets the documented condition bound.
+    bordered = np.block([[g + data.jitter * np.eye(w.n_theta), c[:, None]], [c[None, :], np.array([[yty]])]])
+    assert _rel(data.R.T @ data.R, bordered) < 1e-12
+    assert np.linalg.cond(data.R_phi, 1) ** 2 < 1e13
+    # The jitter is the smallest of its decade sequence: a tenth of it is rejected.
+    assert ffid.structure._gram_factor(g, c, yty, data.jitter / 10)[1] is not None
+    # Ridge by the jitter: its residual is no smaller than the least-squares one.
+    theta = estimate(data).coef
+    rss = float(np.sum((y - regressor(u, w) @ theta) ** 2))
+    assert rss >= ref.rss_ls * (1 - 1e-6)
+
+
+def test_large_record_without_forming_phi():
+    n, w = 200_000, LagWindow(400, 400)
+    rng = np.random.default_rng(11)
+    u = rng.standard_normal(n)
+    y = np.convolve(u, [0.5, 1.0, -0.3])[1 : n + 1] + 0.1 * rng.standard_normal(n)
+    tracemalloc.start()
+    try:
+        data = RegressionData.from_signals(u, y, w)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert data.method == "gram" and data.jitter == 0.0 and data.n_samples == n
+    phi_bytes = n * w.n_theta * 8  # 1.28 GB
+    assert peak < phi_bytes / 20, f"peak {peak / 2**20:.1f} MiB"
+    # Spot checks of Phi^T Phi and Phi^T y against sums over the padded signal.
+    g, c = data.gram, data.cross
+    pad = np.concatenate([np.zeros(w.n_c), u, np.zeros(w.n_ac)])
+    for i, j in [(0, 0), (0, 800), (400, 401), (123, 700), (800, 800)]:
+        ki, kj = w.lags[i], w.lags[j]
+        col_i = pad[w.n_c - ki : w.n_c - ki + n]
+        col_j = pad[w.n_c - kj : w.n_c - kj + n]
+        assert g[i, j] == pytest.approx(col_i @ col_j, rel=1e-9, abs=1e-9 * g[0, 0])
+        if i == j:
+            assert c[i] == pytest.approx(col_i @ y, rel=1e-8, abs=1e-9 * np.sqrt(g[0, 0] * (y @ y)))
+    coef = estimate(data).coef
+    # y(t) = 0.5 u(t + 1) + u(t) - 0.3 u(t - 1) + noise: lags -1, 0, 1.
+    np.testing.assert_allclose(coef[w.n_ac - 1 : w.n_ac + 2], [0.5, 1.0, -0.3], atol=0.01)
