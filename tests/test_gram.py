@@ -268,3 +268,16 @@ def test_large_record_without_forming_phi():
     coef = estimate(data).coef
     # y(t) = 0.5 u(t + 1) + u(t) - 0.3 u(t - 1) + noise: lags -1, 0, 1.
     np.testing.assert_allclose(coef[w.n_ac - 1 : w.n_ac + 2], [0.5, 1.0, -0.3], atol=0.01)
+
+
+def test_fit_fir_method_option_agrees():
+    import ffid
+
+    rng = np.random.default_rng(40)
+    u = rng.standard_normal(800)
+    y = np.convolve(u, [0.3, 1.0, -0.4])[1:801] + 0.05 * rng.standard_normal(800)
+    a = ffid.fit_fir(u, y, n_ac=5, n_c=8, kernel=ffid.TC(), noise_variance=0.01, method="qr")
+    b = ffid.fit_fir(u, y, n_ac=5, n_c=8, kernel=ffid.TC(), noise_variance=0.01, method="gram")
+    np.testing.assert_allclose(b.coef, a.coef, rtol=1e-8, atol=1e-10)
+    est = ffid.KernelFIR(n_ac=5, n_c=8, method="gram").fit(u, y)
+    assert est.get_params()["method"] == "gram"

@@ -327,6 +327,7 @@ def fit_fir(
     tune: Literal["ml", "gcv"] | None = None,
     n_restarts: int = 0,
     rng: np.random.Generator | int | None = None,
+    method: Literal["auto", "qr", "gram"] = "auto",
 ) -> FIRResult:
     """Estimate a non-causal FIR model ``y = F(q) u + v`` on lags ``-n_ac..n_c``.
 
@@ -355,6 +356,10 @@ def fit_fir(
         Extra random starts for tuning.
     rng : numpy.random.Generator, int or None
         Seed for the restarts.
+    method : {"auto", "qr", "gram"}
+        How the regression data are compressed (``docs/conventions.md``):
+        QR of the formed regressor, or the FFT Gram statistics without forming
+        it (long records); ``"auto"`` picks by memory.
 
     Returns
     -------
@@ -372,7 +377,7 @@ def fit_fir(
     array([0. , 1. , 0.5, 0. , 0. ])
     """
     window = LagWindow(n_ac, n_c)
-    data = RegressionData.from_signals(u, y, window, edges=edges)
+    data = RegressionData.from_signals(u, y, window, edges=edges, method=method)
     return estimate(data, kernel=kernel, noise_variance=noise_variance, tune=tune,
                     n_restarts=n_restarts, rng=rng)
 
@@ -392,6 +397,7 @@ class KernelFIR:
     tune : {"ml", "gcv"} or None
     n_restarts : int
     rng : numpy.random.Generator, int or None
+    method : {"auto", "qr", "gram"}
 
     Attributes
     ----------
@@ -399,7 +405,7 @@ class KernelFIR:
     coef_, lags_, cov_, noise_variance_, kernel_ : as in :class:`FIRResult`
     """
 
-    _param_names = ("n_ac", "n_c", "kernel", "noise_variance", "edges", "tune", "n_restarts", "rng")
+    _param_names = ("n_ac", "n_c", "kernel", "noise_variance", "edges", "tune", "n_restarts", "rng", "method")
 
     def __init__(
         self,
@@ -412,6 +418,7 @@ class KernelFIR:
         tune: Literal["ml", "gcv"] | None = None,
         n_restarts: int = 0,
         rng: np.random.Generator | int | None = None,
+        method: Literal["auto", "qr", "gram"] = "auto",
     ) -> None:
         self.n_ac = n_ac
         self.n_c = n_c
@@ -421,6 +428,7 @@ class KernelFIR:
         self.tune = tune
         self.n_restarts = n_restarts
         self.rng = rng
+        self.method = method
 
     def get_params(self, deep: bool = True) -> dict[str, Any]:
         return {name: getattr(self, name) for name in self._param_names}
