@@ -420,7 +420,31 @@ def _max(m: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 @dataclass(frozen=True)
-class TC(_OneSided):
+class _ScaleDecay(_OneSided):
+    """A one-sided kernel with a scale and a decay rate (TC and SS)."""
+
+    scale: float = 1.0
+    decay: float = 0.9
+    scale_bounds: Bounds = None
+    decay_bounds: Bounds = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "scale", _scalar(self.scale, "scale", (0.0, np.inf)))
+        object.__setattr__(self, "decay", _scalar(self.decay, "decay", (0.0, 1.0)))
+        _ = self.hyperparameters
+
+    @property
+    def hyperparameters(self) -> tuple[Hyperparameter, ...]:
+        sb, sf = _check_bounds(self.scale, self.scale_bounds, "scale", "positive")
+        db, df = _check_bounds(self.decay, self.decay_bounds, "decay", "unit")
+        return (
+            Hyperparameter("scale", "positive", self.scale, sb, sf),
+            Hyperparameter("decay", "unit", self.decay, db, df),
+        )
+
+
+@dataclass(frozen=True)
+class TC(_ScaleDecay):
     """Tuned/correlated (first-order stable spline) kernel ``scale * decay^max(i, j)``.
 
     Parameters
@@ -432,15 +456,6 @@ class TC(_OneSided):
     scale_bounds, decay_bounds : (float, float) or "fixed"
     """
 
-    scale: float = 1.0
-    decay: float = 0.9
-    scale_bounds: Bounds = None
-    decay_bounds: Bounds = None
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "scale", _scalar(self.scale, "scale", (0.0, np.inf)))
-        object.__setattr__(self, "decay", _scalar(self.decay, "decay", (0.0, 1.0)))
-        _ = self.hyperparameters
 
     def block(self, m: NDArray[np.float64]) -> NDArray[np.float64]:
         return self.scale * self.decay ** _max(m)
@@ -487,14 +502,6 @@ class TC(_OneSided):
         out[order] = factor_sorted
         return out
 
-    @property
-    def hyperparameters(self) -> tuple[Hyperparameter, ...]:
-        sb, sf = _check_bounds(self.scale, self.scale_bounds, "scale", "positive")
-        db, df = _check_bounds(self.decay, self.decay_bounds, "decay", "unit")
-        return (
-            Hyperparameter("scale", "positive", self.scale, sb, sf),
-            Hyperparameter("decay", "unit", self.decay, db, df),
-        )
 
 
 @dataclass(frozen=True)
@@ -555,7 +562,7 @@ class DC(_OneSided):
 
 
 @dataclass(frozen=True)
-class SS(_OneSided):
+class SS(_ScaleDecay):
     """Second-order stable spline kernel.
 
     ``scale * (decay^(i+j+max(i,j)) / 2 - decay^(3 max(i,j)) / 6)``.
@@ -569,15 +576,6 @@ class SS(_OneSided):
     scale_bounds, decay_bounds : (float, float) or "fixed"
     """
 
-    scale: float = 1.0
-    decay: float = 0.9
-    scale_bounds: Bounds = None
-    decay_bounds: Bounds = None
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "scale", _scalar(self.scale, "scale", (0.0, np.inf)))
-        object.__setattr__(self, "decay", _scalar(self.decay, "decay", (0.0, 1.0)))
-        _ = self.hyperparameters
 
     def block(self, m: NDArray[np.float64]) -> NDArray[np.float64]:
         mx = _max(m)
@@ -594,14 +592,6 @@ class SS(_OneSided):
             "decay": self.scale * (e1 * lam ** (e1 - 1.0) / 2.0 - e2 * lam ** (e2 - 1.0) / 6.0),
         }
 
-    @property
-    def hyperparameters(self) -> tuple[Hyperparameter, ...]:
-        sb, sf = _check_bounds(self.scale, self.scale_bounds, "scale", "positive")
-        db, df = _check_bounds(self.decay, self.decay_bounds, "decay", "unit")
-        return (
-            Hyperparameter("scale", "positive", self.scale, sb, sf),
-            Hyperparameter("decay", "unit", self.decay, db, df),
-        )
 
 
 # ----------------------------------------------------------------- composites
