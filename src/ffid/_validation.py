@@ -78,7 +78,7 @@ def as_real_array(x: ArrayLike, name: str) -> NDArray[np.float64]:
     if isinstance(x, (str, bytes)):
         raise TypeError(f"{name} must be an array of real numbers; got {type(x).__name__}")
     arr = np.asarray(x)
-    if arr.dtype == object or arr.dtype.kind in "USVM":
+    if arr.dtype == object or arr.dtype.kind in "USVMb":
         raise TypeError(f"{name} must contain real numbers; got dtype {arr.dtype}")
     if np.iscomplexobj(arr):
         raise ValidationError(f"{name} must be real-valued; got complex dtype {arr.dtype}")

@@ -29,6 +29,7 @@ from ffid._validation import (
     ValidationError,
     as_nonneg_int,
     as_positive_float,
+    as_real_array,
     as_signal,
 )
 
@@ -84,21 +85,6 @@ def _as_num(coeffs: ArrayLike, name: str) -> NDArray[np.float64]:
     if nz.size == 0:
         return np.zeros(1)
     return arr[nz[0]:]
-
-
-def _as_frequencies(w: ArrayLike, name: str = "w") -> NDArray[np.float64]:
-    """Finite real frequencies of any shape, as float64."""
-    if isinstance(w, (str, bytes)):
-        raise TypeError(f"{name} must be an array of real numbers; got {type(w).__name__}")
-    arr = np.asarray(w)
-    if arr.dtype == object or arr.dtype.kind in "USVMb":
-        raise TypeError(f"{name} must contain real numbers; got dtype {arr.dtype}")
-    if np.iscomplexobj(arr):
-        raise ValidationError(f"{name} must be real-valued; got complex dtype {arr.dtype}")
-    arr = arr.astype(np.float64, copy=False)
-    if not np.all(np.isfinite(arr)):
-        raise ValidationError(f"{name} must be finite; got a non-finite value")
-    return arr
 
 
 # ---------------------------------------------------------------------------
@@ -200,7 +186,7 @@ def frequency_response(num: ArrayLike, den: ArrayLike, w: ArrayLike) -> NDArray[
     """
     num = _as_num(num, "num")
     den = _as_poly(den, "den")
-    w = _as_frequencies(w, "w")
+    w = as_real_array(w, "w")
     z = np.exp(1j * w)
     d = np.polyval(den, z)
     if np.any(d == 0):
@@ -252,7 +238,7 @@ def impulse_response_dtft(h: ArrayLike, lags: ArrayLike, w: ArrayLike) -> NDArra
         ):
             raise ValidationError(f"lags must be integers; got dtype {lag_arr.dtype}")
     lag_arr = lag_arr.astype(np.float64)
-    w_arr = _as_frequencies(w, "w")
+    w_arr = as_real_array(w, "w")
     flat = w_arr.ravel()
     out = np.empty(flat.shape, dtype=np.complex128)
     step = max(1, _DTFT_CHUNK // max(1, lag_arr.size))
