@@ -23,6 +23,7 @@ __all__ = [
     "as_positive_float",
     "as_choice",
     "as_poles",
+    "check_roots_off_circle",
 ]
 
 #: Distance from the unit circle below which a pole is rejected.
@@ -184,3 +185,20 @@ def as_poles(poles: ArrayLike, name: str = "poles", *, conj_tol: float = 1e-9) -
         upper = complex(p.real, abs(p.imag))
         out.extend([upper, upper.conjugate()])
     return np.asarray(out, dtype=np.complex128)
+
+
+def check_roots_off_circle(roots: NDArray[np.complex128], name: str, *, why: str = "") -> None:
+    """Raise if any of `roots` (of the polynomial `name`) lies on the unit circle.
+
+    `why`, when given, says in the message what such a root would mean.
+    """
+    if roots.size == 0:
+        return
+    dist = np.abs(np.abs(roots) - 1.0)
+    if np.any(dist < UNIT_CIRCLE_TOL):
+        bad = complex(roots[np.argmin(dist)])
+        reason = f"{why}; " if why else ""
+        raise ValidationError(
+            f"{name} must have no roots on the unit circle ({reason}||r| - 1| >= "
+            f"{UNIT_CIRCLE_TOL:g}); got root {bad:.12g} with |r| = {abs(bad):.12g}"
+        )

@@ -31,9 +31,16 @@ from typing import Any, Callable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ffid._validation import UNIT_CIRCLE_TOL, ValidationError, as_nonneg_int, as_positive_float
+from ffid._validation import (
+    ValidationError,
+    as_nonneg_int,
+    as_positive_float,
+    check_roots_off_circle,
+)
 from ffid.structure import LagWindow
 from ffid.systems import impulse_response_dtft, two_sided_impulse_response
+
+_ZERO_ON_CIRCLE = "T^-1 would have a pole there"
 
 __all__ = ["StableInverse", "ZPETC", "stable_inverse", "zpetc", "relative_degree"]
 
@@ -70,18 +77,6 @@ def relative_degree(num: ArrayLike, den: ArrayLike) -> int:
     """``deg den - deg num`` of ``T = num/den`` (leading zeros ignored)."""
     n, d = _as_tf(num, den)
     return int(d.size - n.size)
-
-
-def _check_zeros_off_circle(zeros: NDArray[np.complex128]) -> None:
-    if zeros.size == 0:
-        return
-    dist = np.abs(np.abs(zeros) - 1.0)
-    if np.any(dist < UNIT_CIRCLE_TOL):
-        bad = complex(zeros[np.argmin(dist)])
-        raise ValidationError(
-            "num must have no roots on the unit circle (T^-1 would have a pole there; "
-            f"||z| - 1| >= {UNIT_CIRCLE_TOL:g} needed); got zero {bad:.12g}"
-        )
 
 
 def _tail_window(h: NDArray[np.float64], half: int, tol: float) -> tuple[int, int, float]:
@@ -283,7 +278,7 @@ def stable_inverse(
     """
     num, den = _as_tf(num, den)
     tol = as_positive_float(tol, "tol")
-    _check_zeros_off_circle(np.roots(num) if num.size > 1 else np.zeros(0, complex))
+    check_roots_off_circle(np.roots(num) if num.size > 1 else np.zeros(0, complex), "num", why=_ZERO_ON_CIRCLE)
     d = int(den.size - num.size)
 
     def taps(a: int, c: int) -> NDArray[np.float64]:
@@ -391,7 +386,7 @@ def zpetc(
     tol = as_positive_float(tol, "tol")
     radius = as_positive_float(radius, "radius")
     zeros = np.roots(num) if num.size > 1 else np.zeros(0, complex)
-    _check_zeros_off_circle(zeros)
+    check_roots_off_circle(zeros, "num", why=_ZERO_ON_CIRCLE)
     bad = np.abs(zeros) >= radius
     zu = zeros[bad]
     k = num[0] / den[0]

@@ -31,6 +31,7 @@ from ffid._validation import (
     as_positive_float,
     as_real_array,
     as_signal,
+    check_roots_off_circle,
 )
 
 __all__ = [
@@ -320,7 +321,7 @@ def two_sided_impulse_response(
         return h.real.copy()
 
     roots = np.roots(den)
-    _check_off_circle(roots)
+    check_roots_off_circle(roots, "den")
 
     if den.size == 1:
         residues = np.zeros(0, dtype=np.complex128)
@@ -328,7 +329,7 @@ def two_sided_impulse_response(
         poly = num / den[0]
     else:
         residues, poles, poly = _partial_fractions(num, den, roots)
-        _check_off_circle(poles)
+        check_roots_off_circle(poles, "den")
 
     # Polynomial part: k[0] z^d + ... + k[d] -> h_{-d+i} = k[i].
     poly = np.atleast_1d(np.asarray(poly, dtype=np.complex128))
@@ -365,18 +366,6 @@ def two_sided_impulse_response(
 # ---------------------------------------------------------------------------
 # private helpers
 # ---------------------------------------------------------------------------
-
-
-def _check_off_circle(poles: NDArray[np.complex128]) -> None:
-    if poles.size == 0:
-        return
-    dist = np.abs(np.abs(poles) - 1.0)
-    if np.any(dist < UNIT_CIRCLE_TOL):
-        bad = complex(poles[np.argmin(dist)])
-        raise ValidationError(
-            "den must have no roots on the unit circle (||p| - 1| >= "
-            f"{UNIT_CIRCLE_TOL:g}); got root {bad:.12g} with |p| = {abs(bad):.12g}"
-        )
 
 
 def _terms(residues: NDArray, poles: NDArray) -> list[tuple[complex, complex, int]]:
