@@ -50,6 +50,12 @@ __all__ = [
 # ------------------------------------------------------------------ internals
 
 
+def _rank_deficient(r: NDArray[np.float64]) -> bool:
+    """Whether the square triangular factor `r` has a diagonal entry at working-precision zero."""
+    diag = np.abs(np.diag(r))
+    return bool(diag.size and diag.min() <= diag.size * np.finfo(float).eps * diag.max())
+
+
 def _ls_solution(data: RegressionData) -> NDArray[np.float64]:
     """Least squares from the triangular factor: ``R_phi theta = Q^T y`` (eq. 3)."""
     r = data.R_phi
@@ -59,9 +65,7 @@ def _ls_solution(data: RegressionData) -> NDArray[np.float64]:
             f"least squares needs at least n_theta={n} regression rows; got {data.n_samples} "
             "(use a kernel, or a longer record)"
         )
-    diag = np.abs(np.diag(r))
-    tol = max(r.shape) * np.finfo(float).eps * (diag.max() if diag.size else 0.0)
-    if diag.size and diag.min() <= tol:
+    if _rank_deficient(r):
         warnings.warn(
             "the regressor Phi is rank deficient to working precision; least squares returns "
             "the minimum-norm solution (SVD) instead of the unique one",
@@ -81,8 +85,7 @@ def _estimated_noise_variance(data: RegressionData) -> float:
             "noise_variance='estimate' needs more regression rows than coefficients "
             f"(N > n_theta={n}); got N={data.n_samples}. Give noise_variance as a number"
         )
-    diag = np.abs(np.diag(data.R_phi))
-    if diag.min() <= max(diag.shape[0], 1) * np.finfo(float).eps * diag.max():
+    if _rank_deficient(data.R_phi):
         warnings.warn(
             "the regressor Phi is rank deficient to working precision; the least-squares "
             "residual used to estimate the noise variance is the minimum-norm one",
