@@ -79,6 +79,7 @@ def test_case1_200_runs_reproduce_the_paper():
     assert med["ReLS, OBF paper poles x1 tuned (ML)"] >= 88.0, med
     # From the paper's doubled set the tuned double pairs gain little over the fixed kernel:
     # the likelihood's optimum for a double-pole prior is not at the true (single) poles
-    # (measured: median about 86.5 on 16 runs; restarts did not change it).
+    # (measured: median 87.3 in a 20-run probe, 88.0 over these 200 runs with 92 of them ending
+    # on the pole-radius bound; restarts did not raise it).
     assert med["ReLS, OBF paper poles x2 tuned (ML)"] >= 85.0, med
     assert med["ReLS, OBF multiplicity+poles (ML)"] >= 91.0, med
