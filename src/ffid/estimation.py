@@ -36,9 +36,11 @@ from ffid.kernels import Kernel
 from ffid.structure import EDGES, LagWindow, RegressionData, regressor
 
 if TYPE_CHECKING:
+    from ffid.polefit import FRFEstimate, PoleSearch
     from ffid.tuning import TuningResult
 
 __all__ = [
+    "AUTO_OBF",
     "FIRResult",
     "KernelFIR",
     "NumericalWarning",
@@ -108,10 +110,20 @@ def _resolve_noise_variance(data: RegressionData, noise_variance: Any) -> tuple[
     return as_positive_float(noise_variance, "noise_variance"), "given"
 
 
-def _check_kernel(kernel: Any) -> Kernel | None:
+#: The kernel name that asks for an OBF kernel whose poles are found from the data
+#: (:func:`ffid.polefit.find_obf_kernel`).
+AUTO_OBF = "obf-auto"
+POLE_ROUTES = ("impulse", "frf")
+
+
+def _check_kernel(kernel: Any) -> Kernel | str | None:
     if kernel is None or isinstance(kernel, Kernel):
         return kernel
-    raise TypeError(f"kernel must be a ffid.kernels.Kernel or None; got {type(kernel).__name__}")
+    if isinstance(kernel, str):
+        if kernel == AUTO_OBF:
+            return kernel
+        raise ValidationError(f"kernel must be a ffid.kernels.Kernel, None or {AUTO_OBF!r}; got {kernel!r}")
+    raise TypeError(f"kernel must be a ffid.kernels.Kernel, None or {AUTO_OBF!r}; got {type(kernel).__name__}")
 
 
 def _frozen(a: NDArray[Any] | None) -> NDArray[Any] | None:
@@ -150,6 +162,9 @@ class FIRResult:
     edges : {"zero", "valid"}
     tuning : TuningResult or None
         How the hyperparameters were tuned (``tune="ml"`` or ``"gcv"``).
+    pole_search : PoleSearch or None
+        For ``kernel="obf-auto"``: the route, the poles found, the order
+        chosen and every candidate with its likelihood.
     """
 
     lags: NDArray[np.int64]
@@ -163,6 +178,7 @@ class FIRResult:
     n_records: int
     edges: str
     tuning: "TuningResult | None" = None
+    pole_search: "PoleSearch | None" = None
 
     @property
     def window(self) -> LagWindow:
@@ -246,26 +262,30 @@ class FIRResult:
             "n_records": self.n_records,
             "edges": self.edges,
             "tuning": None if self.tuning is None else self.tuning.to_dict(),
+            "pole_search": None if self.pole_search is None else self.pole_search.to_dict(),
         }
 
 
 def estimate(
     data: RegressionData,
     *,
-    kernel: Kernel | None = None,
+    kernel: Kernel | Literal["obf-auto"] | None = None,
     noise_variance: float | Literal["estimate", "tune"] = "estimate",
     tune: Literal["ml", "gcv"] | None = None,
     n_restarts: int = 0,
     rng: np.random.Generator | int | None = None,
+    frf: "FRFEstimate | None" = None,
 ) -> FIRResult:
     """Estimate the coefficients from regression data.
 
     Parameters
     ----------
     data : RegressionData
-    kernel : Kernel or None
+    kernel : Kernel, "obf-auto" or None
         None gives least squares (eq. 3); a kernel gives ReLS (eq. 4-5), the
-        posterior mean under ``theta ~ N(0, D)``.
+        posterior mean under ``theta ~ N(0, D)``. ``"obf-auto"``: the OBF
+        kernel with poles and order found from the data and tuned by marginal
+        likelihood (:func:`ffid.polefit.find_obf_kernel`; implies ``tune="ml"``).
     noise_variance : float, "estimate" or "tune"
         ``sigma^2`` of eq. (4). ``"estimate"``: ``rss_LS / (N - n_theta)``
         from the least-squares residuals (the field's default). ``"tune"``:
@@ -277,6 +297,10 @@ def estimate(
         Extra random starts for tuning.
     rng : numpy.random.Generator, int or None
         Seed for the restarts.
+    frf : FRFEstimate, optional
+        With ``kernel="obf-auto"``: find the poles from this frequency
+        response (:func:`ffid.polefit.frf_estimate`) instead of a pilot
+        impulse response.
 
     Returns
     -------
@@ -292,6 +316,12 @@ def estimate(
         n_records=data.n_records,
         edges=data.edges,
     )
+    if kernel == AUTO_OBF:
+        return _estimate_auto_obf(data, common, noise_variance=noise_variance, tune=tune,
+                                  n_restarts=n_restarts, rng=rng, frf=frf)
+    if frf is not None:
+        raise ValidationError(f"frf applies to kernel={AUTO_OBF!r}; got kernel={kernel!r}")
+    assert not isinstance(kernel, str)
     if tune is not None:
         from ffid.tuning import tune_kernel
 
@@ -318,19 +348,36 @@ def estimate(
                      log_marginal_likelihood=sol.log_ml, **common)  # type: ignore[arg-type]
 
 
+def _estimate_auto_obf(data: RegressionData, common: dict[str, Any], *, noise_variance: Any, tune: Any,
+                       n_restarts: int, rng: Any, frf: Any) -> FIRResult:
+    """ReLS with the OBF kernel found from the data (``kernel="obf-auto"``)."""
+    from ffid.polefit import find_obf_kernel
+
+    if tune is not None and tune != "ml":
+        raise ValidationError(f"kernel={AUTO_OBF!r} is tuned by marginal likelihood; got tune={tune!r} (give 'ml' or None)")
+    search = find_obf_kernel(data, frf=frf, noise_variance=noise_variance, n_restarts=n_restarts, rng=rng)
+    best = search.best
+    sol = factored_solve(data, best.kernel.factor(data.window), best.noise_variance)
+    return FIRResult(coef=_frozen(sol.coef), cov=_frozen(sol.covariance()), noise_variance=best.noise_variance,
+                     noise_variance_method=best.tuning.noise_variance_method, kernel=best.kernel,
+                     log_marginal_likelihood=sol.log_ml, tuning=best.tuning, pole_search=search,
+                     **common)  # type: ignore[arg-type]
+
+
 def fit_fir(
     u: ArrayLike | Sequence[ArrayLike],
     y: ArrayLike | Sequence[ArrayLike],
     *,
     n_ac: int,
     n_c: int,
-    kernel: Kernel | None = None,
+    kernel: Kernel | Literal["obf-auto"] | None = None,
     noise_variance: float | Literal["estimate", "tune"] = "estimate",
     edges: Literal["zero", "valid"] = "zero",
     tune: Literal["ml", "gcv"] | None = None,
     n_restarts: int = 0,
     rng: np.random.Generator | int | None = None,
     method: Literal["auto", "qr", "gram"] = "auto",
+    pole_route: Literal["impulse", "frf"] = "impulse",
 ) -> FIRResult:
     """Estimate a non-causal FIR model ``y = F(q) u + v`` on lags ``-n_ac..n_c``.
 
@@ -343,8 +390,11 @@ def fit_fir(
         One record, or a list of records (experiments) of equal lengths pairwise.
     n_ac, n_c : int
         Anti-causal (preview) and strictly causal lags.
-    kernel : Kernel or None
-        None: least squares (eq. 3). A kernel: ReLS (eq. 4-5).
+    kernel : Kernel, "obf-auto" or None
+        None: least squares (eq. 3). A kernel: ReLS (eq. 4-5). ``"obf-auto"``:
+        ReLS with the OBF kernel whose poles and order are found from the data
+        (:func:`ffid.polefit.find_obf_kernel`, tuned by marginal likelihood);
+        the result's ``pole_search`` records the route, poles and order.
     noise_variance : float, "estimate" or "tune"
         ``sigma^2``; ``"estimate"`` uses the least-squares residuals;
         ``"tune"`` tunes it with the kernel (``tune="ml"``).
@@ -363,6 +413,10 @@ def fit_fir(
         How the regression data are compressed (``docs/conventions.md``):
         QR of the formed regressor, or the FFT Gram statistics without forming
         it (long records); ``"auto"`` picks by memory.
+    pole_route : {"impulse", "frf"}
+        With ``kernel="obf-auto"``: extract the poles from a pilot two-sided
+        TC estimate (``"impulse"``) or from a Welch frequency response of
+        `u` and `y` (``"frf"``, :func:`ffid.polefit.frf_estimate`).
 
     Returns
     -------
@@ -380,9 +434,17 @@ def fit_fir(
     array([0. , 1. , 0.5, 0. , 0. ])
     """
     window = LagWindow(n_ac, n_c)
+    route = as_choice(pole_route, "pole_route", POLE_ROUTES)
+    if route != "impulse" and kernel != AUTO_OBF:
+        raise ValidationError(f"pole_route applies to kernel={AUTO_OBF!r}; got kernel={kernel!r}")
     data = RegressionData.from_signals(u, y, window, edges=edges, method=method)
+    frf = None
+    if route == "frf":
+        from ffid.polefit import frf_estimate
+
+        frf = frf_estimate(u, y)
     return estimate(data, kernel=kernel, noise_variance=noise_variance, tune=tune,
-                    n_restarts=n_restarts, rng=rng)
+                    n_restarts=n_restarts, rng=rng, frf=frf)
 
 
 class KernelFIR:
@@ -394,13 +456,14 @@ class KernelFIR:
     Parameters
     ----------
     n_ac, n_c : int
-    kernel : Kernel or None
+    kernel : Kernel, "obf-auto" or None
     noise_variance : float, "estimate" or "tune"
     edges : {"zero", "valid"}
     tune : {"ml", "gcv"} or None
     n_restarts : int
     rng : numpy.random.Generator, int or None
     method : {"auto", "qr", "gram"}
+    pole_route : {"impulse", "frf"}
 
     Attributes
     ----------
@@ -408,20 +471,22 @@ class KernelFIR:
     coef_, lags_, cov_, noise_variance_, kernel_ : as in :class:`FIRResult`
     """
 
-    _param_names = ("n_ac", "n_c", "kernel", "noise_variance", "edges", "tune", "n_restarts", "rng", "method")
+    _param_names = ("n_ac", "n_c", "kernel", "noise_variance", "edges", "tune", "n_restarts", "rng", "method",
+                    "pole_route")
 
     def __init__(
         self,
         *,
         n_ac: int,
         n_c: int,
-        kernel: Kernel | None = None,
+        kernel: Kernel | Literal["obf-auto"] | None = None,
         noise_variance: float | Literal["estimate", "tune"] = "estimate",
         edges: Literal["zero", "valid"] = "zero",
         tune: Literal["ml", "gcv"] | None = None,
         n_restarts: int = 0,
         rng: np.random.Generator | int | None = None,
         method: Literal["auto", "qr", "gram"] = "auto",
+        pole_route: Literal["impulse", "frf"] = "impulse",
     ) -> None:
         self.n_ac = n_ac
         self.n_c = n_c
@@ -432,6 +497,7 @@ class KernelFIR:
         self.n_restarts = n_restarts
         self.rng = rng
         self.method = method
+        self.pole_route = pole_route
 
     def get_params(self, deep: bool = True) -> dict[str, Any]:
         return {name: getattr(self, name) for name in self._param_names}
