@@ -9,6 +9,7 @@ import json
 import shutil
 import subprocess
 import sys
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -20,6 +21,7 @@ import ffid
 from ffid.feedforward import apply_fir
 from ffid.kernels import DC, OBF, TC
 from ffid.modelfile import load_model
+from ffid.tuning import BoundaryWarning
 
 _BESIDE = Path(sys.executable).with_name("ffid")
 FFID = str(_BESIDE) if _BESIDE.exists() else shutil.which("ffid")
@@ -72,6 +74,8 @@ def work(tmp_path_factory):
         "mat": ["fit", "d.mat", *common, "--out", "c.json"],
         "tuned": ["fit", "d.npz", *common, "--kernel", "obf", "--poles", "@poles.txt", "--tune", "ml",
                   "--out", "e.json", "-q"],
+        "auto": ["fit", "d.npz", *common, "--kernel", "obf", "--poles", "auto", "--pole-route", "frf",
+                 "--out", "f.json"],
     }
     procs = dict(zip(commands, _run_many(list(commands.values()), d)))
     return d, rec, ref, procs
@@ -92,6 +96,9 @@ def test_fit_on_csv_npz_mat_and_several_files_equals_fit_fir(work):
         "c.json": ffid.fit_fir(*rec["mat"], n_ac=N_AC, n_c=N_C),
         "e.json": ffid.fit_fir(*rec["npz"], n_ac=N_AC, n_c=N_C, kernel=OBF(POLES), tune="ml", rng=0),
     }
+    with warnings.catch_warnings():  # the CLI prints it to stderr; here only the numbers matter
+        warnings.simplefilter("ignore", BoundaryWarning)
+        expected["f.json"] = ffid.fit_fir(*rec["npz"], n_ac=N_AC, n_c=N_C, kernel="obf-auto", pole_route="frf", rng=0)
     for fname, res in expected.items():
         doc = json.loads((d / fname).read_text())
         _close(doc["coef"], res.coef)
@@ -111,6 +118,11 @@ def test_fit_on_csv_npz_mat_and_several_files_equals_fit_fir(work):
     _close(a["cov"], expected["a.json"].cov)
     assert json.loads((d / "b.json").read_text())["cov"] is None  # covariance only on request
     assert json.loads((d / "e.json").read_text())["tuning"]["method"] == "ml"
+    found = json.loads((d / "f.json").read_text())["tuning"]["pole_search"]
+    search = expected["f.json"].pole_search
+    assert found["route"] == "frf" and found["order"] == list(search.best.order)
+    assert len(found["candidates"]) == len(search.candidates)
+    assert "found OBF poles from the data: frf route" in procs["auto"].stderr
     assert (d / "a.png").read_bytes()[:8] == PNG
     # stdout: a summary with --out; the model document itself without
     summary = json.loads(procs["csv"].stdout)
@@ -127,7 +139,7 @@ def test_fit_on_csv_npz_mat_and_several_files_equals_fit_fir(work):
 
 def test_model_file_round_trips_exactly(work):
     d = work[0]
-    for fname in ("a.json", "b.json", "c.json", "e.json"):
+    for fname in ("a.json", "b.json", "c.json", "e.json", "f.json"):
         text = (d / fname).read_text()
         doc = json.loads(text)
         m = load_model(d / fname)
@@ -256,6 +268,10 @@ MORE_BAD = [
     (["fit", "d.csv", *FIT, "--tune", "ml"], "--tune ml needs a kernel"),
     (["fit", "d.csv", *FIT, "--kernel", "tc", "--noise-variance", "tune"], "--noise-variance tune needs --tune ml"),
     (["fit", "d.csv", *FIT, "--restarts", "3"], "--restarts applies to --tune ml/gcv"),
+    (["fit", "d.csv", *FIT, "--kernel", "obf", "--poles", "auto", "--n-inf", "1"], "--n-inf does not apply to --poles auto"),
+    (["fit", "d.csv", *FIT, "--kernel", "obf", "--poles", "auto", "--tune", "gcv"], "--poles auto tunes by marginal likelihood"),
+    (["fit", "d.csv", *FIT, "--kernel", "obf", "--poles", "0.5", "--pole-route", "frf"], "--pole-route applies to --kernel obf --poles auto"),
+    (["fit", "d.csv", *FIT, "--kernel", "tc", "--poles", "auto"], "--poles applies to --kernel obf; got --kernel tc"),
     (["fit", "d.csv", *FIT, "--decay", "1.5", "--kernel", "tc"], "--decay: must be a number in (0, 1); got '1.5'"),
     (["fit", "d.csv", *FIT, "--dt", "0"], "--dt: must be a positive finite number; got '0'"),
     (["fit", "d.csv", "--u", "u", "--y", "y", "--n-ac", "-1", "--n-c", "3"], "--n-ac: must be a non-negative integer; got '-1'"),

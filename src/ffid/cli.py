@@ -202,6 +202,18 @@ def _build_kernel(args: argparse.Namespace) -> Any:
     scale = 1.0 if args.scale is None else args.scale
     if kind == "none":
         return None
+    if args.pole_route is not None and args.poles != "auto":
+        raise _BadInput("--pole-route applies to --kernel obf --poles auto")
+    if kind == "obf" and args.poles == "auto":
+        for opt in ("--n-inf", "--scale"):
+            if getattr(args, opt[2:].replace("-", "_")) is not None:
+                raise _BadInput(f"{opt} does not apply to --poles auto: the search chooses it "
+                                "(poles, order, n_inf and scale) by marginal likelihood")
+        if args.tune == "gcv":
+            raise _BadInput("--poles auto tunes by marginal likelihood; got --tune gcv (give --tune ml or leave it out)")
+        from ffid.estimation import AUTO_OBF
+
+        return AUTO_OBF
     if kind == "obf":
         poles: list[complex] = []
         if args.poles is not None:
@@ -252,14 +264,17 @@ def _fit(args: argparse.Namespace) -> tuple[Any, list[Any], list[Any]]:
     from ffid._validation import ValidationError
 
     kernel = _build_kernel(args)
+    auto = isinstance(kernel, str)  # --poles auto: tuned by marginal likelihood whatever --tune says
     if args.tune != "none" and kernel is None:
         raise _BadInput(f"--tune {args.tune} needs a kernel (--kernel obf, tc, dc or ss); least squares has no hyperparameters")
-    if args.noise_variance == "tune" and args.tune != "ml":
+    if args.noise_variance == "tune" and args.tune != "ml" and not auto:
         raise _BadInput(f"--noise-variance tune needs --tune ml; got --tune {args.tune}")
     us, ys = _read_records(args)
     kwargs: dict[str, Any] = dict(n_ac=args.n_ac, n_c=args.n_c, kernel=kernel,
                                   noise_variance=args.noise_variance, edges=args.edges)
-    if args.tune != "none":
+    if auto:
+        kwargs.update(n_restarts=args.restarts, rng=args.seed, pole_route=args.pole_route or "impulse")
+    elif args.tune != "none":
         kwargs.update(tune=args.tune, n_restarts=args.restarts, rng=args.seed)
     elif args.restarts:
         raise _BadInput("--restarts applies to --tune ml/gcv; got --tune none")
@@ -268,7 +283,9 @@ def _fit(args: argparse.Namespace) -> tuple[Any, list[Any], list[Any]]:
         result = ffid.fit_fir(us if many else us[0], ys if many else ys[0], **kwargs)
     except ValidationError as exc:
         raise _BadInput(f"cannot fit {', '.join(args.data)}: {exc}") from None
-    if args.tune != "none":  # logged after the fit, so that bad input still gives one line on stderr
+    if result.pole_search is not None:  # logged after the fit, so that bad input still gives one line on stderr
+        log.info("found OBF poles from the data: %s", result.pole_search.describe())
+    elif args.tune != "none":
         log.info("tuned the kernel by %s (%d start(s), seed %d)", args.tune, args.restarts + 1, args.seed)
     log.info("fitted %d coefficients on %d rows (%s)", result.coef.size, result.n_samples,
              "least squares" if kernel is None else result.kernel.name)
@@ -498,10 +515,14 @@ def _fit_options(p: argparse.ArgumentParser) -> None:
     m.add_argument("--n-c", type=_nonneg_int, required=True, metavar="N", help="strictly causal lags")
     m.add_argument("--kernel", choices=_KERNELS, default="none",
                    help="prior: none (least squares, default), obf (the paper's kernel), tc, dc, ss")
-    m.add_argument("--poles", default=None, metavar="LIST|@FILE",
+    m.add_argument("--poles", default=None, metavar="LIST|@FILE|auto",
                    help="OBF poles by location, comma-separated Python complex numbers with their conjugates "
                         "(0.895+0.285j,0.895-0.285j,1.054+0.153j,1.054-0.153j), or @FILE; "
-                        "write --poles=-0.5,... when the first pole is negative")
+                        "write --poles=-0.5,... when the first pole is negative; 'auto': find poles, "
+                        "order and n_inf from the data, tuned by marginal likelihood (ffid.polefit)")
+    m.add_argument("--pole-route", choices=("impulse", "frf"), default=None,
+                   help="with --poles auto: extract the poles from a pilot two-sided TC estimate (impulse, "
+                        "default) or from a Welch frequency response of the data (frf)")
     m.add_argument("--n-inf", type=_nonneg_int, default=None, metavar="K", help="OBF poles at infinity (default 0)")
     m.add_argument("--scale", type=_positive_float, default=None, metavar="X", help="kernel scale (default 1)")
     m.add_argument("--decay", type=_float_in(0.0, 1.0, "a number in (0, 1)"), default=None, metavar="X",

@@ -265,6 +265,7 @@ def _tuning_summary(result: FIRResult) -> dict[str, Any] | None:
         "n_starts": len(tuning.starts),
         "at_bounds": list(tuning.at_bounds),
         "noise_variance_method": tuning.noise_variance_method,
+        "pole_search": None if getattr(result, "pole_search", None) is None else result.pole_search.summary(),
     }
 
 

@@ -183,6 +183,8 @@ def model_summary(
         out["tuning"] = {"method": tuning.method, "value": float(tuning.value),
                          "start_value": float(tuning.start_value), "n_starts": len(tuning.starts),
                          "at_bounds": list(tuning.at_bounds)}
+    search = getattr(result, "pole_search", None)
+    out["pole_search"] = None if search is None else {**search.summary(), "text": search.describe()}
     return out
 
 
@@ -369,6 +371,8 @@ def fit_report(
         model_rows.insert(3, ("tuning", f"{tu['method']}: {criterion} {tu['start_value']:.6g} -> {tu['value']:.6g} "
                                         f"over {tu['n_starts']} start(s)"
                                         + (f"; on a bound: {', '.join(tu['at_bounds'])}" if tu["at_bounds"] else "")))
+    if summary["pole_search"] is not None:
+        model_rows.insert(3, ("poles from data", summary["pole_search"]["text"]))
     band_note = "" if mag_std is not None else " No band: the model has no covariance (least squares)."
     sections = [
         Section("Data", paragraphs=[f"u = column {columns[0]!r}, y = column {columns[1]!r}; the model is "
