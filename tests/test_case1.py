@@ -83,3 +83,5 @@ def test_case1_200_runs_reproduce_the_paper():
     # on the pole-radius bound; restarts did not raise it).
     assert med["ReLS, OBF paper poles x2 tuned (ML)"] >= 85.0, med
     assert med["ReLS, OBF multiplicity+poles (ML)"] >= 91.0, med
+    # No pole knowledge: poles and order from the data (issue #8 target: >= 90).
+    assert med["ReLS, OBF poles from data (ML)"] >= 90.0, med

@@ -9,6 +9,7 @@ from ffid.cases.case2 import (
     EXACT,
     LS,
     NO_FF,
+    RELS_AUTO,
     RELS_OBF,
     RELS_TC,
     ZPETC_NAME,
@@ -77,7 +78,7 @@ def test_case2_kernel_has_the_poles_of_the_inverse():
 def study():
     """LS and ReLS-OBF at the paper's size (N = 3000, n_ac = n_c = 500); TC is in the slow test."""
     loop = printer_loop()
-    return run_case2(seed=0, estimators=default_case2_estimators(loop, tc=False))
+    return run_case2(seed=0, estimators=default_case2_estimators(loop, tc=False, auto=False))
 
 
 def test_rels_obf_halves_the_tracking_error_of_ls_on_both_tasks(study):
@@ -151,6 +152,10 @@ def test_full_case2_with_tuned_tc():
         ls = study.norm2(task, LS)
         assert study.norm2(task, RELS_OBF) <= 0.5 * ls
         assert study.norm2(task, RELS_TC) <= 0.5 * ls
+        assert study.norm2(task, RELS_AUTO) <= 0.5 * ls   # no model knowledge (issue #8)
+    auto = study.estimates[RELS_AUTO]
+    assert auto.pole_search is not None and auto.pole_search.route == "impulse"
+    assert np.any(study.pre_actuation(study.setup.estimation_task.name, RELS_AUTO) != 0)
     # the measured table of docs/printer.md, seed 0 (tolerance well below the LS/ReLS gap)
     t1, t2 = study.setup.estimation_task.name, study.setup.validation_task.name
     assert study.norm2(t1, RELS_OBF) == pytest.approx(0.0894, rel=0.05)

@@ -26,7 +26,6 @@ from __future__ import annotations
 import functools
 import os
 import time
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Mapping
@@ -36,13 +35,14 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from ffid._io import atomic_savefig, atomic_write_json, atomic_write_text
+from ffid.cases._common import Estimator, quiet
 from ffid.estimation import FIRResult, estimate
 from ffid.kernels import OBF, TC
 from ffid.montecarlo import monte_carlo
 from ffid.plotting import COLOURS, _axes, plot_bode
 from ffid.structure import LagWindow, RegressionData
 from ffid.systems import c2d_zoh, frequency_response, two_sided_impulse_response
-from ffid.tuning import BoundaryWarning, select_obf_structure
+from ffid.tuning import select_obf_structure
 
 __all__ = [
     "CASE1_KERNEL_POLES",
@@ -133,21 +133,6 @@ def fit_percent(estimate_: NDArray[np.float64], truth: NDArray[np.float64]) -> f
     return float(100.0 * (1.0 - np.linalg.norm(estimate_ - truth) / np.linalg.norm(truth)))
 
 
-#: An estimator of a Monte Carlo study: regression data -> FIRResult.
-Estimator = Callable[[RegressionData], FIRResult]
-
-
-def _quiet(fn: Estimator) -> Estimator:
-    """Run `fn` with boundary warnings silenced; they are counted from ``result.tuning``."""
-
-    def run(data: RegressionData) -> FIRResult:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", BoundaryWarning)
-            return fn(data)
-
-    return run
-
-
 def _structure_selected(data: RegressionData) -> FIRResult:
     """OBF kernel whose pair multiplicities (1 or 2) and poles are chosen by marginal likelihood."""
     causal, anticausal = CASE1_KERNEL_POLES[:2], CASE1_KERNEL_POLES[4:6]
@@ -164,6 +149,7 @@ CASE1_ESTIMATORS = (
     "ReLS, OBF paper poles x2 tuned (ML)",
     "ReLS, OBF paper poles x1 tuned (ML)",
     "ReLS, OBF multiplicity+poles (ML)",
+    "ReLS, OBF poles from data (ML)",
 )
 
 
@@ -179,7 +165,10 @@ def default_case1_estimators(*, tuned: bool = True) -> dict[str, Estimator]:
     and the OBF kernel whose pair multiplicities (once or twice) are
     chosen by marginal likelihood, each candidate with its poles tuned
     (:func:`ffid.tuning.select_obf_structure`; copies start identical: starting
-    them apart, ``separate_repeats=0.02``, gave lower fits in a 20-run probe: median 90.5 against 91.5).
+    them apart, ``separate_repeats=0.02``, gave lower fits in a 20-run probe: median 90.5 against 91.5);
+    and the OBF kernel with no pole knowledge at all: poles and order found
+    from the data (``kernel="obf-auto"``, :func:`ffid.polefit.find_obf_kernel`,
+    impulse route).
     """
     kernel = case1_kernel()
     out: dict[str, Estimator] = {
@@ -190,10 +179,11 @@ def default_case1_estimators(*, tuned: bool = True) -> dict[str, Estimator]:
         tc = TC(scale=1.0, decay=0.9)
         obf2 = OBF(CASE1_KERNEL_POLES, poles_bounds=None)
         obf1 = OBF(CASE1_KERNEL_POLES[:2] + CASE1_KERNEL_POLES[4:6], poles_bounds=None)
-        out["ReLS, two-sided TC (ML)"] = _quiet(lambda data: estimate(data, kernel=tc, tune="ml"))
-        out["ReLS, OBF paper poles x2 tuned (ML)"] = _quiet(lambda data: estimate(data, kernel=obf2, tune="ml"))
-        out["ReLS, OBF paper poles x1 tuned (ML)"] = _quiet(lambda data: estimate(data, kernel=obf1, tune="ml"))
-        out["ReLS, OBF multiplicity+poles (ML)"] = _quiet(_structure_selected)
+        out["ReLS, two-sided TC (ML)"] = quiet(lambda data: estimate(data, kernel=tc, tune="ml"))
+        out["ReLS, OBF paper poles x2 tuned (ML)"] = quiet(lambda data: estimate(data, kernel=obf2, tune="ml"))
+        out["ReLS, OBF paper poles x1 tuned (ML)"] = quiet(lambda data: estimate(data, kernel=obf1, tune="ml"))
+        out["ReLS, OBF multiplicity+poles (ML)"] = quiet(_structure_selected)
+        out["ReLS, OBF poles from data (ML)"] = quiet(lambda data: estimate(data, kernel="obf-auto"))
     return out
 
 

@@ -42,6 +42,7 @@ from matplotlib.figure import Figure
 from numpy.typing import ArrayLike, NDArray
 
 from ffid._io import atomic_savefig, atomic_write_json, atomic_write_text
+from ffid.cases._common import Estimator, quiet
 from ffid._validation import ValidationError, as_nonneg_int, as_positive_float
 from ffid.cases.printer import PrinterParameters, printer_loop
 from ffid.estimation import FIRResult, estimate
@@ -219,21 +220,23 @@ def case2_kernel(loop: ClosedLoop) -> OBF:
     return OBF(loop.zeros, n_inf=loop.relative_degree + 1, scale=1.0)
 
 
-#: An estimator of Case II: regression data -> FIRResult.
-Estimator = Callable[[RegressionData], FIRResult]
 
 LS = "LS"
 RELS_OBF = "ReLS, OBF at poles of T^-1 (ML scale)"
 RELS_TC = "ReLS, two-sided TC (ML)"
+RELS_AUTO = "ReLS, OBF poles from data (ML)"
 
 
-def default_case2_estimators(loop: ClosedLoop, *, tc: bool = True) -> dict[str, Estimator]:
-    """LS (eq. 3), ReLS with the OBF kernel at the poles of ``T^{-1}`` and, if `tc`, two-sided TC.
+def default_case2_estimators(loop: ClosedLoop, *, tc: bool = True, auto: bool = True) -> dict[str, Estimator]:
+    """LS (eq. 3), ReLS with the OBF kernel at the poles of ``T^{-1}``, two-sided TC, OBF from data.
 
-    Both kernels are tuned by marginal likelihood (empirical Bayes); the OBF
+    All kernels are tuned by marginal likelihood (empirical Bayes); the OBF
     kernel tunes only its scale (its poles are fixed at the true ones, as in
-    the paper), the TC kernel its causal and anti-causal scales and decays.
-    The noise variance comes from the least-squares residuals.
+    the paper), the TC kernel (if `tc`) its causal and anti-causal scales and
+    decays. With `auto`, the OBF kernel with no model knowledge: poles, order
+    and scale from the data (``kernel="obf-auto"``,
+    :func:`ffid.polefit.find_obf_kernel`). The noise variance comes from the
+    least-squares residuals.
     """
     obf = case2_kernel(loop)
     out: dict[str, Estimator] = {
@@ -243,7 +246,10 @@ def default_case2_estimators(loop: ClosedLoop, *, tc: bool = True) -> dict[str, 
     if tc:
         two = TwoSided(causal=TC(), anticausal=TC())
         out[RELS_TC] = lambda data: estimate(data, kernel=two, tune="ml")
+    if auto:
+        out[RELS_AUTO] = quiet(lambda data: estimate(data, kernel="obf-auto"))
     return out
+
 
 
 NO_FF = "no feedforward"
