@@ -1,4 +1,5 @@
-# Every target creates the virtual environment .venv (and installs ffid into it) if needed.
+# Every target creates the virtual environment .venv (and installs ffid with its test and dask
+# extras into it) if needed.
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
@@ -12,7 +13,7 @@ venv: $(STAMP)
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e ".[test]"
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e ".[test,dask]"
 	touch $(STAMP)
 
 ## The main job: reproduce the paper's case studies (figures, tables) into $(OUT)/.
