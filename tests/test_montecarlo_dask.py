@@ -5,7 +5,9 @@ module; the tests that need it skip when ``distributed`` is not installed (the `
 extra, which ``make test`` installs).
 """
 
+import json
 import socket
+import subprocess
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -15,7 +17,10 @@ import pytest
 
 import ffid.montecarlo as mc
 from ffid import ValidationError
+from ffid.cases.case1 import default_case1_estimators, run_case1
 from ffid.montecarlo import monte_carlo
+
+from test_cli import FFID, _numbers
 
 
 def _task(i, rng):
@@ -62,6 +67,19 @@ def test_cluster_gives_the_numbers_of_one_and_two_jobs(cluster, client):
     _assert_identical(one, monte_carlo(_task, 6, seed=3, jobs=2))
     _assert_identical(one, monte_carlo(_task, 6, seed=3, scheduler=client))
     _assert_identical(one, monte_carlo(_task, 6, seed=3, scheduler=cluster.scheduler_address))
+
+
+def test_case1_study_on_cluster_equals_one_and_two_jobs(client):
+    est = default_case1_estimators(tuned=False)  # the --quick estimators, full-size Case I data
+    a = run_case1(runs=4, seed=2, estimators=est, jobs=1)
+    for b in (run_case1(runs=4, seed=2, estimators=est, jobs=2),
+              run_case1(runs=4, seed=2, estimators=est, scheduler=client)):
+        assert list(b.fit) == list(a.fit)
+        for name in a.fit:
+            assert np.array_equal(a.fit[name], b.fit[name])
+            assert np.array_equal(a.sq_error[name], b.sq_error[name])
+            for x, y in zip(a.examples[name], b.examples[name]):
+                assert np.array_equal(x.coef, y.coef)
 
 
 def test_users_client_is_left_open_and_own_client_closed(client, cluster, monkeypatch):
@@ -154,3 +172,30 @@ def test_runs_sharing_a_process_take_turns_with_one_blas_thread():
     assert e0 <= s1 or e1 <= s0
     assert n0 == n1 == [1] * (2 * len(before))
     assert blas_threads() == before
+
+
+def test_cli_reproduce_on_cluster_equals_one_job(cluster, tmp_path):
+    assert FFID is not None
+    proc = subprocess.run([FFID, "reproduce", "case1", "--runs", "3", "--seed", "2", "--quiet", "--quick",
+                           "--out", str(tmp_path), "--scheduler", cluster.scheduler_address],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    local = run_case1(runs=3, seed=2, estimators=default_case1_estimators(tuned=False))
+    assert _numbers(json.loads(proc.stdout)["summary"]) == _numbers(local.summary())
+
+
+@pytest.mark.parametrize(
+    "extra, pattern",
+    [
+        (["--jobs", "2", "--scheduler", "tcp://127.0.0.1:8786"],
+         "--jobs applies to local worker processes; with --scheduler the cluster's workers run the runs"),
+        (["--scheduler", "http://127.0.0.1:8786"], "unknown address scheme 'http'"),
+    ],
+)
+def test_cli_scheduler_errors(extra, pattern, tmp_path):
+    if "http" in extra[-1]:
+        pytest.importorskip("distributed")
+    proc = subprocess.run([FFID, "reproduce", "case1", "--runs", "2", "--quick", "--quiet", "--out", str(tmp_path), *extra],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and pattern in proc.stderr, proc.stderr

@@ -10,7 +10,7 @@ Commands::
     ffid apply MODEL.json REFERENCE [--column C] [--out FF.csv]
     ffid show MODEL.json [--plot FIG]
     ffid report DATA... --u COL --y COL --n-ac N --n-c N [kernel options] --out REPORT.html
-    ffid reproduce case1 [--runs R] [--seed S] [--out DIR] [--jobs J] [--quick]
+    ffid reproduce case1 [--runs R] [--seed S] [--out DIR] [--jobs J | --scheduler ADDRESS] [--quick]
     ffid reproduce case2 [--seed S] [--out DIR]
 
 Nothing heavy (numpy, scipy, matplotlib) is imported at the top of this
@@ -437,16 +437,32 @@ def _case1_report(study: Any, out: Path, written: Sequence[Path]) -> Path:
     return write_report(out / "report.html", page)
 
 
+def _check_scheduler(args: argparse.Namespace) -> None:
+    """--scheduler excludes --jobs and needs the dask extra (one-line errors before any run)."""
+    if args.jobs != 1:
+        raise _BadInput(f"--jobs applies to local worker processes; with --scheduler the cluster's workers "
+                        f"run the runs (got --jobs {args.jobs} --scheduler {args.scheduler})")
+    from ffid.montecarlo import _import_distributed
+
+    try:
+        _import_distributed()
+    except ImportError as exc:
+        raise _BadInput(f"--scheduler: {exc}") from None
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     # Imported here so that `ffid --version` stays fast.
     from ffid.cases.case1 import default_case1_estimators, run_case1, write_case1
 
     if args.case == "case1":
         progress = _Progress("case1", not args.quiet)
-        log.info("case1: %d runs, seed %d", args.runs, args.seed)
+        if args.scheduler is not None:
+            _check_scheduler(args)
+        log.info("case1: %d runs, seed %d%s", args.runs, args.seed,
+                 "" if args.scheduler is None else f", on the Dask cluster at {args.scheduler}")
         estimators = default_case1_estimators(tuned=not args.quick)
         study = run_case1(runs=args.runs, seed=args.seed, progress=progress, jobs=args.jobs,
-                          estimators=estimators)
+                          scheduler=args.scheduler, estimators=estimators)
         out = Path(args.out or "results/case1")
         written = write_case1(study, out)
         written.append(_case1_report(study, out, written))
@@ -567,11 +583,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     rep = sub.add_parser("reproduce", help="reproduce a case study of the paper (figures, tables, report.html)")
     rep.add_argument("case", choices=["case1", "case2"],
-                     help="which case study (case2 is one seeded experiment; --runs, --jobs, --quick apply to case1)")
+                     help="which case study (case2 is one seeded experiment; --runs, --jobs, --scheduler, "
+                          "--quick apply to case1)")
     rep.add_argument("--runs", type=_positive_int, default=200, help="Monte Carlo runs (default 200)")
     rep.add_argument("--seed", type=_nonneg_int, default=0, help="seed; run i uses default_rng([seed, i])")
     rep.add_argument("--out", default=None, help="output folder (default results/CASE)")
     rep.add_argument("--jobs", type=_positive_int, default=1, help="parallel worker processes (default 1)")
+    rep.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                     help="run the runs on the Dask cluster whose scheduler is at ADDRESS (like "
+                          "tcp://127.0.0.1:8786; needs pip install \"ffid[dask]\"); same numbers as --jobs 1")
     rep.add_argument("--quick", action="store_true",
                      help="only LS and the paper's fixed kernel (no tuned kernels): seconds instead of minutes")
     _common(rep)

@@ -29,7 +29,7 @@ import time
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -273,6 +273,7 @@ def run_case1(
     estimators: Mapping[str, Estimator] | None = None,
     n_examples: int = 10,
     jobs: int = 1,
+    scheduler: Any = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> Case1Study:
     """Monte Carlo study of Case I.
@@ -295,6 +296,9 @@ def run_case1(
     jobs : int
         Worker processes (:func:`ffid.montecarlo.monte_carlo`); the numbers do
         not depend on it.
+    scheduler : str or distributed.Client, optional
+        Run the runs on a Dask cluster (:func:`ffid.montecarlo.monte_carlo`);
+        the numbers are the same as without it.
     progress : callable(done, total), optional
         Called after each run.
     """
@@ -305,7 +309,7 @@ def run_case1(
     theta0 = h_long[half - setup.n_ac : half + setup.n_c + 1]
     task = functools.partial(_case1_run, setup=setup, estimators=estimators, h_long=h_long,
                              theta0=theta0, n_examples=n_examples)
-    rows = monte_carlo(task, runs, seed=seed, jobs=jobs, progress=progress)
+    rows = monte_carlo(task, runs, seed=seed, jobs=jobs, scheduler=scheduler, progress=progress)
     names = list(estimators)
     sq = {name: np.array([row[name][0] for row in rows]) for name in names}
     fit = {name: np.array([row[name][1] for row in rows]) for name in names}
