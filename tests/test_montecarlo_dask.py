@@ -185,17 +185,22 @@ def test_cli_reproduce_on_cluster_equals_one_job(cluster, tmp_path):
 
 
 @pytest.mark.parametrize(
-    "extra, pattern",
+    "extra, hide_distributed, pattern",
     [
-        (["--jobs", "2", "--scheduler", "tcp://127.0.0.1:8786"],
+        (["--jobs", "2"], False,
          "--jobs applies to local worker processes; with --scheduler the cluster's workers run the runs"),
-        (["--scheduler", "http://127.0.0.1:8786"], "unknown address scheme 'http'"),
+        ([], True, '--scheduler: running on a Dask cluster needs dask[distributed], which is not installed'),
     ],
 )
-def test_cli_scheduler_errors(extra, pattern, tmp_path):
-    if "http" in extra[-1]:
-        pytest.importorskip("distributed")
-    proc = subprocess.run([FFID, "reproduce", "case1", "--runs", "2", "--quick", "--quiet", "--out", str(tmp_path), *extra],
-                          capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 2
-    assert proc.stderr.count("\n") == 1 and pattern in proc.stderr, proc.stderr
+def test_cli_scheduler_errors(extra, hide_distributed, pattern, tmp_path, monkeypatch, capsys):
+    from ffid.cli import main
+
+    if hide_distributed:
+        monkeypatch.setitem(sys.modules, "distributed", None)  # `import distributed` now fails
+    status = main(["reproduce", "case1", "--runs", "2", "--quick", "--out", str(tmp_path),
+                   "--scheduler", "tcp://127.0.0.1:8786", *extra])
+    err = capsys.readouterr().err
+    assert status == 2
+    assert err.count("\n") == 1 and err.startswith("ffid: error: ") and pattern in err, err
+    if hide_distributed:
+        assert 'pip install "ffid[dask]"' in err
