@@ -17,6 +17,7 @@ Run:
 
     .venv/bin/python benchmarks/pole_routes.py --runs 20 --jobs 2
     .venv/bin/python benchmarks/pole_routes.py --runs 200 --jobs 2 --no-case2
+    .venv/bin/python benchmarks/pole_routes.py --runs 20 --criterion ml --no-case2   # no BIC penalty
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ from ffid.structure import RegressionData
 from ffid.tuning import BoundaryWarning
 
 
-def _case1_run(i, rng, *, setup, h_long, theta0):
+def _case1_run(i, rng, *, setup, h_long, theta0, criterion):
     y, r = simulate_case1(rng, setup, h_long)
     data = RegressionData.from_signals(y, r, setup.window)
     out = {}
@@ -46,7 +47,8 @@ def _case1_run(i, rng, *, setup, h_long, theta0):
         warnings.simplefilter("ignore", BoundaryWarning)
         for route in ("impulse", "frf"):
             t0 = time.perf_counter()
-            search = find_obf_kernel(data, frf=frf_estimate(y, r) if route == "frf" else None)
+            search = find_obf_kernel(data, frf=frf_estimate(y, r) if route == "frf" else None,
+                                     criterion=criterion)
             res = estimate(data, kernel=search.kernel, noise_variance=search.noise_variance)
             out[route] = (fit_percent(res.coef, theta0), time.perf_counter() - t0,
                           search.best.order + (search.best.n_inf,))
@@ -58,16 +60,16 @@ def _case1_run(i, rng, *, setup, h_long, theta0):
     return out
 
 
-def case1(runs: int, jobs: int, seed: int) -> None:
+def case1(runs: int, jobs: int, seed: int, criterion: str) -> None:
     setup = Case1Setup()
     h_long = _true_response(setup)
     half = setup.sim_half_length
     theta0 = h_long[half - setup.n_ac : half + setup.n_c + 1]
     t0 = time.perf_counter()
-    rows = monte_carlo(functools.partial(_case1_run, setup=setup, h_long=h_long, theta0=theta0),
-                       runs, seed=seed, jobs=jobs)
+    rows = monte_carlo(functools.partial(_case1_run, setup=setup, h_long=h_long, theta0=theta0,
+                                         criterion=criterion), runs, seed=seed, jobs=jobs)
     wall = time.perf_counter() - t0
-    print(f"Case I, {runs} runs (seed {seed}, {jobs} job(s), {wall:.0f} s wall)")
+    print(f"Case I, {runs} runs (seed {seed}, {jobs} job(s), order criterion {criterion!r}, {wall:.0f} s wall)")
     print(f"{'kernel':<24} {'median fit %':>12} {'mean fit %':>10} {'min fit %':>9} {'s / run':>8}  orders chosen")
     for name in rows[0]:
         fits = np.array([row[name][0] for row in rows])
@@ -127,9 +129,10 @@ def main() -> None:
     p.add_argument("--runs", type=int, default=20)
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--criterion", choices=("bic", "ml"), default="bic", help="order criterion (Case I)")
     p.add_argument("--no-case2", action="store_true")
     args = p.parse_args()
-    case1(args.runs, args.jobs, args.seed)
+    case1(args.runs, args.jobs, args.seed, args.criterion)
     if not args.no_case2:
         case2()
 
