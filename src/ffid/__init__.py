@@ -10,6 +10,8 @@ The public API:
 * :mod:`ffid.kernels` -- :class:`~ffid.kernels.OBF` (the paper's kernel),
   :class:`~ffid.kernels.TC`, :class:`~ffid.kernels.DC`, :class:`~ffid.kernels.SS`,
   :class:`~ffid.kernels.TwoSided`;
+* :mod:`ffid.polefit` -- OBF poles and order from data
+  (:func:`find_obf_kernel`, :func:`frf_estimate`; ``fit_fir(..., kernel="obf-auto")``);
 * :mod:`ffid.structure` -- :class:`LagWindow`, :class:`RegressionData`, :func:`regressor`;
 * :mod:`ffid.basis` -- real orthonormal basis functions;
 * :mod:`ffid.systems` -- discretisation, frequency and two-sided impulse responses;
@@ -28,6 +30,7 @@ from ffid.inversion import stable_inverse, zpetc
 from ffid.kernels import DC, OBF, SS, TC, Kernel, Ridge, Sum, TwoSided
 from ffid.loop import ClosedLoopNoiseWarning, closed_loop, simulate
 from ffid.modelfile import SavedModel, load_model, save_model
+from ffid.polefit import PoleSearch, find_obf_kernel, frf_estimate
 from ffid.structure import LagWindow, RegressionData, regressor
 
 __all__ = [
@@ -38,6 +41,9 @@ __all__ = [
     "estimate",
     "log_marginal_likelihood",
     "gcv",
+    "find_obf_kernel",
+    "frf_estimate",
+    "PoleSearch",
     "FIRResult",
     "SavedModel",
     "load_model",
