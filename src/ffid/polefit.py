@@ -36,6 +36,8 @@ unit circle) is pulled in to `max_radius` along its angle, and one smaller than
 
 from __future__ import annotations
 
+import logging
+import time
 import warnings
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal, Sequence
@@ -62,6 +64,8 @@ __all__ = [
     "PoleSearch",
     "find_obf_kernel",
 ]
+
+log = logging.getLogger(__name__)
 
 #: Smallest basis-parameter radius an extracted pole is given (see module docstring).
 MIN_RADIUS = 1e-3
@@ -702,6 +706,7 @@ def find_obf_kernel(
                 evaluated[point] = None
             else:
                 kernel = OBF(poles, n_inf=n_inf, poles_bounds=None if poles else "fixed")
+                t0 = time.perf_counter()
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore", BoundaryWarning)
                     res = tune_kernel(data, kernel, method="ml", noise_variance=noise_variance,
@@ -709,6 +714,8 @@ def find_obf_kernel(
                 n_hyper = _n_free(kernel) + (noise_variance == "tune")
                 evaluated[point] = PoleCandidate(tuple(order), n_inf, poles, res.kernel,  # type: ignore[arg-type]
                                                  res.noise_variance, res.value, n_hyper, data.n_samples, res)
+                log.debug("pole search (%s): order %s, n_inf %d: log ML %.6g, BIC %.6g (%.2f s)", route,
+                          tuple(order), n_inf, res.value, evaluated[point].bic, time.perf_counter() - t0)
         cand = evaluated[point]
         return -np.inf if cand is None else cand.score(criterion)
 
