@@ -289,3 +289,15 @@ def test_kernel_fir_passes_pole_route_through():
         m = ffid.KernelFIR(n_ac=10, n_c=10, kernel="obf-auto", pole_route="frf").fit(u, y)
     assert m.get_params()["pole_route"] == "frf"
     assert m.result_.pole_search.route == "frf" and isinstance(m.kernel_, OBF)
+
+
+def test_search_on_a_one_sided_window_finds_the_anticausal_pole():
+    rng = np.random.default_rng(0)
+    u = rng.standard_normal(400)
+    h = 0.6 ** np.arange(30)                       # y(t) = sum_k 0.6^k u(t + k): pole at 1/0.6, anti-causal
+    y = np.convolve(u[::-1], h)[:400][::-1] + 0.05 * rng.standard_normal(400)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BoundaryWarning)
+        res = ffid.fit_fir(u, y, n_ac=30, n_c=0, kernel="obf-auto")
+    assert res.pole_search.best.order == (0, 1) and res.pole_search.best.n_inf == 0
+    assert res.kernel.poles[0] == pytest.approx(1 / 0.6, rel=1e-2)

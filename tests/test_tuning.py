@@ -250,3 +250,16 @@ def test_tc_tuning_on_badly_conditioned_smooth_input():
     assert res.value > res.start_value + 1.0
     assert res.kernel != start
     assert res.value == pytest.approx(ffid.log_marginal_likelihood(data, res.kernel, res.noise_variance), rel=1e-9)
+
+
+@pytest.mark.parametrize("n_ac, n_c", [(12, 0), (0, 12)])
+def test_two_sided_tc_tunes_on_a_one_sided_window(n_ac, n_c):
+    # an empty side has no weights (regression: block_weights of an empty index set)
+    rng = np.random.default_rng(7)
+    u = rng.standard_normal(200)
+    y = u + 0.1 * rng.standard_normal(200)
+    data = RegressionData.from_signals(u, y, LagWindow(n_ac, n_c))
+    with warnings.catch_warnings():  # y = u: the decays run to their bounds
+        warnings.simplefilter("ignore", BoundaryWarning)
+        res = tune_kernel(data, TwoSided(causal=TC(), anticausal=TC()))
+    assert np.isfinite(res.value) and res.value >= res.start_value

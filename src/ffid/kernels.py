@@ -472,6 +472,8 @@ class TC(_ScaleDecay):
         See :meth:`block_factor` for ``w``; ``F`` does not depend on the
         hyperparameters.
         """
+        if m.size == 0:  # an empty side of a two-sided window (n_c = 0)
+            return np.zeros((0, 0)), np.zeros(0), {"scale": np.zeros(0), "decay": np.zeros(0)}
         order = np.argsort(m, kind="stable")
         ms = m[order]
         pw = self.decay**ms

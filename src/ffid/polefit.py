@@ -657,7 +657,7 @@ def find_obf_kernel(
         sv = {k: (hankel_singular_values(v, hankel_length=hankel_length) if v.size >= 3 else np.zeros(0))
               for k, v in sides.items()}
         hsv = {k: (v[: 2 * max_order + 2] / v[0]).tolist() if v.size and v[0] > 0 else [] for k, v in sv.items()}
-        limits = [min(max_order, (s.size - 1) // 2) for s in sides.values()]
+        limits = [max(0, min(max_order, (s.size - 1) // 2)) for s in sides.values()]
         lower, upper = [0, 0, 0], limits + [max_n_inf]
         default_start = [_gap_order(sv["causal"], limits[0]), _gap_order(sv["anticausal"], limits[1]), 0]
         pilot_info = {"kernel": pilot_fit.kernel.to_dict() if pilot_fit.kernel else None,
