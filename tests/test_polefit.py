@@ -301,3 +301,16 @@ def test_search_on_a_one_sided_window_finds_the_anticausal_pole():
         res = ffid.fit_fir(u, y, n_ac=30, n_c=0, kernel="obf-auto")
     assert res.pole_search.best.order == (0, 1) and res.pole_search.best.n_inf == 0
     assert res.kernel.poles[0] == pytest.approx(1 / 0.6, rel=1e-2)
+
+
+def test_search_on_a_short_fir_stays_within_the_numerical_rank():
+    # y(t) = u(t) + 0.5 u(t-1): the pilot's sides have Hankel rank ~1; every order tried is realisable
+    rng = np.random.default_rng(0)
+    u = rng.standard_normal(300)
+    y = u + 0.5 * np.r_[0.0, u[:-1]] + 0.01 * rng.standard_normal(300)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BoundaryWarning)
+        res = ffid.fit_fir(u, y, n_ac=10, n_c=10, kernel="obf-auto")
+    np.testing.assert_allclose(res.coef[res.lags == 0], 1.0, atol=0.01)
+    np.testing.assert_allclose(res.coef[res.lags == 1], 0.5, atol=0.01)
+    assert np.abs(res.coef[(res.lags < 0) | (res.lags > 1)]).max() < 0.01
