@@ -250,3 +250,52 @@ def test_tc_tuning_on_badly_conditioned_smooth_input():
     assert res.value > res.start_value + 1.0
     assert res.kernel != start
     assert res.value == pytest.approx(ffid.log_marginal_likelihood(data, res.kernel, res.noise_variance), rel=1e-9)
+
+
+@pytest.mark.parametrize("tune_noise", [False, True])
+def test_obf_scale_objective_equals_general_one(rational, tune_noise):
+    """OBF with fixed poles: the O(r) SVD objective gives the general QR path's value and gradient."""
+    from ffid.tuning import _general_objective, _objective, _obf_scale_objective, _Parametrisation
+
+    data, _ = rational
+    par = _Parametrisation(START_KERNELS["obf-scale"], 0.02, tune_noise)
+    fast = _objective(par, data, "ml")
+    assert fast.__qualname__.startswith(_obf_scale_objective.__name__)
+    general = _general_objective(par, data, "ml")
+    for shift in (-3.0, 0.0, 0.5, 4.0):
+        x = par.x0 + shift
+        value, grad = fast(x)
+        ref_value, ref_grad = general(x)
+        assert value == pytest.approx(ref_value, rel=1e-10)
+        np.testing.assert_allclose(grad, ref_grad, rtol=1e-8, atol=1e-8 * max(1.0, abs(ref_value)))
+
+
+def test_obf_scale_objective_equals_direct_gaussian_density():
+    """... and the N x N Gaussian log-density (scipy.stats.multivariate_normal), with its gradient."""
+    import scipy.stats
+
+    from ffid.tuning import _objective, _Parametrisation
+
+    rng = np.random.default_rng(11)
+    w = LagWindow(6, 9)
+    u = rng.standard_normal(90)
+    kernel = OBF([0.6 + 0.3j, 0.6 - 0.3j, 1.6], n_inf=2, scale=0.4)
+    y = regressor(u, w) @ (0.8 ** np.abs(w.lags)) + 0.3 * rng.standard_normal(90)
+    data = RegressionData.from_signals(u, y, w)
+    phi = regressor(u, w)
+    par = _Parametrisation(kernel, 0.05, True)
+    fun = _objective(par, data, "ml")
+
+    def direct(x):
+        k, s = par.kernel_at(x)
+        sigma = phi @ k.matrix(w) @ phi.T + s * np.eye(len(y))
+        return scipy.stats.multivariate_normal(np.zeros(len(y)), sigma).logpdf(y)
+
+    x = par.x0 + np.array([0.7, -0.4])
+    value, grad = fun(x)
+    assert -value == pytest.approx(direct(x), rel=1e-10)
+    for i in range(x.size):
+        step = np.zeros(x.size)
+        step[i] = 1e-5
+        fd = (direct(x + step) - direct(x - step)) / 2e-5
+        assert -grad[i] == pytest.approx(fd, rel=1e-6, abs=1e-6)

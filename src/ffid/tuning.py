@@ -381,8 +381,47 @@ def _structured_objective(par: _Parametrisation, data: RegressionData,
     return ml
 
 
+def _obf_scale_objective(par: _Parametrisation, data: RegressionData) -> Callable[[NDArray[np.float64]], Any]:
+    """Marginal likelihood of an OBF kernel with fixed poles: only its scale (and noise) vary.
+
+    With ``A = R_phi Psi = V diag(sigma) W^T`` (thin SVD, formed once, ``O(n_theta^2 r)``),
+    ``c = V^T Q^T y`` and ``rho_perp^2 = ||Q^T y - V c||^2``, the kernel ``lambda Psi Psi^T``
+    and noise variance ``s`` give (determinant lemma and Woodbury, as in :mod:`ffid.evidence`)
+
+    ``log det Sigma = (N - r) log s + sum_i log(s + lambda sigma_i^2)``,
+    ``y^T Sigma^{-1} y = (rss_LS + rho_perp^2) / s + sum_i c_i^2 / (s + lambda sigma_i^2)``,
+
+    so one evaluation, with its gradient, costs ``O(r)``.
+    """
+    psi = par.kernel.basis(data.window)  # type: ignore[attr-defined]
+    v, sig, _ = np.linalg.svd(data.R_phi @ psi, full_matrices=False)
+    c = v.T @ data.r_proj
+    outside = data.r_proj - v @ c
+    rest = data.rss_ls + float(outside @ outside)  # the part of y^T y no kernel direction explains
+    sig2, c2 = sig**2, c**2
+    n_rows, rank = data.n_samples, psi.shape[1]
+
+    def ml(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
+        kernel, s = par.kernel_at(x)
+        lam = kernel.scale  # type: ignore[attr-defined]
+        den = s + lam * sig2
+        value = -0.5 * (rest / s + np.sum(c2 / den) + (n_rows - rank) * np.log(s) + np.sum(np.log(den))
+                        + n_rows * np.log(2 * np.pi))
+        grad = np.zeros(x.size)
+        for i, co in enumerate(par.coords):
+            if co.kind == "noise":  # s * d log p / d s
+                grad[i] = -0.5 * (-rest / s - s * np.sum(c2 / den**2) + (n_rows - rank) + s * np.sum(1.0 / den))
+            else:  # log scale: lambda * d log p / d lambda
+                grad[i] = -0.5 * lam * (np.sum(sig2 / den) - np.sum(c2 * sig2 / den**2))
+        return -float(value), -grad
+
+    return ml
+
+
 def _objective(par: _Parametrisation, data: RegressionData, method: str) -> Callable[[NDArray[np.float64]], Any]:
     window = data.window
+    if method == "ml" and isinstance(par.kernel, OBF) and all(c.kind in ("log", "noise") for c in par.coords):
+        return _obf_scale_objective(par, data)
     structured = par.kernel.structured_factor(window) if method == "ml" else None
     if structured is not None and _well_conditioned(data):
         return _structured_objective(par, data, structured[0], _general_objective(par, data, method))
