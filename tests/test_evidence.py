@@ -108,3 +108,79 @@ def test_bad_arguments():
         ffid.log_marginal_likelihood(data, TC(), 0.0)
     with pytest.raises(ffid.ValidationError, match="noise_variance must be a positive finite number"):
         ffid.gcv(data, TC(), -1.0)
+
+
+# ------------------------------------------------ triangular route for D = F diag(w) F^T
+
+
+def _smooth_data(seed=7, n=400, n_ac=12, n_c=15):
+    """A cumulative sum of low-passed noise: cond(Phi) far beyond 1e6."""
+    import scipy.signal
+
+    rng = np.random.default_rng(seed)
+    b, a = scipy.signal.butter(4, 0.03)
+    u = np.cumsum(scipy.signal.lfilter(b, a, rng.standard_normal(n)))
+    w = LagWindow(n_ac, n_c)
+    y = regressor(u, w) @ (0.1 * np.exp(-np.abs(w.lags) / 4.0)) + 0.01 * rng.standard_normal(n)
+    return RegressionData.from_signals(u, y, w), u, y, w
+
+
+@pytest.mark.parametrize("which", ["white", "smooth"])
+@pytest.mark.parametrize("kernel", [TwoSided(causal=TC(2.0, 0.8), anticausal=TC(0.3, 0.6)), TC(1.0, 0.9)],
+                         ids=["two-sided", "tc"])
+def test_triangular_solve_equals_factored_qr(which, kernel):
+    """Same QR as factored_solve with the full factor F diag(sqrt w): coef, cov, log ML."""
+    from ffid.evidence import TriangularData
+
+    data, u, y, w = _data(6) if which == "white" else _smooth_data()
+    f, wts, _ = kernel.structured_factor(w)
+    tri = TriangularData(data, f)
+    for s in (0.09, 1e-5):
+        ref = factored_solve(data, f * np.sqrt(wts), s)
+        sol = tri.solve(wts, s)
+        assert sol.log_ml == pytest.approx(ref.log_ml, rel=1e-11)
+        np.testing.assert_allclose(sol.coef, ref.coef, rtol=1e-9, atol=1e-10 * np.abs(ref.coef).max())
+        np.testing.assert_allclose(sol.covariance(), ref.covariance(), rtol=1e-8,
+                                   atol=1e-10 * np.abs(ref.covariance()).max())
+
+
+def test_triangular_solve_against_direct_gaussian_with_zero_weights_and_general_f():
+    """log N(y; 0, Phi F W F^T Phi^T + s I) and its gradient by w and s, with N x N matrices,
+    for an F that is upper triangular only after a row permutation (not all ones), and some w = 0."""
+    from ffid.evidence import TriangularData
+
+    data, u, y, w = _data(7, n=70)
+    rng = np.random.default_rng(3)
+    n = w.n_theta
+    perm = rng.permutation(n)
+    f = np.empty((n, n))
+    f[perm] = np.triu(rng.uniform(0.5, 1.5, (n, n)))
+    wts = rng.uniform(0.0, 0.5, n)
+    wts[[2, 5]] = 0.0
+    s = 0.2
+    tri = TriangularData(data, f)
+    sol = tri.solve(wts, s)
+    phi = regressor(u, w)
+    sigma = phi @ f @ np.diag(wts) @ f.T @ phi.T + s * np.eye(len(y))
+    ref = scipy.stats.multivariate_normal(np.zeros(len(y)), sigma).logpdf(y)
+    assert sol.log_ml == pytest.approx(ref, rel=1e-10)
+    inv = np.linalg.inv(sigma)
+    a = inv @ y
+    dw = {"a": rng.standard_normal(n) * wts, "b": wts.copy()}  # zero where w = 0, as kernels' dw
+    grads, g_s = sol.weight_gradient(dw, wts, noise=True)
+    pf = phi @ f
+    for name, d in dw.items():
+        ds = pf @ np.diag(d) @ pf.T
+        assert grads[name] == pytest.approx(0.5 * (a @ ds @ a - np.trace(inv @ ds)), rel=1e-8, abs=1e-10)
+    assert g_s == pytest.approx(0.5 * (a @ a - np.trace(inv)), rel=1e-8)
+
+
+def test_triangular_data_rejects_a_non_triangular_f():
+    from ffid.evidence import TriangularData
+
+    data, *_ = _data(8, n=50)
+    n = data.window.n_theta
+    with pytest.raises(ValueError, match="F must be 13 x 13 for this window; got"):
+        TriangularData(data, np.eye(n + 1))
+    with pytest.raises(ValueError, match="F has no row order in which it is upper triangular"):
+        TriangularData(data, np.ones((n, n)))

@@ -547,14 +547,25 @@ def test_ridge() -> None:
 
 
 def test_factor_of_singular_kernel_is_low_rank() -> None:
-    # TC with a tiny decay is numerically singular on a long window; its factor
-    # drops the directions without prior variance and still reproduces D.
+    # TC with a tiny decay is singular on a long window (decay^m underflows to 0); its
+    # factor drops the directions without prior variance and still reproduces D.
     k = TC(1.0, 0.01)
-    window = LagWindow(10, 10)
+    window = LagWindow(10, 200)
     d = k.matrix(window)
     f = k.factor(window)
     assert f.shape[1] < window.n_theta
     assert np.linalg.norm(f @ f.T - d) <= 1e-10 * np.linalg.norm(d)
+
+
+def test_tc_factor_keeps_small_prior_variances() -> None:
+    # Weights far below the largest (here down to 1e-20 of it) are kept: on a large
+    # regressor they are not negligible against the noise (Case II data).
+    k = TC(1.0, 0.01)
+    window = LagWindow(10, 10)
+    f = k.factor(window)
+    assert f.shape[1] == window.n_theta
+    d = k.matrix(window)
+    np.testing.assert_allclose(f @ f.T, d, rtol=1e-12, atol=0)
 
 
 # ------------------------------------------------------------------ errors

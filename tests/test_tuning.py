@@ -230,8 +230,8 @@ def test_structured_tc_objective_equals_general_one(rational, kernel, tune_noise
 
 
 def test_tc_tuning_on_badly_conditioned_smooth_input():
-    """A smooth input (cond(Phi) >> 1e6) must not break the TC path: it falls back to QR."""
-    from ffid.tuning import _well_conditioned
+    """A smooth input (cond(Phi) >> 1e6) must not break the TC path (it stays exact: a QR)."""
+    from ffid.tuning import _general_objective, _objective, _Parametrisation
 
     rng = np.random.default_rng(8)
     t = np.arange(600)
@@ -242,8 +242,15 @@ def test_tc_tuning_on_badly_conditioned_smooth_input():
     theta0 = 0.5 * 0.8 ** np.abs(w.lags)
     y = regressor(u, w) @ theta0 + 0.01 * rng.standard_normal(600)
     data = RegressionData.from_signals(u, y, w)
-    assert not _well_conditioned(data)
+    assert np.linalg.cond(data.R_phi) > 1e6
     start = TwoSided(causal=TC(1.0, 0.9), anticausal=TC(1.0, 0.9))
+    for tune_noise in (False, True):
+        par = _Parametrisation(start, 1e-4, tune_noise)
+        fast, general = _objective(par, data, "ml"), _general_objective(par, data, "ml")
+        for shift in (0.0, 0.3, -2.0):
+            (v1, g1), (v2, g2) = fast(par.x0 + shift), general(par.x0 + shift)
+            assert v1 == pytest.approx(v2, rel=1e-10)
+            np.testing.assert_allclose(g1, g2, rtol=1e-6, atol=1e-6 * abs(v2))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", BoundaryWarning)
         res = tune_kernel(data, start)

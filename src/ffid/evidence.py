@@ -24,6 +24,13 @@ variance it is ``1/2 (||e||^2 / s^2 - (N - r) / s - tr(P^{-1}))``
 (Rasmussen & Williams 2006, eq. 5.9, in compressed form).
 
 GCV is ``N ||e||^2 / (N - df)^2`` with ``df = tr(hat matrix) = r - s tr(P^{-1})``.
+
+Kernels of the form ``D = F diag(w) F^T`` with ``F`` fixed (TC kernels,
+:meth:`ffid.kernels.Kernel.structured_factor`) have a faster exact route,
+:class:`TriangularData`: with the coefficients reordered so that ``F`` and
+``R_phi`` are both upper triangular, the stacked matrix above is a triangle on
+a diagonal and its QR (LAPACK ``tpqrt``) costs ``2/3 n^3`` instead of
+``10/3 n^3`` flops, with the same backward stability.
 """
 
 from __future__ import annotations
@@ -32,13 +39,23 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+import scipy.linalg.lapack
 from numpy.typing import NDArray
 
 from ffid._validation import as_positive_float
 from ffid.kernels import Kernel
 from ffid.structure import RegressionData
 
-__all__ = ["log_marginal_likelihood", "gcv", "FactoredSolve", "factored_solve", "kernel_gradient", "factor_gradient", "noise_gradient"]
+__all__ = [
+    "log_marginal_likelihood",
+    "gcv",
+    "FactoredSolve",
+    "factored_solve",
+    "TriangularData",
+    "kernel_gradient",
+    "factor_gradient",
+    "noise_gradient",
+]
 
 
 @dataclass(frozen=True)
@@ -218,3 +235,166 @@ def gcv_value(sol: FactoredSolve) -> float:
     n_rows = sol.data.n_samples
     denom = (n_rows - sol.dof()) ** 2
     return float(n_rows * sol.rss / denom) if denom > 0 else float(np.inf)
+
+
+# ----------------------------------------------- triangular route for D = F diag(w) F^T
+
+
+def _ones_blocks(f: NDArray[np.float64]) -> list[tuple[int, int]] | None:
+    """The blocks ``[a, b)`` if `f` is block-diagonal with upper-triangular all-ones blocks."""
+    n = f.shape[0]
+    blocks, start = [], 0
+    for k in range(1, n + 1):
+        if k == n or f[k - 1, k] == 0.0:
+            blocks.append((start, k))
+            start = k
+    pattern = np.zeros_like(f)
+    for a, b in blocks:
+        pattern[a:b, a:b] = np.triu(np.ones((b - a, b - a)))
+    return blocks if np.array_equal(f, pattern) else None
+
+
+class TriangularData:
+    """Regression data arranged for kernels ``D = F diag(w) F^T`` with ``F`` fixed.
+
+    Formed once per (data, ``F``); then :meth:`solve` gives the factored solve
+    for any weights ``w >= 0`` and noise variance ``s`` with one QR of a
+    triangle on a diagonal.
+
+    Notes
+    -----
+    The rows of ``F`` are permuted (``perm``, the coefficient order) so that
+    ``F' = F[perm]`` is upper triangular (for TC kernels: the anti-causal block
+    in increasing kernel index ``m = 1 - k``, i.e. reversed). The first ``q``
+    rows of ``[R_phi[:, perm], Q^T y]``, where ``q`` is one past the last moved
+    coefficient, are brought back to triangular form by one Householder QR (rows
+    below ``q`` are already triangular, since ``R_phi`` is), giving ``R'`` and
+    ``r'`` with ``R'^T R' = (Phi P)^T (Phi P)`` and the same residual. Then
+    ``B = R' F'`` is upper triangular (for all-ones blocks, column cumulative
+    sums), and for ``A = B diag(sqrt w)`` the QR
+
+    ``[[sqrt(s) I, 0], [A, r']] = Q [[Rb, qb], [0, rho]]``
+
+    (LAPACK ``dtpqrt``, the lower block being upper trapezoidal) is the QR of
+    :func:`factored_solve` with the factor ``L = P^T F' diag(sqrt w)`` (rank
+    ``n_theta``; columns with ``w_k = 0`` contribute ``sqrt(s)`` to ``diag Rb``
+    and nothing else, so the likelihood is the same as with them dropped).
+    """
+
+    def __init__(self, data: RegressionData, f: NDArray[np.float64]) -> None:
+        n = data.window.n_theta
+        if f.shape != (n, n):
+            raise ValueError(f"F must be {n} x {n} for this window; got {f.shape}")
+        first = np.argmax(f != 0.0, axis=1)
+        perm = np.argsort(first, kind="stable")
+        fp = f[perm]
+        if np.any(np.tril(fp, -1)):
+            raise ValueError("F has no row order in which it is upper triangular")
+        moved = np.nonzero(perm != np.arange(n))[0]
+        q = int(moved.max()) + 1 if moved.size else 0
+        rp = np.empty((n, n + 1))
+        rp[:, :n] = data.R_phi[:, perm]
+        rp[:, n] = data.r_proj
+        if q:
+            rp[:q] = scipy.linalg.qr(rp[:q], mode="r", overwrite_a=True, check_finite=False)[0]
+        rp = np.triu(rp)
+        self.data = data
+        self.perm = perm
+        self.f = fp
+        self.r_proj = rp[:, n].copy()
+        blocks = _ones_blocks(fp)
+        if blocks is not None:
+            b = rp[:, :n]
+            for lo, hi in blocks:
+                np.cumsum(b[:, lo:hi], axis=1, out=b[:, lo:hi])
+            self.b = np.ascontiguousarray(b)
+        else:
+            self.b = np.triu(rp[:, :n] @ fp)
+        self._blocks = blocks
+
+    @property
+    def n(self) -> int:
+        return self.b.shape[0]
+
+    def solve(self, w: NDArray[np.float64], s: float) -> "TriangularSolve":
+        """The QR for weights `w` (in the original coefficient order of ``F``'s columns) and `s`."""
+        n = self.n
+        u = np.sqrt(w)
+        lower = np.empty((n, n + 1))
+        np.multiply(self.b, u, out=lower[:, :n])
+        lower[:, n] = self.r_proj
+        top = np.zeros((n + 1, n + 1))
+        top[np.arange(n), np.arange(n)] = np.sqrt(s)
+        r_aug, _, _, info = scipy.linalg.lapack.dtpqrt(n, min(64, n + 1), top, lower,
+                                                       overwrite_a=1, overwrite_b=1)
+        if info != 0:  # pragma: no cover - LAPACK argument error
+            raise RuntimeError(f"dtpqrt failed with info={info}")
+        rb = r_aug[:n, :n]  # upper triangle; below it the zeros of `top` (LAPACK reads only the triangle)
+        qb = r_aug[:n, n].copy()
+        rho2 = float(r_aug[n, n] ** 2)
+        beta = scipy.linalg.solve_triangular(rb, qb, check_finite=False)
+        factor = np.empty((n, n))
+        factor[self.perm] = self.f * u
+        return TriangularSolve(self.data, factor, float(s), rb, beta, rho2, self, u)
+
+    def times_f(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``F' x`` (``x`` a vector or a matrix, rows in ``F'``'s column order)."""
+        if self._blocks is None:
+            return self.f @ x
+        out = np.array(x, dtype=float, copy=True)
+        for lo, hi in self._blocks:
+            out[lo:hi] = np.cumsum(out[lo:hi][::-1], axis=0)[::-1]
+        return out
+
+
+@dataclass(frozen=True)
+class TriangularSolve(FactoredSolve):
+    """One (weights, noise variance) of :class:`TriangularData`: a :class:`FactoredSolve`
+    with the factor ``L = P^T F' diag(sqrt w)`` (rank ``n_theta``), plus fast routes."""
+
+    tri: TriangularData
+    u: NDArray[np.float64]
+
+    def covariance(self) -> NDArray[np.float64]:
+        """Posterior covariance ``s L P^{-1} L^T`` in the lag order (Remark 2)."""
+        p_inv, info = scipy.linalg.lapack.dpotri(self.rb, lower=0)
+        if info != 0:  # pragma: no cover - rb has a positive diagonal bound sqrt(s)
+            raise RuntimeError(f"dpotri failed with info={info}")
+        p_inv = np.triu(p_inv) + np.triu(p_inv, 1).T
+        x = self.tri.times_f(self.noise_variance * (self.u[:, None] * p_inv * self.u[None, :]))
+        x = self.tri.times_f(x.T)
+        inv = np.empty_like(self.tri.perm)
+        inv[self.tri.perm] = np.arange(self.tri.n)
+        return x[np.ix_(inv, inv)]
+
+    def weight_gradient(self, dw: dict[str, NDArray[np.float64]], w: NDArray[np.float64],
+                        *, noise: bool = False) -> tuple[dict[str, float], float | None]:
+        """``d log p / d h`` for ``dw = dw/dh`` (weights in ``F``'s column order), and by ``s``.
+
+        ``d log p / d w_k = 1/2 (f_k^2 - X_kk)`` with ``f = F^T Phi^T Sigma^{-1} y``
+        ``= B^T e' / s`` (``e' = r' - A beta``) and ``X = F^T Phi^T Sigma^{-1} Phi F``,
+        for which ``U X U = I - s P^{-1}`` (push-through identity), so that only
+        ``diag(P^{-1})`` (row norms of ``Rb^{-1}``) is needed:
+        ``dw_k X_kk = (dw_k / w_k)(1 - s P^{-1}_kk)`` (0 where ``w_k = 0``).
+        By ``s``: ``1/2 (||e||^2 / s^2 - (N - n) / s - tr(P^{-1}))``.
+        """
+        s = self.noise_variance
+        e = self.tri.r_proj - self.tri.b @ (self.u * self.beta)
+        f = self.tri.b.T @ e / s
+        rb_inv, info = scipy.linalg.lapack.dtrtri(self.rb, lower=0)
+        if info != 0:  # pragma: no cover - rb has a positive diagonal bound sqrt(s)
+            raise RuntimeError(f"dtrtri failed with info={info}")
+        d = np.einsum("ij,ij->i", rb_inv, rb_inv)
+        one_minus = 1.0 - s * d
+        f2 = f * f
+        pos = w > 0
+        out = {}
+        for name, dwh in dw.items():
+            ell = np.zeros_like(w)
+            np.divide(dwh, w, out=ell, where=pos)
+            out[name] = float(0.5 * (dwh @ f2 - ell @ one_minus))
+        g_s = None
+        if noise:
+            rss = self.tri.data.rss_ls + float(e @ e)
+            g_s = float(0.5 * (rss / s**2 - (self.tri.data.n_samples - self.tri.n) / s - np.sum(d)))
+        return out, g_s

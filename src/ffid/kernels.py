@@ -175,6 +175,13 @@ class Kernel(ABC):
         """
         return None
 
+    def structured_weights(
+        self, window: LagWindow
+    ) -> tuple[NDArray[np.float64], dict[str, NDArray[np.float64]]] | None:
+        """``(w, dw)`` of :meth:`structured_factor` without forming ``F`` (``O(n_theta)``)."""
+        out = self.structured_factor(window)
+        return None if out is None else (out[1], out[2])
+
     def matrix_gradient(self, window: LagWindow) -> dict[str, NDArray[np.float64]]:
         """Derivatives ``dD/dh`` of the matrix by scalar hyperparameter ``h`` (natural units).
 
@@ -405,9 +412,15 @@ class _OneSided(Kernel):
         out = TwoSided(self, self).structured_factor(window)
         if out is None:
             return None
-        f, w, dw = out
+        return (out[0], *self.structured_weights(window))
+
+    def structured_weights(self, window: LagWindow):  # type: ignore[no-untyped-def]
+        out = TwoSided(self, self).structured_weights(window)
+        if out is None:
+            return None
+        w, dw = out
         names = [h.name for h in self.hyperparameters]
-        return f, w, {n: dw[f"anticausal__{n}"] + dw[f"causal__{n}"] for n in names}
+        return w, {n: dw[f"anticausal__{n}"] + dw[f"causal__{n}"] for n in names}
 
     def matrix_gradient(self, window: LagWindow) -> dict[str, NDArray[np.float64]]:
         both = TwoSided(self, self).matrix_gradient(window)
@@ -473,14 +486,18 @@ class TC(_ScaleDecay):
         hyperparameters.
         """
         order = np.argsort(m, kind="stable")
-        ms = m[order]
+        f = np.zeros((m.size, m.size))
+        f[order] = np.triu(np.ones((m.size, m.size)))
+        return (f, *self.sorted_weights(m))
+
+    def sorted_weights(self, m: NDArray[np.float64]) -> tuple[NDArray[np.float64], dict[str, NDArray[np.float64]]]:
+        """``(w, dw)`` of :meth:`block_weights` (indices sorted increasingly), without ``F``."""
+        ms = np.sort(m, kind="stable")
         pw = self.decay**ms
         dpw = ms * self.decay ** (ms - 1.0)
         w = self.scale * np.append(pw[:-1] - pw[1:], pw[-1])
         ddecay = self.scale * np.append(dpw[:-1] - dpw[1:], dpw[-1])
-        f = np.zeros((m.size, m.size))
-        f[order] = np.triu(np.ones((m.size, m.size)))
-        return f, np.clip(w, 0.0, None), {"scale": w / self.scale, "decay": ddecay}
+        return np.clip(w, 0.0, None), {"scale": w / self.scale, "decay": ddecay}
 
     def block_factor(self, m: NDArray[np.float64]) -> NDArray[np.float64]:
         """Closed-form factor, no eigendecomposition.
@@ -488,6 +505,12 @@ class TC(_ScaleDecay):
         With the indices sorted increasingly, ``decay^max(m_i, m_j) =
         sum_{k >= max(i, j)} w_k`` where ``w_k = decay^m_k - decay^m_{k+1}``
         (and ``w_last = decay^m_last``), so ``L[i, k] = [k >= i] sqrt(scale w_k)``.
+
+        Only columns with ``w_k = 0`` (underflow) are dropped. Columns that are
+        merely small relative to the largest are kept: their prior variance is
+        exact, and it is not negligible against the noise when the regressor
+        is large (Case II data: dropping ``w_k < 1e-12 max(w)`` moved the log
+        marginal likelihood by 3e-5 relative).
         """
         if m.size == 0:
             return np.zeros((0, 0))
@@ -495,7 +518,7 @@ class TC(_ScaleDecay):
         pw = self.decay ** m[order]
         w = np.append(pw[:-1] - pw[1:], pw[-1])
         w = np.clip(w, 0.0, None)
-        keep = w > FACTOR_RTOL * w.max()  # columns without prior variance, as in _eig_factor
+        keep = w > 0.0
         upper = np.triu(np.ones((m.size, m.size)))[:, keep]
         factor_sorted = upper * np.sqrt(self.scale * w[keep])
         out = np.empty_like(factor_sorted)
@@ -640,23 +663,32 @@ class TwoSided(Kernel):
         return self.anticausal.block(m_ac), self.causal.block(m_c)  # type: ignore[attr-defined]
 
     def structured_factor(self, window: LagWindow):  # type: ignore[no-untyped-def]
-        if not (hasattr(self.anticausal, "block_weights") and hasattr(self.causal, "block_weights")):
+        weights = self.structured_weights(window)
+        if weights is None:
+            return None
+        m_ac, m_c = self._indices(window)
+        n = m_ac.size
+        f = np.zeros((window.n_theta, window.n_theta))
+        f[:n, :n] = self.anticausal.block_weights(m_ac)[0]  # type: ignore[attr-defined]
+        f[n:, n:] = self.causal.block_weights(m_c)[0]  # type: ignore[attr-defined]
+        return (f, *weights)
+
+    def structured_weights(self, window: LagWindow):  # type: ignore[no-untyped-def]
+        if not (hasattr(self.anticausal, "sorted_weights") and hasattr(self.causal, "sorted_weights")):
             return None
         m_ac, m_c = self._indices(window)
         n, n_theta = m_ac.size, window.n_theta
-        f = np.zeros((n_theta, n_theta))
         w = np.zeros(n_theta)
         dw: dict[str, NDArray[np.float64]] = {}
         for prefix, part, m, sl in (("anticausal", self.anticausal, m_ac, slice(0, n)),
                                     ("causal", self.causal, m_c, slice(n, n_theta))):
-            fb, wb, dwb = part.block_weights(m)  # type: ignore[attr-defined]
-            f[sl, sl] = fb
+            wb, dwb = part.sorted_weights(m)  # type: ignore[attr-defined]
             w[sl] = wb
             for name, d in dwb.items():
                 full = np.zeros(n_theta)
                 full[sl] = d
                 dw[f"{prefix}__{name}"] = full
-        return f, w, dw
+        return w, dw
 
     def matrix_gradient(self, window: LagWindow) -> dict[str, NDArray[np.float64]]:
         m_ac, m_c = self._indices(window)

@@ -38,8 +38,6 @@ from dataclasses import dataclass
 from typing import Any, Callable, Literal, Sequence
 
 import numpy as np
-import scipy.linalg
-import scipy.linalg.lapack
 import scipy.optimize
 from numpy.typing import NDArray
 
@@ -51,7 +49,14 @@ from ffid._validation import (
     as_positive_float,
     require_excitation,
 )
-from ffid.evidence import factor_gradient, factored_solve, gcv_value, kernel_gradient, noise_gradient
+from ffid.evidence import (
+    TriangularData,
+    factor_gradient,
+    factored_solve,
+    gcv_value,
+    kernel_gradient,
+    noise_gradient,
+)
 from ffid.kernels import OBF, Kernel, _check_bounds
 from ffid.structure import RegressionData
 
@@ -307,75 +312,33 @@ _SCALAR_KINDS: dict[str, Callable[[float], float]] = {
 }
 
 
-def _well_conditioned(data: RegressionData, limit: float = 1e6) -> bool:
-    """Whether ``Phi`` is far enough from rank deficiency for Gram-type products.
-
-    The structured path forms ``H = B^T B``, which squares the condition number
-    of ``Phi``; for a smooth reference (NOTES item 11, ``cond(Phi) ~ 1e13`` and
-    worse) that loses every digit of ``s I`` against ``U H U``. The condition
-    number of the triangular factor is estimated by LAPACK ``trcon`` in
-    ``O(n^2)``.
-    """
-    r = np.asfortranarray(data.R_phi)
-    if r.size == 0:
-        return False
-    rcond, info = scipy.linalg.lapack.dtrcon(r, norm="1", uplo="U", diag="N")
-    return bool(info == 0 and rcond > 1.0 / limit)
-
-
-def _structured_objective(par: _Parametrisation, data: RegressionData,
-                          f0: NDArray[np.float64],
-                          fallback: Callable[[NDArray[np.float64]], Any]) -> Callable[[NDArray[np.float64]], Any]:
+def _structured_objective(par: _Parametrisation, tri: TriangularData) -> Callable[[NDArray[np.float64]], Any]:
     """Marginal likelihood for kernels ``D = F diag(w) F^T`` with ``F`` fixed (TC kernels).
 
-    With ``B = R_phi F``, ``H = B^T B`` and ``b = B^T Q^T y`` formed once, one
-    evaluation is a Cholesky factorisation of ``P = U H U + s I``
-    (``U = diag(sqrt w)``) and one triangular solve:
-
-    ``log p = -1/2 [(y^T y - q^T P^{-1} q) / s + (N - n) log s + log det P + N log 2 pi]``,
-    ``q = U b``; with ``z = P^{-1} q`` and ``V = C^{-1} U H`` (``P = C C^T``),
-    ``d log p / d w_k = 1/2 [((b - H U z)_k / s)^2 - (H_kk - ||V_k||^2) / s]``
-    (the general gradient of :mod:`ffid.evidence` with ``D_h = F diag(w_h) F^T``).
+    The data are arranged once (:class:`ffid.evidence.TriangularData`); one
+    evaluation is then one QR of a triangle on a diagonal (``2/3 n^3`` flops,
+    backward stable however badly conditioned ``Phi`` is) and one triangular
+    inverse for ``diag(P^{-1})`` in the gradient
+    (:meth:`ffid.evidence.TriangularSolve.weight_gradient`).
     """
-    window = data.window
-    b_mat = data.R_phi @ f0
-    h_mat = b_mat.T @ b_mat
-    b_vec = b_mat.T @ data.r_proj
-    yty = data.yty
-    n_rows = data.n_samples
-    n = window.n_theta
-    diag_h = np.diag(h_mat).copy()
+    window = tri.data.window
 
     def ml(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
         kernel, s = par.kernel_at(x)
-        _, w, dw = kernel.structured_factor(window)  # type: ignore[misc]
-        u = np.sqrt(w)
-        uh = u[:, None] * h_mat
-        p = uh * u[None, :]
-        p[np.diag_indices(n)] += s
-        try:
-            c = scipy.linalg.cholesky(p, lower=True, check_finite=False)
-        except np.linalg.LinAlgError:
-            return fallback(x)  # the QR path of ffid.evidence is exact here too
-        q = u * b_vec
-        t = scipy.linalg.solve_triangular(c, q, lower=True, check_finite=False)
-        z = scipy.linalg.solve_triangular(c, t, lower=True, trans="T", check_finite=False)
-        f = float(q @ z)
-        logdet = 2.0 * np.sum(np.log(np.diag(c)))
-        value = -0.5 * ((yty - f) / s + (n_rows - n) * np.log(s) + logdet + n_rows * np.log(2 * np.pi))
-        v = scipy.linalg.solve_triangular(c, uh, lower=True, check_finite=False)
-        fm = (b_vec - h_mat @ (u * z)) / s
-        g_w = 0.5 * (fm**2 - (diag_h - np.sum(v * v, axis=0)) / s)
+        w, dw = kernel.structured_weights(window)  # type: ignore[misc]
+        sol = tri.solve(w, s)
+        value = sol.log_ml
+        if not np.isfinite(value):
+            return 1e300, np.zeros(x.size)
+        names = {co.hp for co in par.coords if co.kind != "noise"}
+        g, g_s = sol.weight_gradient({h: dw[h] for h in names}, w, noise=par.tune_noise)
         params = kernel.get_params()
         grad = np.zeros(x.size)
         for i, co in enumerate(par.coords):
             if co.kind == "noise":
-                cinv = scipy.linalg.solve_triangular(c, np.eye(n), lower=True, check_finite=False)
-                tr_pinv = float(np.sum(cinv * cinv))
-                # s * d log p / d s, written without s**2 (which underflows for tiny s)
-                grad[i] = -0.5 * (-(yty - f) / s + (z @ z) + (n_rows - n) + tr_pinv * s)
+                grad[i] = g_s * s  # type: ignore[operator]
             else:
-                grad[i] = float(g_w @ dw[co.hp]) * _SCALAR_KINDS[co.kind](params[co.hp])
+                grad[i] = g[co.hp] * _SCALAR_KINDS[co.kind](params[co.hp])
         return -value, -grad
 
     return ml
@@ -418,13 +381,20 @@ def _obf_scale_objective(par: _Parametrisation, data: RegressionData) -> Callabl
     return ml
 
 
-def _objective(par: _Parametrisation, data: RegressionData, method: str) -> Callable[[NDArray[np.float64]], Any]:
+def _triangular_data(data: RegressionData, kernel: Kernel, method: str) -> TriangularData | None:
+    """The data arranged for the structured ML path, for kernels ``D = F diag(w) F^T``."""
+    structured = kernel.structured_factor(data.window) if method == "ml" else None
+    return None if structured is None else TriangularData(data, structured[0])
+
+
+def _objective(par: _Parametrisation, data: RegressionData, method: str,
+               tri: TriangularData | None = None) -> Callable[[NDArray[np.float64]], Any]:
     window = data.window
     if method == "ml" and isinstance(par.kernel, OBF) and all(c.kind in ("log", "noise") for c in par.coords):
         return _obf_scale_objective(par, data)
-    structured = par.kernel.structured_factor(window) if method == "ml" else None
-    if structured is not None and _well_conditioned(data):
-        return _structured_objective(par, data, structured[0], _general_objective(par, data, method))
+    tri = _triangular_data(data, par.kernel, method) if tri is None else tri
+    if tri is not None:
+        return _structured_objective(par, tri)
     return _general_objective(par, data, method)
 
 
@@ -498,7 +468,7 @@ def _as_rng(rng: Any) -> np.random.Generator:
     raise TypeError(f"rng must be a numpy.random.Generator, an int or None; got {type(rng).__name__}")
 
 
-def _matched_scale(data: RegressionData, kernel: Kernel) -> Kernel:
+def _matched_scale(data: RegressionData, kernel: Kernel, tri: TriangularData | None = None) -> Kernel:
     """The start kernel, with its free scale hyperparameters moved to the data if far off.
 
     The marginal likelihood is flat in a kernel scale that is many decades
@@ -515,8 +485,12 @@ def _matched_scale(data: RegressionData, kernel: Kernel) -> Kernel:
     free = [h for h in kernel.hyperparameters if h.kind == "positive" and not h.fixed]
     if not free:
         return kernel
-    a = data.R_phi @ kernel.factor(data.window)
-    prior_power = float(np.sum(a * a))
+    if tri is not None:  # sum_k w_k ||Phi F e_k||^2, O(n_theta^2)
+        w, _ = kernel.structured_weights(data.window)  # type: ignore[misc]
+        prior_power = float(w @ np.einsum("ij,ij->j", tri.b, tri.b))
+    else:
+        a = data.R_phi @ kernel.factor(data.window)
+        prior_power = float(np.sum(a * a))
     if not (prior_power > 0 and data.yty > 0 and np.isfinite(prior_power)):
         return kernel
     g = data.yty / prior_power
@@ -601,9 +575,10 @@ def tune_kernel(
     else:
         s0, nv_method, tune_noise = as_positive_float(noise_variance, "noise_variance"), "given", False
 
-    kernel = _matched_scale(data, kernel)
+    tri = _triangular_data(data, kernel, method)
+    kernel = _matched_scale(data, kernel, tri)
     par = _Parametrisation(kernel, s0, tune_noise)
-    fun = _objective(par, data, method)
+    fun = _objective(par, data, method, tri)
     sign = -1.0 if method == "ml" else 1.0  # stored values: log ML (higher better), GCV (lower better)
 
     def value_of(x: NDArray[np.float64]) -> float:
