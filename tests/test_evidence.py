@@ -184,3 +184,17 @@ def test_triangular_data_rejects_a_non_triangular_f():
         TriangularData(data, np.eye(n + 1))
     with pytest.raises(ValueError, match="F has no row order in which it is upper triangular"):
         TriangularData(data, np.ones((n, n)))
+
+
+@pytest.mark.parametrize("n_ac, n_c", [(0, 0), (0, 4), (3, 0)])
+def test_kernel_solve_on_windows_with_an_empty_side(n_ac, n_c):
+    """TC on a window with no causal (or no anti-causal) lag: the triangular route still agrees."""
+    from ffid.evidence import kernel_solve
+
+    data, u, y, w = _data(9, n=60, n_ac=n_ac, n_c=n_c)
+    kernel = TC(0.8, 0.6)
+    sol = kernel_solve(data, kernel, 0.1)
+    ref = factored_solve(data, kernel.factor(w), 0.1)
+    assert sol.log_ml == pytest.approx(ref.log_ml, rel=1e-12)
+    np.testing.assert_allclose(sol.coef, ref.coef, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(sol.covariance(), ref.covariance(), rtol=1e-10, atol=1e-12)

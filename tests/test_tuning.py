@@ -306,3 +306,51 @@ def test_obf_scale_objective_equals_direct_gaussian_density():
         step[i] = 1e-5
         fd = (direct(x + step) - direct(x - step)) / 2e-5
         assert -grad[i] == pytest.approx(fd, rel=1e-6, abs=1e-6)
+
+
+@pytest.mark.parametrize("which", ["rational", "smooth"])
+def test_structured_hessian_matches_differences_of_the_gradient(rational, which):
+    """The exact Hessian of the TC path (for Newton) against central differences of its gradient."""
+    from ffid.tuning import _objective, _Parametrisation
+
+    if which == "rational":
+        data, _ = rational
+    else:
+        t = np.arange(500)
+        rng = np.random.default_rng(4)
+        u = np.cumsum(np.cumsum(rng.standard_normal(500))) / 500
+        w = LagWindow(15, 20)
+        y = regressor(u, w) @ (0.5 * 0.8 ** np.abs(w.lags)) + 0.01 * rng.standard_normal(t.size)
+        data = RegressionData.from_signals(u, y, w)
+    par = _Parametrisation(TwoSided(causal=TC(1.0, 0.7), anticausal=TC(0.2, 0.4)), 0.02, False)
+    fun = _objective(par, data, "ml")
+    x = par.x0 + np.array([0.3, -0.2, 0.1, 0.4])
+    value, grad, hess = fun.newton(x)
+    v2, g2 = fun(x)
+    assert value == v2
+    np.testing.assert_allclose(grad, g2, rtol=1e-10, atol=1e-10 * np.abs(g2).max())
+    fd = np.empty_like(hess)
+    for j in range(x.size):
+        step = np.zeros(x.size)
+        step[j] = 1e-5
+        fd[:, j] = (fun(x + step)[1] - fun(x - step)[1]) / 2e-5
+    np.testing.assert_allclose(hess, fd, rtol=1e-5, atol=1e-6 * np.abs(fd).max())
+
+
+def test_newton_reaches_the_lbfgsb_optimum(rational):
+    """Newton on the TC path ends where L-BFGS-B on the general QR objective ends."""
+    import scipy.optimize
+
+    from ffid.tuning import _general_objective, _Parametrisation
+
+    data, _ = rational
+    start = TwoSided(causal=TC(1.0, 0.5), anticausal=TC(0.1, 0.3))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BoundaryWarning)
+        res = tune_kernel(data, start, noise_variance=0.01)
+    assert res.starts[0].message.startswith("Newton") and res.starts[0].converged
+    par = _Parametrisation(start, 0.01, False)
+    ref = scipy.optimize.minimize(_general_objective(par, data, "ml"), par.x0, jac=True, method="L-BFGS-B",
+                                  bounds=list(zip(par.lower, par.upper)))
+    assert res.value >= -ref.fun - 1e-7 * abs(ref.fun)
+    assert res.value == pytest.approx(-ref.fun, rel=1e-7)

@@ -31,7 +31,7 @@ from ffid._validation import (
     as_real_array,
     require_excitation,
 )
-from ffid.evidence import factored_solve
+from ffid.evidence import kernel_solve
 from ffid.kernels import Kernel
 from ffid.structure import EDGES, LagWindow, RegressionData, regressor
 
@@ -300,7 +300,7 @@ def estimate(
             raise ValidationError(f"tune={tune!r} needs a kernel; got kernel=None (least squares has no hyperparameters)")
         tuning = tune_kernel(data, kernel, method=tune, noise_variance=noise_variance,  # type: ignore[arg-type]
                              n_restarts=n_restarts, rng=rng)
-        sol = factored_solve(data, tuning.kernel.factor(data.window), tuning.noise_variance)
+        sol = kernel_solve(data, tuning.kernel, tuning.noise_variance)
         return FIRResult(coef=_frozen(sol.coef), cov=_frozen(sol.covariance()),
                          noise_variance=tuning.noise_variance,
                          noise_variance_method=tuning.noise_variance_method, kernel=tuning.kernel,
@@ -312,7 +312,7 @@ def estimate(
         coef = _ls_solution(data)
         return FIRResult(coef=_frozen(coef), cov=None, noise_variance=s, noise_variance_method=how,
                          kernel=None, log_marginal_likelihood=None, **common)  # type: ignore[arg-type]
-    sol = factored_solve(data, kernel.factor(data.window), s)
+    sol = kernel_solve(data, kernel, s)
     return FIRResult(coef=_frozen(sol.coef), cov=_frozen(sol.covariance()), noise_variance=s,
                      noise_variance_method=how, kernel=kernel,
                      log_marginal_likelihood=sol.log_ml, **common)  # type: ignore[arg-type]

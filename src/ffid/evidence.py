@@ -36,6 +36,7 @@ a diagonal and its QR (LAPACK ``tpqrt``) costs ``2/3 n^3`` instead of
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -51,6 +52,7 @@ __all__ = [
     "gcv",
     "FactoredSolve",
     "factored_solve",
+    "kernel_solve",
     "TriangularData",
     "kernel_gradient",
     "factor_gradient",
@@ -163,6 +165,20 @@ def factored_solve(data: RegressionData, factor: NDArray[np.float64], noise_vari
     return FactoredSolve(data, factor, s, rb, beta, rho2)
 
 
+def kernel_solve(data: RegressionData, kernel: Kernel, noise_variance: float) -> FactoredSolve:
+    """The factored solve for `kernel`: by :class:`TriangularData` for kernels
+    ``D = F diag(w) F^T`` (TC), else by :func:`factored_solve` on ``kernel.factor``.
+
+    Both are the same QR (module docstring); the first costs ``2/3 n^3`` flops
+    after an ``O(n^3 / 2)`` rearrangement of the data instead of ``10/3 n^3``.
+    """
+    structured = kernel.structured_factor(data.window)
+    if structured is None:
+        return factored_solve(data, kernel.factor(data.window), noise_variance)
+    f, w, _ = structured
+    return TriangularData(data, f).solve(w, noise_variance)
+
+
 def log_marginal_likelihood(
     data: RegressionData,
     kernel: Kernel,
@@ -190,7 +206,7 @@ def log_marginal_likelihood(
     if not isinstance(kernel, Kernel):
         raise TypeError(f"kernel must be a ffid.kernels.Kernel; got {type(kernel).__name__}")
     s = as_positive_float(noise_variance, "noise_variance")
-    sol = factored_solve(data, kernel.factor(data.window), s)
+    sol = kernel_solve(data, kernel, s)
     if not gradient:
         return sol.log_ml
     grads = kernel_gradient(sol, kernel.matrix_gradient(data.window))
@@ -227,7 +243,7 @@ def gcv(data: RegressionData, kernel: Kernel, noise_variance: float) -> float:
     if not isinstance(kernel, Kernel):
         raise TypeError(f"kernel must be a ffid.kernels.Kernel; got {type(kernel).__name__}")
     s = as_positive_float(noise_variance, "noise_variance")
-    sol = factored_solve(data, kernel.factor(data.window), s)
+    sol = kernel_solve(data, kernel, s)
     return gcv_value(sol)
 
 
@@ -238,6 +254,13 @@ def gcv_value(sol: FactoredSolve) -> float:
 
 
 # ----------------------------------------------- triangular route for D = F diag(w) F^T
+
+
+def _checked(name: str, out: tuple[Any, ...]) -> Any:
+    """The first output of a LAPACK wrapper, after checking its ``info``."""
+    if out[-1] != 0:  # pragma: no cover - argument errors; rb has a diagonal bounded by sqrt(s)
+        raise RuntimeError(f"{name} failed with info={out[-1]}")
+    return out[0]
 
 
 def _ones_blocks(f: NDArray[np.float64]) -> list[tuple[int, int]] | None:
@@ -325,10 +348,8 @@ class TriangularData:
         lower[:, n] = self.r_proj
         top = np.zeros((n + 1, n + 1))
         top[np.arange(n), np.arange(n)] = np.sqrt(s)
-        r_aug, _, _, info = scipy.linalg.lapack.dtpqrt(n, min(64, n + 1), top, lower,
-                                                       overwrite_a=1, overwrite_b=1)
-        if info != 0:  # pragma: no cover - LAPACK argument error
-            raise RuntimeError(f"dtpqrt failed with info={info}")
+        r_aug = _checked("dtpqrt", scipy.linalg.lapack.dtpqrt(n, min(64, n + 1), top, lower,
+                                                            overwrite_a=1, overwrite_b=1))
         rb = r_aug[:n, :n]  # upper triangle; below it the zeros of `top` (LAPACK reads only the triangle)
         qb = r_aug[:n, n].copy()
         rho2 = float(r_aug[n, n] ** 2)
@@ -357,15 +378,18 @@ class TriangularSolve(FactoredSolve):
 
     def covariance(self) -> NDArray[np.float64]:
         """Posterior covariance ``s L P^{-1} L^T`` in the lag order (Remark 2)."""
-        p_inv, info = scipy.linalg.lapack.dpotri(self.rb, lower=0)
-        if info != 0:  # pragma: no cover - rb has a positive diagonal bound sqrt(s)
-            raise RuntimeError(f"dpotri failed with info={info}")
-        p_inv = np.triu(p_inv) + np.triu(p_inv, 1).T
+        p_inv = _checked("dpotri", scipy.linalg.lapack.dpotri(self.rb, lower=0))
+        p_inv += np.triu(p_inv, 1).T  # its strict lower part is the zero lower part of rb
         x = self.tri.times_f(self.noise_variance * (self.u[:, None] * p_inv * self.u[None, :]))
         x = self.tri.times_f(x.T)
         inv = np.empty_like(self.tri.perm)
         inv[self.tri.perm] = np.arange(self.tri.n)
         return x[np.ix_(inv, inv)]
+
+    def _data_term(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``e' = r' - A beta`` (residual in the column space) and ``f = B^T e' / s``."""
+        e = self.tri.r_proj - self.tri.b @ (self.u * self.beta)
+        return e, self.tri.b.T @ e / self.noise_variance
 
     def weight_gradient(self, dw: dict[str, NDArray[np.float64]], w: NDArray[np.float64],
                         *, noise: bool = False) -> tuple[dict[str, float], float | None]:
@@ -379,11 +403,8 @@ class TriangularSolve(FactoredSolve):
         By ``s``: ``1/2 (||e||^2 / s^2 - (N - n) / s - tr(P^{-1}))``.
         """
         s = self.noise_variance
-        e = self.tri.r_proj - self.tri.b @ (self.u * self.beta)
-        f = self.tri.b.T @ e / s
-        rb_inv, info = scipy.linalg.lapack.dtrtri(self.rb, lower=0)
-        if info != 0:  # pragma: no cover - rb has a positive diagonal bound sqrt(s)
-            raise RuntimeError(f"dtrtri failed with info={info}")
+        e, f = self._data_term()
+        rb_inv = _checked("dtrtri", scipy.linalg.lapack.dtrtri(self.rb, lower=0))
         d = np.einsum("ij,ij->i", rb_inv, rb_inv)
         one_minus = 1.0 - s * d
         f2 = f * f
@@ -398,3 +419,41 @@ class TriangularSolve(FactoredSolve):
             rss = self.tri.data.rss_ls + float(e @ e)
             g_s = float(0.5 * (rss / s**2 - (self.tri.data.n_samples - self.tri.n) / s - np.sum(d)))
         return out, g_s
+
+    def weight_hessian(self, jac: NDArray[np.float64], jac2: NDArray[np.float64],
+                       w: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Gradient and Hessian of ``log p`` by coordinates ``x`` with ``w = w(x)``.
+
+        `jac` is ``dw/dx`` (``p x n``), `jac2` is ``d^2 w / dx_i dx_j`` (``p x p x n``).
+        With ``f``, ``X`` as in :meth:`weight_gradient`, differentiating
+        ``d log p / d w_k = 1/2 (f_k^2 - X_kk)`` once more
+        (``df_k / dw_l = -X_kl f_l``, ``dX_kk / dw_l = -X_kl^2``) gives
+
+        ``d^2 log p / dw_k dw_l = -f_k f_l X_kl + 1/2 X_kl^2``,
+
+        and, with ``U X U = Y = I - s P^{-1}`` (full ``P^{-1}``, LAPACK ``potri``)
+        and ``l_i = jac_i / w`` (0 where ``w = 0``), the Hessian by ``x`` is
+        ``-(l_i u f)^T Y (l_j u f) + 1/2 l_i^T (Y o Y) l_j + sum_k jac2_ijk d log p / d w_k``.
+        """
+        s = self.noise_variance
+        _, f = self._data_term()
+        # Upper triangle of P^{-1}; its strict lower part is the zero lower part of rb.
+        t = _checked("dpotri", scipy.linalg.lapack.dpotri(self.rb, lower=0))
+        diag_t = np.diag(t).copy()
+        diag_y = 1.0 - s * diag_t
+        pos = w > 0
+        ell = np.zeros_like(jac)
+        np.divide(jac, w, out=ell, where=pos[None, :])
+        ell2 = np.zeros_like(jac2)
+        np.divide(jac2, w, out=ell2, where=pos[None, None, :])
+        f2 = f * f
+        grad = 0.5 * (jac @ f2 - ell @ diag_y)
+        # Y = I - s (T + T^T - diag T) with T = t, without forming the symmetric n x n matrices:
+        luf = ell * (self.u * f)[None, :]
+        ltl = (luf @ t) @ luf.T
+        quad = luf @ luf.T - s * (ltl + ltl.T - (luf * diag_t) @ luf.T)
+        t *= t  # T o T: off the diagonal Y_kl^2 = s^2 T_kl^2; on it (1 - s T_kk)^2
+        lql = (ell @ t) @ ell.T
+        square = s * s * (lql + lql.T - 2.0 * (ell * diag_t**2) @ ell.T) + (ell * diag_y**2) @ ell.T
+        hess = -quad + 0.5 * square + 0.5 * (jac2 @ f2 - ell2 @ diag_y)
+        return grad, 0.5 * (hess + hess.T)

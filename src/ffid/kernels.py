@@ -492,6 +492,8 @@ class TC(_ScaleDecay):
 
     def sorted_weights(self, m: NDArray[np.float64]) -> tuple[NDArray[np.float64], dict[str, NDArray[np.float64]]]:
         """``(w, dw)`` of :meth:`block_weights` (indices sorted increasingly), without ``F``."""
+        if m.size == 0:  # an empty block (no causal lags, say)
+            return np.zeros(0), {"scale": np.zeros(0), "decay": np.zeros(0)}
         ms = np.sort(m, kind="stable")
         pw = self.decay**ms
         dpw = ms * self.decay ** (ms - 1.0)

@@ -320,17 +320,42 @@ def _structured_objective(par: _Parametrisation, tri: TriangularData) -> Callabl
     backward stable however badly conditioned ``Phi`` is) and one triangular
     inverse for ``diag(P^{-1})`` in the gradient
     (:meth:`ffid.evidence.TriangularSolve.weight_gradient`).
+
+    With the noise variance fixed, the returned function has a ``newton``
+    attribute that also gives the exact Hessian in the optimiser's coordinates
+    (:meth:`ffid.evidence.TriangularSolve.weight_hessian`; the second
+    derivatives of the weights by central differences of their analytic first
+    derivatives), for :func:`_newton`.
     """
     window = tri.data.window
+    coords = [co for co in par.coords if co.kind != "noise"]
 
-    def ml(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
+    def jacobian(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        kernel, _ = par.kernel_at(x)
+        _, dw = kernel.structured_weights(window)  # type: ignore[misc]
+        params = kernel.get_params()
+        return np.array([dw[co.hp] * _SCALAR_KINDS[co.kind](params[co.hp]) for co in coords])
+
+    def evaluate(x: NDArray[np.float64], hessian: bool) -> tuple[Any, ...]:
         kernel, s = par.kernel_at(x)
         w, dw = kernel.structured_weights(window)  # type: ignore[misc]
         sol = tri.solve(w, s)
         value = sol.log_ml
         if not np.isfinite(value):
-            return 1e300, np.zeros(x.size)
-        names = {co.hp for co in par.coords if co.kind != "noise"}
+            return (1e300, np.zeros(x.size)) + ((np.eye(x.size),) if hessian else ())
+        if hessian:
+            jac = jacobian(x)
+            jac2 = np.empty((x.size, x.size, w.size))
+            lower, upper = par.lower, par.upper
+            for j in range(x.size):
+                up, dn = x.copy(), x.copy()
+                up[j] = min(x[j] + _FD_STEP_HESSIAN, upper[j])
+                dn[j] = max(x[j] - _FD_STEP_HESSIAN, lower[j])
+                jac2[:, j] = (jacobian(up) - jacobian(dn)) / (up[j] - dn[j])
+            jac2 = 0.5 * (jac2 + jac2.transpose(1, 0, 2))
+            grad, hess = sol.weight_hessian(jac, jac2, w)
+            return -value, -grad, -hess
+        names = {co.hp for co in coords}
         g, g_s = sol.weight_gradient({h: dw[h] for h in names}, w, noise=par.tune_noise)
         params = kernel.get_params()
         grad = np.zeros(x.size)
@@ -341,7 +366,68 @@ def _structured_objective(par: _Parametrisation, tri: TriangularData) -> Callabl
                 grad[i] = g[co.hp] * _SCALAR_KINDS[co.kind](params[co.hp])
         return -value, -grad
 
+    def ml(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
+        return evaluate(x, False)  # type: ignore[return-value]
+
+    if not par.tune_noise:
+        ml.newton = lambda x: evaluate(x, True)  # type: ignore[attr-defined]
     return ml
+
+
+#: Central-difference step (optimiser coordinates) for the second derivatives of TC weights.
+_FD_STEP_HESSIAN = 1e-5
+#: L-BFGS-B's default stopping rules, used by :func:`_newton` too.
+_FTOL = 1e7 * np.finfo(float).eps
+_PGTOL = 1e-5
+
+
+def _newton(fun: Callable[[NDArray[np.float64]], tuple[float, NDArray[np.float64], NDArray[np.float64]]],
+            x0: NDArray[np.float64], lower: NDArray[np.float64], upper: NDArray[np.float64],
+            maxiter: int) -> scipy.optimize.OptimizeResult:
+    """Bounded Newton with backtracking, for objectives with an exact Hessian.
+
+    Coordinates on a bound whose gradient points outward are held; on the
+    others the step solves the Hessian system with eigenvalues replaced by
+    their absolute values (floored at 1e-6 of the largest), so that it is a
+    descent direction also away from a minimum; steps longer than 3 (in the
+    transformed coordinates) are shortened; Armijo backtracking, then
+    projection on the box. Stops with L-BFGS-B's rules: projected gradient
+    below ``1e-5`` or relative decrease below ``1e7 eps``.
+    """
+    x = np.clip(np.asarray(x0, dtype=float), lower, upper)
+    f, g, h = fun(x)
+    nfev = 1
+    for _ in range(maxiter):
+        held = ((x <= lower) & (g > 0)) | ((x >= upper) & (g < 0))
+        free = ~held
+        if not np.any(free) or np.max(np.abs(g[free])) <= _PGTOL:
+            return scipy.optimize.OptimizeResult(x=x, fun=f, success=True, nfev=nfev,
+                                                 message="Newton: projected gradient below 1e-5")
+        lam, vec = np.linalg.eigh(h[np.ix_(free, free)])
+        lam = np.maximum(np.abs(lam), 1e-6 * max(float(np.max(np.abs(lam))), 1e-300))
+        step = np.zeros_like(x)
+        step[free] = -(vec @ ((vec.T @ g[free]) / lam))
+        longest = float(np.max(np.abs(step)))
+        if longest > 3.0:
+            step *= 3.0 / longest
+        t = 1.0
+        for _ in range(12):
+            x_new = np.clip(x + t * step, lower, upper)
+            f_new, g_new, h_new = fun(x_new)
+            nfev += 1
+            if f_new <= f + 1e-4 * float(g @ (x_new - x)):
+                break
+            t *= 0.25
+        else:
+            return scipy.optimize.OptimizeResult(x=x, fun=f, success=False, nfev=nfev,
+                                                 message="Newton: no decrease along the step")
+        small = f - f_new <= _FTOL * max(abs(f), abs(f_new), 1.0)
+        x, f, g, h = x_new, f_new, g_new, h_new
+        if small:
+            return scipy.optimize.OptimizeResult(x=x, fun=f, success=True, nfev=nfev,
+                                                 message="Newton: relative reduction below 1e7 eps")
+    return scipy.optimize.OptimizeResult(x=x, fun=f, success=False, nfev=nfev,
+                                         message="Newton: iteration limit reached")
 
 
 def _obf_scale_objective(par: _Parametrisation, data: RegressionData) -> Callable[[NDArray[np.float64]], Any]:
@@ -581,8 +667,18 @@ def tune_kernel(
     fun = _objective(par, data, method, tri)
     sign = -1.0 if method == "ml" else 1.0  # stored values: log ML (higher better), GCV (lower better)
 
+    newton = None
+    starts_seen: dict[bytes, Any] = {}  # evaluations at the starts, which the optimiser repeats
+    if hasattr(fun, "newton"):
+        def newton(x: NDArray[np.float64]) -> Any:
+            key = np.asarray(x, dtype=float).tobytes()
+            return starts_seen[key] if key in starts_seen else fun.newton(x)
+
     def value_of(x: NDArray[np.float64]) -> float:
-        out = fun(x)
+        key = np.asarray(x, dtype=float).tobytes()
+        if key not in starts_seen:
+            starts_seen[key] = fun.newton(x) if newton is not None else fun(x)
+        out = starts_seen[key]
         return float(out[0] if isinstance(out, tuple) else out)
 
     start_value = sign * value_of(par.x0)
@@ -595,10 +691,20 @@ def tune_kernel(
     best_x, best_f = par.x0, value_of(par.x0)
     for x_start in starts:
         f_start = value_of(x_start)
-        res = scipy.optimize.minimize(
-            fun, x_start, jac=(method == "ml"), method="L-BFGS-B", bounds=bounds,
-            options={"maxiter": maxiter},
-        )
+        res = None
+        if newton is not None:
+            res = _newton(newton, x_start, par.lower, par.upper, maxiter)
+        if res is None or not res.success:
+            # L-BFGS-B from the start, or to finish what Newton could not
+            begin = x_start if res is None else res.x
+            more = scipy.optimize.minimize(
+                fun, begin, jac=(method == "ml"), method="L-BFGS-B", bounds=bounds,
+                options={"maxiter": maxiter},
+            )
+            if res is not None:
+                more.nfev += res.nfev
+                more.message = f"{res.message}; then L-BFGS-B: {more.message}"
+            res = more
         x_end, f_end = (res.x, float(res.fun)) if res.fun <= f_start else (x_start, f_start)
         records.append(StartRecord(
             start=_named(par, x_start), end=_named(par, x_end), value=sign * f_end,
