@@ -392,7 +392,8 @@ def _newton(fun: Callable[[NDArray[np.float64]], tuple[float, NDArray[np.float64
     descent direction also away from a minimum; steps longer than 3 (in the
     transformed coordinates) are shortened; Armijo backtracking, then
     projection on the box. Stops with L-BFGS-B's rules: projected gradient
-    below ``1e-5`` or relative decrease below ``1e7 eps``.
+    below ``1e-5`` or relative decrease below ``1e7 eps`` (achieved, or
+    predicted by a convex quadratic model: the Newton decrement).
     """
     x = np.clip(np.asarray(x0, dtype=float), lower, upper)
     f, g, h = fun(x)
@@ -404,9 +405,16 @@ def _newton(fun: Callable[[NDArray[np.float64]], tuple[float, NDArray[np.float64
             return scipy.optimize.OptimizeResult(x=x, fun=f, success=True, nfev=nfev,
                                                  message="Newton: projected gradient below 1e-5")
         lam, vec = np.linalg.eigh(h[np.ix_(free, free)])
+        convex = bool(lam[0] > 0)
         lam = np.maximum(np.abs(lam), 1e-6 * max(float(np.max(np.abs(lam))), 1e-300))
+        coeffs = vec.T @ g[free]
+        # Newton decrement: where the model is convex and predicts a decrease below the
+        # relative tolerance, the step is not worth an evaluation.
+        if convex and 0.5 * float(coeffs @ (coeffs / lam)) <= _FTOL * max(abs(f), 1.0):
+            return scipy.optimize.OptimizeResult(x=x, fun=f, success=True, nfev=nfev,
+                                                 message="Newton: predicted reduction below 1e7 eps")
         step = np.zeros_like(x)
-        step[free] = -(vec @ ((vec.T @ g[free]) / lam))
+        step[free] = -(vec @ (coeffs / lam))
         longest = float(np.max(np.abs(step)))
         if longest > 3.0:
             step *= 3.0 / longest
