@@ -2,18 +2,20 @@
 
 For each size (Case I: N = 1000, n_theta = 401; Case II: N = 3000,
 n_theta = 1001) and kernel (OBF with tuned scale and poles; two-sided TC with
-tuned scales and decays), both implementations run the same optimiser
-(L-BFGS-B with analytic gradients, same coordinates, same start) in the same
-process:
+tuned scales and decays), both implementations start from the same point in
+the same coordinates, in the same process:
 
-* ffid: :func:`ffid.tuning.tune_kernel` on QR-compressed regression data;
-* direct: the log-density of N(0, Phi D Phi^T + s I_N) by a Cholesky
+* ffid: :func:`ffid.tuning.tune_kernel` on QR-compressed regression data, with
+  its own optimiser;
+* direct: L-BFGS-B with analytic gradients on the log-density of N(0, Phi D Phi^T + s I_N) by a Cholesky
   factorisation of the N x N covariance, and its gradient
   ``1/2 tr((a a^T - Sigma^-1) Phi D_h Phi^T)``.
 
 It prints, per case, wall time of a full tuning, the number of objective
-evaluations, the final log marginal likelihoods (they must agree), and the
-ratio direct / ffid. Run:
+evaluations, the final log marginal likelihoods (they must agree), the
+ratio direct / ffid of the wall times, and the ratio of the times per evaluation. ffid's optimiser is its own choice (for two-sided TC at a
+fixed noise variance, Newton with the exact Hessian; otherwise L-BFGS-B), so
+the ratio includes the saving in evaluations. Run:
 
     .venv/bin/python benchmarks/tuning.py            # both sizes
     .venv/bin/python benchmarks/tuning.py --quick    # Case I size only
@@ -109,15 +111,23 @@ def main():
         OBF(CASE1_KERNEL_POLES, poles_bounds=None),
         TC(1.0, 0.9),
     ]
-    print(f"ffid {ffid.__version__}; numpy {np.__version__}; times in s, same process, same optimiser")
-    header = f"{'case':8} {'kernel':14} {'ffid s':>8} {'evals':>5} {'direct s':>9} {'evals':>5} {'ratio':>7}  {'lml ffid':>12} {'lml direct':>12}"
+    import os
+
+    print(f"ffid {ffid.__version__}; numpy {np.__version__}; times in s, same process, same start "
+          f"(ffid: Newton for TC at fixed noise, else L-BFGS-B; direct: L-BFGS-B); load average at start "
+          f"{' '.join(f'{v:.2f}' for v in os.getloadavg())}; OPENBLAS_NUM_THREADS="
+          f"{os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}")
+    header = (f"{'case':8} {'kernel':14} {'ffid s':>8} {'evals':>5} {'direct s':>9} {'evals':>5} {'ratio':>7} "
+              f"{'per eval':>8}  {'lml ffid':>12} {'lml direct':>12}")
     print(header)
     print("-" * len(header))
     for label, n, side in cases:
         for kernel in kernels:
             r = _run(label, n, side, kernel)
             print(f"{r['case']:8} {r['kernel']:14} {r['ffid_s']:8.3f} {r['ffid_evals']:5d} {r['direct_s']:9.2f} "
-                  f"{r['direct_evals']:5d} {r['ratio']:7.1f}  {r['ffid_lml']:12.4f} {r['direct_lml']:12.4f}", flush=True)
+                  f"{r['direct_evals']:5d} {r['ratio']:7.1f} {r['ratio'] * r['ffid_evals'] / r['direct_evals']:8.1f}  "
+                  f"{r['ffid_lml']:12.4f} {r['direct_lml']:12.4f}", flush=True)
+    print(f"load average at end {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
 
 
 if __name__ == "__main__":

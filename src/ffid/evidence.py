@@ -417,7 +417,8 @@ class TriangularSolve(FactoredSolve):
         g_s = None
         if noise:
             rss = self.tri.data.rss_ls + float(e @ e)
-            g_s = float(0.5 * (rss / s**2 - (self.tri.data.n_samples - self.tri.n) / s - np.sum(d)))
+            # s * d log p / d s first: no s**2, which underflows for tiny s
+            g_s = float(0.5 * (rss / s - (self.tri.data.n_samples - self.tri.n) - s * np.sum(d))) / s
         return out, g_s
 
     def weight_hessian(self, jac: NDArray[np.float64], jac2: NDArray[np.float64],
