@@ -323,16 +323,17 @@ class TriangularData:
         rp = np.triu(rp)
         self.data = data
         self.perm = perm
-        self.f = fp
+        self.f = f  # in the lag order: L = P^T F' diag(sqrt w) = F diag(sqrt w)
         self.r_proj = rp[:, n].copy()
         blocks = _ones_blocks(fp)
+        del fp
         if blocks is not None:
             b = rp[:, :n]
             for lo, hi in blocks:
                 np.cumsum(b[:, lo:hi], axis=1, out=b[:, lo:hi])
             self.b = np.ascontiguousarray(b)
         else:
-            self.b = np.triu(rp[:, :n] @ fp)
+            self.b = np.triu(rp[:, :n] @ f[perm])
         self._blocks = blocks
 
     @property
@@ -343,10 +344,11 @@ class TriangularData:
         """The QR for weights `w` (in the original coefficient order of ``F``'s columns) and `s`."""
         n = self.n
         u = np.sqrt(w)
-        lower = np.empty((n, n + 1))
+        # Fortran order, so that LAPACK works in place (no copies of the two n x n blocks)
+        lower = np.empty((n, n + 1), order="F")
         np.multiply(self.b, u, out=lower[:, :n])
         lower[:, n] = self.r_proj
-        top = np.zeros((n + 1, n + 1))
+        top = np.zeros((n + 1, n + 1), order="F")
         top[np.arange(n), np.arange(n)] = np.sqrt(s)
         r_aug = _checked("dtpqrt", scipy.linalg.lapack.dtpqrt(n, min(64, n + 1), top, lower,
                                                             overwrite_a=1, overwrite_b=1))
@@ -354,14 +356,13 @@ class TriangularData:
         qb = r_aug[:n, n].copy()
         rho2 = float(r_aug[n, n] ** 2)
         beta = scipy.linalg.solve_triangular(rb, qb, check_finite=False)
-        factor = np.empty((n, n))
-        factor[self.perm] = self.f * u
+        factor = self.f * u
         return TriangularSolve(self.data, factor, float(s), rb, beta, rho2, self, u)
 
     def times_f(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """``F' x`` (``x`` a vector or a matrix, rows in ``F'``'s column order)."""
         if self._blocks is None:
-            return self.f @ x
+            return self.f[self.perm] @ x
         out = np.array(x, dtype=float, copy=True)
         for lo, hi in self._blocks:
             out[lo:hi] = np.cumsum(out[lo:hi][::-1], axis=0)[::-1]
