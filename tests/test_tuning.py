@@ -230,8 +230,8 @@ def test_structured_tc_objective_equals_general_one(rational, kernel, tune_noise
 
 
 def test_tc_tuning_on_badly_conditioned_smooth_input():
-    """A smooth input (cond(Phi) >> 1e6) must not break the TC path: it falls back to QR."""
-    from ffid.tuning import _well_conditioned
+    """A smooth input (cond(Phi) >> 1e6) must not break the TC path (it stays exact: a QR)."""
+    from ffid.tuning import _general_objective, _objective, _Parametrisation
 
     rng = np.random.default_rng(8)
     t = np.arange(600)
@@ -242,8 +242,15 @@ def test_tc_tuning_on_badly_conditioned_smooth_input():
     theta0 = 0.5 * 0.8 ** np.abs(w.lags)
     y = regressor(u, w) @ theta0 + 0.01 * rng.standard_normal(600)
     data = RegressionData.from_signals(u, y, w)
-    assert not _well_conditioned(data)
+    assert np.linalg.cond(data.R_phi) > 1e6
     start = TwoSided(causal=TC(1.0, 0.9), anticausal=TC(1.0, 0.9))
+    for tune_noise in (False, True):
+        par = _Parametrisation(start, 1e-4, tune_noise)
+        fast, general = _objective(par, data, "ml"), _general_objective(par, data, "ml")
+        for shift in (0.0, 0.3, -2.0):
+            (v1, g1), (v2, g2) = fast(par.x0 + shift), general(par.x0 + shift)
+            assert v1 == pytest.approx(v2, rel=1e-10)
+            np.testing.assert_allclose(g1, g2, rtol=1e-6, atol=1e-6 * abs(v2))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", BoundaryWarning)
         res = tune_kernel(data, start)
@@ -263,3 +270,100 @@ def test_two_sided_tc_tunes_on_a_one_sided_window(n_ac, n_c):
         warnings.simplefilter("ignore", BoundaryWarning)
         res = tune_kernel(data, TwoSided(causal=TC(), anticausal=TC()))
     assert np.isfinite(res.value) and res.value >= res.start_value
+
+
+@pytest.mark.parametrize("tune_noise", [False, True])
+def test_obf_scale_objective_equals_general_one(rational, tune_noise):
+    """OBF with fixed poles: the O(r) SVD objective gives the general QR path's value and gradient."""
+    from ffid.tuning import _general_objective, _objective, _obf_scale_objective, _Parametrisation
+
+    data, _ = rational
+    par = _Parametrisation(START_KERNELS["obf-scale"], 0.02, tune_noise)
+    fast = _objective(par, data, "ml")
+    assert fast.__qualname__.startswith(_obf_scale_objective.__name__)
+    general = _general_objective(par, data, "ml")
+    for shift in (-3.0, 0.0, 0.5, 4.0):
+        x = par.x0 + shift
+        value, grad = fast(x)
+        ref_value, ref_grad = general(x)
+        assert value == pytest.approx(ref_value, rel=1e-10)
+        np.testing.assert_allclose(grad, ref_grad, rtol=1e-8, atol=1e-8 * max(1.0, abs(ref_value)))
+
+
+def test_obf_scale_objective_equals_direct_gaussian_density():
+    """... and the N x N Gaussian log-density (scipy.stats.multivariate_normal), with its gradient."""
+    import scipy.stats
+
+    from ffid.tuning import _objective, _Parametrisation
+
+    rng = np.random.default_rng(11)
+    w = LagWindow(6, 9)
+    u = rng.standard_normal(90)
+    kernel = OBF([0.6 + 0.3j, 0.6 - 0.3j, 1.6], n_inf=2, scale=0.4)
+    y = regressor(u, w) @ (0.8 ** np.abs(w.lags)) + 0.3 * rng.standard_normal(90)
+    data = RegressionData.from_signals(u, y, w)
+    phi = regressor(u, w)
+    par = _Parametrisation(kernel, 0.05, True)
+    fun = _objective(par, data, "ml")
+
+    def direct(x):
+        k, s = par.kernel_at(x)
+        sigma = phi @ k.matrix(w) @ phi.T + s * np.eye(len(y))
+        return scipy.stats.multivariate_normal(np.zeros(len(y)), sigma).logpdf(y)
+
+    x = par.x0 + np.array([0.7, -0.4])
+    value, grad = fun(x)
+    assert -value == pytest.approx(direct(x), rel=1e-10)
+    for i in range(x.size):
+        step = np.zeros(x.size)
+        step[i] = 1e-5
+        fd = (direct(x + step) - direct(x - step)) / 2e-5
+        assert -grad[i] == pytest.approx(fd, rel=1e-6, abs=1e-6)
+
+
+@pytest.mark.parametrize("which", ["rational", "smooth"])
+def test_structured_hessian_matches_differences_of_the_gradient(rational, which):
+    """The exact Hessian of the TC path (for Newton) against central differences of its gradient."""
+    from ffid.tuning import _objective, _Parametrisation
+
+    if which == "rational":
+        data, _ = rational
+    else:
+        t = np.arange(500)
+        rng = np.random.default_rng(4)
+        u = np.cumsum(np.cumsum(rng.standard_normal(500))) / 500
+        w = LagWindow(15, 20)
+        y = regressor(u, w) @ (0.5 * 0.8 ** np.abs(w.lags)) + 0.01 * rng.standard_normal(t.size)
+        data = RegressionData.from_signals(u, y, w)
+    par = _Parametrisation(TwoSided(causal=TC(1.0, 0.7), anticausal=TC(0.2, 0.4)), 0.02, False)
+    fun = _objective(par, data, "ml")
+    x = par.x0 + np.array([0.3, -0.2, 0.1, 0.4])
+    value, grad, hess = fun.newton(x)
+    v2, g2 = fun(x)
+    assert value == v2
+    np.testing.assert_allclose(grad, g2, rtol=1e-10, atol=1e-10 * np.abs(g2).max())
+    fd = np.empty_like(hess)
+    for j in range(x.size):
+        step = np.zeros(x.size)
+        step[j] = 1e-5
+        fd[:, j] = (fun(x + step)[1] - fun(x - step)[1]) / 2e-5
+    np.testing.assert_allclose(hess, fd, rtol=1e-5, atol=1e-6 * np.abs(fd).max())
+
+
+def test_newton_reaches_the_lbfgsb_optimum(rational):
+    """Newton on the TC path ends where L-BFGS-B on the general QR objective ends."""
+    import scipy.optimize
+
+    from ffid.tuning import _general_objective, _Parametrisation
+
+    data, _ = rational
+    start = TwoSided(causal=TC(1.0, 0.5), anticausal=TC(0.1, 0.3))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BoundaryWarning)
+        res = tune_kernel(data, start, noise_variance=0.01)
+    assert res.starts[0].message.startswith("Newton") and res.starts[0].converged
+    par = _Parametrisation(start, 0.01, False)
+    ref = scipy.optimize.minimize(_general_objective(par, data, "ml"), par.x0, jac=True, method="L-BFGS-B",
+                                  bounds=list(zip(par.lower, par.upper)))
+    assert res.value >= -ref.fun - 1e-7 * abs(ref.fun)
+    assert res.value == pytest.approx(-ref.fun, rel=1e-7)

@@ -38,8 +38,6 @@ from dataclasses import dataclass
 from typing import Any, Callable, Literal, Sequence
 
 import numpy as np
-import scipy.linalg
-import scipy.linalg.lapack
 import scipy.optimize
 from numpy.typing import NDArray
 
@@ -51,7 +49,14 @@ from ffid._validation import (
     as_positive_float,
     require_excitation,
 )
-from ffid.evidence import factor_gradient, factored_solve, gcv_value, kernel_gradient, noise_gradient
+from ffid.evidence import (
+    TriangularData,
+    factor_gradient,
+    factored_solve,
+    gcv_value,
+    kernel_gradient,
+    noise_gradient,
+)
 from ffid.kernels import OBF, Kernel, _check_bounds
 from ffid.structure import RegressionData
 
@@ -307,85 +312,183 @@ _SCALAR_KINDS: dict[str, Callable[[float], float]] = {
 }
 
 
-def _well_conditioned(data: RegressionData, limit: float = 1e6) -> bool:
-    """Whether ``Phi`` is far enough from rank deficiency for Gram-type products.
-
-    The structured path forms ``H = B^T B``, which squares the condition number
-    of ``Phi``; for a smooth reference (NOTES item 11, ``cond(Phi) ~ 1e13`` and
-    worse) that loses every digit of ``s I`` against ``U H U``. The condition
-    number of the triangular factor is estimated by LAPACK ``trcon`` in
-    ``O(n^2)``.
-    """
-    r = np.asfortranarray(data.R_phi)
-    if r.size == 0:
-        return False
-    rcond, info = scipy.linalg.lapack.dtrcon(r, norm="1", uplo="U", diag="N")
-    return bool(info == 0 and rcond > 1.0 / limit)
-
-
-def _structured_objective(par: _Parametrisation, data: RegressionData,
-                          f0: NDArray[np.float64],
-                          fallback: Callable[[NDArray[np.float64]], Any]) -> Callable[[NDArray[np.float64]], Any]:
+def _structured_objective(par: _Parametrisation, tri: TriangularData) -> Callable[[NDArray[np.float64]], Any]:
     """Marginal likelihood for kernels ``D = F diag(w) F^T`` with ``F`` fixed (TC kernels).
 
-    With ``B = R_phi F``, ``H = B^T B`` and ``b = B^T Q^T y`` formed once, one
-    evaluation is a Cholesky factorisation of ``P = U H U + s I``
-    (``U = diag(sqrt w)``) and one triangular solve:
+    The data are arranged once (:class:`ffid.evidence.TriangularData`); one
+    evaluation is then one QR of a triangle on a diagonal (``2/3 n^3`` flops,
+    backward stable however badly conditioned ``Phi`` is) and one triangular
+    inverse for ``diag(P^{-1})`` in the gradient
+    (:meth:`ffid.evidence.TriangularSolve.weight_gradient`).
 
-    ``log p = -1/2 [(y^T y - q^T P^{-1} q) / s + (N - n) log s + log det P + N log 2 pi]``,
-    ``q = U b``; with ``z = P^{-1} q`` and ``V = C^{-1} U H`` (``P = C C^T``),
-    ``d log p / d w_k = 1/2 [((b - H U z)_k / s)^2 - (H_kk - ||V_k||^2) / s]``
-    (the general gradient of :mod:`ffid.evidence` with ``D_h = F diag(w_h) F^T``).
+    With the noise variance fixed, the returned function has a ``newton``
+    attribute that also gives the exact Hessian in the optimiser's coordinates
+    (:meth:`ffid.evidence.TriangularSolve.weight_hessian`; the second
+    derivatives of the weights by central differences of their analytic first
+    derivatives), for :func:`_newton`.
     """
-    window = data.window
-    b_mat = data.R_phi @ f0
-    h_mat = b_mat.T @ b_mat
-    b_vec = b_mat.T @ data.r_proj
-    yty = data.yty
-    n_rows = data.n_samples
-    n = window.n_theta
-    diag_h = np.diag(h_mat).copy()
+    window = tri.data.window
+    coords = [co for co in par.coords if co.kind != "noise"]
 
-    def ml(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
+    def jacobian(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        kernel, _ = par.kernel_at(x)
+        _, dw = kernel.structured_weights(window)  # type: ignore[misc]
+        params = kernel.get_params()
+        return np.array([dw[co.hp] * _SCALAR_KINDS[co.kind](params[co.hp]) for co in coords])
+
+    def evaluate(x: NDArray[np.float64], hessian: bool) -> tuple[Any, ...]:
         kernel, s = par.kernel_at(x)
-        _, w, dw = kernel.structured_factor(window)  # type: ignore[misc]
-        u = np.sqrt(w)
-        uh = u[:, None] * h_mat
-        p = uh * u[None, :]
-        p[np.diag_indices(n)] += s
-        try:
-            c = scipy.linalg.cholesky(p, lower=True, check_finite=False)
-        except np.linalg.LinAlgError:
-            return fallback(x)  # the QR path of ffid.evidence is exact here too
-        q = u * b_vec
-        t = scipy.linalg.solve_triangular(c, q, lower=True, check_finite=False)
-        z = scipy.linalg.solve_triangular(c, t, lower=True, trans="T", check_finite=False)
-        f = float(q @ z)
-        logdet = 2.0 * np.sum(np.log(np.diag(c)))
-        value = -0.5 * ((yty - f) / s + (n_rows - n) * np.log(s) + logdet + n_rows * np.log(2 * np.pi))
-        v = scipy.linalg.solve_triangular(c, uh, lower=True, check_finite=False)
-        fm = (b_vec - h_mat @ (u * z)) / s
-        g_w = 0.5 * (fm**2 - (diag_h - np.sum(v * v, axis=0)) / s)
+        w, dw = kernel.structured_weights(window)  # type: ignore[misc]
+        sol = tri.solve(w, s)
+        value = sol.log_ml
+        if not np.isfinite(value):
+            return (1e300, np.zeros(x.size)) + ((np.eye(x.size),) if hessian else ())
+        if hessian:
+            jac = jacobian(x)
+            jac2 = np.empty((x.size, x.size, w.size))
+            lower, upper = par.lower, par.upper
+            for j in range(x.size):
+                up, dn = x.copy(), x.copy()
+                up[j] = min(x[j] + _FD_STEP_HESSIAN, upper[j])
+                dn[j] = max(x[j] - _FD_STEP_HESSIAN, lower[j])
+                jac2[:, j] = (jacobian(up) - jacobian(dn)) / (up[j] - dn[j])
+            jac2 = 0.5 * (jac2 + jac2.transpose(1, 0, 2))
+            grad, hess = sol.weight_hessian(jac, jac2, w)
+            return -value, -grad, -hess
+        names = {co.hp for co in coords}
+        g, g_s = sol.weight_gradient({h: dw[h] for h in names}, w, noise=par.tune_noise)
         params = kernel.get_params()
         grad = np.zeros(x.size)
         for i, co in enumerate(par.coords):
             if co.kind == "noise":
-                cinv = scipy.linalg.solve_triangular(c, np.eye(n), lower=True, check_finite=False)
-                tr_pinv = float(np.sum(cinv * cinv))
-                # s * d log p / d s, written without s**2 (which underflows for tiny s)
-                grad[i] = -0.5 * (-(yty - f) / s + (z @ z) + (n_rows - n) + tr_pinv * s)
+                grad[i] = g_s * s  # type: ignore[operator]
             else:
-                grad[i] = float(g_w @ dw[co.hp]) * _SCALAR_KINDS[co.kind](params[co.hp])
+                grad[i] = g[co.hp] * _SCALAR_KINDS[co.kind](params[co.hp])
         return -value, -grad
+
+    def ml(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
+        return evaluate(x, False)  # type: ignore[return-value]
+
+    if not par.tune_noise:
+        ml.newton = lambda x: evaluate(x, True)  # type: ignore[attr-defined]
+    return ml
+
+
+#: Central-difference step (optimiser coordinates) for the second derivatives of TC weights.
+_FD_STEP_HESSIAN = 1e-5
+#: L-BFGS-B's default stopping rules, used by :func:`_newton` too.
+_FTOL = 1e7 * np.finfo(float).eps
+_PGTOL = 1e-5
+
+
+def _newton(fun: Callable[[NDArray[np.float64]], tuple[float, NDArray[np.float64], NDArray[np.float64]]],
+            x0: NDArray[np.float64], lower: NDArray[np.float64], upper: NDArray[np.float64],
+            maxiter: int) -> scipy.optimize.OptimizeResult:
+    """Bounded Newton with backtracking, for objectives with an exact Hessian.
+
+    Coordinates on a bound whose gradient points outward are held; on the
+    others the step solves the Hessian system with eigenvalues replaced by
+    their absolute values (floored at 1e-6 of the largest), so that it is a
+    descent direction also away from a minimum; steps longer than 3 (in the
+    transformed coordinates) are shortened; Armijo backtracking, then
+    projection on the box. Stops with L-BFGS-B's rules: projected gradient
+    below ``1e-5`` or relative decrease below ``1e7 eps`` (achieved, or
+    predicted by a convex quadratic model: the Newton decrement).
+    """
+    x = np.clip(np.asarray(x0, dtype=float), lower, upper)
+    f, g, h = fun(x)
+    nfev = 1
+    for _ in range(maxiter):
+        held = ((x <= lower) & (g > 0)) | ((x >= upper) & (g < 0))
+        free = ~held
+        if not np.any(free) or np.max(np.abs(g[free])) <= _PGTOL:
+            return scipy.optimize.OptimizeResult(x=x, fun=f, success=True, nfev=nfev,
+                                                 message="Newton: projected gradient below 1e-5")
+        lam, vec = np.linalg.eigh(h[np.ix_(free, free)])
+        convex = bool(lam[0] > 0)
+        lam = np.maximum(np.abs(lam), 1e-6 * max(float(np.max(np.abs(lam))), 1e-300))
+        coeffs = vec.T @ g[free]
+        # Newton decrement: where the model is convex and predicts a decrease below the
+        # relative tolerance, the step is not worth an evaluation.
+        if convex and 0.5 * float(coeffs @ (coeffs / lam)) <= _FTOL * max(abs(f), 1.0):
+            return scipy.optimize.OptimizeResult(x=x, fun=f, success=True, nfev=nfev,
+                                                 message="Newton: predicted reduction below 1e7 eps")
+        step = np.zeros_like(x)
+        step[free] = -(vec @ (coeffs / lam))
+        longest = float(np.max(np.abs(step)))
+        if longest > 3.0:
+            step *= 3.0 / longest
+        t = 1.0
+        for _ in range(12):
+            x_new = np.clip(x + t * step, lower, upper)
+            f_new, g_new, h_new = fun(x_new)
+            nfev += 1
+            if f_new <= f + 1e-4 * float(g @ (x_new - x)):
+                break
+            t *= 0.25
+        else:
+            return scipy.optimize.OptimizeResult(x=x, fun=f, success=False, nfev=nfev,
+                                                 message="Newton: no decrease along the step")
+        small = f - f_new <= _FTOL * max(abs(f), abs(f_new), 1.0)
+        x, f, g, h = x_new, f_new, g_new, h_new
+        if small:
+            return scipy.optimize.OptimizeResult(x=x, fun=f, success=True, nfev=nfev,
+                                                 message="Newton: relative reduction below 1e7 eps")
+    return scipy.optimize.OptimizeResult(x=x, fun=f, success=False, nfev=nfev,
+                                         message="Newton: iteration limit reached")
+
+
+def _obf_scale_objective(par: _Parametrisation, data: RegressionData) -> Callable[[NDArray[np.float64]], Any]:
+    """Marginal likelihood of an OBF kernel with fixed poles: only its scale (and noise) vary.
+
+    With ``A = R_phi Psi = V diag(sigma) W^T`` (thin SVD, formed once, ``O(n_theta^2 r)``),
+    ``c = V^T Q^T y`` and ``rho_perp^2 = ||Q^T y - V c||^2``, the kernel ``lambda Psi Psi^T``
+    and noise variance ``s`` give (determinant lemma and Woodbury, as in :mod:`ffid.evidence`)
+
+    ``log det Sigma = (N - r) log s + sum_i log(s + lambda sigma_i^2)``,
+    ``y^T Sigma^{-1} y = (rss_LS + rho_perp^2) / s + sum_i c_i^2 / (s + lambda sigma_i^2)``,
+
+    so one evaluation, with its gradient, costs ``O(r)``.
+    """
+    psi = par.kernel.basis(data.window)  # type: ignore[attr-defined]
+    v, sig, _ = np.linalg.svd(data.R_phi @ psi, full_matrices=False)
+    c = v.T @ data.r_proj
+    outside = data.r_proj - v @ c
+    rest = data.rss_ls + float(outside @ outside)  # the part of y^T y no kernel direction explains
+    sig2, c2 = sig**2, c**2
+    n_rows, rank = data.n_samples, psi.shape[1]
+
+    def ml(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
+        kernel, s = par.kernel_at(x)
+        lam = kernel.scale  # type: ignore[attr-defined]
+        den = s + lam * sig2
+        value = -0.5 * (rest / s + np.sum(c2 / den) + (n_rows - rank) * np.log(s) + np.sum(np.log(den))
+                        + n_rows * np.log(2 * np.pi))
+        grad = np.zeros(x.size)
+        for i, co in enumerate(par.coords):
+            if co.kind == "noise":  # s * d log p / d s
+                grad[i] = -0.5 * (-rest / s - s * np.sum(c2 / den**2) + (n_rows - rank) + s * np.sum(1.0 / den))
+            else:  # log scale: lambda * d log p / d lambda
+                grad[i] = -0.5 * lam * (np.sum(sig2 / den) - np.sum(c2 * sig2 / den**2))
+        return -float(value), -grad
 
     return ml
 
 
-def _objective(par: _Parametrisation, data: RegressionData, method: str) -> Callable[[NDArray[np.float64]], Any]:
+def _triangular_data(data: RegressionData, kernel: Kernel, method: str) -> TriangularData | None:
+    """The data arranged for the structured ML path, for kernels ``D = F diag(w) F^T``."""
+    structured = kernel.structured_factor(data.window) if method == "ml" else None
+    return None if structured is None else TriangularData(data, structured[0])
+
+
+def _objective(par: _Parametrisation, data: RegressionData, method: str,
+               tri: TriangularData | None = None) -> Callable[[NDArray[np.float64]], Any]:
     window = data.window
-    structured = par.kernel.structured_factor(window) if method == "ml" else None
-    if structured is not None and _well_conditioned(data):
-        return _structured_objective(par, data, structured[0], _general_objective(par, data, method))
+    if method == "ml" and isinstance(par.kernel, OBF) and all(c.kind in ("log", "noise") for c in par.coords):
+        return _obf_scale_objective(par, data)
+    tri = _triangular_data(data, par.kernel, method) if tri is None else tri
+    if tri is not None:
+        return _structured_objective(par, tri)
     return _general_objective(par, data, method)
 
 
@@ -459,7 +562,7 @@ def _as_rng(rng: Any) -> np.random.Generator:
     raise TypeError(f"rng must be a numpy.random.Generator, an int or None; got {type(rng).__name__}")
 
 
-def _matched_scale(data: RegressionData, kernel: Kernel) -> Kernel:
+def _matched_scale(data: RegressionData, kernel: Kernel, tri: TriangularData | None = None) -> Kernel:
     """The start kernel, with its free scale hyperparameters moved to the data if far off.
 
     The marginal likelihood is flat in a kernel scale that is many decades
@@ -476,8 +579,12 @@ def _matched_scale(data: RegressionData, kernel: Kernel) -> Kernel:
     free = [h for h in kernel.hyperparameters if h.kind == "positive" and not h.fixed]
     if not free:
         return kernel
-    a = data.R_phi @ kernel.factor(data.window)
-    prior_power = float(np.sum(a * a))
+    if tri is not None:  # sum_k w_k ||Phi F e_k||^2, O(n_theta^2)
+        w, _ = kernel.structured_weights(data.window)  # type: ignore[misc]
+        prior_power = float(w @ np.einsum("ij,ij->j", tri.b, tri.b))
+    else:
+        a = data.R_phi @ kernel.factor(data.window)
+        prior_power = float(np.sum(a * a))
     if not (prior_power > 0 and data.yty > 0 and np.isfinite(prior_power)):
         return kernel
     g = data.yty / prior_power
@@ -562,13 +669,24 @@ def tune_kernel(
     else:
         s0, nv_method, tune_noise = as_positive_float(noise_variance, "noise_variance"), "given", False
 
-    kernel = _matched_scale(data, kernel)
+    tri = _triangular_data(data, kernel, method)
+    kernel = _matched_scale(data, kernel, tri)
     par = _Parametrisation(kernel, s0, tune_noise)
-    fun = _objective(par, data, method)
+    fun = _objective(par, data, method, tri)
     sign = -1.0 if method == "ml" else 1.0  # stored values: log ML (higher better), GCV (lower better)
 
+    newton = None
+    starts_seen: dict[bytes, Any] = {}  # evaluations at the starts, which the optimiser repeats
+    if hasattr(fun, "newton"):
+        def newton(x: NDArray[np.float64]) -> Any:
+            key = np.asarray(x, dtype=float).tobytes()
+            return starts_seen[key] if key in starts_seen else fun.newton(x)
+
     def value_of(x: NDArray[np.float64]) -> float:
-        out = fun(x)
+        key = np.asarray(x, dtype=float).tobytes()
+        if key not in starts_seen:
+            starts_seen[key] = fun.newton(x) if newton is not None else fun(x)
+        out = starts_seen[key]
         return float(out[0] if isinstance(out, tuple) else out)
 
     start_value = sign * value_of(par.x0)
@@ -581,10 +699,20 @@ def tune_kernel(
     best_x, best_f = par.x0, value_of(par.x0)
     for x_start in starts:
         f_start = value_of(x_start)
-        res = scipy.optimize.minimize(
-            fun, x_start, jac=(method == "ml"), method="L-BFGS-B", bounds=bounds,
-            options={"maxiter": maxiter},
-        )
+        res = None
+        if newton is not None:
+            res = _newton(newton, x_start, par.lower, par.upper, maxiter)
+        if res is None or not res.success:
+            # L-BFGS-B from the start, or to finish what Newton could not
+            begin = x_start if res is None else res.x
+            more = scipy.optimize.minimize(
+                fun, begin, jac=(method == "ml"), method="L-BFGS-B", bounds=bounds,
+                options={"maxiter": maxiter},
+            )
+            if res is not None:
+                more.nfev += res.nfev
+                more.message = f"{res.message}; then L-BFGS-B: {more.message}"
+            res = more
         x_end, f_end = (res.x, float(res.fun)) if res.fun <= f_start else (x_start, f_start)
         records.append(StartRecord(
             start=_named(par, x_start), end=_named(par, x_end), value=sign * f_end,
