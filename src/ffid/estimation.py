@@ -357,7 +357,7 @@ def _estimate_auto_obf(data: RegressionData, common: dict[str, Any], *, noise_va
         raise ValidationError(f"kernel={AUTO_OBF!r} is tuned by marginal likelihood; got tune={tune!r} (give 'ml' or None)")
     search = find_obf_kernel(data, frf=frf, noise_variance=noise_variance, n_restarts=n_restarts, rng=rng)
     best = search.best
-    sol = factored_solve(data, best.kernel.factor(data.window), best.noise_variance)
+    sol = kernel_solve(data, best.kernel, best.noise_variance)
     return FIRResult(coef=_frozen(sol.coef), cov=_frozen(sol.covariance()), noise_variance=best.noise_variance,
                      noise_variance_method=best.tuning.noise_variance_method, kernel=best.kernel,
                      log_marginal_likelihood=sol.log_ml, tuning=best.tuning, pole_search=search,

@@ -483,7 +483,6 @@ def _triangular_data(data: RegressionData, kernel: Kernel, method: str) -> Trian
 
 def _objective(par: _Parametrisation, data: RegressionData, method: str,
                tri: TriangularData | None = None) -> Callable[[NDArray[np.float64]], Any]:
-    window = data.window
     if method == "ml" and isinstance(par.kernel, OBF) and all(c.kind in ("log", "noise") for c in par.coords):
         return _obf_scale_objective(par, data)
     tri = _triangular_data(data, par.kernel, method) if tri is None else tri
