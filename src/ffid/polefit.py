@@ -19,7 +19,11 @@ model order by marginal likelihood:
     its coherence (:func:`frf_estimate`, the paper's "inexpensive FRF
     measurement") and a rational fit to it by Sanathanan–Koerner iterations
     (:func:`fit_rational_frf`). Roots of the denominator inside the unit circle
-    are causal poles, those outside anti-causal ones.
+    are causal poles, those outside anti-causal ones. It needs excitation over
+    the band of interest: on white-noise data (Case I) both routes end at the
+    same kernels, but on the smooth motion reference of Case II, which gives
+    coherence only at low frequencies, the FRF route's kernel tracks much
+    worse than the impulse route's (``benchmarks/pole_routes.py``).
 
 :func:`find_obf_kernel` then searches the orders (pole counts on each side, or
 in all for the FRF route, and the number of poles at infinity) on a bounded
