@@ -367,3 +367,21 @@ def test_newton_reaches_the_lbfgsb_optimum(rational):
                                   bounds=list(zip(par.lower, par.upper)))
     assert res.value >= -ref.fun - 1e-7 * abs(ref.fun)
     assert res.value == pytest.approx(-ref.fun, rel=1e-7)
+
+
+def test_tc_tuning_restores_the_blas_thread_setting():
+    # the triangular route runs on one BLAS thread and gives the process's setting back
+    from threadpoolctl import threadpool_info
+
+    def blas_threads():
+        return [(i["filepath"], i["num_threads"]) for i in threadpool_info() if i["user_api"] == "blas"]
+
+    rng = np.random.default_rng(3)
+    u = rng.standard_normal(300)
+    data = RegressionData.from_signals(u, np.convolve(u, [1.0, 0.5])[:300] + 0.1 * rng.standard_normal(300),
+                                       LagWindow(5, 5))
+    before = blas_threads()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BoundaryWarning)
+        tune_kernel(data, TwoSided(causal=TC(), anticausal=TC()))
+    assert blas_threads() == before

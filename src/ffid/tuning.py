@@ -31,6 +31,8 @@ issued when an optimum sits on a bound.
 
 from __future__ import annotations
 
+import contextlib
+
 import itertools
 import logging
 import warnings
@@ -599,6 +601,12 @@ def _matched_scale(data: RegressionData, kernel: Kernel, tri: TriangularData | N
     return kernel.with_params(**values)
 
 
+def _one_blas_thread() -> Any:
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
+
+
 def tune_kernel(
     data: RegressionData,
     kernel: Kernel,
@@ -668,57 +676,65 @@ def tune_kernel(
     else:
         s0, nv_method, tune_noise = as_positive_float(noise_variance, "noise_variance"), "given", False
 
-    tri = _triangular_data(data, kernel, method)
-    kernel = _matched_scale(data, kernel, tri)
-    par = _Parametrisation(kernel, s0, tune_noise)
-    fun = _objective(par, data, method, tri)
-    sign = -1.0 if method == "ml" else 1.0  # stored values: log ML (higher better), GCV (lower better)
+    # The triangular route (TC kernels) runs many LAPACK calls on small blocks, for which BLAS
+    # threads cost more than they give (measured, benchmarks/run.py at load about 1: two-sided
+    # TC tuned at Case II size in 1.16 s with 2 OpenBLAS threads, 0.36 s with one; at N = 1e6,
+    # n_theta = 4001, 22.7 s and 20.0 s), so it runs on one, its set-up included.
+    with contextlib.ExitStack() as limit:
+        limit.enter_context(_one_blas_thread())
+        tri = _triangular_data(data, kernel, method)
+        if tri is None:
+            limit.close()
+        kernel = _matched_scale(data, kernel, tri)
+        par = _Parametrisation(kernel, s0, tune_noise)
+        fun = _objective(par, data, method, tri)
+        sign = -1.0 if method == "ml" else 1.0  # stored values: log ML (higher better), GCV (lower better)
 
-    newton = None
-    starts_seen: dict[bytes, Any] = {}  # evaluations at the starts, which the optimiser repeats
-    if hasattr(fun, "newton"):
-        def newton(x: NDArray[np.float64]) -> Any:
+        newton = None
+        starts_seen: dict[bytes, Any] = {}  # evaluations at the starts, which the optimiser repeats
+        if hasattr(fun, "newton"):
+            def newton(x: NDArray[np.float64]) -> Any:
+                key = np.asarray(x, dtype=float).tobytes()
+                return starts_seen[key] if key in starts_seen else fun.newton(x)
+
+        def value_of(x: NDArray[np.float64]) -> float:
             key = np.asarray(x, dtype=float).tobytes()
-            return starts_seen[key] if key in starts_seen else fun.newton(x)
+            if key not in starts_seen:
+                starts_seen[key] = fun.newton(x) if newton is not None else fun(x)
+            out = starts_seen[key]
+            return float(out[0] if isinstance(out, tuple) else out)
 
-    def value_of(x: NDArray[np.float64]) -> float:
-        key = np.asarray(x, dtype=float).tobytes()
-        if key not in starts_seen:
-            starts_seen[key] = fun.newton(x) if newton is not None else fun(x)
-        out = starts_seen[key]
-        return float(out[0] if isinstance(out, tuple) else out)
+        start_value = sign * value_of(par.x0)
+        if par.x0.size == 0:
+            return TuningResult(method, kernel, s0, nv_method, start_value, start_value, (), ())
 
-    start_value = sign * value_of(par.x0)
-    if par.x0.size == 0:
-        return TuningResult(method, kernel, s0, nv_method, start_value, start_value, (), ())
-
-    starts = [par.x0] + [gen.uniform(par.lower, par.upper) for _ in range(n_restarts)]
-    bounds = list(zip(par.lower, par.upper))
-    records = []
-    best_x, best_f = par.x0, value_of(par.x0)
-    for x_start in starts:
-        f_start = value_of(x_start)
-        res = None
-        if newton is not None:
-            res = _newton(newton, x_start, par.lower, par.upper, maxiter)
-        if res is None or not res.success:
-            # L-BFGS-B from the start, or to finish what Newton could not
-            begin = x_start if res is None else res.x
-            more = scipy.optimize.minimize(
-                fun, begin, jac=(method == "ml"), method="L-BFGS-B", bounds=bounds,
-                options={"maxiter": maxiter},
-            )
-            if res is not None:
-                more.nfev += res.nfev
-                more.message = f"{res.message}; then L-BFGS-B: {more.message}"
-            res = more
-        x_end, f_end = (res.x, float(res.fun)) if res.fun <= f_start else (x_start, f_start)
-        records.append(StartRecord(
-            start=_named(par, x_start), end=_named(par, x_end), value=sign * f_end,
-            converged=bool(res.success), message=str(res.message), n_evaluations=int(res.nfev),
-        ))
-        if f_end < best_f:
-            best_x, best_f = x_end, f_end
+        starts = [par.x0] + [gen.uniform(par.lower, par.upper) for _ in range(n_restarts)]
+        bounds = list(zip(par.lower, par.upper))
+        records = []
+        best_x, best_f = par.x0, value_of(par.x0)
+        for x_start in starts:
+            f_start = value_of(x_start)
+            res = None
+            if newton is not None:
+                res = _newton(newton, x_start, par.lower, par.upper, maxiter)
+            if res is None or not res.success:
+                # L-BFGS-B from the start, or to finish what Newton could not
+                begin = x_start if res is None else res.x
+                more = scipy.optimize.minimize(
+                    fun, begin, jac=(method == "ml"), method="L-BFGS-B", bounds=bounds,
+                    options={"maxiter": maxiter},
+                )
+                if res is not None:
+                    more.nfev += res.nfev
+                    more.message = f"{res.message}; then L-BFGS-B: {more.message}"
+                res = more
+            x_end, f_end = (res.x, float(res.fun)) if res.fun <= f_start else (x_start, f_start)
+            records.append(StartRecord(
+                start=_named(par, x_start), end=_named(par, x_end), value=sign * f_end,
+                converged=bool(res.success), message=str(res.message), n_evaluations=int(res.nfev),
+            ))
+            if f_end < best_f:
+                best_x, best_f = x_end, f_end
     tuned, s = par.kernel_at(best_x)
     span = par.upper - par.lower
     on = [c.label for c, v, lo, hi, w in zip(par.coords, best_x, par.lower, par.upper, span)
