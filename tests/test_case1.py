@@ -69,7 +69,7 @@ def test_case1_few_runs_regularisation_helps():
 
 @pytest.mark.slow
 def test_case1_200_runs_reproduce_the_paper():
-    """Paper section VI-A and the tuning targets, over 200 seeded runs (the four slow tests took 741 s together on an idle 2-core machine)."""
+    """Paper section VI-A and the tuning targets, over 200 seeded runs (all slow tests: 741 s, idle 2 cores)."""
     study = run_case1(runs=200, seed=0, jobs=2)
     med = {name: row["median_fit_percent"] for name, row in study.summary().items()}
     assert 22.0 <= med["LS"] <= 33.0, med
