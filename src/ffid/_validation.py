@@ -140,6 +140,11 @@ def as_choice(value: Any, name: str, choices: tuple[str, ...]) -> str:
     return value
 
 
+def pole_pairs(poles: ArrayLike) -> list[list[float]]:
+    """Poles as JSON-ready ``[re, im]`` pairs (the form kernels, model files and results use)."""
+    return [[float(np.real(p)), float(np.imag(p))] for p in np.asarray(poles).ravel()]
+
+
 def as_poles(poles: ArrayLike, name: str = "poles", *, conj_tol: float = 1e-9) -> NDArray[np.complex128]:
     """Validate a set of poles: finite, off the unit circle, closed under conjugation.
 

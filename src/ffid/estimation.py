@@ -330,11 +330,7 @@ def estimate(
             raise ValidationError(f"tune={tune!r} needs a kernel; got kernel=None (least squares has no hyperparameters)")
         tuning = tune_kernel(data, kernel, method=tune, noise_variance=noise_variance,  # type: ignore[arg-type]
                              n_restarts=n_restarts, rng=rng)
-        sol = kernel_solve(data, tuning.kernel, tuning.noise_variance)
-        return FIRResult(coef=_frozen(sol.coef), cov=_frozen(sol.covariance()),
-                         noise_variance=tuning.noise_variance,
-                         noise_variance_method=tuning.noise_variance_method, kernel=tuning.kernel,
-                         log_marginal_likelihood=sol.log_ml, tuning=tuning, **common)  # type: ignore[arg-type]
+        return _tuned_result(data, common, tuning)
     if noise_variance == "tune":
         raise ValidationError("noise_variance='tune' needs tune='ml'; got tune=None")
     s, how = _resolve_noise_variance(data, noise_variance)
@@ -356,11 +352,16 @@ def _estimate_auto_obf(data: RegressionData, common: dict[str, Any], *, noise_va
     if tune is not None and tune != "ml":
         raise ValidationError(f"kernel={AUTO_OBF!r} is tuned by marginal likelihood; got tune={tune!r} (give 'ml' or None)")
     search = find_obf_kernel(data, frf=frf, noise_variance=noise_variance, n_restarts=n_restarts, rng=rng)
-    best = search.best
-    sol = kernel_solve(data, best.kernel, best.noise_variance)
-    return FIRResult(coef=_frozen(sol.coef), cov=_frozen(sol.covariance()), noise_variance=best.noise_variance,
-                     noise_variance_method=best.tuning.noise_variance_method, kernel=best.kernel,
-                     log_marginal_likelihood=sol.log_ml, tuning=best.tuning, pole_search=search,
+    return _tuned_result(data, common, search.best.tuning, pole_search=search)
+
+
+def _tuned_result(data: RegressionData, common: dict[str, Any], tuning: "TuningResult",
+                  pole_search: "PoleSearch | None" = None) -> FIRResult:
+    """ReLS at the tuned kernel and noise variance, with the tuning (and pole search) on the result."""
+    sol = kernel_solve(data, tuning.kernel, tuning.noise_variance)
+    return FIRResult(coef=_frozen(sol.coef), cov=_frozen(sol.covariance()), noise_variance=tuning.noise_variance,
+                     noise_variance_method=tuning.noise_variance_method, kernel=tuning.kernel,
+                     log_marginal_likelihood=sol.log_ml, tuning=tuning, pole_search=pole_search,
                      **common)  # type: ignore[arg-type]
 
 

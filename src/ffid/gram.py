@@ -178,20 +178,27 @@ def regression_statistics(
     return g, c, yty, n_rows
 
 
-def _check_records(us: list[NDArray[np.float64]], ys: list[NDArray[np.float64]],
-                   window: LagWindow, edges: str) -> None:
-    """The record checks of :meth:`ffid.structure.RegressionData.from_signals`."""
+def check_record_pairs(us: list[NDArray[np.float64]], ys: list[NDArray[np.float64]]) -> None:
+    """As many `u` records as `y` records, of equal lengths pairwise."""
     if len(us) != len(ys):
         raise ValidationError(
             f"u and y must hold the same number of records; got {len(us)} and {len(ys)}"
         )
-    minimum = window.min_length(edges)  # type: ignore[arg-type]
     for i, (ui, yi) in enumerate(zip(us, ys)):
         label = "" if len(us) == 1 else f"[{i}]"
         if ui.size != yi.size:
             raise ValidationError(
                 f"u{label} and y{label} must have equal lengths; got {ui.size} and {yi.size}"
             )
+
+
+def _check_records(us: list[NDArray[np.float64]], ys: list[NDArray[np.float64]],
+                   window: LagWindow, edges: str) -> None:
+    """The record checks of :meth:`ffid.structure.RegressionData.from_signals`."""
+    check_record_pairs(us, ys)
+    minimum = window.min_length(edges)  # type: ignore[arg-type]
+    for i, ui in enumerate(us):
+        label = "" if len(us) == 1 else f"[{i}]"
         if ui.size < minimum:
             raise ValidationError(
                 f"u{label} must have at least {minimum} samples for edges={edges!r} with "

@@ -36,6 +36,7 @@ from ffid._validation import (
     as_nonneg_int,
     as_positive_float,
     check_roots_off_circle,
+    pole_pairs,
 )
 from ffid.structure import LagWindow
 from ffid.systems import impulse_response_dtft, two_sided_impulse_response
@@ -331,7 +332,7 @@ class ZPETC(_FIRMixin):
             "coef": self.coef.tolist(),
             "num": self.num.tolist(),
             "den": self.den.tolist(),
-            "unacceptable_zeros": [[z.real, z.imag] for z in self.unacceptable_zeros.tolist()],
+            "unacceptable_zeros": pole_pairs(self.unacceptable_zeros),
             "omitted_energy": self.omitted_energy,
         }
 

@@ -32,7 +32,7 @@ from typing import Any, Literal, Union
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ffid._validation import ValidationError, as_nonneg_int, as_poles
+from ffid._validation import ValidationError, as_nonneg_int, as_poles, pole_pairs
 from ffid.basis import orthonormal_basis
 from ffid.structure import LagWindow
 
@@ -222,7 +222,7 @@ class Kernel(ABC):
         for h in self.hyperparameters:
             v = h.value
             if h.kind == "poles":
-                v = [[float(np.real(p)), float(np.imag(p))] for p in np.asarray(v)]
+                v = pole_pairs(v)
             params[h.name] = {"value": v, "bounds": list(h.bounds), "fixed": h.fixed, "kind": h.kind}
         return {"name": self.name, "hyperparameters": params}
 

@@ -50,9 +50,9 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
-from ffid._validation import ValidationError, as_choice, as_nonneg_int, as_positive_float, as_signal
+from ffid._validation import ValidationError, as_choice, as_nonneg_int, as_positive_float, as_signal, pole_pairs
 from ffid.kernels import OBF, TC, Kernel, TwoSided
-from ffid.structure import LagWindow, RegressionData
+from ffid.structure import LagWindow, RegressionData, as_records
 
 if TYPE_CHECKING:
     from ffid.tuning import TuningResult
@@ -85,14 +85,8 @@ HANKEL_LENGTH = 400
 
 
 def _markov(sequence: ArrayLike, name: str, length: int | None) -> NDArray[np.float64]:
-    s = np.asarray(sequence, dtype=float)
-    if s.ndim != 1:
-        raise ValidationError(f"{name} must be 1-D; got an array of shape {s.shape}")
-    if not np.all(np.isfinite(s)):
-        raise ValidationError(f"{name} must be finite; got NaN or inf")
-    if length is not None:
-        s = s[: as_nonneg_int(length, "hankel_length")]
-    return s
+    s = as_signal(sequence, name)
+    return s if length is None else s[: as_nonneg_int(length, "hankel_length")]
 
 
 def _hankels(s: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -309,7 +303,10 @@ def frf_estimate(
     """
     from scipy import signal
 
-    us, ys = _records(u, y)
+    from ffid.gram import check_record_pairs
+
+    us, ys = as_records(u, "u"), as_records(y, "y")
+    check_record_pairs(us, ys)
     shortest = min(x.size for x in us)
     if nperseg is None:
         nperseg = max(min(256, shortest // 4), min(8, shortest))
@@ -336,20 +333,6 @@ def frf_estimate(
         coh = np.where(np.asarray(syy) > 0, np.abs(suy) ** 2 / (suu_a * np.asarray(syy)), 0.0)
     return FRFEstimate(2 * np.pi * np.asarray(f), response.astype(np.complex128), np.clip(coh, 0.0, 1.0),
                        nperseg, total)
-
-
-def _records(u: Any, y: Any) -> tuple[list[NDArray[np.float64]], list[NDArray[np.float64]]]:
-    many = isinstance(u, (list, tuple)) and len(u) > 0 and np.ndim(u[0]) == 1
-    us = [as_signal(x, f"u[{i}]") for i, x in enumerate(u)] if many else [as_signal(u, "u")]
-    if many != (isinstance(y, (list, tuple)) and len(y) > 0 and np.ndim(y[0]) == 1):
-        raise ValidationError("u and y must both be single records or both lists of records")
-    ys = [as_signal(x, f"y[{i}]") for i, x in enumerate(y)] if many else [as_signal(y, "y")]
-    if len(us) != len(ys):
-        raise ValidationError(f"u and y must list the same number of records; got {len(us)} and {len(ys)}")
-    for i, (a, b) in enumerate(zip(us, ys)):
-        if a.size != b.size:
-            raise ValidationError(f"record {i}: u and y must have equal lengths; got {a.size} and {b.size}")
-    return us, ys
 
 
 def fit_rational_frf(
@@ -471,8 +454,8 @@ class PoleCandidate:
         return {
             "order": list(self.order),
             "n_inf": self.n_inf,
-            "initial_poles": [[p.real, p.imag] for p in self.initial_poles],
-            "poles": [[p.real, p.imag] for p in self.kernel.poles],
+            "initial_poles": pole_pairs(self.initial_poles),
+            "poles": pole_pairs(self.kernel.poles),
             "scale": self.kernel.scale,
             "log_marginal_likelihood": self.log_marginal_likelihood,
             "n_hyperparameters": self.n_hyperparameters,
@@ -525,7 +508,7 @@ class PoleSearch:
             "criterion": self.criterion,
             "order": list(self.best.order),
             "n_inf": self.best.n_inf,
-            "poles": [[p.real, p.imag] for p in self.kernel.poles],
+            "poles": pole_pairs(self.kernel.poles),
             "candidates": [{"order": list(c.order), "n_inf": c.n_inf,
                             "log_marginal_likelihood": c.log_marginal_likelihood, "bic": c.bic}
                            for c in self.candidates],
@@ -545,7 +528,7 @@ class PoleSearch:
             "order": list(self.best.order),
             "n_inf": self.best.n_inf,
             "start": list(self.start),
-            "poles": [[p.real, p.imag] for p in self.kernel.poles],
+            "poles": pole_pairs(self.kernel.poles),
             "pilot": self.pilot,
             "hankel_singular_values": self.hankel_singular_values,
             "candidates": [c.to_dict() for c in self.candidates],
@@ -650,7 +633,7 @@ def find_obf_kernel(
     `criterion`, and stops when none does. An order whose realisation fails
     (a side of numerical rank below it) is skipped.
     """
-    from ffid.estimation import estimate
+    from ffid.evidence import kernel_solve
     from ffid.tuning import BoundaryWarning, _as_rng, tune_kernel
 
     if not isinstance(data, RegressionData):
@@ -675,9 +658,10 @@ def find_obf_kernel(
             raise TypeError(f"pilot must be a ffid.kernels.Kernel; got {type(pilot).__name__}")
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", BoundaryWarning)
-            pilot_fit = estimate(data, kernel=pilot, tune="ml", noise_variance=noise_variance,
-                                 n_restarts=n_restarts, rng=gen)
-        causal, anti = _two_sided_parts(pilot_fit.coef, window)
+            pilot_tuning = tune_kernel(data, pilot, method="ml", noise_variance=noise_variance,
+                                       n_restarts=n_restarts, rng=gen)
+        pilot_coef = kernel_solve(data, pilot_tuning.kernel, pilot_tuning.noise_variance).coef  # no covariance needed
+        causal, anti = _two_sided_parts(pilot_coef, window)
         sides = {"causal": causal, "anticausal": anti}
         sv = {k: (hankel_singular_values(v, hankel_length=hankel_length) if v.size >= 3 else np.zeros(0))
               for k, v in sides.items()}
@@ -686,13 +670,12 @@ def find_obf_kernel(
         limits = [max(0, min(max_order, (v.size - 1) // 2, _numerical_rank(sv[k]))) for k, v in sides.items()]
         lower, upper = [0, 0, 0], limits + [max_n_inf]
         default_start = [_gap_order(sv["causal"], limits[0]), _gap_order(sv["anticausal"], limits[1]), 0]
-        pilot_info = {"kernel": pilot_fit.kernel.to_dict() if pilot_fit.kernel else None,
-                      "log_marginal_likelihood": pilot_fit.log_marginal_likelihood}
+        pilot_info = {"kernel": pilot_tuning.kernel.to_dict(), "log_marginal_likelihood": pilot_tuning.value}
         cache: dict[tuple[int, ...], tuple[complex, ...]] = {}
 
         def poles_of(order: tuple[int, ...], n_inf: int) -> tuple[complex, ...]:
             if order not in cache:
-                cache[order] = impulse_response_poles(pilot_fit.coef, window, n_causal=order[0],
+                cache[order] = impulse_response_poles(pilot_coef, window, n_causal=order[0],
                                                       n_anticausal=order[1], max_radius=max_radius,
                                                       hankel_length=hankel_length)
             return cache[order]

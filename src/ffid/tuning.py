@@ -48,6 +48,7 @@ from ffid._validation import (
     as_choice,
     as_nonneg_int,
     as_poles,
+    pole_pairs,
     as_positive_float,
     require_excitation,
 )
@@ -151,7 +152,7 @@ def _jsonable(values: dict[str, Any]) -> dict[str, Any]:
     out = {}
     for k, v in values.items():
         if isinstance(v, tuple):
-            out[k] = [[float(np.real(p)), float(np.imag(p))] for p in v]
+            out[k] = pole_pairs(v)
         else:
             out[k] = float(v)
     return out
