@@ -37,6 +37,7 @@ KERNELS = {
     "dc": DC(scale=1.5, decay=0.8, corr=0.3),
     "ss": SS(scale=3.0, decay=0.75),
     "two-sided": TwoSided(causal=TC(1.0, 0.6), anticausal=DC(0.5, 0.7, -0.2)),
+    "two-sided-tc": TwoSided(causal=TC(1.0, 0.6), anticausal=TC(0.5, 0.7)),
     "obf": OBF([0.6 + 0.3j, 0.6 - 0.3j, 1.5, 0.4], n_inf=2, scale=0.8),
     "sum": OBF([0.5], n_inf=1, scale=1.0) + TC(0.3, 0.5),
     "ridge": Ridge(0.4),
@@ -151,6 +152,31 @@ def test_result_is_immutable():
         res.coef[0] = 1.0
     with pytest.raises(AttributeError):
         res.noise_variance = 2.0  # type: ignore[misc]
+    with pytest.raises(AttributeError):
+        res.cov = None  # type: ignore[misc]
+    with pytest.raises(ValueError):
+        res.cov[0, 0] = 1.0
+
+
+@pytest.mark.parametrize("kernel", [TC(), KERNELS["two-sided"], KERNELS["obf"]], ids=["tc", "general", "obf"])
+def test_covariance_is_formed_on_request_and_kept(kernel):
+    """A fit does not form the covariance; the first access does, once; copies and pickles hold it."""
+    import copy
+    import pickle
+
+    u, y, w, _ = _data(10)
+    res = fit_fir(u, y, n_ac=w.n_ac, n_c=w.n_c, kernel=kernel, noise_variance=0.1)
+    assert callable(res.__dict__["_cov"])
+    data = RegressionData.from_signals(u, y, w)
+    ref = ffid.evidence.kernel_solve(data, kernel, 0.1).covariance()
+    back = pickle.loads(pickle.dumps(res))
+    assert isinstance(back.__dict__["_cov"], np.ndarray)
+    cov = res.cov
+    assert cov is res.cov  # kept
+    np.testing.assert_array_equal(cov, ref)
+    np.testing.assert_array_equal(back.cov, ref)
+    np.testing.assert_array_equal(copy.deepcopy(res).cov, ref)
+    assert not callable(res.__dict__["_cov"])
 
 
 def test_to_dict_is_json_ready():

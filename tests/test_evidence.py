@@ -198,3 +198,71 @@ def test_kernel_solve_on_windows_with_an_empty_side(n_ac, n_c):
     assert sol.log_ml == pytest.approx(ref.log_ml, rel=1e-12)
     np.testing.assert_allclose(sol.coef, ref.coef, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(sol.covariance(), ref.covariance(), rtol=1e-10, atol=1e-12)
+
+
+UPPER_KERNELS = {
+    "two-sided": TwoSided(causal=TC(2.0, 0.8), anticausal=TC(0.3, 0.6)),
+    "tc-both-sides": TC(1.0, 0.9),
+    # weights that underflow to zero far from lag 0 (decay**m < 1e-308 for m > ~150)
+    "underflow": TwoSided(causal=TC(1.0, 0.01), anticausal=TC(0.5, 0.005)),
+}
+
+
+@pytest.mark.parametrize("which", ["white", "smooth"])
+@pytest.mark.parametrize("name", sorted(UPPER_KERNELS))
+def test_upper_solve_equals_the_triangular_route_and_factored_qr(which, name):
+    """The lag-order upper-triangular route (fixed fits) against the permuted route and the QR
+    with the kernel's own factor: log ML, estimate, covariance; and its factor reproduces D."""
+    from ffid.evidence import TriangularData, UpperSolve, _lag_order_blocks, kernel_solve
+
+    kernel = UPPER_KERNELS[name]
+    data, u, y, w = _data(6, n=400, n_ac=150, n_c=160) if which == "white" else _smooth_data()
+    f, wts, _ = kernel.structured_factor(w)
+    assert [kind for *_, kind in _lag_order_blocks(f)] == ["reversed", "upper"]
+    for s in (0.09, 1e-5):
+        sol = kernel_solve(data, kernel, s)
+        assert isinstance(sol, UpperSolve)
+        tri = TriangularData(data, f).solve(wts, s)
+        ref = factored_solve(data, f * np.sqrt(wts), s)
+        for other in (tri, ref):
+            assert sol.log_ml == pytest.approx(other.log_ml, rel=1e-11)
+            np.testing.assert_allclose(sol.coef, other.coef, rtol=1e-9, atol=1e-10 * np.abs(other.coef).max())
+            np.testing.assert_allclose(sol.covariance(), other.covariance(), rtol=1e-8,
+                                       atol=1e-10 * np.abs(other.covariance()).max())
+        d = kernel.matrix(w)
+        np.testing.assert_allclose(sol.factor @ sol.factor.T, d, rtol=1e-12, atol=1e-15 * np.abs(d).max())
+        assert np.array_equal(np.tril(sol.factor, -1), np.zeros_like(d))
+
+
+def test_lag_order_blocks_recognises_only_the_tc_patterns():
+    from ffid.evidence import _lag_order_blocks
+
+    ones = np.triu(np.ones((4, 4)))
+    f = np.zeros((7, 7))
+    f[:4, :4] = ones[::-1]
+    f[4:, 4:] = np.triu(np.ones((3, 3)))
+    assert _lag_order_blocks(f) == [(0, 4, "reversed"), (4, 7, "upper")]
+    g = f.copy()
+    g[0, 5] = 1.0  # couples the blocks
+    assert _lag_order_blocks(g) is None
+    h = f.copy()
+    h[1, 3] = 2.0  # not all ones
+    assert _lag_order_blocks(h) is None
+    assert _lag_order_blocks(np.triu(np.ones((5, 5)))[::-1][:, ::-1]) is None  # lower-triangular ones
+
+
+def test_factor_gradient_equals_the_matrix_gradient_of_l_lh():
+    """d log p / dh for D_h = L_h L^T + L L_h^T: the product route (one pass over R_phi)
+    against m^T D_h m - tr(M D_h) with dense n x n matrices."""
+    from ffid.evidence import factor_gradient, kernel_gradient
+
+    data, *_ = _data(11)
+    rng = np.random.default_rng(12)
+    n = data.window.n_theta
+    factor = rng.standard_normal((n, 4)) * 0.5
+    sol = factored_solve(data, factor, 0.15)
+    d_factors = {"a": rng.standard_normal((n, 4)), "b": factor / 3.0}
+    got = factor_gradient(sol, d_factors)
+    ref = kernel_gradient(sol, {k: v @ factor.T + factor @ v.T for k, v in d_factors.items()})
+    for k in d_factors:
+        assert got[k] == pytest.approx(ref[k], rel=1e-10)

@@ -33,14 +33,18 @@ def test_window_rejects_bad_sizes(bad):
         LagWindow(1, bad)
 
 
-@settings(max_examples=60, deadline=None)
-@given(
+#: Records and windows for the property tests of the regressor.
+RECORDS = dict(
     n=st.integers(1, 40),
     n_ac=st.integers(0, 6),
     n_c=st.integers(0, 6),
     edges=st.sampled_from(["zero", "valid"]),
     seed=st.integers(0, 2**32 - 1),
 )
+
+
+@settings(max_examples=60, deadline=None)
+@given(**RECORDS)
 def test_regressor_matches_definition(n, n_ac, n_c, edges, seed):
     u = np.random.default_rng(seed).standard_normal(n)
     if edges == "valid" and n < n_ac + n_c + 1:
@@ -49,6 +53,23 @@ def test_regressor_matches_definition(n, n_ac, n_c, edges, seed):
         return
     phi = regressor(u, LagWindow(n_ac, n_c), edges=edges)
     np.testing.assert_array_equal(phi, _phi_by_definition(u, n_ac, n_c, edges))
+
+
+@settings(max_examples=40, deadline=None)
+@given(**RECORDS)
+def test_qr_block_is_the_regressor_with_y(n, n_ac, n_c, edges, seed):
+    """The Fortran-ordered [Phi y] that the QR path factors equals the regressor and the output."""
+    from ffid.structure import _regression_block, row_times
+
+    if edges == "valid" and n < n_ac + n_c + 1:
+        return
+    rng = np.random.default_rng(seed)
+    u, y = rng.standard_normal(n), rng.standard_normal(n)
+    w = LagWindow(n_ac, n_c)
+    block = _regression_block(u, y, w, edges)
+    assert block.flags.f_contiguous
+    np.testing.assert_array_equal(block[:, :-1], _phi_by_definition(u, n_ac, n_c, edges))
+    np.testing.assert_array_equal(block[:, -1], y[row_times(n, w, edges)])
 
 
 def test_valid_rows_count():

@@ -369,8 +369,10 @@ def test_newton_reaches_the_lbfgsb_optimum(rational):
     assert res.value == pytest.approx(-ref.fun, rel=1e-7)
 
 
-def test_tc_tuning_restores_the_blas_thread_setting():
-    # the triangular route runs on one BLAS thread and gives the process's setting back
+@pytest.mark.parametrize("kernel", [TwoSided(causal=TC(), anticausal=TC()), OBF([0.5, 2.0], scale=0.1)],
+                         ids=["tc", "obf"])
+def test_tuning_restores_the_blas_thread_setting(kernel):
+    # the triangular and low-rank routes run on one BLAS thread and give the process's setting back
     from threadpoolctl import threadpool_info
 
     def blas_threads():
@@ -383,5 +385,7 @@ def test_tc_tuning_restores_the_blas_thread_setting():
     before = blas_threads()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", BoundaryWarning)
-        tune_kernel(data, TwoSided(causal=TC(), anticausal=TC()))
+        res = tune_kernel(data, kernel)
+    assert blas_threads() == before
+    ffid.estimate(data, kernel=res.kernel, noise_variance=res.noise_variance)
     assert blas_threads() == before

@@ -134,6 +134,29 @@ def _frozen(a: NDArray[Any] | None) -> NDArray[Any] | None:
     return a
 
 
+class _OnRequest:
+    """Data descriptor for :attr:`FIRResult.cov`: holds an array, None, or a function of no
+    arguments that gives the array, which is then called on first access and its (read-only)
+    result kept. A ReLS fit thus costs no ``O(n_theta^3)`` inverse unless the covariance is
+    used; the function holds only the triangular factor it needs (about the size of the
+    covariance itself)."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.slot = "_" + name
+
+    def __get__(self, obj: Any, objtype: Any = None) -> Any:
+        if obj is None:
+            raise AttributeError(self.slot[1:])  # a dataclass field without default
+        value = obj.__dict__[self.slot]
+        if callable(value):
+            value = _frozen(value())
+            obj.__dict__[self.slot] = value
+        return value
+
+    def __set__(self, obj: Any, value: Any) -> None:
+        obj.__dict__[self.slot] = value
+
+
 # -------------------------------------------------------------------- public
 
 
@@ -149,6 +172,8 @@ class FIRResult:
         Estimated coefficients ``theta_k`` in lag order.
     cov : ndarray, shape (n_theta, n_theta) or None
         Posterior covariance of ``theta`` (ReLS); None for least squares.
+        Computed on first access (an ``O(n_theta^3)`` inverse that a fit
+        need not pay when only the estimate is used), then kept.
     noise_variance : float
         The noise variance used (given or estimated).
     noise_variance_method : {"given", "ls-residuals"}
@@ -169,7 +194,7 @@ class FIRResult:
 
     lags: NDArray[np.int64]
     coef: NDArray[np.float64]
-    cov: NDArray[np.float64] | None
+    cov: NDArray[np.float64] | None = _OnRequest()  # type: ignore[assignment]
     noise_variance: float
     noise_variance_method: str
     kernel: Kernel | None
@@ -179,6 +204,11 @@ class FIRResult:
     edges: str
     tuning: "TuningResult | None" = None
     pole_search: "PoleSearch | None" = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state["_cov"] = self.cov  # pickles hold the covariance, not the function that forms it
+        return state
 
     @property
     def window(self) -> LagWindow:
@@ -339,7 +369,7 @@ def estimate(
         return FIRResult(coef=_frozen(coef), cov=None, noise_variance=s, noise_variance_method=how,
                          kernel=None, log_marginal_likelihood=None, **common)  # type: ignore[arg-type]
     sol = kernel_solve(data, kernel, s)
-    return FIRResult(coef=_frozen(sol.coef), cov=_frozen(sol.covariance()), noise_variance=s,
+    return FIRResult(coef=_frozen(sol.coef), cov=sol.covariance_function(), noise_variance=s,
                      noise_variance_method=how, kernel=kernel,
                      log_marginal_likelihood=sol.log_ml, **common)  # type: ignore[arg-type]
 
@@ -359,7 +389,7 @@ def _tuned_result(data: RegressionData, common: dict[str, Any], tuning: "TuningR
                   pole_search: "PoleSearch | None" = None) -> FIRResult:
     """ReLS at the tuned kernel and noise variance, with the tuning (and pole search) on the result."""
     sol = kernel_solve(data, tuning.kernel, tuning.noise_variance)
-    return FIRResult(coef=_frozen(sol.coef), cov=_frozen(sol.covariance()), noise_variance=tuning.noise_variance,
+    return FIRResult(coef=_frozen(sol.coef), cov=sol.covariance_function(), noise_variance=tuning.noise_variance,
                      noise_variance_method=tuning.noise_variance_method, kernel=tuning.kernel,
                      log_marginal_likelihood=sol.log_ml, tuning=tuning, pole_search=pole_search,
                      **common)  # type: ignore[arg-type]

@@ -35,7 +35,8 @@ a diagonal and its QR (LAPACK ``tpqrt``) costs ``2/3 n^3`` instead of
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import functools
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -43,6 +44,7 @@ import scipy.linalg
 import scipy.linalg.lapack
 from numpy.typing import NDArray
 
+from ffid._blas import one_blas_thread
 from ffid._validation import as_positive_float
 from ffid.kernels import Kernel
 from ffid.structure import RegressionData
@@ -54,26 +56,36 @@ __all__ = [
     "factored_solve",
     "kernel_solve",
     "TriangularData",
+    "upper_solve",
     "kernel_gradient",
     "factor_gradient",
     "noise_gradient",
 ]
 
 
-@dataclass(frozen=True)
 class FactoredSolve:
-    """The QR of the factored ReLS problem for one (kernel factor, noise variance)."""
+    """The QR of the factored ReLS problem for one (kernel factor, noise variance).
 
-    data: RegressionData
-    factor: NDArray[np.float64]
-    noise_variance: float
-    rb: NDArray[np.float64]
-    beta: NDArray[np.float64]
-    rho2: float
+    Attributes: ``data``, ``factor`` (``L``, ``n_theta x r``), ``noise_variance``,
+    ``rb`` and ``beta`` (``theta = L beta``), ``rho2``, and ``product``
+    (``R_phi L`` where it was formed, else None).
+    """
+
+    def __init__(self, data: RegressionData, factor: NDArray[np.float64] | None, noise_variance: float,
+                 rb: NDArray[np.float64], beta: NDArray[np.float64], rho2: float,
+                 product: NDArray[np.float64] | None = None) -> None:
+        self.data = data
+        if factor is not None:  # subclasses with a structured factor form it on request
+            self.factor = factor
+        self.noise_variance = noise_variance
+        self.rb = rb
+        self.beta = beta
+        self.rho2 = rho2
+        self.product = product
 
     @property
     def rank(self) -> int:
-        return self.factor.shape[1]
+        return int(self.factor.shape[1])
 
     @property
     def coef(self) -> NDArray[np.float64]:
@@ -81,6 +93,8 @@ class FactoredSolve:
 
     def residual_in_column_space(self) -> NDArray[np.float64]:
         """``Q^T y - R_phi theta``; ``||e||^2 = rss_LS + ||this||^2``."""
+        if self.product is not None:  # R_phi theta = (R_phi L) beta, O(n_theta r)
+            return self.data.r_proj - self.product @ self.beta
         return self.data.r_proj - self.data.R_phi @ self.coef
 
     @property
@@ -94,11 +108,20 @@ class FactoredSolve:
 
     def covariance(self) -> NDArray[np.float64]:
         """Posterior covariance ``s (L Rb^{-1})(L Rb^{-1})^T`` (Remark 2)."""
-        if self.rank == 0:
-            n = self.factor.shape[0]
-            return np.zeros((n, n))
-        w = scipy.linalg.solve_triangular(self.rb, self.factor.T, trans="T", check_finite=False)
-        return self.noise_variance * (w.T @ w)
+        return self.covariance_function()()
+
+    def covariance_function(self) -> Callable[[], NDArray[np.float64]]:
+        """A function of no arguments that gives :meth:`covariance`, holding only what it
+        needs (``rb`` and ``L``, not the data), for results that form it on request."""
+        rb, factor, s = self.rb, self.factor, self.noise_variance
+
+        def covariance() -> NDArray[np.float64]:
+            if factor.shape[1] == 0:
+                return np.zeros((factor.shape[0], factor.shape[0]))
+            w = scipy.linalg.solve_triangular(rb, factor.T, trans="T", check_finite=False)
+            return s * (w.T @ w)
+
+        return covariance
 
     @property
     def log_ml(self) -> float:
@@ -128,7 +151,7 @@ class FactoredSolve:
         ``M L = R^T (A - Q1 (Q1^T A)) / s`` with ``A = R_phi L`` and ``Q1 = A Rb^{-1}``.
         """
         r = self.data.R_phi
-        a = r @ self.factor
+        a = r @ self.factor if self.product is None else self.product
         if self.rank == 0:
             return r.T @ a / self.noise_variance
         q1 = scipy.linalg.solve_triangular(self.rb, a.T, trans="T", check_finite=False).T
@@ -154,7 +177,8 @@ def factored_solve(data: RegressionData, factor: NDArray[np.float64], noise_vari
     if rank == 0:
         return FactoredSolve(data, factor, s, np.zeros((0, 0)), np.zeros(0), float(data.r_proj @ data.r_proj))
     aug = np.zeros((n + rank, rank + 1))
-    aug[:n, :rank] = data.R_phi @ factor
+    product = data.R_phi @ factor
+    aug[:n, :rank] = product
     aug[:n, rank] = data.r_proj
     aug[n:, :rank] = np.sqrt(s) * np.eye(rank)
     r_aug = scipy.linalg.qr(aug, mode="r", overwrite_a=True, check_finite=False)[0]
@@ -162,20 +186,27 @@ def factored_solve(data: RegressionData, factor: NDArray[np.float64], noise_vari
     qb = r_aug[:rank, rank]
     rho2 = float(r_aug[rank, rank] ** 2) if r_aug.shape[0] > rank else 0.0
     beta = scipy.linalg.solve_triangular(rb, qb, check_finite=False)
-    return FactoredSolve(data, factor, s, rb, beta, rho2)
+    return FactoredSolve(data, factor, s, rb, beta, rho2, product=product)
 
 
 def kernel_solve(data: RegressionData, kernel: Kernel, noise_variance: float) -> FactoredSolve:
-    """The factored solve for `kernel`: by :class:`TriangularData` for kernels
-    ``D = F diag(w) F^T`` (TC), else by :func:`factored_solve` on ``kernel.factor``.
+    """The factored solve for `kernel`.
 
-    Both are the same QR (module docstring); the first costs ``2/3 n^3`` flops
-    after an ``O(n^3 / 2)`` rearrangement of the data instead of ``10/3 n^3``.
+    For kernels ``D = F diag(w) F^T`` (TC) whose ``F`` is, in the lag order,
+    made of all-ones triangles (causal blocks) and reversed ones (anti-causal
+    blocks): :func:`upper_solve`, one QR of a triangle on a diagonal with no
+    rearrangement of the data. Other such kernels: :class:`TriangularData`.
+    Otherwise :func:`factored_solve` on ``kernel.factor``. All are the same QR
+    up to an orthogonal change of the factor (module docstring), so they give
+    the same estimate, covariance and likelihood up to rounding.
     """
     structured = kernel.structured_factor(data.window)
     if structured is None:
         return factored_solve(data, kernel.factor(data.window), noise_variance)
     f, w, _ = structured
+    blocks = _lag_order_blocks(f)
+    if blocks is not None:
+        return upper_solve(data, blocks, w, noise_variance)
     return TriangularData(data, f).solve(w, noise_variance)
 
 
@@ -223,13 +254,35 @@ def kernel_gradient(sol: FactoredSolve, d_matrices: dict[str, NDArray[np.float64
 def factor_gradient(sol: FactoredSolve, d_factors: dict[str, NDArray[np.float64]]) -> dict[str, float]:
     """Gradient for derivatives of the factor: ``D_h = L_h L^T + L L_h^T``.
 
-    ``d log p / d h = (L_h^T m) . (L^T m) - sum((M L) * L_h)``, ``O(n_theta r)``
-    per hyperparameter once ``M L`` is formed.
+    ``d log p / d h = (L_h^T m) . (L^T m) - tr(L_h^T M L)``. With ``A = R_phi L``,
+    ``A_h = R_phi L_h`` (one product with all the ``L_h`` side by side), the
+    residual ``e'`` in the column space and ``Q1 = A Rb^{-1}``:
+    ``L^T m = A^T e' / s``, ``L_h^T m = A_h^T e' / s`` and
+    ``tr(L_h^T M L) = sum(A_h * (A - Q1 (Q1^T A))) / s``, so the cost is one pass
+    over ``R_phi`` (``O(n_theta^2 r p)`` flops for ``p`` derivatives) plus
+    ``O(n_theta r^2)``; no ``n_theta``-vector or -matrix products with ``R_phi^T``.
     """
-    m = sol.m_vector()
-    lm = sol.factor.T @ m
-    ml = sol.m_times_factor()
-    return {name: float((dl.T @ m) @ lm - np.sum(ml * dl)) for name, dl in d_factors.items()}
+    names = list(d_factors)
+    if not names:
+        return {}
+    s = sol.noise_variance
+    r = sol.data.R_phi
+    a = r @ sol.factor if sol.product is None else sol.product
+    rank = sol.rank
+    a_h = r @ np.hstack([d_factors[h] for h in names])
+    e = sol.residual_in_column_space()
+    lm = a.T @ e / s
+    lhm = a_h.T @ e / s
+    if rank:
+        q1 = scipy.linalg.solve_triangular(sol.rb, a.T, trans="T", check_finite=False).T
+        g = (a - q1 @ (q1.T @ a)) / s
+    else:
+        g = a / s
+    out = {}
+    for i, h in enumerate(names):
+        cols = slice(i * rank, (i + 1) * rank)
+        out[h] = float(lhm[cols] @ lm - np.sum(a_h[:, cols] * g))
+    return out
 
 
 def noise_gradient(sol: FactoredSolve) -> float:
@@ -323,6 +376,8 @@ class TriangularData:
         rp = np.triu(rp)
         self.data = data
         self.perm = perm
+        self.inverse_perm = np.empty_like(perm)
+        self.inverse_perm[perm] = np.arange(n)
         self.f = f  # in the lag order: L = P^T F' diag(sqrt w) = F diag(sqrt w)
         self.r_proj = rp[:, n].copy()
         blocks = _ones_blocks(fp)
@@ -356,36 +411,67 @@ class TriangularData:
         qb = r_aug[:n, n].copy()
         rho2 = float(r_aug[n, n] ** 2)
         beta = scipy.linalg.solve_triangular(rb, qb, check_finite=False)
-        factor = self.f * u
-        return TriangularSolve(self.data, factor, float(s), rb, beta, rho2, self, u)
+        return TriangularSolve(self.data, float(s), rb, beta, rho2, self, u)
 
     def times_f(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """``F' x`` (``x`` a vector or a matrix, rows in ``F'``'s column order)."""
-        if self._blocks is None:
-            return self.f[self.perm] @ x
-        out = np.array(x, dtype=float, copy=True)
-        for lo, hi in self._blocks:
-            out[lo:hi] = np.cumsum(out[lo:hi][::-1], axis=0)[::-1]
-        return out
+        return _times_f(x, self._blocks, self.f[self.perm] if self._blocks is None else None)
 
 
-@dataclass(frozen=True)
+def _times_f(x: NDArray[np.float64], blocks: list[tuple[int, int]] | None,
+             fp: NDArray[np.float64] | None) -> NDArray[np.float64]:
+    """``F' x``: reverse cumulative sums over the all-ones `blocks`, else the product with `fp`."""
+    if blocks is None:
+        assert fp is not None
+        return fp @ x
+    out = np.array(x, dtype=float, copy=True)
+    for lo, hi in blocks:
+        out[lo:hi] = np.cumsum(out[lo:hi][::-1], axis=0)[::-1]
+    return out
+
+
 class TriangularSolve(FactoredSolve):
     """One (weights, noise variance) of :class:`TriangularData`: a :class:`FactoredSolve`
-    with the factor ``L = P^T F' diag(sqrt w)`` (rank ``n_theta``), plus fast routes."""
+    with the factor ``L = P^T F' diag(sqrt w)`` (rank ``n_theta``), plus fast routes.
 
-    tri: TriangularData
-    u: NDArray[np.float64]
+    The factor (an ``n_theta x n_theta`` matrix) is formed only on request; the
+    estimate and the covariance use the structure of ``F'`` instead.
+    """
 
-    def covariance(self) -> NDArray[np.float64]:
-        """Posterior covariance ``s L P^{-1} L^T`` in the lag order (Remark 2)."""
-        p_inv = _checked("dpotri", scipy.linalg.lapack.dpotri(self.rb, lower=0))
-        p_inv += np.triu(p_inv, 1).T  # its strict lower part is the zero lower part of rb
-        x = self.tri.times_f(self.noise_variance * (self.u[:, None] * p_inv * self.u[None, :]))
-        x = self.tri.times_f(x.T)
-        inv = np.empty_like(self.tri.perm)
-        inv[self.tri.perm] = np.arange(self.tri.n)
-        return x[np.ix_(inv, inv)]
+    def __init__(self, data: RegressionData, noise_variance: float, rb: NDArray[np.float64],
+                 beta: NDArray[np.float64], rho2: float, tri: TriangularData, u: NDArray[np.float64]) -> None:
+        super().__init__(data, None, noise_variance, rb, beta, rho2)
+        self.tri = tri
+        self.u = u
+
+    @functools.cached_property
+    def factor(self) -> NDArray[np.float64]:  # type: ignore[override]
+        return self.tri.f * self.u
+
+    @property
+    def rank(self) -> int:
+        return self.tri.n
+
+    @property
+    def coef(self) -> NDArray[np.float64]:
+        """``theta = P^T F' (u * beta)``, ``O(n_theta)`` for all-ones blocks."""
+        return self.tri.times_f(self.u * self.beta)[self.tri.inverse_perm]
+
+    def covariance_function(self) -> Callable[[], NDArray[np.float64]]:
+        """Posterior covariance ``s L P^{-1} L^T`` in the lag order (Remark 2), on request
+        (the function holds ``rb``, the weights and the block structure, not the data)."""
+        rb, u, s = self.rb, self.u, self.noise_variance
+        blocks, inv = self.tri._blocks, self.tri.inverse_perm
+        fp = self.tri.f[self.tri.perm] if blocks is None else None
+
+        def covariance() -> NDArray[np.float64]:
+            p_inv = _checked("dpotri", scipy.linalg.lapack.dpotri(rb, lower=0))
+            p_inv += np.triu(p_inv, 1).T  # its strict lower part is the zero lower part of rb
+            x = _times_f(s * (u[:, None] * p_inv * u[None, :]), blocks, fp)
+            x = _times_f(x.T, blocks, fp)
+            return x[np.ix_(inv, inv)]
+
+        return covariance
 
     def _data_term(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``e' = r' - A beta`` (residual in the column space) and ``f = B^T e' / s``."""
@@ -459,3 +545,173 @@ class TriangularSolve(FactoredSolve):
         square = s * s * (lql + lql.T - 2.0 * (ell * diag_t**2) @ ell.T) + (ell * diag_y**2) @ ell.T
         hess = -quad + 0.5 * square + 0.5 * (jac2 @ f2 - ell2 @ diag_y)
         return grad, 0.5 * (hess + hess.T)
+
+
+# ------------------------------------- upper-triangular route for fixed D = F diag(w) F^T
+
+#: A block ``[lo, hi)`` of ``F`` in the lag order and its pattern: ``"upper"``,
+#: ``F[i, k] = [i <= k]`` (a causal TC block), or ``"reversed"``,
+#: ``F[i, k] = [k >= hi - lo - 1 - i]`` (an anti-causal TC block, whose index
+#: ``m = 1 - k`` falls along the lags).
+Block = tuple[int, int, str]
+
+
+def _lag_order_blocks(f: NDArray[np.float64]) -> list[Block] | None:
+    """The blocks of `f` if it is block-diagonal with "upper" or "reversed" all-ones blocks."""
+    n = f.shape[0]
+    nz = f != 0.0
+    idx = np.arange(n)
+    # last nonzero column of each row and last nonzero row of each column (-1 if none)
+    last_col = np.where(nz.any(axis=1), n - 1 - np.argmax(nz[:, ::-1], axis=1), -1)
+    last_row = np.where(nz.any(axis=0), n - 1 - np.argmax(nz[::-1], axis=0), -1)
+    # a block ends after k when nothing in rows/columns <= k reaches beyond k
+    reach = np.maximum(np.maximum.accumulate(last_col), np.maximum.accumulate(last_row))
+    ends = idx[reach <= idx] + 1
+    blocks: list[Block] = []
+    lo = 0
+    for hi in ends:
+        m = int(hi) - lo
+        b = f[lo:hi, lo:hi]
+        upper = np.triu(np.ones((m, m)))
+        if np.array_equal(b, upper):
+            blocks.append((lo, int(hi), "upper"))
+        elif np.array_equal(b, upper[::-1]):
+            blocks.append((lo, int(hi), "reversed"))
+        else:
+            return None
+        lo = int(hi)
+    return blocks if lo == n else None
+
+
+def _reversed_block_terms(w: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``(rho, g)`` of the upper-triangular factor of a "reversed" block with weights `w`.
+
+    The block of ``D`` is ``S_min(i, j)`` with ``S_t = sum_{k >= m - 1 - t} w_k``
+    (increasing in ``t``), and ``S_min(i,j) = sum_{l >= max(i,j)} U_il U_jl`` with
+    the upper-triangular ``U_il = (S_i / S_l) g_l``,
+    ``g_l^2 = S_l (S_{l+1} - S_l) / S_{l+1}`` (``g_last^2 = S_last``), since
+    ``1 / S_max = sum_{l >= max} (1/S_l - 1/S_{l+1})``. The ratios
+    ``S_i / S_l = rho_{i+1} ... rho_l`` with ``rho_t = S_{t-1} / S_t`` are in
+    ``[0, 1]``, so products with ``U`` are stable first-order recursions;
+    where ``S`` underflows to zero the ratios and ``g`` are set to zero (the
+    prior variance is zero there).
+    """
+    s_t = np.cumsum(w[::-1])  # S_0 (smallest), ..., S_last = sum w
+    rho = np.zeros_like(s_t)
+    np.divide(s_t[:-1], s_t[1:], out=rho[1:], where=s_t[1:] > 0)
+    g2 = np.empty_like(s_t)
+    g2[-1] = s_t[-1]
+    ratio = np.zeros(s_t.size - 1)
+    np.divide(np.diff(s_t), s_t[1:], out=ratio, where=s_t[1:] > 0)
+    g2[:-1] = s_t[:-1] * ratio
+    return rho, np.sqrt(np.clip(g2, 0.0, None))
+
+
+class _UpperFactor:
+    """The upper-triangular factor ``L`` (``L L^T = D``) of a kernel given by its blocks and weights,
+    applied in ``O(n_theta)`` per vector without being formed."""
+
+    def __init__(self, blocks: list[Block], w: NDArray[np.float64]) -> None:
+        self.blocks = blocks
+        self.n = int(blocks[-1][1]) if blocks else 0
+        self.terms: list[tuple[NDArray[np.float64], NDArray[np.float64]]] = []
+        for lo, hi, kind in blocks:
+            if kind == "upper":
+                self.terms.append((np.zeros(0), np.sqrt(np.clip(w[lo:hi], 0.0, None))))
+            else:
+                self.terms.append(_reversed_block_terms(w[lo:hi]))
+
+    def right_multiply(self, a: NDArray[np.float64]) -> None:
+        """``a <- a L`` in place (`a` Fortran-ordered, so that columns are contiguous)."""
+        for (lo, hi, kind), (rho, g) in zip(self.blocks, self.terms):
+            blk = a[:, lo:hi]
+            if kind == "upper":
+                np.cumsum(blk, axis=1, out=blk)
+            else:
+                for t in range(1, hi - lo):
+                    if rho[t] != 0.0:
+                        blk[:, t] += rho[t] * blk[:, t - 1]
+            blk *= g
+
+    def left_multiply(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``L x`` for a vector or a matrix `x` (rows by coefficient)."""
+        out = np.array(x, dtype=float, copy=True)
+        for (lo, hi, kind), (rho, g) in zip(self.blocks, self.terms):
+            blk = out[lo:hi]
+            blk *= g.reshape((-1,) + (1,) * (blk.ndim - 1))
+            if kind == "upper":
+                blk[:] = np.cumsum(blk[::-1], axis=0)[::-1]
+            else:
+                for t in range(hi - lo - 2, -1, -1):
+                    if rho[t + 1] != 0.0:
+                        blk[t] += rho[t + 1] * blk[t + 1]
+        return out
+
+    def matrix(self) -> NDArray[np.float64]:
+        return self.left_multiply(np.eye(self.n))
+
+
+def upper_solve(data: RegressionData, blocks: list[Block], w: NDArray[np.float64],
+                noise_variance: float) -> "UpperSolve":
+    """The factored solve for ``D = F diag(w) F^T`` with ``F`` given by its lag-order `blocks`.
+
+    Each block has an upper-triangular factor (:class:`_UpperFactor`), so
+    ``A = R_phi L`` is upper triangular and is formed in ``O(n_theta^2)``
+    (cumulative sums and first-order recursions over the columns of
+    ``R_phi``), and the QR of ``[[sqrt(s) I, 0], [A, Q^T y]]`` is one LAPACK
+    ``dtpqrt`` (``2/3 n^3`` flops, backward stable), with no rearrangement of
+    the data. This is the route for a fit at fixed hyperparameters;
+    :class:`TriangularData` keeps ``F`` fixed for tuning, where the gradient
+    and Hessian are by the weights.
+    """
+    s = float(noise_variance)
+    lf = _UpperFactor(blocks, w)
+    n = lf.n
+    lower = np.empty((n, n + 1), order="F")
+    lower[:, :n] = data.R_phi
+    lower[:, n] = data.r_proj
+    lf.right_multiply(lower[:, :n])
+    top = np.zeros((n + 1, n + 1), order="F")
+    top[np.arange(n), np.arange(n)] = np.sqrt(s)
+    with one_blas_thread():  # faster on one (ffid._blas)
+        r_aug = _checked("dtpqrt", scipy.linalg.lapack.dtpqrt(n, min(64, n + 1), top, lower,
+                                                            overwrite_a=1, overwrite_b=1))
+    rb = r_aug[:n, :n]
+    qb = r_aug[:n, n].copy()
+    rho2 = float(r_aug[n, n] ** 2)
+    beta = scipy.linalg.solve_triangular(rb, qb, check_finite=False)
+    return UpperSolve(data, s, rb, beta, rho2, lf)
+
+
+class UpperSolve(FactoredSolve):
+    """:func:`upper_solve`'s result: a :class:`FactoredSolve` whose factor is applied by
+    recursions (formed only on request)."""
+
+    def __init__(self, data: RegressionData, noise_variance: float, rb: NDArray[np.float64],
+                 beta: NDArray[np.float64], rho2: float, lf: _UpperFactor) -> None:
+        super().__init__(data, None, noise_variance, rb, beta, rho2)
+        self.lf = lf
+
+    @functools.cached_property
+    def factor(self) -> NDArray[np.float64]:  # type: ignore[override]
+        return self.lf.matrix()
+
+    @property
+    def rank(self) -> int:
+        return self.lf.n
+
+    @property
+    def coef(self) -> NDArray[np.float64]:
+        return self.lf.left_multiply(self.beta)
+
+    def covariance_function(self) -> Callable[[], NDArray[np.float64]]:
+        """``s L P^{-1} L^T`` on request (the function holds ``rb`` and the factor's terms)."""
+        rb, lf, s = self.rb, self.lf, self.noise_variance
+
+        def covariance() -> NDArray[np.float64]:
+            p_inv = _checked("dpotri", scipy.linalg.lapack.dpotri(rb, lower=0))
+            p_inv += np.triu(p_inv, 1).T
+            x = lf.left_multiply(s * p_inv)
+            return lf.left_multiply(x.T)
+
+        return covariance

@@ -141,8 +141,16 @@ def _triangular_factor(blocks: Iterable[NDArray[np.float64]], width: int) -> NDA
     """Square upper-triangular R with R^T R = sum of B^T B over the blocks (QR, no Gram)."""
     r = np.zeros((0, width))
     for block in blocks:
-        stacked = np.vstack([r, block])
+        if r.shape[0] == 0 and block.flags.f_contiguous:
+            stacked = block
+        else:
+            # Fortran order, so that LAPACK factors it in place (no copy of the tall block)
+            stacked = np.empty((r.shape[0] + block.shape[0], width), order="F")
+            stacked[: r.shape[0]] = r
+            stacked[r.shape[0]:] = block
+        del block
         r = scipy.linalg.qr(stacked, mode="r", overwrite_a=True, check_finite=False)[0]
+        del stacked
         r = r[: min(r.shape[0], width)]
     if r.shape[0] < width:
         r = np.vstack([r, np.zeros((width - r.shape[0], width))])
@@ -153,13 +161,24 @@ def _n_rows(n: int, window: LagWindow, edges: str) -> int:
     return n if edges == "zero" else n - window.n_ac - window.n_c
 
 
+def _regression_block(u: NDArray[np.float64], y: NDArray[np.float64], window: LagWindow,
+                      edges: str) -> NDArray[np.float64]:
+    """``[Phi y]`` of one record, in Fortran order (as :func:`regressor`, for the QR)."""
+    rows = row_times(u.size, window, edges)  # type: ignore[arg-type]
+    block = np.empty((rows.size, window.n_theta + 1), order="F")
+    padded = np.concatenate([np.zeros(window.n_c), u, np.zeros(window.n_ac)])
+    # column j (lag k_j) holds u(t - k_j) = padded[t + n_c - k_j]
+    for j, k in enumerate(window.lags):
+        start = window.n_c - int(k)
+        block[:, j] = padded[start + rows[0]: start + rows[0] + rows.size]
+    block[:, -1] = y[rows]
+    return block
+
+
 def _qr_factor(us: Sequence[NDArray[np.float64]], ys: Sequence[NDArray[np.float64]],
                window: LagWindow, edges: str) -> NDArray[np.float64]:
     """``R`` by Householder QR of the formed regressors, one record at a time."""
-    blocks = (
-        np.column_stack([regressor(ui, window, edges=edges), yi[row_times(ui.size, window, edges)]])  # type: ignore[arg-type]
-        for ui, yi in zip(us, ys)
-    )
+    blocks = (_regression_block(ui, yi, window, edges) for ui, yi in zip(us, ys))
     return _triangular_factor(blocks, window.n_theta + 1)
 
 

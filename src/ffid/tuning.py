@@ -43,6 +43,7 @@ import numpy as np
 import scipy.optimize
 from numpy.typing import NDArray
 
+from ffid._blas import one_blas_thread
 from ffid._validation import (
     ValidationError,
     as_choice,
@@ -602,12 +603,6 @@ def _matched_scale(data: RegressionData, kernel: Kernel, tri: TriangularData | N
     return kernel.with_params(**values)
 
 
-def _one_blas_thread() -> Any:
-    from threadpoolctl import threadpool_limits
-
-    return threadpool_limits(limits=1, user_api="blas")
-
-
 def tune_kernel(
     data: RegressionData,
     kernel: Kernel,
@@ -677,14 +672,15 @@ def tune_kernel(
     else:
         s0, nv_method, tune_noise = as_positive_float(noise_variance, "noise_variance"), "given", False
 
-    # The triangular route (TC kernels) runs many LAPACK calls on small blocks, for which BLAS
-    # threads cost more than they give (measured, benchmarks/run.py at load about 1: two-sided
-    # TC tuned at Case II size in 1.16 s with 2 OpenBLAS threads, 0.36 s with one; at N = 1e6,
-    # n_theta = 4001, 22.7 s and 20.0 s), so it runs on one, its set-up included.
+    # The triangular route (TC kernels) and the low-rank OBF routes run many LAPACK calls on
+    # n_theta-sized blocks, for which BLAS threads cost more than they give (measured at Case II
+    # size: two-sided TC tuned in 1.16 s with 2 OpenBLAS threads, 0.36 s with one; an OBF
+    # evaluation with its pole gradient 22 ms and 10 ms), so they run on one, set-up included.
+    # The general dense route (DC, SS: eigendecompositions of D) keeps the threads.
     with contextlib.ExitStack() as limit:
-        limit.enter_context(_one_blas_thread())
+        limit.enter_context(one_blas_thread())
         tri = _triangular_data(data, kernel, method)
-        if tri is None:
+        if tri is None and not isinstance(kernel, OBF):
             limit.close()
         kernel = _matched_scale(data, kernel, tri)
         par = _Parametrisation(kernel, s0, tune_noise)
