@@ -368,12 +368,14 @@ class TriangularData:
             raise ValueError("F has no row order in which it is upper triangular")
         moved = np.nonzero(perm != np.arange(n))[0]
         q = int(moved.max()) + 1 if moved.size else 0
-        rp = np.empty((n, n + 1))
+        # Fortran order throughout: the QR works in place and solve() scales contiguous columns
+        rp = np.empty((n, n + 1), order="F")
         rp[:, :n] = data.R_phi[:, perm]
         rp[:, n] = data.r_proj
         if q:
-            rp[:q] = scipy.linalg.qr(rp[:q], mode="r", overwrite_a=True, check_finite=False)[0]
-        rp = np.triu(rp)
+            head = np.asfortranarray(rp[:q])
+            head = scipy.linalg.qr(head, mode="r", overwrite_a=True, check_finite=False)[0]
+            rp[:q] = np.triu(head)
         self.data = data
         self.perm = perm
         self.inverse_perm = np.empty_like(perm)
@@ -386,9 +388,9 @@ class TriangularData:
             b = rp[:, :n]
             for lo, hi in blocks:
                 np.cumsum(b[:, lo:hi], axis=1, out=b[:, lo:hi])
-            self.b = np.ascontiguousarray(b)
+            self.b = b
         else:
-            self.b = np.triu(rp[:, :n] @ f[perm])
+            self.b = np.asfortranarray(np.triu(rp[:, :n] @ f[perm]))
         self._blocks = blocks
 
     @property
