@@ -266,3 +266,19 @@ def test_factor_gradient_equals_the_matrix_gradient_of_l_lh():
     ref = kernel_gradient(sol, {k: v @ factor.T + factor @ v.T for k, v in d_factors.items()})
     for k in d_factors:
         assert got[k] == pytest.approx(ref[k], rel=1e-10)
+
+
+@pytest.mark.parametrize("n_ac, n_c", [(0, 0), (0, 4), (3, 0), (5, 7)])
+@pytest.mark.parametrize("kernel", [UPPER_KERNELS["two-sided"], TC(1.0, 0.9)], ids=["two-sided", "tc"])
+def test_stated_lag_order_blocks_give_the_factor_read_off_f(n_ac, n_c, kernel):
+    """Kernel.lag_order_blocks (O(n_theta)) describes the same factor as the pattern of F."""
+    from ffid.evidence import _lag_order_blocks, _UpperFactor
+
+    w = LagWindow(n_ac, n_c)
+    f, wts, _ = kernel.structured_factor(w)
+    blocks, w_stated = kernel.lag_order_blocks(w)
+    np.testing.assert_array_equal(w_stated, wts)
+    stated = _UpperFactor(blocks, wts).matrix()
+    np.testing.assert_allclose(stated, _UpperFactor(_lag_order_blocks(f), wts).matrix(), rtol=1e-14, atol=0)
+    np.testing.assert_allclose(stated @ stated.T, kernel.matrix(w), rtol=1e-12, atol=1e-16)
+    assert DC(1.0, 0.5, 0.1).lag_order_blocks(w) is None

@@ -200,6 +200,9 @@ def kernel_solve(data: RegressionData, kernel: Kernel, noise_variance: float) ->
     up to an orthogonal change of the factor (module docstring), so they give
     the same estimate, covariance and likelihood up to rounding.
     """
+    stated = kernel.lag_order_blocks(data.window)
+    if stated is not None:
+        return upper_solve(data, stated[0], stated[1], noise_variance)
     structured = kernel.structured_factor(data.window)
     if structured is None:
         return factored_solve(data, kernel.factor(data.window), noise_variance)
@@ -316,6 +319,27 @@ def _checked(name: str, out: tuple[Any, ...]) -> Any:
     return out[0]
 
 
+def _diagonal_on_triangle_qr(s: float, lower: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
+    """``(Rb, beta, rho^2)`` of the QR ``[[sqrt(s) I, 0], [A, r]] = Q [[Rb, qb], [0, rho]]``,
+    ``beta = Rb^{-1} qb``, for ``lower = [A r]`` (``n x (n+1)``, Fortran order, ``A`` upper
+    triangular; overwritten). One LAPACK ``dtpqrt``; its block size (32 up to ``n = 2500``,
+    else 64) was the fastest measured on this project's 2-core machine."""
+    n = lower.shape[0]
+    top = np.zeros((n + 1, n + 1), order="F")
+    top[np.arange(n), np.arange(n)] = np.sqrt(s)
+    nb = min(32 if n <= 2500 else 64, n + 1)
+    r_aug = _checked("dtpqrt", scipy.linalg.lapack.dtpqrt(n, nb, top, lower, overwrite_a=1, overwrite_b=1))
+    rho2 = float(r_aug[n, n] ** 2)
+    # beta from the whole (contiguous) triangle, so that no copy of Rb is made:
+    # with rho replaced by 1, [[Rb, qb], [0, 1]] [beta; 0] = [qb; 0] gives Rb beta = qb.
+    r_aug[n, n] = 1.0
+    rhs = np.zeros(n + 1)
+    rhs[:n] = r_aug[:n, n]
+    beta = scipy.linalg.solve_triangular(r_aug, rhs, check_finite=False)[:n]
+    # upper triangle; below it the zeros of `top` (LAPACK reads only the triangle)
+    return r_aug[:n, :n], beta, rho2
+
+
 def _ones_blocks(f: NDArray[np.float64]) -> list[tuple[int, int]] | None:
     """The blocks ``[a, b)`` if `f` is block-diagonal with upper-triangular all-ones blocks."""
     n = f.shape[0]
@@ -405,14 +429,7 @@ class TriangularData:
         lower = np.empty((n, n + 1), order="F")
         np.multiply(self.b, u, out=lower[:, :n])
         lower[:, n] = self.r_proj
-        top = np.zeros((n + 1, n + 1), order="F")
-        top[np.arange(n), np.arange(n)] = np.sqrt(s)
-        r_aug = _checked("dtpqrt", scipy.linalg.lapack.dtpqrt(n, min(64, n + 1), top, lower,
-                                                            overwrite_a=1, overwrite_b=1))
-        rb = r_aug[:n, :n]  # upper triangle; below it the zeros of `top` (LAPACK reads only the triangle)
-        qb = r_aug[:n, n].copy()
-        rho2 = float(r_aug[n, n] ** 2)
-        beta = scipy.linalg.solve_triangular(rb, qb, check_finite=False)
+        rb, beta, rho2 = _diagonal_on_triangle_qr(s, lower)
         return TriangularSolve(self.data, float(s), rb, beta, rho2, self, u)
 
     def times_f(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -673,15 +690,8 @@ def upper_solve(data: RegressionData, blocks: list[Block], w: NDArray[np.float64
     lower[:, :n] = data.R_phi
     lower[:, n] = data.r_proj
     lf.right_multiply(lower[:, :n])
-    top = np.zeros((n + 1, n + 1), order="F")
-    top[np.arange(n), np.arange(n)] = np.sqrt(s)
     with one_blas_thread():  # faster on one (ffid._blas)
-        r_aug = _checked("dtpqrt", scipy.linalg.lapack.dtpqrt(n, min(64, n + 1), top, lower,
-                                                            overwrite_a=1, overwrite_b=1))
-    rb = r_aug[:n, :n]
-    qb = r_aug[:n, n].copy()
-    rho2 = float(r_aug[n, n] ** 2)
-    beta = scipy.linalg.solve_triangular(rb, qb, check_finite=False)
+        rb, beta, rho2 = _diagonal_on_triangle_qr(s, lower)
     return UpperSolve(data, s, rb, beta, rho2, lf)
 
 

@@ -182,6 +182,18 @@ class Kernel(ABC):
         out = self.structured_factor(window)
         return None if out is None else (out[1], out[2])
 
+    def lag_order_blocks(self, window: LagWindow) -> tuple[list[tuple[int, int, str]], NDArray[np.float64]] | None:
+        """The pattern of :meth:`structured_factor`'s ``F`` in the lag order, and ``w``, in ``O(n_theta)``.
+
+        ``F`` is block-diagonal with blocks ``(lo, hi, kind)`` over the
+        coefficients ``lo, ..., hi - 1``: ``"upper"``, ``F[i, k] = [i <= k]``
+        within the block (a causal TC block), or ``"reversed"``,
+        ``F[i, k] = [k >= hi - lo - 1 - i]`` (an anti-causal TC block). None
+        where the kernel does not state it (:func:`ffid.evidence.kernel_solve`
+        then reads the pattern off ``F``).
+        """
+        return None
+
     def matrix_gradient(self, window: LagWindow) -> dict[str, NDArray[np.float64]]:
         """Derivatives ``dD/dh`` of the matrix by scalar hyperparameter ``h`` (natural units).
 
@@ -413,6 +425,10 @@ class _OneSided(Kernel):
         if out is None:
             return None
         return (out[0], *self.structured_weights(window))
+
+    def lag_order_blocks(self, window: LagWindow):  # type: ignore[no-untyped-def]
+        out = TwoSided(self, self).lag_order_blocks(window)
+        return None if out is None else (out[0], self.structured_weights(window)[0])
 
     def structured_weights(self, window: LagWindow):  # type: ignore[no-untyped-def]
         out = TwoSided(self, self).structured_weights(window)
@@ -674,6 +690,15 @@ class TwoSided(Kernel):
         f[:n, :n] = self.anticausal.block_weights(m_ac)[0]  # type: ignore[attr-defined]
         f[n:, n:] = self.causal.block_weights(m_c)[0]  # type: ignore[attr-defined]
         return (f, *weights)
+
+    def lag_order_blocks(self, window: LagWindow):  # type: ignore[no-untyped-def]
+        weights = self.structured_weights(window)
+        if weights is None:
+            return None
+        # anti-causal indices m = 1 - k fall along the lags (a reversed block), causal m = k rise
+        n_ac, n = int(np.count_nonzero(window.anticausal)), window.n_theta
+        blocks = [(0, n_ac, "reversed"), (n_ac, n, "upper")]
+        return [b for b in blocks if b[1] > b[0]], weights[0]
 
     def structured_weights(self, window: LagWindow):  # type: ignore[no-untyped-def]
         if not (hasattr(self.anticausal, "sorted_weights") and hasattr(self.causal, "sorted_weights")):
