@@ -32,6 +32,7 @@ issued when an optimum sits on a bound.
 from __future__ import annotations
 
 import contextlib
+import functools
 
 import itertools
 import logging
@@ -326,7 +327,10 @@ def _structured_objective(par: _Parametrisation, tri: TriangularData) -> Callabl
     (:meth:`ffid.evidence.TriangularSolve.weight_gradient`).
 
     With the noise variance fixed, the returned function has a ``newton``
-    attribute that also gives the exact Hessian in the optimiser's coordinates
+    attribute that gives the value and a function of no arguments for the
+    gradient and the exact Hessian in the optimiser's coordinates (formed only
+    where :func:`_newton` needs them: not at line-search trials, nor at the
+    point where it stops)
     (:meth:`ffid.evidence.TriangularSolve.weight_hessian`; the second
     derivatives of the weights by central differences of their analytic first
     derivatives), for :func:`_newton`.
@@ -346,19 +350,25 @@ def _structured_objective(par: _Parametrisation, tri: TriangularData) -> Callabl
         sol = tri.solve(w, s)
         value = sol.log_ml
         if not np.isfinite(value):
-            return (1e300, np.zeros(x.size)) + ((np.eye(x.size),) if hessian else ())
+            if hessian:
+                return 1e300, lambda: (np.zeros(x.size), np.eye(x.size))
+            return 1e300, np.zeros(x.size)
         if hessian:
-            jac = jacobian(x)
-            jac2 = np.empty((x.size, x.size, w.size))
-            lower, upper = par.lower, par.upper
-            for j in range(x.size):
-                up, dn = x.copy(), x.copy()
-                up[j] = min(x[j] + _FD_STEP_HESSIAN, upper[j])
-                dn[j] = max(x[j] - _FD_STEP_HESSIAN, lower[j])
-                jac2[:, j] = (jacobian(up) - jacobian(dn)) / (up[j] - dn[j])
-            jac2 = 0.5 * (jac2 + jac2.transpose(1, 0, 2))
-            grad, hess = sol.weight_hessian(jac, jac2, w)
-            return -value, -grad, -hess
+            @functools.cache
+            def derivatives() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+                jac = jacobian(x)
+                jac2 = np.empty((x.size, x.size, w.size))
+                lower, upper = par.lower, par.upper
+                for j in range(x.size):
+                    up, dn = x.copy(), x.copy()
+                    up[j] = min(x[j] + _FD_STEP_HESSIAN, upper[j])
+                    dn[j] = max(x[j] - _FD_STEP_HESSIAN, lower[j])
+                    jac2[:, j] = (jacobian(up) - jacobian(dn)) / (up[j] - dn[j])
+                jac2 = 0.5 * (jac2 + jac2.transpose(1, 0, 2))
+                grad, hess = sol.weight_hessian(jac, jac2, w)
+                return -grad, -hess
+
+            return -value, derivatives
         names = {co.hp for co in coords}
         g, g_s = sol.weight_gradient({h: dw[h] for h in names}, w, noise=par.tune_noise)
         params = kernel.get_params()
@@ -385,10 +395,13 @@ _FTOL = 1e7 * np.finfo(float).eps
 _PGTOL = 1e-5
 
 
-def _newton(fun: Callable[[NDArray[np.float64]], tuple[float, NDArray[np.float64], NDArray[np.float64]]],
+def _newton(fun: Callable[[NDArray[np.float64]], tuple[float, Callable[[], tuple[NDArray[np.float64], NDArray[np.float64]]]]],
             x0: NDArray[np.float64], lower: NDArray[np.float64], upper: NDArray[np.float64],
             maxiter: int) -> scipy.optimize.OptimizeResult:
     """Bounded Newton with backtracking, for objectives with an exact Hessian.
+
+    `fun` gives the value and a function of no arguments for ``(gradient, Hessian)``,
+    called only at accepted points from which the iteration goes on.
 
     Coordinates on a bound whose gradient points outward are held; on the
     others the step solves the Hessian system with eigenvalues replaced by
@@ -400,7 +413,8 @@ def _newton(fun: Callable[[NDArray[np.float64]], tuple[float, NDArray[np.float64
     predicted by a convex quadratic model: the Newton decrement).
     """
     x = np.clip(np.asarray(x0, dtype=float), lower, upper)
-    f, g, h = fun(x)
+    f, derivatives = fun(x)
+    g, h = derivatives()
     nfev = 1
     for _ in range(maxiter):
         held = ((x <= lower) & (g > 0)) | ((x >= upper) & (g < 0))
@@ -425,7 +439,7 @@ def _newton(fun: Callable[[NDArray[np.float64]], tuple[float, NDArray[np.float64
         t = 1.0
         for _ in range(12):
             x_new = np.clip(x + t * step, lower, upper)
-            f_new, g_new, h_new = fun(x_new)
+            f_new, derivatives = fun(x_new)
             nfev += 1
             if f_new <= f + 1e-4 * float(g @ (x_new - x)):
                 break
@@ -434,10 +448,11 @@ def _newton(fun: Callable[[NDArray[np.float64]], tuple[float, NDArray[np.float64
             return scipy.optimize.OptimizeResult(x=x, fun=f, success=False, nfev=nfev,
                                                  message="Newton: no decrease along the step")
         small = f - f_new <= _FTOL * max(abs(f), abs(f_new), 1.0)
-        x, f, g, h = x_new, f_new, g_new, h_new
+        x, f = x_new, f_new
         if small:
             return scipy.optimize.OptimizeResult(x=x, fun=f, success=True, nfev=nfev,
                                                  message="Newton: relative reduction below 1e7 eps")
+        g, h = derivatives()
     return scipy.optimize.OptimizeResult(x=x, fun=f, success=False, nfev=nfev,
                                          message="Newton: iteration limit reached")
 
