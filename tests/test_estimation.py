@@ -168,7 +168,7 @@ def test_covariance_is_formed_on_request_and_kept(kernel):
     res = fit_fir(u, y, n_ac=w.n_ac, n_c=w.n_c, kernel=kernel, noise_variance=0.1)
     assert callable(res.__dict__["_cov"])
     data = RegressionData.from_signals(u, y, w)
-    ref = ffid.evidence.kernel_solve(data, kernel, 0.1).covariance()
+    ref = ffid.solvers.kernel_solve(data, kernel, 0.1).covariance()
     back = pickle.loads(pickle.dumps(res))
     assert isinstance(back.__dict__["_cov"], np.ndarray)
     cov = res.cov

@@ -1,4 +1,4 @@
-"""Marginal likelihood gradient and GCV against independent computations."""
+"""Marginal likelihood gradient, GCV and the factored solves (ffid.solvers) against independent computations."""
 
 import numpy as np
 import pytest
@@ -6,7 +6,7 @@ import scipy.stats
 
 import ffid
 from ffid import DC, OBF, SS, TC, LagWindow, RegressionData, Ridge, TwoSided, regressor
-from ffid.evidence import factored_solve
+from ffid.solvers import factored_solve
 
 KERNELS = {
     "tc": TC(scale=2.0, decay=0.7),
@@ -130,7 +130,7 @@ def _smooth_data(seed=7, n=400, n_ac=12, n_c=15):
                          ids=["two-sided", "tc"])
 def test_triangular_solve_equals_factored_qr(which, kernel):
     """Same QR as factored_solve with the full factor F diag(sqrt w): coef, cov, log ML."""
-    from ffid.evidence import TriangularData
+    from ffid.solvers import TriangularData
 
     data, u, y, w = _data(6) if which == "white" else _smooth_data()
     f, wts, _ = kernel.structured_factor(w)
@@ -147,7 +147,7 @@ def test_triangular_solve_equals_factored_qr(which, kernel):
 def test_triangular_solve_against_direct_gaussian_with_zero_weights_and_general_f():
     """log N(y; 0, Phi F W F^T Phi^T + s I) and its gradient by w and s, with N x N matrices,
     for an F that is upper triangular only after a row permutation (not all ones), and some w = 0."""
-    from ffid.evidence import TriangularData
+    from ffid.solvers import TriangularData
 
     data, u, y, w = _data(7, n=70)
     rng = np.random.default_rng(3)
@@ -176,7 +176,7 @@ def test_triangular_solve_against_direct_gaussian_with_zero_weights_and_general_
 
 
 def test_triangular_data_rejects_a_non_triangular_f():
-    from ffid.evidence import TriangularData
+    from ffid.solvers import TriangularData
 
     data, *_ = _data(8, n=50)
     n = data.window.n_theta
@@ -189,7 +189,7 @@ def test_triangular_data_rejects_a_non_triangular_f():
 @pytest.mark.parametrize("n_ac, n_c", [(0, 0), (0, 4), (3, 0)])
 def test_kernel_solve_on_windows_with_an_empty_side(n_ac, n_c):
     """TC on a window with no causal (or no anti-causal) lag: the triangular route still agrees."""
-    from ffid.evidence import kernel_solve
+    from ffid.solvers import kernel_solve
 
     data, u, y, w = _data(9, n=60, n_ac=n_ac, n_c=n_c)
     kernel = TC(0.8, 0.6)
@@ -213,7 +213,7 @@ UPPER_KERNELS = {
 def test_upper_solve_equals_the_triangular_route_and_factored_qr(which, name):
     """The lag-order upper-triangular route (fixed fits) against the permuted route and the QR
     with the kernel's own factor: log ML, estimate, covariance; and its factor reproduces D."""
-    from ffid.evidence import TriangularData, UpperSolve, _lag_order_blocks, kernel_solve
+    from ffid.solvers import TriangularData, UpperSolve, _lag_order_blocks, kernel_solve
 
     kernel = UPPER_KERNELS[name]
     data, u, y, w = _data(6, n=400, n_ac=150, n_c=160) if which == "white" else _smooth_data()
@@ -235,7 +235,7 @@ def test_upper_solve_equals_the_triangular_route_and_factored_qr(which, name):
 
 
 def test_lag_order_blocks_recognises_only_the_tc_patterns():
-    from ffid.evidence import _lag_order_blocks
+    from ffid.solvers import _lag_order_blocks
 
     ones = np.triu(np.ones((4, 4)))
     f = np.zeros((7, 7))
@@ -272,7 +272,7 @@ def test_factor_gradient_equals_the_matrix_gradient_of_l_lh():
 @pytest.mark.parametrize("kernel", [UPPER_KERNELS["two-sided"], TC(1.0, 0.9)], ids=["two-sided", "tc"])
 def test_stated_lag_order_blocks_give_the_factor_read_off_f(n_ac, n_c, kernel):
     """Kernel.lag_order_blocks (O(n_theta)) describes the same factor as the pattern of F."""
-    from ffid.evidence import _lag_order_blocks, _UpperFactor
+    from ffid.solvers import _lag_order_blocks, _UpperFactor
 
     w = LagWindow(n_ac, n_c)
     f, wts, _ = kernel.structured_factor(w)

@@ -208,7 +208,7 @@ def test_objective_gradient_in_optimiser_coordinates(rational, name):
 @pytest.mark.parametrize("tune_noise", [False, True])
 def test_structured_tc_objective_equals_general_one(rational, kernel, tune_noise):
     """The precomputed F diag(w) F^T path for TC kernels gives the same value and gradient."""
-    from ffid.evidence import factored_solve
+    from ffid.solvers import factored_solve
     from ffid.tuning import _objective, _Parametrisation
 
     data, _ = rational

@@ -31,7 +31,7 @@ from ffid._validation import (
     as_real_array,
     require_excitation,
 )
-from ffid.evidence import kernel_solve
+from ffid.solvers import kernel_solve
 from ffid.kernels import Kernel
 from ffid.structure import EDGES, LagWindow, RegressionData, regressor
 

@@ -189,7 +189,7 @@ class Kernel(ABC):
         coefficients ``lo, ..., hi - 1``: ``"upper"``, ``F[i, k] = [i <= k]``
         within the block (a causal TC block), or ``"reversed"``,
         ``F[i, k] = [k >= hi - lo - 1 - i]`` (an anti-causal TC block). None
-        where the kernel does not state it (:func:`ffid.evidence.kernel_solve`
+        where the kernel does not state it (:func:`ffid.solvers.kernel_solve`
         then reads the pattern off ``F``).
         """
         return None

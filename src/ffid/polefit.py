@@ -633,7 +633,7 @@ def find_obf_kernel(
     `criterion`, and stops when none does. An order whose realisation fails
     (a side of numerical rank below it) is skipped.
     """
-    from ffid.evidence import kernel_solve
+    from ffid.solvers import kernel_solve
     from ffid.tuning import BoundaryWarning, _as_rng, tune_kernel
 
     if not isinstance(data, RegressionData):

@@ -55,14 +55,13 @@ from ffid._validation import (
     require_excitation,
 )
 from ffid.evidence import (
-    TriangularData,
     factor_gradient,
-    factored_solve,
     gcv_value,
     kernel_gradient,
     noise_gradient,
 )
 from ffid.kernels import OBF, Kernel, _check_bounds
+from ffid.solvers import TriangularData, factored_solve
 from ffid.structure import RegressionData
 
 __all__ = [
@@ -320,18 +319,18 @@ _SCALAR_KINDS: dict[str, Callable[[float], float]] = {
 def _structured_objective(par: _Parametrisation, tri: TriangularData) -> Callable[[NDArray[np.float64]], Any]:
     """Marginal likelihood for kernels ``D = F diag(w) F^T`` with ``F`` fixed (TC kernels).
 
-    The data are arranged once (:class:`ffid.evidence.TriangularData`); one
+    The data are arranged once (:class:`ffid.solvers.TriangularData`); one
     evaluation is then one QR of a triangle on a diagonal (``2/3 n^3`` flops,
     backward stable however badly conditioned ``Phi`` is) and one triangular
     inverse for ``diag(P^{-1})`` in the gradient
-    (:meth:`ffid.evidence.TriangularSolve.weight_gradient`).
+    (:meth:`ffid.solvers.TriangularSolve.weight_gradient`).
 
     With the noise variance fixed, the returned function has a ``newton``
     attribute that gives the value and a function of no arguments for the
     gradient and the exact Hessian in the optimiser's coordinates (formed only
     where :func:`_newton` needs them: not at line-search trials, nor at the
     point where it stops)
-    (:meth:`ffid.evidence.TriangularSolve.weight_hessian`; the second
+    (:meth:`ffid.solvers.TriangularSolve.weight_hessian`; the second
     derivatives of the weights by central differences of their analytic first
     derivatives), for :func:`_newton`.
     """

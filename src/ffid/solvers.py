@@ -1,0 +1,625 @@
+"""The factored ReLS solve: one QR for a kernel factor and a noise variance, in three routes.
+
+Everything that :mod:`ffid.evidence` (the marginal likelihood, its gradient,
+GCV) and :mod:`ffid.estimation` (the estimate and its covariance) need for one
+kernel ``D = L L^T`` and noise variance ``s`` follows from one QR of the
+compressed data (:class:`~ffid.structure.RegressionData`, the triangular factor
+``R`` of ``[Phi y]``):
+
+``[[R_phi L, R_phi^{-T} Phi^T y], [sqrt(s) I_r, 0]] = Q [[Rb, qb], [0, rho]]``
+
+with ``Rb^T Rb = P = L^T Phi^T Phi L + s I_r``; the ReLS estimate is
+``theta = L Rb^{-1} qb`` (paper eq. 4-5, factored form of NOTES item 6) and its
+posterior covariance ``s (L Rb^{-1})(L Rb^{-1})^T``. The cost does not grow
+with the number of samples, and is ``O(n_theta^2 r)`` for a rank-``r`` factor.
+
+Routes (:func:`kernel_solve` picks one):
+
+* :func:`factored_solve`: any factor, a dense QR (low-rank OBF kernels:
+  ``O(n_theta r^2)`` after one product with ``R_phi``).
+* :class:`TriangularData`, for kernels ``D = F diag(w) F^T`` with ``F`` fixed
+  (TC kernels, :meth:`ffid.kernels.Kernel.structured_factor`): with the
+  coefficients reordered once so that ``F`` and ``R_phi`` are both upper
+  triangular, the stacked matrix is a triangle on a diagonal and its QR
+  (LAPACK ``tpqrt``) costs ``2/3 n^3`` instead of ``10/3 n^3`` flops, with the
+  same backward stability; gradient and Hessian by the weights follow. The
+  route for tuning.
+* :func:`upper_solve`, for TC kernels at fixed hyperparameters: an
+  upper-triangular factor in the lag order, so the same QR needs no
+  reordering of the data. The route for fits.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+import scipy.linalg.lapack
+from numpy.typing import NDArray
+
+from ffid._blas import one_blas_thread
+from ffid.kernels import Kernel
+from ffid.structure import RegressionData
+
+__all__ = [
+    "FactoredSolve",
+    "factored_solve",
+    "kernel_solve",
+    "TriangularData",
+    "TriangularSolve",
+    "upper_solve",
+    "UpperSolve",
+]
+
+
+class FactoredSolve:
+    """The QR of the factored ReLS problem for one (kernel factor, noise variance).
+
+    Attributes: ``data``, ``factor`` (``L``, ``n_theta x r``), ``noise_variance``,
+    ``rb`` and ``beta`` (``theta = L beta``), ``rho2``, and ``product``
+    (``R_phi L`` where it was formed, else None).
+    """
+
+    def __init__(self, data: RegressionData, factor: NDArray[np.float64] | None, noise_variance: float,
+                 rb: NDArray[np.float64], beta: NDArray[np.float64], rho2: float,
+                 product: NDArray[np.float64] | None = None) -> None:
+        self.data = data
+        if factor is not None:  # subclasses with a structured factor form it on request
+            self.factor = factor
+        self.noise_variance = noise_variance
+        self.rb = rb
+        self.beta = beta
+        self.rho2 = rho2
+        self.product = product
+
+    @property
+    def rank(self) -> int:
+        return int(self.factor.shape[1])
+
+    @property
+    def coef(self) -> NDArray[np.float64]:
+        return self.factor @ self.beta
+
+    def residual_in_column_space(self) -> NDArray[np.float64]:
+        """``Q^T y - R_phi theta``; ``||e||^2 = rss_LS + ||this||^2``."""
+        if self.product is not None:  # R_phi theta = (R_phi L) beta, O(n_theta r)
+            return self.data.r_proj - self.product @ self.beta
+        return self.data.r_proj - self.data.R_phi @ self.coef
+
+    @property
+    def rss(self) -> float:
+        """``||y - Phi theta||^2`` of the ReLS estimate."""
+        d = self.residual_in_column_space()
+        return float(self.data.rss_ls + d @ d)
+
+    def rb_inv(self) -> NDArray[np.float64]:
+        return scipy.linalg.solve_triangular(self.rb, np.eye(self.rank), check_finite=False)
+
+    def covariance(self) -> NDArray[np.float64]:
+        """Posterior covariance ``s (L Rb^{-1})(L Rb^{-1})^T`` (Remark 2)."""
+        return self.covariance_function()()
+
+    def covariance_function(self) -> Callable[[], NDArray[np.float64]]:
+        """A function of no arguments that gives :meth:`covariance`, holding only what it
+        needs (``rb`` and ``L``, not the data), for results that form it on request."""
+        rb, factor, s = self.rb, self.factor, self.noise_variance
+
+        def covariance() -> NDArray[np.float64]:
+            if factor.shape[1] == 0:
+                return np.zeros((factor.shape[0], factor.shape[0]))
+            w = scipy.linalg.solve_triangular(rb, factor.T, trans="T", check_finite=False)
+            return s * (w.T @ w)
+
+        return covariance
+
+    @property
+    def log_ml(self) -> float:
+        s = self.noise_variance
+        n_rows = self.data.n_samples
+        logdet = (n_rows - self.rank) * np.log(s) + 2.0 * np.sum(np.log(np.abs(np.diag(self.rb))))
+        quad = (self.data.rss_ls + self.rho2) / s
+        return float(-0.5 * (quad + logdet + n_rows * np.log(2 * np.pi)))
+
+    def trace_p_inv(self) -> float:
+        """``tr(P^{-1}) = ||Rb^{-1}||_F^2``."""
+        if self.rank == 0:
+            return 0.0
+        return float(np.sum(self.rb_inv() ** 2))
+
+    def dof(self) -> float:
+        """Degrees of freedom ``tr(Phi (Phi^T Phi + s D^+)^{-1} Phi^T) = r - s tr(P^{-1})``."""
+        return self.rank - self.noise_variance * self.trace_p_inv()
+
+    def m_vector(self) -> NDArray[np.float64]:
+        """``m = Phi^T Sigma^{-1} y = Phi^T e / s`` with ``e`` the ReLS residual."""
+        return self.data.R_phi.T @ self.residual_in_column_space() / self.noise_variance
+
+    def m_times_factor(self) -> NDArray[np.float64]:
+        """``M L`` with ``M = Phi^T Sigma^{-1} Phi``, in ``O(n_theta^2 r)`` (no ``M`` formed).
+
+        ``M L = R^T (A - Q1 (Q1^T A)) / s`` with ``A = R_phi L`` and ``Q1 = A Rb^{-1}``.
+        """
+        r = self.data.R_phi
+        a = r @ self.factor if self.product is None else self.product
+        if self.rank == 0:
+            return r.T @ a / self.noise_variance
+        q1 = scipy.linalg.solve_triangular(self.rb, a.T, trans="T", check_finite=False).T
+        return r.T @ (a - q1 @ (q1.T @ a)) / self.noise_variance
+
+    def gradient_terms(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``m = Phi^T Sigma^{-1} y`` and ``M = Phi^T Sigma^{-1} Phi`` (:mod:`ffid.evidence`)."""
+        s = self.noise_variance
+        r = self.data.R_phi
+        m = self.m_vector()
+        if self.rank == 0:
+            return m, self.data.gram / s
+        q1 = scipy.linalg.solve_triangular(self.rb, (r @ self.factor).T, trans="T", check_finite=False).T
+        rq = r.T @ q1
+        big = (self.data.gram - rq @ rq.T) / s
+        return m, big
+
+
+def factored_solve(data: RegressionData, factor: NDArray[np.float64], noise_variance: float) -> FactoredSolve:
+    """One QR of ``[[R_phi L, Q^T y], [sqrt(s) I, 0]]`` (module docstring)."""
+    n, rank = factor.shape
+    s = float(noise_variance)
+    if rank == 0:
+        return FactoredSolve(data, factor, s, np.zeros((0, 0)), np.zeros(0), float(data.r_proj @ data.r_proj))
+    aug = np.zeros((n + rank, rank + 1))
+    product = data.R_phi @ factor
+    aug[:n, :rank] = product
+    aug[:n, rank] = data.r_proj
+    aug[n:, :rank] = np.sqrt(s) * np.eye(rank)
+    r_aug = scipy.linalg.qr(aug, mode="r", overwrite_a=True, check_finite=False)[0]
+    rb = r_aug[:rank, :rank]
+    qb = r_aug[:rank, rank]
+    rho2 = float(r_aug[rank, rank] ** 2) if r_aug.shape[0] > rank else 0.0
+    beta = scipy.linalg.solve_triangular(rb, qb, check_finite=False)
+    return FactoredSolve(data, factor, s, rb, beta, rho2, product=product)
+
+
+def kernel_solve(data: RegressionData, kernel: Kernel, noise_variance: float) -> FactoredSolve:
+    """The factored solve for `kernel`.
+
+    For kernels ``D = F diag(w) F^T`` (TC) whose ``F`` is, in the lag order,
+    made of all-ones triangles (causal blocks) and reversed ones (anti-causal
+    blocks): :func:`upper_solve`, one QR of a triangle on a diagonal with no
+    rearrangement of the data. Other such kernels: :class:`TriangularData`.
+    Otherwise :func:`factored_solve` on ``kernel.factor``. All are the same QR
+    up to an orthogonal change of the factor (module docstring), so they give
+    the same estimate, covariance and likelihood up to rounding.
+    """
+    stated = kernel.lag_order_blocks(data.window)
+    if stated is not None:
+        return upper_solve(data, stated[0], stated[1], noise_variance)
+    structured = kernel.structured_factor(data.window)
+    if structured is None:
+        return factored_solve(data, kernel.factor(data.window), noise_variance)
+    f, w, _ = structured
+    blocks = _lag_order_blocks(f)
+    if blocks is not None:
+        return upper_solve(data, blocks, w, noise_variance)
+    return TriangularData(data, f).solve(w, noise_variance)
+
+
+# ----------------------------------------------- triangular route for D = F diag(w) F^T
+
+
+def _checked(name: str, out: tuple[Any, ...]) -> Any:
+    """The first output of a LAPACK wrapper, after checking its ``info``."""
+    if out[-1] != 0:  # pragma: no cover - argument errors; rb has a diagonal bounded by sqrt(s)
+        raise RuntimeError(f"{name} failed with info={out[-1]}")
+    return out[0]
+
+
+def _diagonal_on_triangle_qr(s: float, lower: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
+    """``(Rb, beta, rho^2)`` of the QR ``[[sqrt(s) I, 0], [A, r]] = Q [[Rb, qb], [0, rho]]``,
+    ``beta = Rb^{-1} qb``, for ``lower = [A r]`` (``n x (n+1)``, Fortran order, ``A`` upper
+    triangular; overwritten). One LAPACK ``dtpqrt``; its block size (32 up to ``n = 2500``,
+    else 64) was the fastest measured on this project's 2-core machine."""
+    n = lower.shape[0]
+    top = np.zeros((n + 1, n + 1), order="F")
+    top[np.arange(n), np.arange(n)] = np.sqrt(s)
+    nb = min(32 if n <= 2500 else 64, n + 1)
+    r_aug = _checked("dtpqrt", scipy.linalg.lapack.dtpqrt(n, nb, top, lower, overwrite_a=1, overwrite_b=1))
+    rho2 = float(r_aug[n, n] ** 2)
+    # beta from the whole (contiguous) triangle, so that no copy of Rb is made:
+    # with rho replaced by 1, [[Rb, qb], [0, 1]] [beta; 0] = [qb; 0] gives Rb beta = qb.
+    r_aug[n, n] = 1.0
+    rhs = np.zeros(n + 1)
+    rhs[:n] = r_aug[:n, n]
+    beta = scipy.linalg.solve_triangular(r_aug, rhs, check_finite=False)[:n]
+    # upper triangle; below it the zeros of `top` (LAPACK reads only the triangle)
+    return r_aug[:n, :n], beta, rho2
+
+
+def _ones_blocks(f: NDArray[np.float64]) -> list[tuple[int, int]] | None:
+    """The blocks ``[a, b)`` if `f` is block-diagonal with upper-triangular all-ones blocks."""
+    n = f.shape[0]
+    blocks, start = [], 0
+    for k in range(1, n + 1):
+        if k == n or f[k - 1, k] == 0.0:
+            blocks.append((start, k))
+            start = k
+    pattern = np.zeros_like(f)
+    for a, b in blocks:
+        pattern[a:b, a:b] = np.triu(np.ones((b - a, b - a)))
+    return blocks if np.array_equal(f, pattern) else None
+
+
+class TriangularData:
+    """Regression data arranged for kernels ``D = F diag(w) F^T`` with ``F`` fixed.
+
+    Formed once per (data, ``F``); then :meth:`solve` gives the factored solve
+    for any weights ``w >= 0`` and noise variance ``s`` with one QR of a
+    triangle on a diagonal.
+
+    Notes
+    -----
+    The rows of ``F`` are permuted (``perm``, the coefficient order) so that
+    ``F' = F[perm]`` is upper triangular (for TC kernels: the anti-causal block
+    in increasing kernel index ``m = 1 - k``, i.e. reversed). The first ``q``
+    rows of ``[R_phi[:, perm], Q^T y]``, where ``q`` is one past the last moved
+    coefficient, are brought back to triangular form by one Householder QR (rows
+    below ``q`` are already triangular, since ``R_phi`` is), giving ``R'`` and
+    ``r'`` with ``R'^T R' = (Phi P)^T (Phi P)`` and the same residual. Then
+    ``B = R' F'`` is upper triangular (for all-ones blocks, column cumulative
+    sums), and for ``A = B diag(sqrt w)`` the QR
+
+    ``[[sqrt(s) I, 0], [A, r']] = Q [[Rb, qb], [0, rho]]``
+
+    (LAPACK ``dtpqrt``, the lower block being upper trapezoidal) is the QR of
+    :func:`factored_solve` with the factor ``L = P^T F' diag(sqrt w)`` (rank
+    ``n_theta``; columns with ``w_k = 0`` contribute ``sqrt(s)`` to ``diag Rb``
+    and nothing else, so the likelihood is the same as with them dropped).
+    """
+
+    def __init__(self, data: RegressionData, f: NDArray[np.float64]) -> None:
+        n = data.window.n_theta
+        if f.shape != (n, n):
+            raise ValueError(f"F must be {n} x {n} for this window; got {f.shape}")
+        first = np.argmax(f != 0.0, axis=1)
+        perm = np.argsort(first, kind="stable")
+        fp = f[perm]
+        if np.any(np.tril(fp, -1)):
+            raise ValueError("F has no row order in which it is upper triangular")
+        moved = np.nonzero(perm != np.arange(n))[0]
+        q = int(moved.max()) + 1 if moved.size else 0
+        # Fortran order throughout: the QR works in place and solve() scales contiguous columns
+        rp = np.empty((n, n + 1), order="F")
+        rp[:, :n] = data.R_phi[:, perm]
+        rp[:, n] = data.r_proj
+        if q:
+            head = np.asfortranarray(rp[:q])
+            head = scipy.linalg.qr(head, mode="r", overwrite_a=True, check_finite=False)[0]
+            rp[:q] = np.triu(head)
+        self.data = data
+        self.perm = perm
+        self.inverse_perm = np.empty_like(perm)
+        self.inverse_perm[perm] = np.arange(n)
+        self.f = f  # in the lag order: L = P^T F' diag(sqrt w) = F diag(sqrt w)
+        self.r_proj = rp[:, n].copy()
+        blocks = _ones_blocks(fp)
+        del fp
+        if blocks is not None:
+            b = rp[:, :n]
+            for lo, hi in blocks:
+                np.cumsum(b[:, lo:hi], axis=1, out=b[:, lo:hi])
+            self.b = b
+        else:
+            self.b = np.asfortranarray(np.triu(rp[:, :n] @ f[perm]))
+        self._blocks = blocks
+
+    @property
+    def n(self) -> int:
+        return self.b.shape[0]
+
+    def solve(self, w: NDArray[np.float64], s: float) -> "TriangularSolve":
+        """The QR for weights `w` (in the original coefficient order of ``F``'s columns) and `s`."""
+        n = self.n
+        u = np.sqrt(w)
+        # Fortran order, so that LAPACK works in place (no copies of the two n x n blocks)
+        lower = np.empty((n, n + 1), order="F")
+        np.multiply(self.b, u, out=lower[:, :n])
+        lower[:, n] = self.r_proj
+        rb, beta, rho2 = _diagonal_on_triangle_qr(s, lower)
+        return TriangularSolve(self.data, float(s), rb, beta, rho2, self, u)
+
+    def times_f(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``F' x`` (``x`` a vector or a matrix, rows in ``F'``'s column order)."""
+        return _times_f(x, self._blocks, self.f[self.perm] if self._blocks is None else None)
+
+
+def _times_f(x: NDArray[np.float64], blocks: list[tuple[int, int]] | None,
+             fp: NDArray[np.float64] | None) -> NDArray[np.float64]:
+    """``F' x``: reverse cumulative sums over the all-ones `blocks`, else the product with `fp`."""
+    if blocks is None:
+        assert fp is not None
+        return fp @ x
+    out = np.array(x, dtype=float, copy=True)
+    for lo, hi in blocks:
+        out[lo:hi] = np.cumsum(out[lo:hi][::-1], axis=0)[::-1]
+    return out
+
+
+class TriangularSolve(FactoredSolve):
+    """One (weights, noise variance) of :class:`TriangularData`: a :class:`FactoredSolve`
+    with the factor ``L = P^T F' diag(sqrt w)`` (rank ``n_theta``), plus fast routes.
+
+    The factor (an ``n_theta x n_theta`` matrix) is formed only on request; the
+    estimate and the covariance use the structure of ``F'`` instead.
+    """
+
+    def __init__(self, data: RegressionData, noise_variance: float, rb: NDArray[np.float64],
+                 beta: NDArray[np.float64], rho2: float, tri: TriangularData, u: NDArray[np.float64]) -> None:
+        super().__init__(data, None, noise_variance, rb, beta, rho2)
+        self.tri = tri
+        self.u = u
+
+    @functools.cached_property
+    def factor(self) -> NDArray[np.float64]:  # type: ignore[override]
+        return self.tri.f * self.u
+
+    @property
+    def rank(self) -> int:
+        return self.tri.n
+
+    @property
+    def coef(self) -> NDArray[np.float64]:
+        """``theta = P^T F' (u * beta)``, ``O(n_theta)`` for all-ones blocks."""
+        return self.tri.times_f(self.u * self.beta)[self.tri.inverse_perm]
+
+    def covariance_function(self) -> Callable[[], NDArray[np.float64]]:
+        """Posterior covariance ``s L P^{-1} L^T`` in the lag order (Remark 2), on request
+        (the function holds ``rb``, the weights and the block structure, not the data)."""
+        rb, u, s = self.rb, self.u, self.noise_variance
+        blocks, inv = self.tri._blocks, self.tri.inverse_perm
+        fp = self.tri.f[self.tri.perm] if blocks is None else None
+
+        def covariance() -> NDArray[np.float64]:
+            p_inv = _checked("dpotri", scipy.linalg.lapack.dpotri(rb, lower=0))
+            p_inv += np.triu(p_inv, 1).T  # its strict lower part is the zero lower part of rb
+            x = _times_f(s * (u[:, None] * p_inv * u[None, :]), blocks, fp)
+            x = _times_f(x.T, blocks, fp)
+            return x[np.ix_(inv, inv)]
+
+        return covariance
+
+    def _data_term(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``e' = r' - A beta`` (residual in the column space) and ``f = B^T e' / s``."""
+        e = self.tri.r_proj - self.tri.b @ (self.u * self.beta)
+        return e, self.tri.b.T @ e / self.noise_variance
+
+    def weight_gradient(self, dw: dict[str, NDArray[np.float64]], w: NDArray[np.float64],
+                        *, noise: bool = False) -> tuple[dict[str, float], float | None]:
+        """``d log p / d h`` for ``dw = dw/dh`` (weights in ``F``'s column order), and by ``s``.
+
+        ``d log p / d w_k = 1/2 (f_k^2 - X_kk)`` with ``f = F^T Phi^T Sigma^{-1} y``
+        ``= B^T e' / s`` (``e' = r' - A beta``) and ``X = F^T Phi^T Sigma^{-1} Phi F``,
+        for which ``U X U = I - s P^{-1}`` (push-through identity), so that only
+        ``diag(P^{-1})`` (row norms of ``Rb^{-1}``) is needed:
+        ``dw_k X_kk = (dw_k / w_k)(1 - s P^{-1}_kk)`` (0 where ``w_k = 0``).
+        By ``s``: ``1/2 (||e||^2 / s^2 - (N - n) / s - tr(P^{-1}))``.
+        """
+        s = self.noise_variance
+        e, f = self._data_term()
+        rb_inv = _checked("dtrtri", scipy.linalg.lapack.dtrtri(self.rb, lower=0))
+        d = np.einsum("ij,ij->i", rb_inv, rb_inv)
+        one_minus = 1.0 - s * d
+        f2 = f * f
+        pos = w > 0
+        out = {}
+        for name, dwh in dw.items():
+            ell = np.zeros_like(w)
+            np.divide(dwh, w, out=ell, where=pos)
+            out[name] = float(0.5 * (dwh @ f2 - ell @ one_minus))
+        g_s = None
+        if noise:
+            rss = self.tri.data.rss_ls + float(e @ e)
+            # s * d log p / d s first: no s**2, which underflows for tiny s
+            g_s = float(0.5 * (rss / s - (self.tri.data.n_samples - self.tri.n) - s * np.sum(d))) / s
+        return out, g_s
+
+    def weight_hessian(self, jac: NDArray[np.float64], jac2: NDArray[np.float64],
+                       w: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Gradient and Hessian of ``log p`` by coordinates ``x`` with ``w = w(x)``.
+
+        `jac` is ``dw/dx`` (``p x n``), `jac2` is ``d^2 w / dx_i dx_j`` (``p x p x n``).
+        With ``f``, ``X`` as in :meth:`weight_gradient`, differentiating
+        ``d log p / d w_k = 1/2 (f_k^2 - X_kk)`` once more
+        (``df_k / dw_l = -X_kl f_l``, ``dX_kk / dw_l = -X_kl^2``) gives
+
+        ``d^2 log p / dw_k dw_l = -f_k f_l X_kl + 1/2 X_kl^2``,
+
+        and, with ``U X U = Y = I - s P^{-1}`` (full ``P^{-1}``, LAPACK ``potri``)
+        and ``l_i = jac_i / w`` (0 where ``w = 0``), the Hessian by ``x`` is
+        ``-(l_i u f)^T Y (l_j u f) + 1/2 l_i^T (Y o Y) l_j + sum_k jac2_ijk d log p / d w_k``.
+        """
+        s = self.noise_variance
+        _, f = self._data_term()
+        # Upper triangle of P^{-1}; its strict lower part is the zero lower part of rb.
+        t = _checked("dpotri", scipy.linalg.lapack.dpotri(self.rb, lower=0))
+        diag_t = np.diag(t).copy()
+        diag_y = 1.0 - s * diag_t
+        pos = w > 0
+        ell = np.zeros_like(jac)
+        np.divide(jac, w, out=ell, where=pos[None, :])
+        ell2 = np.zeros_like(jac2)
+        np.divide(jac2, w, out=ell2, where=pos[None, None, :])
+        f2 = f * f
+        grad = 0.5 * (jac @ f2 - ell @ diag_y)
+        # Y = I - s (T + T^T - diag T) with T = t, without forming the symmetric n x n matrices:
+        luf = ell * (self.u * f)[None, :]
+        ltl = (luf @ t) @ luf.T
+        quad = luf @ luf.T - s * (ltl + ltl.T - (luf * diag_t) @ luf.T)
+        t *= t  # T o T: off the diagonal Y_kl^2 = s^2 T_kl^2; on it (1 - s T_kk)^2
+        lql = (ell @ t) @ ell.T
+        square = s * s * (lql + lql.T - 2.0 * (ell * diag_t**2) @ ell.T) + (ell * diag_y**2) @ ell.T
+        hess = -quad + 0.5 * square + 0.5 * (jac2 @ f2 - ell2 @ diag_y)
+        return grad, 0.5 * (hess + hess.T)
+
+
+# ------------------------------------- upper-triangular route for fixed D = F diag(w) F^T
+
+#: A block ``[lo, hi)`` of ``F`` in the lag order and its pattern: ``"upper"``,
+#: ``F[i, k] = [i <= k]`` (a causal TC block), or ``"reversed"``,
+#: ``F[i, k] = [k >= hi - lo - 1 - i]`` (an anti-causal TC block, whose index
+#: ``m = 1 - k`` falls along the lags).
+Block = tuple[int, int, str]
+
+
+def _lag_order_blocks(f: NDArray[np.float64]) -> list[Block] | None:
+    """The blocks of `f` if it is block-diagonal with "upper" or "reversed" all-ones blocks."""
+    n = f.shape[0]
+    nz = f != 0.0
+    idx = np.arange(n)
+    # last nonzero column of each row and last nonzero row of each column (-1 if none)
+    last_col = np.where(nz.any(axis=1), n - 1 - np.argmax(nz[:, ::-1], axis=1), -1)
+    last_row = np.where(nz.any(axis=0), n - 1 - np.argmax(nz[::-1], axis=0), -1)
+    # a block ends after k when nothing in rows/columns <= k reaches beyond k
+    reach = np.maximum(np.maximum.accumulate(last_col), np.maximum.accumulate(last_row))
+    ends = idx[reach <= idx] + 1
+    blocks: list[Block] = []
+    lo = 0
+    for hi in ends:
+        m = int(hi) - lo
+        b = f[lo:hi, lo:hi]
+        upper = np.triu(np.ones((m, m)))
+        if np.array_equal(b, upper):
+            blocks.append((lo, int(hi), "upper"))
+        elif np.array_equal(b, upper[::-1]):
+            blocks.append((lo, int(hi), "reversed"))
+        else:
+            return None
+        lo = int(hi)
+    return blocks if lo == n else None
+
+
+def _reversed_block_terms(w: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``(rho, g)`` of the upper-triangular factor of a "reversed" block with weights `w`.
+
+    The block of ``D`` is ``S_min(i, j)`` with ``S_t = sum_{k >= m - 1 - t} w_k``
+    (increasing in ``t``), and ``S_min(i,j) = sum_{l >= max(i,j)} U_il U_jl`` with
+    the upper-triangular ``U_il = (S_i / S_l) g_l``,
+    ``g_l^2 = S_l (S_{l+1} - S_l) / S_{l+1}`` (``g_last^2 = S_last``), since
+    ``1 / S_max = sum_{l >= max} (1/S_l - 1/S_{l+1})``. The ratios
+    ``S_i / S_l = rho_{i+1} ... rho_l`` with ``rho_t = S_{t-1} / S_t`` are in
+    ``[0, 1]``, so products with ``U`` are stable first-order recursions;
+    where ``S`` underflows to zero the ratios and ``g`` are set to zero (the
+    prior variance is zero there).
+    """
+    s_t = np.cumsum(w[::-1])  # S_0 (smallest), ..., S_last = sum w
+    rho = np.zeros_like(s_t)
+    np.divide(s_t[:-1], s_t[1:], out=rho[1:], where=s_t[1:] > 0)
+    g2 = np.empty_like(s_t)
+    g2[-1] = s_t[-1]
+    ratio = np.zeros(s_t.size - 1)
+    np.divide(np.diff(s_t), s_t[1:], out=ratio, where=s_t[1:] > 0)
+    g2[:-1] = s_t[:-1] * ratio
+    return rho, np.sqrt(np.clip(g2, 0.0, None))
+
+
+class _UpperFactor:
+    """The upper-triangular factor ``L`` (``L L^T = D``) of a kernel given by its blocks and weights,
+    applied in ``O(n_theta)`` per vector without being formed."""
+
+    def __init__(self, blocks: list[Block], w: NDArray[np.float64]) -> None:
+        self.blocks = blocks
+        self.n = int(blocks[-1][1]) if blocks else 0
+        self.terms: list[tuple[NDArray[np.float64], NDArray[np.float64]]] = []
+        for lo, hi, kind in blocks:
+            if kind == "upper":
+                self.terms.append((np.zeros(0), np.sqrt(np.clip(w[lo:hi], 0.0, None))))
+            else:
+                self.terms.append(_reversed_block_terms(w[lo:hi]))
+
+    def right_multiply(self, a: NDArray[np.float64]) -> None:
+        """``a <- a L`` in place (`a` Fortran-ordered, so that columns are contiguous)."""
+        for (lo, hi, kind), (rho, g) in zip(self.blocks, self.terms):
+            blk = a[:, lo:hi]
+            if kind == "upper":
+                np.cumsum(blk, axis=1, out=blk)
+            else:
+                for t in range(1, hi - lo):
+                    if rho[t] != 0.0:
+                        blk[:, t] += rho[t] * blk[:, t - 1]
+            blk *= g
+
+    def left_multiply(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``L x`` for a vector or a matrix `x` (rows by coefficient)."""
+        out = np.array(x, dtype=float, copy=True)
+        for (lo, hi, kind), (rho, g) in zip(self.blocks, self.terms):
+            blk = out[lo:hi]
+            blk *= g.reshape((-1,) + (1,) * (blk.ndim - 1))
+            if kind == "upper":
+                blk[:] = np.cumsum(blk[::-1], axis=0)[::-1]
+            else:
+                for t in range(hi - lo - 2, -1, -1):
+                    if rho[t + 1] != 0.0:
+                        blk[t] += rho[t + 1] * blk[t + 1]
+        return out
+
+    def matrix(self) -> NDArray[np.float64]:
+        return self.left_multiply(np.eye(self.n))
+
+
+def upper_solve(data: RegressionData, blocks: list[Block], w: NDArray[np.float64],
+                noise_variance: float) -> "UpperSolve":
+    """The factored solve for ``D = F diag(w) F^T`` with ``F`` given by its lag-order `blocks`.
+
+    Each block has an upper-triangular factor (:class:`_UpperFactor`), so
+    ``A = R_phi L`` is upper triangular and is formed in ``O(n_theta^2)``
+    (cumulative sums and first-order recursions over the columns of
+    ``R_phi``), and the QR of ``[[sqrt(s) I, 0], [A, Q^T y]]`` is one LAPACK
+    ``dtpqrt`` (``2/3 n^3`` flops, backward stable), with no rearrangement of
+    the data. This is the route for a fit at fixed hyperparameters;
+    :class:`TriangularData` keeps ``F`` fixed for tuning, where the gradient
+    and Hessian are by the weights.
+    """
+    s = float(noise_variance)
+    lf = _UpperFactor(blocks, w)
+    n = lf.n
+    lower = np.empty((n, n + 1), order="F")
+    lower[:, :n] = data.R_phi
+    lower[:, n] = data.r_proj
+    lf.right_multiply(lower[:, :n])
+    with one_blas_thread():  # faster on one (ffid._blas)
+        rb, beta, rho2 = _diagonal_on_triangle_qr(s, lower)
+    return UpperSolve(data, s, rb, beta, rho2, lf)
+
+
+class UpperSolve(FactoredSolve):
+    """:func:`upper_solve`'s result: a :class:`FactoredSolve` whose factor is applied by
+    recursions (formed only on request)."""
+
+    def __init__(self, data: RegressionData, noise_variance: float, rb: NDArray[np.float64],
+                 beta: NDArray[np.float64], rho2: float, lf: _UpperFactor) -> None:
+        super().__init__(data, None, noise_variance, rb, beta, rho2)
+        self.lf = lf
+
+    @functools.cached_property
+    def factor(self) -> NDArray[np.float64]:  # type: ignore[override]
+        return self.lf.matrix()
+
+    @property
+    def rank(self) -> int:
+        return self.lf.n
+
+    @property
+    def coef(self) -> NDArray[np.float64]:
+        return self.lf.left_multiply(self.beta)
+
+    def covariance_function(self) -> Callable[[], NDArray[np.float64]]:
+        """``s L P^{-1} L^T`` on request (the function holds ``rb`` and the factor's terms)."""
+        rb, lf, s = self.rb, self.lf, self.noise_variance
+
+        def covariance() -> NDArray[np.float64]:
+            p_inv = _checked("dpotri", scipy.linalg.lapack.dpotri(rb, lower=0))
+            p_inv += np.triu(p_inv, 1).T
+            x = lf.left_multiply(s * p_inv)
+            return lf.left_multiply(x.T)
+
+        return covariance
