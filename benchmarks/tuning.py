@@ -13,7 +13,9 @@ the same coordinates, in the same process:
 
 It prints, per case, wall time of a full tuning, the number of objective
 evaluations, the final log marginal likelihoods (they must agree), the
-ratio direct / ffid of the wall times, and the ratio of the times per evaluation. ffid's optimiser is its own choice (for two-sided TC at a
+ratio direct / ffid of the wall times, and the ratio of the times per evaluation, and for TC the floor of ffid's route with its number of
+evaluations: the QR compression plus, per evaluation, its two ``O(n_theta^3)`` LAPACK calls
+alone (``dtpqrt``, ``dpotri``), timed in the same run. ffid's optimiser is its own choice (for two-sided TC at a
 fixed noise variance, Newton with the exact Hessian; otherwise L-BFGS-B), so
 the ratio includes the saving in evaluations. Run:
 
@@ -77,6 +79,28 @@ def _direct_objective(par, phi, y, window):
     return fun
 
 
+def _lapack_per_evaluation(n, repeats=5):
+    """Seconds of the two O(n^3) LAPACK calls of one TC evaluation with its Hessian, on one
+    BLAS thread (as ffid runs them): dtpqrt of a triangle on a diagonal, then dpotri."""
+    import scipy.linalg.lapack as lapack
+
+    from ffid._blas import one_blas_thread
+
+    rng = np.random.default_rng(0)
+    b = np.asfortranarray(np.triu(rng.standard_normal((n, n + 1))))
+    best = np.inf
+    with one_blas_thread():
+        for _ in range(repeats):
+            lower = b.copy(order="F")
+            top = np.zeros((n + 1, n + 1), order="F")
+            top[np.arange(n), np.arange(n)] = 0.5
+            t0 = time.perf_counter()
+            r = lapack.dtpqrt(n, 32, top, lower, overwrite_a=1, overwrite_b=1)[0]
+            lapack.dpotri(r[:n, :n], lower=0)
+            best = min(best, time.perf_counter() - t0)
+    return best
+
+
 def _run(label, n, n_side, kernel, skip_direct=False):
     u, y, w = _data(n, n_side)
     t0 = time.perf_counter()
@@ -86,7 +110,8 @@ def _run(label, n, n_side, kernel, skip_direct=False):
     res = tune_kernel(data, kernel)
     t_ffid = time.perf_counter() - t0 + t_data
     nfev = res.starts[0].n_evaluations
-    row = {"case": label, "kernel": kernel.name, "ffid_s": t_ffid, "ffid_evals": nfev, "ffid_lml": res.value}
+    row = {"case": label, "kernel": kernel.name, "ffid_s": t_ffid, "ffid_evals": nfev, "ffid_lml": res.value,
+           "build_s": t_data, "lapack_s": _lapack_per_evaluation(w.n_theta)}
     if skip_direct:
         return row
     phi = regressor(u, w)
@@ -122,11 +147,19 @@ def main():
     print(header)
     print("-" * len(header))
     for label, n, side in cases:
+        rows = []
         for kernel in kernels:
             r = _run(label, n, side, kernel)
+            rows.append(r)
             print(f"{r['case']:8} {r['kernel']:14} {r['ffid_s']:8.3f} {r['ffid_evals']:5d} {r['direct_s']:9.2f} "
                   f"{r['direct_evals']:5d} {r['ratio']:7.1f} {r['ratio'] * r['ffid_evals'] / r['direct_evals']:8.1f}  "
                   f"{r['ffid_lml']:12.4f} {r['direct_lml']:12.4f}", flush=True)
+        for r in rows:
+            if r["kernel"] == "TC":
+                floor = r["build_s"] + r["ffid_evals"] * r["lapack_s"]
+                print(f"  {r['case']} TC floor: QR compression {r['build_s']:.3f} s + {r['ffid_evals']} evaluations x "
+                      f"{1e3 * r['lapack_s']:.1f} ms (dtpqrt + dpotri alone) = {floor:.3f} s; direct / floor = "
+                      f"{r['direct_s'] / floor:.1f} (the ratio if nothing but these calls took time)")
     print(f"load average at end {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
 
 
