@@ -205,50 +205,65 @@ UPPER_KERNELS = {
     "tc-both-sides": TC(1.0, 0.9),
     # weights that underflow to zero far from lag 0 (decay**m < 1e-308 for m > ~150)
     "underflow": TwoSided(causal=TC(1.0, 0.01), anticausal=TC(0.5, 0.005)),
+    "dc": TwoSided(causal=DC(1.5, 0.8, 0.6), anticausal=DC(0.5, 0.7, -0.4)),
+    "dc-tc": TwoSided(causal=TC(1.0, 0.9), anticausal=DC(0.5, 0.9, 0.95)),
+    "dc-underflow": DC(1.0, 0.01, 0.3),
 }
 
 
 @pytest.mark.parametrize("which", ["white", "smooth"])
 @pytest.mark.parametrize("name", sorted(UPPER_KERNELS))
-def test_upper_solve_equals_the_triangular_route_and_factored_qr(which, name):
-    """The lag-order upper-triangular route (fixed fits) against the permuted route and the QR
-    with the kernel's own factor: log ML, estimate, covariance; and its factor reproduces D."""
-    from ffid.solvers import TriangularData, UpperSolve, _lag_order_blocks, kernel_solve
+def test_upper_solve_equals_factored_qr_and_the_triangular_route(which, name):
+    """The lag-order upper-triangular route (fixed fits, DC tuning) against the QR with the
+    kernel's own factor and, for TC, the permuted route: log ML, estimate, covariance."""
+    from ffid.solvers import TriangularData, UpperSolve, kernel_solve
 
     kernel = UPPER_KERNELS[name]
     data, u, y, w = _data(6, n=400, n_ac=150, n_c=160) if which == "white" else _smooth_data()
-    f, wts, _ = kernel.structured_factor(w)
-    assert [kind for *_, kind in _lag_order_blocks(f)] == ["reversed", "upper"]
+    structured = kernel.structured_factor(w)
+    d = kernel.matrix(w)
+    # an exact factor of D for the reference (DC's own factor drops tiny eigen-directions)
+    ref_factor = structured[0] * np.sqrt(structured[1]) if structured is not None else None
     for s in (0.09, 1e-5):
         sol = kernel_solve(data, kernel, s)
         assert isinstance(sol, UpperSolve)
-        tri = TriangularData(data, f).solve(wts, s)
-        ref = factored_solve(data, f * np.sqrt(wts), s)
-        for other in (tri, ref):
+        others = [factored_solve(data, ref_factor if ref_factor is not None else sol.factor, s)]
+        if structured is not None:
+            others.append(TriangularData(data, structured[0]).solve(structured[1], s))
+        for other in others:
             assert sol.log_ml == pytest.approx(other.log_ml, rel=1e-11)
             np.testing.assert_allclose(sol.coef, other.coef, rtol=1e-9, atol=1e-10 * np.abs(other.coef).max())
             np.testing.assert_allclose(sol.covariance(), other.covariance(), rtol=1e-8,
                                        atol=1e-10 * np.abs(other.covariance()).max())
-        d = kernel.matrix(w)
-        np.testing.assert_allclose(sol.factor @ sol.factor.T, d, rtol=1e-12, atol=1e-15 * np.abs(d).max())
-        assert np.array_equal(np.tril(sol.factor, -1), np.zeros_like(d))
+        np.testing.assert_allclose(sol.r_factor(), data.R_phi @ sol.factor, rtol=1e-12,
+                                   atol=1e-13 * np.abs(sol.r_factor()).max())
 
 
-def test_lag_order_blocks_recognises_only_the_tc_patterns():
-    from ffid.solvers import _lag_order_blocks
+@pytest.mark.parametrize("n_ac, n_c", [(0, 0), (0, 4), (3, 0), (5, 7), (40, 30)])
+@pytest.mark.parametrize("name", sorted(UPPER_KERNELS))
+def test_upper_factor_reproduces_the_kernel_matrix(n_ac, n_c, name):
+    """Kernel.upper_factor: upper triangular, L L^T = D (closed forms against kernel.matrix)."""
+    from ffid.solvers import _UpperFactor
 
-    ones = np.triu(np.ones((4, 4)))
-    f = np.zeros((7, 7))
-    f[:4, :4] = ones[::-1]
-    f[4:, 4:] = np.triu(np.ones((3, 3)))
-    assert _lag_order_blocks(f) == [(0, 4, "reversed"), (4, 7, "upper")]
-    g = f.copy()
-    g[0, 5] = 1.0  # couples the blocks
-    assert _lag_order_blocks(g) is None
-    h = f.copy()
-    h[1, 3] = 2.0  # not all ones
-    assert _lag_order_blocks(h) is None
-    assert _lag_order_blocks(np.triu(np.ones((5, 5)))[::-1][:, ::-1]) is None  # lower-triangular ones
+    kernel = UPPER_KERNELS[name]
+    w = LagWindow(n_ac, n_c)
+    factor = _UpperFactor(kernel.upper_factor(w)).matrix()
+    d = kernel.matrix(w)
+    assert np.array_equal(np.tril(factor, -1), np.zeros_like(d))
+    np.testing.assert_allclose(factor @ factor.T, d, rtol=1e-12, atol=1e-15 * np.abs(d).max())
+    x = np.random.default_rng(4).standard_normal((w.n_theta, 3))
+    np.testing.assert_allclose(_UpperFactor(kernel.upper_factor(w)).left_multiply(x), factor @ x, rtol=1e-12,
+                               atol=1e-14 * np.abs(factor @ x).max())
+    a = np.asfortranarray(x.T @ np.eye(w.n_theta))
+    _UpperFactor(kernel.upper_factor(w)).right_multiply(a)
+    np.testing.assert_allclose(a, x.T @ factor, rtol=1e-12, atol=1e-14 * np.abs(x.T @ factor).max())
+
+
+def test_kernels_without_a_closed_form_factor_have_none():
+    w = LagWindow(4, 5)
+    for kernel in (SS(1.0, 0.8), OBF([0.5], scale=1.0), Ridge(1.0), TwoSided(causal=TC(), anticausal=SS()),
+                   TC(1.0, 0.5) + TC(0.5, 0.3)):
+        assert kernel.upper_factor(w) is None
 
 
 def test_factor_gradient_equals_the_matrix_gradient_of_l_lh():
@@ -266,19 +281,3 @@ def test_factor_gradient_equals_the_matrix_gradient_of_l_lh():
     ref = kernel_gradient(sol, {k: v @ factor.T + factor @ v.T for k, v in d_factors.items()})
     for k in d_factors:
         assert got[k] == pytest.approx(ref[k], rel=1e-10)
-
-
-@pytest.mark.parametrize("n_ac, n_c", [(0, 0), (0, 4), (3, 0), (5, 7)])
-@pytest.mark.parametrize("kernel", [UPPER_KERNELS["two-sided"], TC(1.0, 0.9)], ids=["two-sided", "tc"])
-def test_stated_lag_order_blocks_give_the_factor_read_off_f(n_ac, n_c, kernel):
-    """Kernel.lag_order_blocks (O(n_theta)) describes the same factor as the pattern of F."""
-    from ffid.solvers import _lag_order_blocks, _UpperFactor
-
-    w = LagWindow(n_ac, n_c)
-    f, wts, _ = kernel.structured_factor(w)
-    blocks, w_stated = kernel.lag_order_blocks(w)
-    np.testing.assert_array_equal(w_stated, wts)
-    stated = _UpperFactor(blocks, wts).matrix()
-    np.testing.assert_allclose(stated, _UpperFactor(_lag_order_blocks(f), wts).matrix(), rtol=1e-14, atol=0)
-    np.testing.assert_allclose(stated @ stated.T, kernel.matrix(w), rtol=1e-12, atol=1e-16)
-    assert DC(1.0, 0.5, 0.1).lag_order_blocks(w) is None

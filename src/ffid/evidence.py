@@ -103,7 +103,7 @@ def factor_gradient(sol: FactoredSolve, d_factors: dict[str, NDArray[np.float64]
         return {}
     s = sol.noise_variance
     r = sol.data.R_phi
-    a = r @ sol.factor if sol.product is None else sol.product
+    a = sol.r_factor()
     rank = sol.rank
     a_h = r @ np.hstack([d_factors[h] for h in names])
     e = sol.residual_in_column_space()

@@ -27,7 +27,7 @@ import numbers
 import warnings
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import Any, Literal, Union
+from typing import Any, Literal, Optional, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -49,6 +49,8 @@ __all__ = [
 ]
 
 Bounds = Union[tuple[float, float], Literal["fixed"], None]
+#: One block of :meth:`Kernel.upper_factor`: ``(lo, hi, pre, rho, post)``.
+UpperBlock = tuple[int, int, Optional[NDArray[np.float64]], NDArray[np.float64], NDArray[np.float64]]
 
 #: Relative eigenvalue threshold below which a kernel direction is dropped from its factor.
 FACTOR_RTOL = 1e-12
@@ -182,15 +184,17 @@ class Kernel(ABC):
         out = self.structured_factor(window)
         return None if out is None else (out[1], out[2])
 
-    def lag_order_blocks(self, window: LagWindow) -> tuple[list[tuple[int, int, str]], NDArray[np.float64]] | None:
-        """The pattern of :meth:`structured_factor`'s ``F`` in the lag order, and ``w``, in ``O(n_theta)``.
+    def upper_factor(self, window: LagWindow) -> list[UpperBlock] | None:
+        """An upper-triangular factor ``L`` (``L L^T = D``) in the lag order, by its generators.
 
-        ``F`` is block-diagonal with blocks ``(lo, hi, kind)`` over the
-        coefficients ``lo, ..., hi - 1``: ``"upper"``, ``F[i, k] = [i <= k]``
-        within the block (a causal TC block), or ``"reversed"``,
-        ``F[i, k] = [k >= hi - lo - 1 - i]`` (an anti-causal TC block). None
-        where the kernel does not state it (:func:`ffid.solvers.kernel_solve`
-        then reads the pattern off ``F``).
+        ``D`` is block-diagonal over blocks ``(lo, hi, pre, rho, post)`` (the
+        coefficients ``lo, ..., hi - 1``), and within a block
+        ``L[i, l] = pre_i (rho_{i+1} ... rho_l) post_l`` for ``i <= l`` (zero
+        below the diagonal; ``pre`` None means ones; ``rho[0]`` is unused).
+        Such a factor is applied to a vector, or taken times ``R_phi``, by
+        first-order recursions in ``O(n_theta)`` per vector
+        (:func:`ffid.solvers.upper_solve`). None where the kernel has none (the
+        default); TC and DC kernels have one, exactly (no truncation).
         """
         return None
 
@@ -426,9 +430,16 @@ class _OneSided(Kernel):
             return None
         return (out[0], *self.structured_weights(window))
 
-    def lag_order_blocks(self, window: LagWindow):  # type: ignore[no-untyped-def]
-        out = TwoSided(self, self).lag_order_blocks(window)
-        return None if out is None else (out[0], self.structured_weights(window)[0])
+    def upper_factor(self, window: LagWindow) -> list[UpperBlock] | None:
+        return TwoSided(self, self).upper_factor(window)
+
+    def upper_generators(
+        self, m: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64] | None, NDArray[np.float64], NDArray[np.float64]] | None:
+        """``(pre, rho, post)`` of an upper-triangular factor of ``block(m)`` (see
+        :meth:`Kernel.upper_factor`), for indices `m` that rise or fall along the block; None
+        where the kernel has no such closed form (the default)."""
+        return None
 
     def structured_weights(self, window: LagWindow):  # type: ignore[no-untyped-def]
         out = TwoSided(self, self).structured_weights(window)
@@ -517,6 +528,36 @@ class TC(_ScaleDecay):
         ddecay = self.scale * np.append(dpw[:-1] - dpw[1:], dpw[-1])
         return np.clip(w, 0.0, None), {"scale": w / self.scale, "decay": ddecay}
 
+    def upper_generators(self, m: NDArray[np.float64]):  # type: ignore[no-untyped-def]
+        """``block(m) = scale * decay^max(m_i, m_j)`` for `m` rising or falling along the block.
+
+        Rising (causal lags): ``decay^max(m_i, m_j) = sum_{l >= max(i, j)} w_l`` with
+        ``w_l = decay^m_l (1 - decay^(m_{l+1} - m_l))`` (``w_last = decay^m_last``), so
+        ``pre = 1``, ``rho = 1``, ``post = sqrt(scale w)``. Falling (anti-causal lags, the
+        index ``m = 1 - k`` falls along the lags): ``decay^max(m_i, m_j) = S_min(i, j)``
+        with ``S_t = decay^m_t`` rising, and ``S_min(i,j) = sum_{l >= max(i,j)} U_il U_jl``
+        for ``U_il = (S_i / S_l) g_l``, ``g_l^2 = S_l (1 - S_l / S_{l+1})``
+        (``g_last^2 = S_last``), since ``1 / S_max = sum_{l >= max} (1/S_l - 1/S_{l+1})``;
+        so ``pre = 1``, ``rho_t = S_{t-1} / S_t = decay^(m_{t-1} - m_t)`` (in (0, 1)),
+        ``post = sqrt(scale) g``.
+        """
+        if m.size == 0:
+            return None
+        step = np.diff(m)
+        log_decay = np.log(self.decay)
+        if np.all(step > 0):
+            gap = step
+        elif np.all(step < 0):
+            gap = -step
+        else:
+            return None
+        # 1 - decay^gap without cancellation
+        tail = np.append(-np.expm1(gap * log_decay), 1.0)
+        if step.size == 0 or step[0] > 0:
+            return None, np.ones(m.size), np.sqrt(self.scale * self.decay**m * tail)
+        rho = np.append(0.0, self.decay**gap)
+        return None, rho, np.sqrt(self.scale * self.decay**m * tail)
+
     def block_factor(self, m: NDArray[np.float64]) -> NDArray[np.float64]:
         """Closed-form factor, no eigendecomposition.
 
@@ -589,6 +630,28 @@ class DC(_OneSided):
             "decay": self.scale * d * np.add.outer(m, m) / (2.0 * self.decay),
             "corr": self.scale * dcorr,
         }
+
+    def upper_generators(self, m: NDArray[np.float64]):  # type: ignore[no-untyped-def]
+        """``block(m) = scale h_i h_j corr^|m_i - m_j|``, ``h = decay^(m/2)``, for integer `m`
+        rising or falling along the block.
+
+        The correlation is that of a first-order autoregression run backwards along the
+        block: with gaps ``d_t = |m_t - m_{t-1}|``, ``U_il = corr^(p_l - p_i) g_l``
+        (``p`` the cumulative gaps), ``g_l^2 = 1 - corr^(2 d_{l+1})`` and ``g_last = 1``
+        gives ``U U^T = corr^|p_i - p_j|`` (the sum over ``l >= max(i, j)`` telescopes). So
+        ``pre = sqrt(scale) h``, ``rho_t = corr^d_t``, ``post = g``.
+        """
+        if m.size == 0:
+            return None
+        gap = np.abs(np.diff(m))
+        if np.any(gap == 0) or not (np.all(np.diff(m) > 0) or np.all(np.diff(m) < 0)):
+            return None
+        if not np.array_equal(gap, np.round(gap)):
+            return None
+        pre = np.sqrt(self.scale) * np.sqrt(self.decay) ** m
+        rho = np.append(0.0, self.corr**gap)
+        post = np.append(np.sqrt((1.0 - self.corr**gap) * (1.0 + self.corr**gap)), 1.0)
+        return pre, rho, post
 
     @property
     def hyperparameters(self) -> tuple[Hyperparameter, ...]:
@@ -691,14 +754,17 @@ class TwoSided(Kernel):
         f[n:, n:] = self.causal.block_weights(m_c)[0]  # type: ignore[attr-defined]
         return (f, *weights)
 
-    def lag_order_blocks(self, window: LagWindow):  # type: ignore[no-untyped-def]
-        weights = self.structured_weights(window)
-        if weights is None:
-            return None
-        # anti-causal indices m = 1 - k fall along the lags (a reversed block), causal m = k rise
-        n_ac, n = int(np.count_nonzero(window.anticausal)), window.n_theta
-        blocks = [(0, n_ac, "reversed"), (n_ac, n, "upper")]
-        return [b for b in blocks if b[1] > b[0]], weights[0]
+    def upper_factor(self, window: LagWindow) -> list[UpperBlock] | None:
+        m_ac, m_c = self._indices(window)
+        out: list[UpperBlock] = []
+        for lo, part, m in ((0, self.anticausal, m_ac), (m_ac.size, self.causal, m_c)):
+            if m.size == 0:
+                continue
+            gens = part.upper_generators(m)  # type: ignore[attr-defined]
+            if gens is None:
+                return None
+            out.append((lo, lo + m.size, *gens))
+        return out
 
     def structured_weights(self, window: LagWindow):  # type: ignore[no-untyped-def]
         if not (hasattr(self.anticausal, "sorted_weights") and hasattr(self.causal, "sorted_weights")):

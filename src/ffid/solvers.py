@@ -41,7 +41,7 @@ import scipy.linalg.lapack
 from numpy.typing import NDArray
 
 from ffid._blas import one_blas_thread
-from ffid.kernels import Kernel
+from ffid.kernels import Kernel, UpperBlock
 from ffid.structure import RegressionData
 
 __all__ = [
@@ -59,8 +59,8 @@ class FactoredSolve:
     """The QR of the factored ReLS problem for one (kernel factor, noise variance).
 
     Attributes: ``data``, ``factor`` (``L``, ``n_theta x r``), ``noise_variance``,
-    ``rb`` and ``beta`` (``theta = L beta``), ``rho2``, and ``product``
-    (``R_phi L`` where it was formed, else None).
+    ``rb`` and ``beta`` (``theta = L beta``), ``rho2``; :meth:`r_factor` gives
+    ``R_phi L``.
     """
 
     def __init__(self, data: RegressionData, factor: NDArray[np.float64] | None, noise_variance: float,
@@ -73,7 +73,13 @@ class FactoredSolve:
         self.rb = rb
         self.beta = beta
         self.rho2 = rho2
-        self.product = product
+        self._r_factor = product
+
+    def r_factor(self) -> NDArray[np.float64]:
+        """``R_phi L``: kept from the QR where it was formed, else formed now."""
+        if self._r_factor is None:
+            self._r_factor = self.data.R_phi @ self.factor
+        return self._r_factor
 
     @property
     def rank(self) -> int:
@@ -85,8 +91,8 @@ class FactoredSolve:
 
     def residual_in_column_space(self) -> NDArray[np.float64]:
         """``Q^T y - R_phi theta``; ``||e||^2 = rss_LS + ||this||^2``."""
-        if self.product is not None:  # R_phi theta = (R_phi L) beta, O(n_theta r)
-            return self.data.r_proj - self.product @ self.beta
+        if self._r_factor is not None:  # R_phi theta = (R_phi L) beta, O(n_theta r)
+            return self.data.r_proj - self._r_factor @ self.beta
         return self.data.r_proj - self.data.R_phi @ self.coef
 
     @property
@@ -143,7 +149,7 @@ class FactoredSolve:
         ``M L = R^T (A - Q1 (Q1^T A)) / s`` with ``A = R_phi L`` and ``Q1 = A Rb^{-1}``.
         """
         r = self.data.R_phi
-        a = r @ self.factor if self.product is None else self.product
+        a = self.r_factor()
         if self.rank == 0:
             return r.T @ a / self.noise_variance
         q1 = scipy.linalg.solve_triangular(self.rb, a.T, trans="T", check_finite=False).T
@@ -156,7 +162,7 @@ class FactoredSolve:
         m = self.m_vector()
         if self.rank == 0:
             return m, self.data.gram / s
-        q1 = scipy.linalg.solve_triangular(self.rb, (r @ self.factor).T, trans="T", check_finite=False).T
+        q1 = scipy.linalg.solve_triangular(self.rb, self.r_factor().T, trans="T", check_finite=False).T
         rq = r.T @ q1
         big = (self.data.gram - rq @ rq.T) / s
         return m, big
@@ -184,24 +190,22 @@ def factored_solve(data: RegressionData, factor: NDArray[np.float64], noise_vari
 def kernel_solve(data: RegressionData, kernel: Kernel, noise_variance: float) -> FactoredSolve:
     """The factored solve for `kernel`.
 
-    For kernels ``D = F diag(w) F^T`` (TC) whose ``F`` is, in the lag order,
-    made of all-ones triangles (causal blocks) and reversed ones (anti-causal
-    blocks): :func:`upper_solve`, one QR of a triangle on a diagonal with no
-    rearrangement of the data. Other such kernels: :class:`TriangularData`.
-    Otherwise :func:`factored_solve` on ``kernel.factor``. All are the same QR
-    up to an orthogonal change of the factor (module docstring), so they give
-    the same estimate, covariance and likelihood up to rounding.
+    Kernels with an upper-triangular factor in the lag order
+    (:meth:`ffid.kernels.Kernel.upper_factor`: TC, DC and their two-sided
+    forms): :func:`upper_solve`, one QR of a triangle on a diagonal with no
+    rearrangement of the data. Other kernels ``D = F diag(w) F^T``:
+    :class:`TriangularData`. Otherwise :func:`factored_solve` on
+    ``kernel.factor``. All are the same QR up to an orthogonal change of the
+    factor (module docstring), so they give the same estimate, covariance and
+    likelihood up to rounding.
     """
-    stated = kernel.lag_order_blocks(data.window)
-    if stated is not None:
-        return upper_solve(data, stated[0], stated[1], noise_variance)
+    blocks = kernel.upper_factor(data.window)
+    if blocks is not None:
+        return upper_solve(data, blocks, noise_variance)
     structured = kernel.structured_factor(data.window)
     if structured is None:
         return factored_solve(data, kernel.factor(data.window), noise_variance)
     f, w, _ = structured
-    blocks = _lag_order_blocks(f)
-    if blocks is not None:
-        return upper_solve(data, blocks, w, noise_variance)
     return TriangularData(data, f).solve(w, noise_variance)
 
 
@@ -462,125 +466,71 @@ class TriangularSolve(FactoredSolve):
         return grad, 0.5 * (hess + hess.T)
 
 
-# ------------------------------------- upper-triangular route for fixed D = F diag(w) F^T
-
-#: A block ``[lo, hi)`` of ``F`` in the lag order and its pattern: ``"upper"``,
-#: ``F[i, k] = [i <= k]`` (a causal TC block), or ``"reversed"``,
-#: ``F[i, k] = [k >= hi - lo - 1 - i]`` (an anti-causal TC block, whose index
-#: ``m = 1 - k`` falls along the lags).
-Block = tuple[int, int, str]
-
-
-def _lag_order_blocks(f: NDArray[np.float64]) -> list[Block] | None:
-    """The blocks of `f` if it is block-diagonal with "upper" or "reversed" all-ones blocks."""
-    n = f.shape[0]
-    nz = f != 0.0
-    idx = np.arange(n)
-    # last nonzero column of each row and last nonzero row of each column (-1 if none)
-    last_col = np.where(nz.any(axis=1), n - 1 - np.argmax(nz[:, ::-1], axis=1), -1)
-    last_row = np.where(nz.any(axis=0), n - 1 - np.argmax(nz[::-1], axis=0), -1)
-    # a block ends after k when nothing in rows/columns <= k reaches beyond k
-    reach = np.maximum(np.maximum.accumulate(last_col), np.maximum.accumulate(last_row))
-    ends = idx[reach <= idx] + 1
-    blocks: list[Block] = []
-    lo = 0
-    for hi in ends:
-        m = int(hi) - lo
-        b = f[lo:hi, lo:hi]
-        upper = np.triu(np.ones((m, m)))
-        if np.array_equal(b, upper):
-            blocks.append((lo, int(hi), "upper"))
-        elif np.array_equal(b, upper[::-1]):
-            blocks.append((lo, int(hi), "reversed"))
-        else:
-            return None
-        lo = int(hi)
-    return blocks if lo == n else None
-
-
-def _reversed_block_terms(w: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """``(rho, g)`` of the upper-triangular factor of a "reversed" block with weights `w`.
-
-    The block of ``D`` is ``S_min(i, j)`` with ``S_t = sum_{k >= m - 1 - t} w_k``
-    (increasing in ``t``), and ``S_min(i,j) = sum_{l >= max(i,j)} U_il U_jl`` with
-    the upper-triangular ``U_il = (S_i / S_l) g_l``,
-    ``g_l^2 = S_l (S_{l+1} - S_l) / S_{l+1}`` (``g_last^2 = S_last``), since
-    ``1 / S_max = sum_{l >= max} (1/S_l - 1/S_{l+1})``. The ratios
-    ``S_i / S_l = rho_{i+1} ... rho_l`` with ``rho_t = S_{t-1} / S_t`` are in
-    ``[0, 1]``, so products with ``U`` are stable first-order recursions;
-    where ``S`` underflows to zero the ratios and ``g`` are set to zero (the
-    prior variance is zero there).
-    """
-    s_t = np.cumsum(w[::-1])  # S_0 (smallest), ..., S_last = sum w
-    rho = np.zeros_like(s_t)
-    np.divide(s_t[:-1], s_t[1:], out=rho[1:], where=s_t[1:] > 0)
-    g2 = np.empty_like(s_t)
-    g2[-1] = s_t[-1]
-    ratio = np.zeros(s_t.size - 1)
-    np.divide(np.diff(s_t), s_t[1:], out=ratio, where=s_t[1:] > 0)
-    g2[:-1] = s_t[:-1] * ratio
-    return rho, np.sqrt(np.clip(g2, 0.0, None))
+# ------------------------------------- upper-triangular route for fixed TC and DC kernels
 
 
 class _UpperFactor:
-    """The upper-triangular factor ``L`` (``L L^T = D``) of a kernel given by its blocks and weights,
-    applied in ``O(n_theta)`` per vector without being formed."""
+    """The upper-triangular factor of :meth:`ffid.kernels.Kernel.upper_factor`, applied by
+    recursions in ``O(n_theta)`` per vector without being formed.
 
-    def __init__(self, blocks: list[Block], w: NDArray[np.float64]) -> None:
+    Within a block, ``L[i, l] = pre_i (rho_{i+1} ... rho_l) post_l`` (``i <= l``), so
+    ``a L`` is ``T_t = rho_t T_{t-1} + pre_t a_t``, ``(a L)_t = post_t T_t`` over the
+    columns, and ``L x`` is ``Z_t = post_t x_t + rho_{t+1} Z_{t+1}``, ``(L x)_t = pre_t Z_t``:
+    first-order recursions with ``|rho| <= 1``, so no growth of rounding errors.
+    """
+
+    def __init__(self, blocks: list[UpperBlock]) -> None:
         self.blocks = blocks
         self.n = int(blocks[-1][1]) if blocks else 0
-        self.terms: list[tuple[NDArray[np.float64], NDArray[np.float64]]] = []
-        for lo, hi, kind in blocks:
-            if kind == "upper":
-                self.terms.append((np.zeros(0), np.sqrt(np.clip(w[lo:hi], 0.0, None))))
-            else:
-                self.terms.append(_reversed_block_terms(w[lo:hi]))
 
     def right_multiply(self, a: NDArray[np.float64]) -> None:
         """``a <- a L`` in place (`a` Fortran-ordered, so that columns are contiguous)."""
-        for (lo, hi, kind), (rho, g) in zip(self.blocks, self.terms):
+        for lo, hi, pre, rho, post in self.blocks:
             blk = a[:, lo:hi]
-            if kind == "upper":
+            if pre is not None:
+                blk *= pre
+            if np.all(rho[1:] == 1.0):
                 np.cumsum(blk, axis=1, out=blk)
             else:
                 for t in range(1, hi - lo):
                     if rho[t] != 0.0:
                         blk[:, t] += rho[t] * blk[:, t - 1]
-            blk *= g
+            blk *= post
 
     def left_multiply(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """``L x`` for a vector or a matrix `x` (rows by coefficient)."""
         out = np.array(x, dtype=float, copy=True)
-        for (lo, hi, kind), (rho, g) in zip(self.blocks, self.terms):
+        for lo, hi, pre, rho, post in self.blocks:
             blk = out[lo:hi]
-            blk *= g.reshape((-1,) + (1,) * (blk.ndim - 1))
-            if kind == "upper":
+            shape = (-1,) + (1,) * (blk.ndim - 1)
+            blk *= post.reshape(shape)
+            if np.all(rho[1:] == 1.0):
                 blk[:] = np.cumsum(blk[::-1], axis=0)[::-1]
             else:
                 for t in range(hi - lo - 2, -1, -1):
                     if rho[t + 1] != 0.0:
                         blk[t] += rho[t + 1] * blk[t + 1]
+            if pre is not None:
+                blk *= pre.reshape(shape)
         return out
 
     def matrix(self) -> NDArray[np.float64]:
         return self.left_multiply(np.eye(self.n))
 
 
-def upper_solve(data: RegressionData, blocks: list[Block], w: NDArray[np.float64],
-                noise_variance: float) -> "UpperSolve":
-    """The factored solve for ``D = F diag(w) F^T`` with ``F`` given by its lag-order `blocks`.
+def upper_solve(data: RegressionData, blocks: list[UpperBlock], noise_variance: float) -> "UpperSolve":
+    """The factored solve for a kernel given by an upper-triangular factor in the lag order.
 
-    Each block has an upper-triangular factor (:class:`_UpperFactor`), so
-    ``A = R_phi L`` is upper triangular and is formed in ``O(n_theta^2)``
-    (cumulative sums and first-order recursions over the columns of
-    ``R_phi``), and the QR of ``[[sqrt(s) I, 0], [A, Q^T y]]`` is one LAPACK
-    ``dtpqrt`` (``2/3 n^3`` flops, backward stable), with no rearrangement of
-    the data. This is the route for a fit at fixed hyperparameters;
-    :class:`TriangularData` keeps ``F`` fixed for tuning, where the gradient
-    and Hessian are by the weights.
+    `blocks` are the generators of :meth:`ffid.kernels.Kernel.upper_factor`.
+    ``A = R_phi L`` is then upper triangular and is formed in ``O(n_theta^2)``
+    (:class:`_UpperFactor`), and the QR of ``[[sqrt(s) I, 0], [A, Q^T y]]`` is
+    one LAPACK ``dtpqrt`` (``2/3 n^3`` flops, backward stable), with no
+    rearrangement of the data. This is the route for fits at fixed
+    hyperparameters and for DC tuning; :class:`TriangularData` keeps ``F``
+    fixed for TC tuning, where the gradient and Hessian are by the weights.
     """
     s = float(noise_variance)
-    lf = _UpperFactor(blocks, w)
+    lf = _UpperFactor(blocks)
     n = lf.n
     lower = np.empty((n, n + 1), order="F")
     lower[:, :n] = data.R_phi
@@ -603,6 +553,14 @@ class UpperSolve(FactoredSolve):
     @functools.cached_property
     def factor(self) -> NDArray[np.float64]:  # type: ignore[override]
         return self.lf.matrix()
+
+    def r_factor(self) -> NDArray[np.float64]:
+        """``R_phi L`` (upper triangular), formed again by the recursions, ``O(n_theta^2)``."""
+        if self._r_factor is None:
+            a = np.asfortranarray(self.data.R_phi, dtype=float).copy(order="F")
+            self.lf.right_multiply(a)
+            self._r_factor = a
+        return self._r_factor
 
     @property
     def rank(self) -> int:

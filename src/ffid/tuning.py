@@ -61,7 +61,7 @@ from ffid.evidence import (
     noise_gradient,
 )
 from ffid.kernels import OBF, Kernel, _check_bounds
-from ffid.solvers import TriangularData, factored_solve
+from ffid.solvers import TriangularData, factored_solve, kernel_solve
 from ffid.structure import RegressionData
 
 __all__ = [
@@ -515,21 +515,22 @@ def _general_objective(par: _Parametrisation, data: RegressionData, method: str)
 
     def ml(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
         kernel, s = par.kernel_at(x)
-        factor = kernel.factor(window)
-        sol = factored_solve(data, factor, s)
+        direct_obf = isinstance(kernel, OBF)
+        # OBF: the low-rank QR with its factor; others by kernel_solve (DC: the
+        # upper-triangular route, one dtpqrt instead of an eigendecomposition and a dense QR)
+        sol = factored_solve(data, kernel.factor(window), s) if direct_obf else kernel_solve(data, kernel, s)
         value = sol.log_ml
         if not np.isfinite(value):
             return 1e300, np.zeros(x.size)
         grad = np.zeros(x.size)
         params = kernel.get_params()
-        direct_obf = isinstance(kernel, OBF)
         d_mats: dict[str, NDArray[np.float64]] = {}
         d_facs: dict[str, NDArray[np.float64]] = {}
         if direct_obf:
             # Low-rank route: derivatives of the factor sqrt(scale) * Psi, O(n r) each.
             for i, c in enumerate(par.coords):
                 if c.hp == "scale":
-                    d_facs[c.label] = factor / (2.0 * kernel.scale)
+                    d_facs[c.label] = sol.factor / (2.0 * kernel.scale)
                 elif c.kind in ("radius", "angle"):
                     step = np.zeros(x.size)
                     step[i] = _FD_STEP
@@ -562,7 +563,7 @@ def _general_objective(par: _Parametrisation, data: RegressionData, method: str)
 
     def gcv(x: NDArray[np.float64]) -> float:
         kernel, s = par.kernel_at(x)
-        value = gcv_value(factored_solve(data, kernel.factor(window), s))
+        value = gcv_value(kernel_solve(data, kernel, s))
         return value if np.isfinite(value) else 1e300
 
     return ml if method == "ml" else gcv
