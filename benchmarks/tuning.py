@@ -1,8 +1,8 @@
 """Benchmark: marginal-likelihood tuning, ffid's compressed form against the direct N x N form.
 
 For each size (Case I: N = 1000, n_theta = 401; Case II: N = 3000,
-n_theta = 1001) and kernel (OBF with tuned scale and poles; two-sided TC with
-tuned scales and decays), both implementations start from the same point in
+n_theta = 1001) and kernel (OBF with tuned scale and poles; TC and DC on both
+sides with tuned scale, decay and correlation), both implementations start from the same point in
 the same coordinates, in the same process:
 
 * ffid: :func:`ffid.tuning.tune_kernel` on QR-compressed regression data, with
@@ -33,7 +33,7 @@ import scipy.linalg
 import scipy.optimize
 
 import ffid
-from ffid import OBF, TC, LagWindow, RegressionData, regressor
+from ffid import DC, OBF, TC, LagWindow, RegressionData, regressor
 from ffid.cases.case1 import CASE1_KERNEL_POLES
 from ffid.tuning import _Parametrisation, tune_kernel
 
@@ -135,6 +135,7 @@ def main():
     kernels = [
         OBF(CASE1_KERNEL_POLES, poles_bounds=None),
         TC(1.0, 0.9),
+        DC(1.0, 0.9, 0.5),
     ]
     import os
 
