@@ -796,3 +796,16 @@ def test_default_bounds_widen_to_contain_the_start() -> None:
     assert hp["scale"].bounds[0] <= 1e12 <= hp["scale"].bounds[1]
     assert hp["decay"].bounds[0] <= 0.99995 <= hp["decay"].bounds[1] < 1.0
     assert {h.name: h.bounds for h in TC().hyperparameters} == {"scale": (1e-10, 1e10), "decay": (1e-4, 0.9999)}
+
+
+def test_dc_factor_is_exact_where_the_eigendecomposition_dropped_directions():
+    """DC's closed-form factor keeps every direction: on a window where D spans more than 12
+    decades of eigenvalues (which the eigendecomposition factor would truncate), L L^T = D."""
+    kernel = DC(1.0, 0.5, 0.9)
+    w = LagWindow(60, 60)
+    d = kernel.matrix(w)
+    eig = np.linalg.eigvalsh(d)
+    assert eig[-1] / max(eig[0], 1e-300) > 1e12
+    factor = kernel.factor(w)
+    assert factor.shape == (w.n_theta, w.n_theta)
+    np.testing.assert_allclose(factor @ factor.T, d, rtol=1e-12, atol=1e-15 * np.abs(d).max())

@@ -631,6 +631,20 @@ class DC(_OneSided):
             "corr": self.scale * dcorr,
         }
 
+    def block_factor(self, m: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Closed-form factor from :meth:`upper_generators` (exact: no eigendecomposition, no
+        directions dropped), ``L[i, l] = pre_i corr^(p_l - p_i) post_l`` for ``i <= l``;
+        the eigendecomposition for indices that neither rise nor fall."""
+        gens = self.upper_generators(m)
+        if gens is None:
+            return super().block_factor(m)
+        pre, _, post = gens
+        p = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(m)))])
+        dist = np.subtract.outer(p, p).T  # p_l - p_i at [i, l]
+        upper = np.triu(np.ones((m.size, m.size), dtype=bool))
+        power = np.where(upper, self.corr ** np.where(upper, dist, 0.0), 0.0)
+        return pre[:, None] * power * post[None, :]
+
     def upper_generators(self, m: NDArray[np.float64]):  # type: ignore[no-untyped-def]
         """``block(m) = scale h_i h_j corr^|m_i - m_j|``, ``h = decay^(m/2)``, for integer `m`
         rising or falling along the block.
