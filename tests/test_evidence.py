@@ -221,13 +221,12 @@ def test_upper_solve_equals_factored_qr_and_the_triangular_route(which, name):
     kernel = UPPER_KERNELS[name]
     data, u, y, w = _data(6, n=400, n_ac=150, n_c=160) if which == "white" else _smooth_data()
     structured = kernel.structured_factor(w)
-    d = kernel.matrix(w)
-    # an exact factor of D for the reference (DC's own factor drops tiny eigen-directions)
-    ref_factor = structured[0] * np.sqrt(structured[1]) if structured is not None else None
+    # an exact factor of D, formed densely, for the reference QR
+    ref_factor = structured[0] * np.sqrt(structured[1]) if structured is not None else kernel.factor(w)
     for s in (0.09, 1e-5):
         sol = kernel_solve(data, kernel, s)
         assert isinstance(sol, UpperSolve)
-        others = [factored_solve(data, ref_factor if ref_factor is not None else sol.factor, s)]
+        others = [factored_solve(data, ref_factor, s)]
         if structured is not None:
             others.append(TriangularData(data, structured[0]).solve(structured[1], s))
         for other in others:
@@ -243,7 +242,7 @@ def test_upper_solve_equals_factored_qr_and_the_triangular_route(which, name):
 @pytest.mark.parametrize("name", sorted(UPPER_KERNELS))
 def test_upper_factor_reproduces_the_kernel_matrix(n_ac, n_c, name):
     """Kernel.upper_factor: upper triangular, L L^T = D (closed forms against kernel.matrix)."""
-    from ffid.solvers import _UpperFactor
+    from ffid.kernels import _UpperFactor
 
     kernel = UPPER_KERNELS[name]
     w = LagWindow(n_ac, n_c)

@@ -399,6 +399,55 @@ class Ridge(Kernel):
         return (Hyperparameter("scale", "positive", self.scale, sb, sf),)
 
 
+class _UpperFactor:
+    """The upper-triangular factor of :meth:`Kernel.upper_factor`, applied by recursions in
+    ``O(n_theta)`` per vector without being formed (:func:`ffid.solvers.upper_solve`).
+
+    Within a block, ``L[i, l] = pre_i (rho_{i+1} ... rho_l) post_l`` (``i <= l``), so
+    ``a L`` is ``T_t = rho_t T_{t-1} + pre_t a_t``, ``(a L)_t = post_t T_t`` over the
+    columns, and ``L x`` is ``Z_t = post_t x_t + rho_{t+1} Z_{t+1}``, ``(L x)_t = pre_t Z_t``:
+    first-order recursions with ``|rho| <= 1``, so no growth of rounding errors.
+    """
+
+    def __init__(self, blocks: list[UpperBlock]) -> None:
+        self.blocks = blocks
+        self.n = int(blocks[-1][1]) if blocks else 0
+
+    def right_multiply(self, a: NDArray[np.float64]) -> None:
+        """``a <- a L`` in place (`a` Fortran-ordered, so that columns are contiguous)."""
+        for lo, hi, pre, rho, post in self.blocks:
+            blk = a[:, lo:hi]
+            if pre is not None:
+                blk *= pre
+            if np.all(rho[1:] == 1.0):
+                np.cumsum(blk, axis=1, out=blk)
+            else:
+                for t in range(1, hi - lo):
+                    if rho[t] != 0.0:
+                        blk[:, t] += rho[t] * blk[:, t - 1]
+            blk *= post
+
+    def left_multiply(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``L x`` for a vector or a matrix `x` (rows by coefficient)."""
+        out = np.array(x, dtype=float, copy=True)
+        for lo, hi, pre, rho, post in self.blocks:
+            blk = out[lo:hi]
+            shape = (-1,) + (1,) * (blk.ndim - 1)
+            blk *= post.reshape(shape)
+            if np.all(rho[1:] == 1.0):
+                blk[:] = np.cumsum(blk[::-1], axis=0)[::-1]
+            else:
+                for t in range(hi - lo - 2, -1, -1):
+                    if rho[t + 1] != 0.0:
+                        blk[t] += rho[t + 1] * blk[t + 1]
+            if pre is not None:
+                blk *= pre.reshape(shape)
+        return out
+
+    def matrix(self) -> NDArray[np.float64]:
+        return self.left_multiply(np.eye(self.n))
+
+
 class _OneSided(Kernel):
     """A kernel defined on positive indices m = 1, 2, ... and applied two-sidedly.
 
@@ -544,18 +593,12 @@ class TC(_ScaleDecay):
         if m.size == 0:
             return None
         step = np.diff(m)
-        log_decay = np.log(self.decay)
-        if np.all(step > 0):
-            gap = step
-        elif np.all(step < 0):
-            gap = -step
-        else:
+        rising = bool(np.all(step > 0))
+        if not (rising or np.all(step < 0)):
             return None
-        # 1 - decay^gap without cancellation
-        tail = np.append(-np.expm1(gap * log_decay), 1.0)
-        if step.size == 0 or step[0] > 0:
-            return None, np.ones(m.size), np.sqrt(self.scale * self.decay**m * tail)
-        rho = np.append(0.0, self.decay**gap)
+        gap = np.abs(step)
+        tail = np.append(-np.expm1(gap * np.log(self.decay)), 1.0)  # 1 - decay^gap, no cancellation
+        rho = np.ones(m.size) if rising else np.append(0.0, self.decay**gap)
         return None, rho, np.sqrt(self.scale * self.decay**m * tail)
 
     def block_factor(self, m: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -633,17 +676,11 @@ class DC(_OneSided):
 
     def block_factor(self, m: NDArray[np.float64]) -> NDArray[np.float64]:
         """Closed-form factor from :meth:`upper_generators` (exact: no eigendecomposition, no
-        directions dropped), ``L[i, l] = pre_i corr^(p_l - p_i) post_l`` for ``i <= l``;
-        the eigendecomposition for indices that neither rise nor fall."""
+        directions dropped); the eigendecomposition for indices that neither rise nor fall."""
         gens = self.upper_generators(m)
         if gens is None:
             return super().block_factor(m)
-        pre, _, post = gens
-        p = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(m)))])
-        dist = np.subtract.outer(p, p).T  # p_l - p_i at [i, l]
-        upper = np.triu(np.ones((m.size, m.size), dtype=bool))
-        power = np.where(upper, self.corr ** np.where(upper, dist, 0.0), 0.0)
-        return pre[:, None] * power * post[None, :]
+        return _UpperFactor([(0, m.size, *gens)]).matrix()
 
     def upper_generators(self, m: NDArray[np.float64]):  # type: ignore[no-untyped-def]
         """``block(m) = scale h_i h_j corr^|m_i - m_j|``, ``h = decay^(m/2)``, for integer `m`
@@ -657,10 +694,9 @@ class DC(_OneSided):
         """
         if m.size == 0:
             return None
-        gap = np.abs(np.diff(m))
-        if np.any(gap == 0) or not (np.all(np.diff(m) > 0) or np.all(np.diff(m) < 0)):
-            return None
-        if not np.array_equal(gap, np.round(gap)):
+        step = np.diff(m)
+        gap = np.abs(step)
+        if not (np.all(step > 0) or np.all(step < 0)) or not np.array_equal(gap, np.round(gap)):
             return None
         pre = np.sqrt(self.scale) * np.sqrt(self.decay) ** m
         rho = np.append(0.0, self.corr**gap)

@@ -24,9 +24,9 @@ Routes (:func:`kernel_solve` picks one):
   (LAPACK ``tpqrt``) costs ``2/3 n^3`` instead of ``10/3 n^3`` flops, with the
   same backward stability; gradient and Hessian by the weights follow. The
   route for tuning.
-* :func:`upper_solve`, for TC kernels at fixed hyperparameters: an
-  upper-triangular factor in the lag order, so the same QR needs no
-  reordering of the data. The route for fits.
+* :func:`upper_solve`, for kernels with an upper-triangular factor in the
+  lag order (:meth:`ffid.kernels.Kernel.upper_factor`: TC, DC), so the same
+  QR needs no reordering of the data. The route for fits, and for DC tuning.
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ import scipy.linalg.lapack
 from numpy.typing import NDArray
 
 from ffid._blas import one_blas_thread
-from ffid.kernels import Kernel, UpperBlock
+from ffid.kernels import Kernel, UpperBlock, _UpperFactor
 from ffid.structure import RegressionData
 
 __all__ = [
@@ -240,8 +240,9 @@ def _diagonal_on_triangle_qr(s: float, lower: NDArray[np.float64]) -> tuple[NDAr
     return r_aug[:n, :n], beta, rho2
 
 
-def _ones_blocks(f: NDArray[np.float64]) -> list[tuple[int, int]] | None:
-    """The blocks ``[a, b)`` if `f` is block-diagonal with upper-triangular all-ones blocks."""
+def _ones_factor(f: NDArray[np.float64]) -> _UpperFactor | None:
+    """`f` as an :class:`~ffid.kernels._UpperFactor` if it is block-diagonal with
+    upper-triangular all-ones blocks (generators ``pre = 1``, ``rho = 1``, ``post = 1``)."""
     n = f.shape[0]
     blocks, start = [], 0
     for k in range(1, n + 1):
@@ -251,7 +252,16 @@ def _ones_blocks(f: NDArray[np.float64]) -> list[tuple[int, int]] | None:
     pattern = np.zeros_like(f)
     for a, b in blocks:
         pattern[a:b, a:b] = np.triu(np.ones((b - a, b - a)))
-    return blocks if np.array_equal(f, pattern) else None
+    if not np.array_equal(f, pattern):
+        return None
+    return _UpperFactor([(a, b, None, np.ones(b - a), np.ones(b - a)) for a, b in blocks])
+
+
+def _p_inverse(rb: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``P^{-1} = Rb^{-1} Rb^{-T}``, the full symmetric matrix (LAPACK ``potri``)."""
+    p_inv = _checked("dpotri", scipy.linalg.lapack.dpotri(rb, lower=0))
+    p_inv += np.triu(p_inv, 1).T  # its strict lower part is the zero lower part of rb
+    return p_inv
 
 
 class TriangularData:
@@ -306,16 +316,15 @@ class TriangularData:
         self.inverse_perm[perm] = np.arange(n)
         self.f = f  # in the lag order: L = P^T F' diag(sqrt w) = F diag(sqrt w)
         self.r_proj = rp[:, n].copy()
-        blocks = _ones_blocks(fp)
-        del fp
-        if blocks is not None:
-            b = rp[:, :n]
-            for lo, hi in blocks:
-                np.cumsum(b[:, lo:hi], axis=1, out=b[:, lo:hi])
-            self.b = b
+        ones = _ones_factor(fp)
+        if ones is not None:
+            self.b = rp[:, :n]
+            ones.right_multiply(self.b)  # column cumulative sums
+            self._fp = None
         else:
-            self.b = np.asfortranarray(np.triu(rp[:, :n] @ f[perm]))
-        self._blocks = blocks
+            self.b = np.asfortranarray(np.triu(rp[:, :n] @ fp))
+            self._fp = fp
+        self._ones = ones
 
     @property
     def n(self) -> int:
@@ -334,19 +343,12 @@ class TriangularData:
 
     def times_f(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """``F' x`` (``x`` a vector or a matrix, rows in ``F'``'s column order)."""
-        return _times_f(x, self._blocks, self.f[self.perm] if self._blocks is None else None)
+        return _times_f(x, self._ones, self._fp)
 
 
-def _times_f(x: NDArray[np.float64], blocks: list[tuple[int, int]] | None,
-             fp: NDArray[np.float64] | None) -> NDArray[np.float64]:
-    """``F' x``: reverse cumulative sums over the all-ones `blocks`, else the product with `fp`."""
-    if blocks is None:
-        assert fp is not None
-        return fp @ x
-    out = np.array(x, dtype=float, copy=True)
-    for lo, hi in blocks:
-        out[lo:hi] = np.cumsum(out[lo:hi][::-1], axis=0)[::-1]
-    return out
+def _times_f(x: NDArray[np.float64], ones: _UpperFactor | None, fp: NDArray[np.float64] | None) -> NDArray[np.float64]:
+    """``F' x``: by the all-ones factor's recursions (reverse cumulative sums), else by `fp`."""
+    return ones.left_multiply(x) if ones is not None else fp @ x  # type: ignore[operator]
 
 
 class TriangularSolve(FactoredSolve):
@@ -380,14 +382,12 @@ class TriangularSolve(FactoredSolve):
         """Posterior covariance ``s L P^{-1} L^T`` in the lag order (Remark 2), on request
         (the function holds ``rb``, the weights and the block structure, not the data)."""
         rb, u, s = self.rb, self.u, self.noise_variance
-        blocks, inv = self.tri._blocks, self.tri.inverse_perm
-        fp = self.tri.f[self.tri.perm] if blocks is None else None
+        ones, fp, inv = self.tri._ones, self.tri._fp, self.tri.inverse_perm
 
         def covariance() -> NDArray[np.float64]:
-            p_inv = _checked("dpotri", scipy.linalg.lapack.dpotri(rb, lower=0))
-            p_inv += np.triu(p_inv, 1).T  # its strict lower part is the zero lower part of rb
-            x = _times_f(s * (u[:, None] * p_inv * u[None, :]), blocks, fp)
-            x = _times_f(x.T, blocks, fp)
+            p_inv = _p_inverse(rb)
+            x = _times_f(s * (u[:, None] * p_inv * u[None, :]), ones, fp)
+            x = _times_f(x.T, ones, fp)
             return x[np.ix_(inv, inv)]
 
         return covariance
@@ -466,56 +466,7 @@ class TriangularSolve(FactoredSolve):
         return grad, 0.5 * (hess + hess.T)
 
 
-# ------------------------------------- upper-triangular route for fixed TC and DC kernels
-
-
-class _UpperFactor:
-    """The upper-triangular factor of :meth:`ffid.kernels.Kernel.upper_factor`, applied by
-    recursions in ``O(n_theta)`` per vector without being formed.
-
-    Within a block, ``L[i, l] = pre_i (rho_{i+1} ... rho_l) post_l`` (``i <= l``), so
-    ``a L`` is ``T_t = rho_t T_{t-1} + pre_t a_t``, ``(a L)_t = post_t T_t`` over the
-    columns, and ``L x`` is ``Z_t = post_t x_t + rho_{t+1} Z_{t+1}``, ``(L x)_t = pre_t Z_t``:
-    first-order recursions with ``|rho| <= 1``, so no growth of rounding errors.
-    """
-
-    def __init__(self, blocks: list[UpperBlock]) -> None:
-        self.blocks = blocks
-        self.n = int(blocks[-1][1]) if blocks else 0
-
-    def right_multiply(self, a: NDArray[np.float64]) -> None:
-        """``a <- a L`` in place (`a` Fortran-ordered, so that columns are contiguous)."""
-        for lo, hi, pre, rho, post in self.blocks:
-            blk = a[:, lo:hi]
-            if pre is not None:
-                blk *= pre
-            if np.all(rho[1:] == 1.0):
-                np.cumsum(blk, axis=1, out=blk)
-            else:
-                for t in range(1, hi - lo):
-                    if rho[t] != 0.0:
-                        blk[:, t] += rho[t] * blk[:, t - 1]
-            blk *= post
-
-    def left_multiply(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``L x`` for a vector or a matrix `x` (rows by coefficient)."""
-        out = np.array(x, dtype=float, copy=True)
-        for lo, hi, pre, rho, post in self.blocks:
-            blk = out[lo:hi]
-            shape = (-1,) + (1,) * (blk.ndim - 1)
-            blk *= post.reshape(shape)
-            if np.all(rho[1:] == 1.0):
-                blk[:] = np.cumsum(blk[::-1], axis=0)[::-1]
-            else:
-                for t in range(hi - lo - 2, -1, -1):
-                    if rho[t + 1] != 0.0:
-                        blk[t] += rho[t + 1] * blk[t + 1]
-            if pre is not None:
-                blk *= pre.reshape(shape)
-        return out
-
-    def matrix(self) -> NDArray[np.float64]:
-        return self.left_multiply(np.eye(self.n))
+# ------------------------------------------ upper-triangular route for TC and DC kernels
 
 
 def upper_solve(data: RegressionData, blocks: list[UpperBlock], noise_variance: float) -> "UpperSolve":
@@ -557,7 +508,7 @@ class UpperSolve(FactoredSolve):
     def r_factor(self) -> NDArray[np.float64]:
         """``R_phi L`` (upper triangular), formed again by the recursions, ``O(n_theta^2)``."""
         if self._r_factor is None:
-            a = np.asfortranarray(self.data.R_phi, dtype=float).copy(order="F")
+            a = np.array(self.data.R_phi, dtype=float, order="F")
             self.lf.right_multiply(a)
             self._r_factor = a
         return self._r_factor
@@ -575,9 +526,7 @@ class UpperSolve(FactoredSolve):
         rb, lf, s = self.rb, self.lf, self.noise_variance
 
         def covariance() -> NDArray[np.float64]:
-            p_inv = _checked("dpotri", scipy.linalg.lapack.dpotri(rb, lower=0))
-            p_inv += np.triu(p_inv, 1).T
-            x = lf.left_multiply(s * p_inv)
+            x = lf.left_multiply(s * _p_inverse(rb))
             return lf.left_multiply(x.T)
 
         return covariance

@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import contextlib
 import functools
-
 import itertools
 import logging
 import warnings
