@@ -2,7 +2,7 @@
 
 Case I (paper VI-A): for each Monte Carlo run ``i`` (data from
 ``default_rng([seed, i])``, as in ``ffid reproduce case1``) both routes of
-:func:`ffid.polefit.find_obf_kernel` run on the same data, and the fit% of the
+:func:`ffid.estimation.polesearch.find_obf_kernel` run on the same data, and the fit% of the
 resulting ReLS estimate against the true response is recorded, with the
 order chosen (``(n_causal, n_anticausal, n_inf)`` for the impulse route,
 ``(n_poles, n_inf)`` for the FRF route) and the wall time of the search.
@@ -34,9 +34,10 @@ from ffid.cases.case1 import Case1Setup, _true_response, case1_inverse_system, c
 from ffid.estimation import estimate
 from ffid.kernels import OBF
 from ffid.montecarlo import monte_carlo
-from ffid.polefit import find_obf_kernel, frf_estimate
-from ffid.structure import RegressionData
-from ffid.tuning import BoundaryWarning
+from ffid.estimation.polesearch import find_obf_kernel
+from ffid.estimation.frf import frf_estimate
+from ffid.regression import RegressionData
+from ffid.estimation.tuning import BoundaryWarning
 
 
 def _case1_run(i, rng, *, setup, h_long, theta0, criterion):
@@ -84,7 +85,7 @@ def case1(runs: int, jobs: int, seed: int, criterion: str) -> None:
 def case2() -> None:
     from ffid.cases.case2 import LS, Case2Setup, run_case2
     from ffid.cases.printer import printer_loop
-    from ffid.loop import closed_loop_experiment
+    from ffid.feedforward.loop import closed_loop_experiment
 
     setup = Case2Setup()
     loop = printer_loop(setup.printer)

@@ -16,7 +16,7 @@ belongs to that task; it includes the interpreter and the data, about 100 MB):
 * ``OBF ML``: OBF kernel on the Case I poles, scale tuned by marginal likelihood.
   Direct: the same L-BFGS-B on ``log N(y; 0, Phi D Phi^T + s I_N)`` with N x N
   matrices (``benchmarks/tuning.py``), only up to N = 3000.
-* ``TC ML``: ``ffid.tuning.tune_kernel`` on a two-sided TC kernel (4 hyperparameters);
+* ``TC ML``: ``ffid.estimation.tuning.tune_kernel`` on a two-sided TC kernel (4 hyperparameters);
   direct as for OBF. The ``e2e`` column is build + tuning for ffid, the issue's target.
 
 Direct runs that would need more than ~8 GB or ~5 min are skipped and marked so.
@@ -85,7 +85,7 @@ def _child(impl, task, n, side):
 
     import ffid
     from ffid import RegressionData, estimate, regressor
-    from ffid.tuning import BoundaryWarning, _Parametrisation, tune_kernel
+    from ffid.estimation.tuning import BoundaryWarning, _Parametrisation, tune_kernel
 
     warnings.simplefilter("ignore", BoundaryWarning)
     k = _kernels()

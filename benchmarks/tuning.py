@@ -5,7 +5,7 @@ n_theta = 1001) and kernel (OBF with tuned scale and poles; TC and DC on both
 sides with tuned scale, decay and correlation), both implementations start from the same point in
 the same coordinates, in the same process:
 
-* ffid: :func:`ffid.tuning.tune_kernel` on QR-compressed regression data, with
+* ffid: :func:`ffid.estimation.tuning.tune_kernel` on QR-compressed regression data, with
   its own optimiser;
 * direct: L-BFGS-B with analytic gradients on the log-density of N(0, Phi D Phi^T + s I_N) by a Cholesky
   factorisation of the N x N covariance, and its gradient
@@ -35,7 +35,7 @@ import scipy.optimize
 import ffid
 from ffid import DC, OBF, TC, LagWindow, RegressionData, regressor
 from ffid.cases.case1 import CASE1_KERNEL_POLES
-from ffid.tuning import _Parametrisation, tune_kernel
+from ffid.estimation.tuning import _Parametrisation, tune_kernel
 
 
 def _data(n, n_side, seed=0):
@@ -84,7 +84,7 @@ def _lapack_per_evaluation(n, repeats=5):
     BLAS thread (as ffid runs them): dtpqrt of a triangle on a diagonal, then dpotri."""
     import scipy.linalg.lapack as lapack
 
-    from ffid._blas import one_blas_thread
+    from ffid.util.blas import one_blas_thread
 
     rng = np.random.default_rng(0)
     b = np.asfortranarray(np.triu(rng.standard_normal((n, n + 1))))
@@ -167,5 +167,5 @@ def main():
 if __name__ == "__main__":
     import warnings
 
-    warnings.simplefilter("ignore", ffid.tuning.BoundaryWarning)
+    warnings.simplefilter("ignore", ffid.estimation.tuning.BoundaryWarning)
     main()

@@ -8,12 +8,8 @@ import scipy.signal
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ffid._validation import ValidationError
-from ffid.basis import (
-    _statespace_realization,
-    orthonormal_basis,
-    split_poles,
-)
+from ffid.util.validation import ValidationError
+from ffid.kernels.basis import _statespace_realization, orthonormal_basis, split_poles
 
 METHODS = ("statespace", "kautz")
 
@@ -83,7 +79,7 @@ def test_split_poles_empty():
 def test_shape_and_supports(method):
     n_ac, n_c, n_inf = 7, 9, 2
     poles = [0.8, 1.25] + pair(0.9, 0.4) + pair(1.3, 1.1)
-    Psi = orthonormal_basis(poles, n_ac=n_ac, n_c=n_c, n_inf=n_inf, method=method)
+    Psi = orthonormal_basis(poles, n_ac=n_ac, n_c=n_c, n_inf=n_inf, construction=method)
     n_anti, n_caus = n_inf + 3, 3
     assert Psi.shape == (n_ac + n_c + 1, n_anti + n_caus)
     assert Psi.dtype == np.float64
@@ -100,7 +96,7 @@ def test_shape_and_supports(method):
 @pytest.mark.parametrize("extra", [[], [1.5, -3.0] + pair(1.2, 0.7)])
 def test_at_infinity_functions_are_unit_impulses(method, extra):
     n_ac, n_c, n_inf = 5, 4, 3
-    Psi = orthonormal_basis(extra + [0.5], n_ac=n_ac, n_c=n_c, n_inf=n_inf, method=method)
+    Psi = orthonormal_basis(extra + [0.5], n_ac=n_ac, n_c=n_c, n_inf=n_inf, construction=method)
     lags = np.arange(-n_ac, n_c + 1)
     for j in range(n_inf):
         expected = (lags == -j).astype(float)
@@ -109,7 +105,7 @@ def test_at_infinity_functions_are_unit_impulses(method, extra):
 
 @pytest.mark.parametrize("method", METHODS)
 def test_only_at_infinity(method):
-    Psi = orthonormal_basis([], n_ac=3, n_c=2, n_inf=2, method=method)
+    Psi = orthonormal_basis([], n_ac=3, n_c=2, n_inf=2, construction=method)
     expected = np.zeros((6, 2))
     expected[3, 0] = 1.0  # k = 0
     expected[2, 1] = 1.0  # k = -1
@@ -123,7 +119,7 @@ def test_first_order_closed_form(method):
     a, p = 0.7, -2.5
     x = 1.0 / p
     n = 30
-    Psi = orthonormal_basis([a, p], n_ac=n, n_c=n, method=method)
+    Psi = orthonormal_basis([a, p], n_ac=n, n_c=n, construction=method)
     k = np.arange(-n, n + 1)
     anti = np.where(k <= 0, np.sqrt(1 - x**2) * x ** (-np.minimum(k, 0)), 0.0)
     caus = np.where(k >= 1, np.sqrt(1 - a**2) * a ** (np.maximum(k, 1) - 1), 0.0)
@@ -155,7 +151,7 @@ def test_zero_length_sides():
     ],
 )
 def test_orthonormal_long_window(method, poles, n_inf):
-    Psi = orthonormal_basis(poles, n_ac=3000, n_c=3000, n_inf=n_inf, method=method)
+    Psi = orthonormal_basis(poles, n_ac=3000, n_c=3000, n_inf=n_inf, construction=method)
     assert Psi.shape[1] == len(poles) + n_inf
     assert ortho_error(Psi) < 1e-12
 
@@ -169,10 +165,10 @@ def test_orthonormal_pole_near_unit_circle(method, side):
     poles = pair(r, 0.05) + [0.5 if side == "causal" else 2.0]
     long = 60000
     n_ac, n_c = (10, long) if side == "causal" else (long, 10)
-    Psi = orthonormal_basis(poles, n_ac=n_ac, n_c=n_c, method=method)
+    Psi = orthonormal_basis(poles, n_ac=n_ac, n_c=n_c, construction=method)
     assert ortho_error(Psi) < 1e-12
     # The restriction to a short window is not orthonormal (documented).
-    short = orthonormal_basis(poles, n_ac=500, n_c=500, method=method)
+    short = orthonormal_basis(poles, n_ac=500, n_c=500, construction=method)
     assert ortho_error(short) > 1e-3
 
 
@@ -198,15 +194,15 @@ def test_statespace_realization_is_input_normal(poles):
     "poles, n_inf", [(CASE_I, 2), ([0.9] * 3 + pair(1.2, 1.0) * 2, 3), ([], 4)]
 )
 def test_kernel_rank(method, poles, n_inf):
-    Psi = orthonormal_basis(poles, n_ac=200, n_c=200, n_inf=n_inf, method=method)
+    Psi = orthonormal_basis(poles, n_ac=200, n_c=200, n_inf=n_inf, construction=method)
     D = kernel(Psi)
     assert np.linalg.matrix_rank(D) == len(poles) + n_inf
 
 
 def test_methods_agree_case_I():
     kw = dict(n_ac=200, n_c=200, n_inf=2)
-    D_ss = kernel(orthonormal_basis(CASE_I, method="statespace", **kw))
-    D_k = kernel(orthonormal_basis(CASE_I, method="kautz", **kw))
+    D_ss = kernel(orthonormal_basis(CASE_I, construction="statespace", **kw))
+    D_k = kernel(orthonormal_basis(CASE_I, construction="kautz", **kw))
     assert np.abs(D_ss - D_k).max() < 1e-12
 
 
@@ -219,8 +215,8 @@ def test_methods_agree_random(seed):
         n_c=int(rng.integers(0, 300)),
         n_inf=int(rng.integers(0, 3)),
     )
-    D_ss = kernel(orthonormal_basis(poles, method="statespace", **kw))
-    D_k = kernel(orthonormal_basis(poles, method="kautz", **kw))
+    D_ss = kernel(orthonormal_basis(poles, construction="statespace", **kw))
+    D_k = kernel(orthonormal_basis(poles, construction="kautz", **kw))
     assert np.abs(D_ss - D_k).max() < 1e-12
 
 
@@ -233,7 +229,7 @@ def test_kernel_invariant_to_pole_order(seed):
     shuffled = [poles[i] for i in perm]
     kw = dict(n_ac=150, n_c=150, n_inf=1)
     D1 = kernel(orthonormal_basis(poles, **kw))
-    D2 = kernel(orthonormal_basis(shuffled, method="kautz", **kw))
+    D2 = kernel(orthonormal_basis(shuffled, construction="kautz", **kw))
     assert np.abs(D1 - D2).max() < 1e-12
 
 
@@ -277,7 +273,7 @@ def test_matches_complex_takenaka_malmquist(method, seed):
         poles, n_inf = random_poles(rng) + [0.6], int(rng.integers(0, 3))
     n_ac, n_c = 250, 250
     Pc = complex_tm_basis(poles, n_ac, n_c, n_inf)
-    Pr = orthonormal_basis(poles, n_ac=n_ac, n_c=n_c, n_inf=n_inf, method=method)
+    Pr = orthonormal_basis(poles, n_ac=n_ac, n_c=n_c, n_inf=n_inf, construction=method)
     Dc = kernel(Pc)
     assert np.abs(Dc.imag).max() < 1e-12
     assert np.abs(Dc - kernel(Pr)).max() < 1e-12
@@ -344,12 +340,12 @@ def test_span_reproduces_rational_system(method):
     lags = np.arange(-n_ac, n_c + 1)
     h = two_sided_response(lags)
     poles = [0.8, 0.8, -2.0] + pair(1.3, 0.7)
-    Psi = orthonormal_basis(poles, n_ac=n_ac, n_c=n_c, n_inf=2, method=method)
+    Psi = orthonormal_basis(poles, n_ac=n_ac, n_c=n_c, n_inf=2, construction=method)
     coef, *_ = np.linalg.lstsq(Psi, h, rcond=None)
     assert np.abs(Psi @ coef - h).max() < 1e-10
     # Without the double pole or without the improper part, it is not.
     for bad_poles, bad_inf in [([0.8, -2.0] + pair(1.3, 0.7), 2), (poles, 1)]:
-        Psi = orthonormal_basis(bad_poles, n_ac=n_ac, n_c=n_c, n_inf=bad_inf, method=method)
+        Psi = orthonormal_basis(bad_poles, n_ac=n_ac, n_c=n_c, n_inf=bad_inf, construction=method)
         coef, *_ = np.linalg.lstsq(Psi, h, rcond=None)
         assert np.abs(Psi @ coef - h).max() > 1e-3
 
@@ -372,7 +368,7 @@ def test_property_shapes_supports_and_methods(seed, n_ac, n_c, n_inf):
     xi_s, xi_u = split_poles(poles)
     n_anti = n_inf + xi_u.size
     Ps = orthonormal_basis(poles, n_ac=n_ac, n_c=n_c, n_inf=n_inf)
-    Pk = orthonormal_basis(poles, n_ac=n_ac, n_c=n_c, n_inf=n_inf, method="kautz")
+    Pk = orthonormal_basis(poles, n_ac=n_ac, n_c=n_c, n_inf=n_inf, construction="kautz")
     assert Ps.shape == Pk.shape == (n_ac + n_c + 1, n_anti + xi_s.size)
     assert np.all(np.isfinite(Ps))
     assert np.all(Ps[n_ac + 1 :, :n_anti] == 0) and np.all(Ps[: n_ac + 1, n_anti:] == 0)
@@ -397,7 +393,7 @@ def test_property_shapes_supports_and_methods(seed, n_ac, n_c, n_inf):
         ([0.5], {"n_inf": 1.5}, r"n_inf must be a non-negative integer"),
         ([0.5], {"n_ac": -2}, r"n_ac must be a non-negative integer; got -2"),
         ([0.5], {"n_c": -1}, r"n_c must be a non-negative integer; got -1"),
-        ([0.5], {"method": "fft"}, r"method must be one of 'statespace', 'kautz'; got 'fft'"),
+        ([0.5], {"construction": "fft"}, r"construction must be one of 'statespace', 'kautz'; got 'fft'"),
         ([], {}, r"poles and n_inf must give at least one basis function"),
         ([], {"n_inf": 0}, r"got no poles and n_inf=0"),
     ],

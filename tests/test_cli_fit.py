@@ -20,8 +20,8 @@ import scipy.io
 import ffid
 from ffid.feedforward import apply_fir
 from ffid.kernels import DC, OBF, TC
-from ffid.modelfile import load_model
-from ffid.tuning import BoundaryWarning
+from ffid.io.modelfile import load_model
+from ffid.estimation.tuning import BoundaryWarning
 
 _BESIDE = Path(sys.executable).with_name("ffid")
 FFID = str(_BESIDE) if _BESIDE.exists() else shutil.which("ffid")

@@ -5,7 +5,7 @@ import pytest
 import scipy.io
 
 from ffid import ValidationError
-from ffid.datafiles import DataFileError, list_columns, read_column, read_columns, write_csv
+from ffid.io.datafiles import DataFileError, list_columns, read_column, read_columns, write_csv
 
 
 @pytest.fixture

@@ -89,7 +89,7 @@ def test_ls_matches_numpy_lstsq_and_noise_estimate():
     res = fit_fir(u, y, n_ac=w.n_ac, n_c=w.n_c)
     np.testing.assert_allclose(res.coef, ref, rtol=1e-10, atol=1e-12)
     assert res.cov is None and res.kernel is None and res.log_marginal_likelihood is None
-    assert res.method == "ls"
+    assert res.estimator == "ls"
     assert res.noise_variance == pytest.approx(rss[0] / (200 - w.n_theta), rel=1e-10)
     assert res.noise_variance_method == "ls-residuals"
 
@@ -166,17 +166,17 @@ def test_covariance_is_formed_on_request_and_kept(kernel):
 
     u, y, w, _ = _data(10)
     res = fit_fir(u, y, n_ac=w.n_ac, n_c=w.n_c, kernel=kernel, noise_variance=0.1)
-    assert callable(res.__dict__["_cov"])
+    assert "cov" not in res.__dict__ and callable(res.cov_source)
     data = RegressionData.from_signals(u, y, w)
-    ref = ffid.solvers.kernel_solve(data, kernel, 0.1).covariance()
+    ref = ffid.estimation.solvers.kernel_solve(data, kernel, 0.1).covariance()
     back = pickle.loads(pickle.dumps(res))
-    assert isinstance(back.__dict__["_cov"], np.ndarray)
+    assert isinstance(back.__dict__["cov"], np.ndarray) and isinstance(back.cov_source, np.ndarray)
     cov = res.cov
     assert cov is res.cov  # kept
     np.testing.assert_array_equal(cov, ref)
     np.testing.assert_array_equal(back.cov, ref)
     np.testing.assert_array_equal(copy.deepcopy(res).cov, ref)
-    assert not callable(res.__dict__["_cov"])
+    assert "cov" in res.__dict__
 
 
 def test_to_dict_is_json_ready():

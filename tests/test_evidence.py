@@ -2,11 +2,13 @@
 
 import numpy as np
 import pytest
+
+from ffid.kernels.factors import Diagonalised, UpperTriangular
 import scipy.stats
 
 import ffid
 from ffid import DC, OBF, SS, TC, LagWindow, RegressionData, Ridge, TwoSided, regressor
-from ffid.solvers import factored_solve
+from ffid.estimation.solvers import factored_solve
 
 KERNELS = {
     "tc": TC(scale=2.0, decay=0.7),
@@ -130,10 +132,12 @@ def _smooth_data(seed=7, n=400, n_ac=12, n_c=15):
                          ids=["two-sided", "tc"])
 def test_triangular_solve_equals_factored_qr(which, kernel):
     """Same QR as factored_solve with the full factor F diag(sqrt w): coef, cov, log ML."""
-    from ffid.solvers import TriangularData
+    from ffid.estimation.solvers import TriangularData
 
     data, u, y, w = _data(6) if which == "white" else _smooth_data()
-    f, wts, _ = kernel.structured_factor(w)
+    form = kernel.factor_form(w)
+    assert isinstance(form, Diagonalised)
+    f, wts = form.f, form.weights
     tri = TriangularData(data, f)
     for s in (0.09, 1e-5):
         ref = factored_solve(data, f * np.sqrt(wts), s)
@@ -147,7 +151,7 @@ def test_triangular_solve_equals_factored_qr(which, kernel):
 def test_triangular_solve_against_direct_gaussian_with_zero_weights_and_general_f():
     """log N(y; 0, Phi F W F^T Phi^T + s I) and its gradient by w and s, with N x N matrices,
     for an F that is upper triangular only after a row permutation (not all ones), and some w = 0."""
-    from ffid.solvers import TriangularData
+    from ffid.estimation.solvers import TriangularData
 
     data, u, y, w = _data(7, n=70)
     rng = np.random.default_rng(3)
@@ -176,7 +180,7 @@ def test_triangular_solve_against_direct_gaussian_with_zero_weights_and_general_
 
 
 def test_triangular_data_rejects_a_non_triangular_f():
-    from ffid.solvers import TriangularData
+    from ffid.estimation.solvers import TriangularData
 
     data, *_ = _data(8, n=50)
     n = data.window.n_theta
@@ -189,7 +193,7 @@ def test_triangular_data_rejects_a_non_triangular_f():
 @pytest.mark.parametrize("n_ac, n_c", [(0, 0), (0, 4), (3, 0)])
 def test_kernel_solve_on_windows_with_an_empty_side(n_ac, n_c):
     """TC on a window with no causal (or no anti-causal) lag: the triangular route still agrees."""
-    from ffid.solvers import kernel_solve
+    from ffid.estimation.solvers import kernel_solve
 
     data, u, y, w = _data(9, n=60, n_ac=n_ac, n_c=n_c)
     kernel = TC(0.8, 0.6)
@@ -216,11 +220,12 @@ UPPER_KERNELS = {
 def test_upper_solve_equals_factored_qr_and_the_triangular_route(which, name):
     """The lag-order upper-triangular route (fixed fits, DC tuning) against the QR with the
     kernel's own factor and, for TC, the permuted route: log ML, estimate, covariance."""
-    from ffid.solvers import TriangularData, UpperSolve, kernel_solve
+    from ffid.estimation.solvers import TriangularData, UpperSolve, kernel_solve
 
     kernel = UPPER_KERNELS[name]
     data, u, y, w = _data(6, n=400, n_ac=150, n_c=160) if which == "white" else _smooth_data()
-    structured = kernel.structured_factor(w)
+    form = kernel.factor_form(w)
+    structured = (form.f, form.weights) if isinstance(form, Diagonalised) else None
     # an exact factor of D, formed densely, for the reference QR
     ref_factor = structured[0] * np.sqrt(structured[1]) if structured is not None else kernel.factor(w)
     for s in (0.09, 1e-5):
@@ -241,34 +246,41 @@ def test_upper_solve_equals_factored_qr_and_the_triangular_route(which, name):
 @pytest.mark.parametrize("n_ac, n_c", [(0, 0), (0, 4), (3, 0), (5, 7), (40, 30)])
 @pytest.mark.parametrize("name", sorted(UPPER_KERNELS))
 def test_upper_factor_reproduces_the_kernel_matrix(n_ac, n_c, name):
-    """Kernel.upper_factor: upper triangular, L L^T = D (closed forms against kernel.matrix)."""
-    from ffid.kernels import _UpperFactor
-
+    """The UpperTriangular factor form: upper triangular, L L^T = D (closed forms against kernel.matrix)."""
     kernel = UPPER_KERNELS[name]
     w = LagWindow(n_ac, n_c)
-    factor = _UpperFactor(kernel.upper_factor(w)).matrix()
+    upper = _upper_form(kernel, w)
+    factor = upper.matrix()
     d = kernel.matrix(w)
     assert np.array_equal(np.tril(factor, -1), np.zeros_like(d))
     np.testing.assert_allclose(factor @ factor.T, d, rtol=1e-12, atol=1e-15 * np.abs(d).max())
     x = np.random.default_rng(4).standard_normal((w.n_theta, 3))
-    np.testing.assert_allclose(_UpperFactor(kernel.upper_factor(w)).left_multiply(x), factor @ x, rtol=1e-12,
+    np.testing.assert_allclose(upper.left_multiply(x), factor @ x, rtol=1e-12,
                                atol=1e-14 * np.abs(factor @ x).max())
     a = np.asfortranarray(x.T @ np.eye(w.n_theta))
-    _UpperFactor(kernel.upper_factor(w)).right_multiply(a)
+    upper.right_multiply(a)
     np.testing.assert_allclose(a, x.T @ factor, rtol=1e-12, atol=1e-14 * np.abs(x.T @ factor).max())
+
+
+def _upper_form(kernel, w):
+    """The kernel's upper-triangular factor form (itself, or the one a Diagonalised form carries), or None."""
+    form = kernel.factor_form(w)
+    if isinstance(form, Diagonalised):
+        return form.upper
+    return form if isinstance(form, UpperTriangular) else None
 
 
 def test_kernels_without_a_closed_form_factor_have_none():
     w = LagWindow(4, 5)
     for kernel in (SS(1.0, 0.8), OBF([0.5], scale=1.0), Ridge(1.0), TwoSided(causal=TC(), anticausal=SS()),
                    TC(1.0, 0.5) + TC(0.5, 0.3)):
-        assert kernel.upper_factor(w) is None
+        assert _upper_form(kernel, w) is None
 
 
 def test_factor_gradient_equals_the_matrix_gradient_of_l_lh():
     """d log p / dh for D_h = L_h L^T + L L_h^T: the product route (one pass over R_phi)
     against m^T D_h m - tr(M D_h) with dense n x n matrices."""
-    from ffid.evidence import factor_gradient, kernel_gradient
+    from ffid.estimation.evidence import factor_gradient, kernel_gradient
 
     data, *_ = _data(11)
     rng = np.random.default_rng(12)

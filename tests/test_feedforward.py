@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 
 import ffid
 from ffid.feedforward import FeedforwardSignal, apply_fir
-from ffid.structure import LagWindow, regressor
+from ffid.regression import LagWindow, regressor
 
 
 def _brute_force(coef, n_ac, r, t):

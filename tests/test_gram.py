@@ -11,13 +11,13 @@ import scipy.signal
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import ffid.structure
+import ffid.regression
 from ffid.cases.case1 import Case1Setup, _true_response, case1_kernel, simulate_case1
 from ffid.estimation import NumericalWarning, estimate
-from ffid.gram import regression_statistics
+from ffid.regression.gram import regression_statistics
 from ffid.kernels import TC, TwoSided
-from ffid.structure import LagWindow, RegressionData, regressor, row_times
-from ffid._validation import ValidationError
+from ffid.regression import LagWindow, RegressionData, regressor, row_times
+from ffid.util.validation import ValidationError
 
 
 def _dense(us, ys, window, edges):
@@ -92,7 +92,7 @@ def test_statistics_docstring_sizes():
         (np.ones(2), np.ones(2), LagWindow(1, 1), {"edges": "valid"}, ValidationError,
          "at least 3 samples"),
         (np.ones(5), np.ones(5), LagWindow(1, 1), {"edges": "periodic"}, ValidationError, "edges"),
-        (np.ones(5), np.ones(5), (1, 1), {}, TypeError, "window must be a ffid.structure.LagWindow"),
+        (np.ones(5), np.ones(5), (1, 1), {}, TypeError, "window must be a ffid.regression.LagWindow"),
         (np.array([1.0, np.nan]), np.ones(2), LagWindow(0, 0), {}, ValidationError, "u"),
     ],
 )
@@ -102,8 +102,8 @@ def test_statistics_bad_input(u, y, window, kwargs, exc, pattern):
 
 
 def test_from_signals_bad_method():
-    with pytest.raises(ValidationError, match="method"):
-        RegressionData.from_signals(np.ones(5), np.ones(5), LagWindow(1, 1), method="svd")
+    with pytest.raises(ValidationError, match="compression"):
+        RegressionData.from_signals(np.ones(5), np.ones(5), LagWindow(1, 1), compression="svd")
 
 
 # ------------------------------------------------------------ RegressionData, Gram path
@@ -115,8 +115,8 @@ def case1_data():
     h_long = _true_response(setup)
     rng = np.random.default_rng(12)
     y, r = simulate_case1(rng, setup, h_long)
-    qr = RegressionData.from_signals(y, r, setup.window, method="qr")
-    gram = RegressionData.from_signals(y, r, setup.window, method="gram")
+    qr = RegressionData.from_signals(y, r, setup.window, compression="qr")
+    gram = RegressionData.from_signals(y, r, setup.window, compression="gram")
     return setup, qr, gram
 
 
@@ -126,7 +126,7 @@ def _rel(a, b):
 
 def test_case1_gram_factor(case1_data):
     _, qr, gram = case1_data
-    assert (qr.method, gram.method, gram.jitter) == ("qr", "gram", 0.0)
+    assert (qr.compression, gram.compression, gram.jitter) == ("qr", "gram", 0.0)
     assert gram.n_samples == qr.n_samples and gram.n_records == qr.n_records == 1
     np.testing.assert_array_equal(gram.R, np.triu(gram.R))
     assert _rel(gram.R.T @ gram.R, qr.R.T @ qr.R) < 1e-12
@@ -161,11 +161,11 @@ def test_auto_picks_by_memory(case1_data, monkeypatch):
     rng = np.random.default_rng(0)
     u, y = rng.standard_normal(300), rng.standard_normal(300)
     w = LagWindow(5, 5)
-    assert RegressionData.from_signals(u, y, w).method == "qr"
-    monkeypatch.setattr(ffid.structure, "QR_MEMORY_BUDGET", 300 * 12 * 8 - 1)
+    assert RegressionData.from_signals(u, y, w).compression == "qr"
+    monkeypatch.setattr(ffid.regression.compression, "QR_MEMORY_BUDGET", 300 * 12 * 8 - 1)
     auto = RegressionData.from_signals(u, y, w)
-    assert auto.method == "gram"
-    ref = RegressionData.from_signals(u, y, w, method="qr")
+    assert auto.compression == "gram"
+    ref = RegressionData.from_signals(u, y, w, compression="qr")
     assert _rel(auto.R.T @ auto.R, ref.R.T @ ref.R) < 1e-12
 
 
@@ -175,8 +175,8 @@ def test_several_records_gram_equals_qr():
     ys = [rng.standard_normal(n) for n in (120, 90, 200)]
     w = LagWindow(7, 11)
     for edges in ("zero", "valid"):
-        a = RegressionData.from_signals(us, ys, w, edges=edges, method="qr")
-        b = RegressionData.from_signals(us, ys, w, edges=edges, method="gram")
+        a = RegressionData.from_signals(us, ys, w, edges=edges, compression="qr")
+        b = RegressionData.from_signals(us, ys, w, edges=edges, compression="gram")
         assert (b.n_samples, b.n_records) == (a.n_samples, 3)
         assert _rel(b.R.T @ b.R, a.R.T @ a.R) < 1e-12
         assert _rel(estimate(b).coef, estimate(a).coef) < 1e-8
@@ -188,7 +188,7 @@ def test_several_records_gram_equals_qr():
 def _case2_signals():
     from ffid.cases.case2 import Case2Setup
     from ffid.cases.printer import printer_loop
-    from ffid.loop import closed_loop_experiment
+    from ffid.feedforward.loop import closed_loop_experiment
 
     setup = Case2Setup()
     loop = printer_loop(setup.printer)
@@ -212,21 +212,21 @@ def _smooth_signals(n=1500, seed=7):
 @pytest.mark.parametrize("signals", [_case2_signals, _smooth_signals], ids=["case2", "cumsum"])
 def test_ill_conditioned_falls_back_to_qr(signals):
     u, y, w = signals()
-    ref = RegressionData.from_signals(u, y, w, method="qr")
+    ref = RegressionData.from_signals(u, y, w, compression="qr")
     with pytest.warns(NumericalWarning, match="QR of the formed regressor"):
-        data = RegressionData.from_signals(u, y, w, method="gram")
-    assert data.method == "qr" and data.jitter == 0.0
+        data = RegressionData.from_signals(u, y, w, compression="gram")
+    assert data.compression == "qr" and data.jitter == 0.0
     assert data.rss_ls == pytest.approx(ref.rss_ls, rel=1e-2)
     np.testing.assert_array_equal(data.R, ref.R)
 
 
 def test_ill_conditioned_too_large_adds_jitter(monkeypatch):
     u, y, w = _smooth_signals()
-    ref = RegressionData.from_signals(u, y, w, method="qr")
-    monkeypatch.setattr(ffid.structure, "QR_MEMORY_BUDGET", 0)
+    ref = RegressionData.from_signals(u, y, w, compression="qr")
+    monkeypatch.setattr(ffid.regression.compression, "QR_MEMORY_BUDGET", 0)
     with pytest.warns(NumericalWarning, match=r"jitter=\S+ to its diagonal"):
-        data = RegressionData.from_signals(u, y, w, method="gram")
-    assert data.method == "gram" and data.jitter > 0
+        data = RegressionData.from_signals(u, y, w, compression="gram")
+    assert data.compression == "gram" and data.jitter > 0
     g, c, yty, _ = regression_statistics(u, y, w)
     # R^T R is the Gram matrix with the recorded jitter on the Phi^T Phi block, and the
     # factor meets the documented condition bound.
@@ -234,7 +234,7 @@ def test_ill_conditioned_too_large_adds_jitter(monkeypatch):
     assert _rel(data.R.T @ data.R, bordered) < 1e-12
     assert np.linalg.cond(data.R_phi, 1) ** 2 < 1e13
     # The jitter is the smallest of its decade sequence: a tenth of it is rejected.
-    assert ffid.structure._gram_factor(g, c, yty, data.jitter / 10)[1] is not None
+    assert ffid.regression.compression._gram_factor(g, c, yty, data.jitter / 10)[1] is not None
     # Ridge by the jitter: its residual is no smaller than the least-squares one.
     theta = estimate(data).coef
     rss = float(np.sum((y - regressor(u, w) @ theta) ** 2))
@@ -252,7 +252,7 @@ def test_large_record_without_forming_phi():
         _, peak = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()
-    assert data.method == "gram" and data.jitter == 0.0 and data.n_samples == n
+    assert data.compression == "gram" and data.jitter == 0.0 and data.n_samples == n
     phi_bytes = n * w.n_theta * 8  # 1.28 GB
     assert peak < phi_bytes / 20, f"peak {peak / 2**20:.1f} MiB"
     # Spot checks of Phi^T Phi and Phi^T y against sums over the padded signal.
@@ -276,8 +276,8 @@ def test_fit_fir_method_option_agrees():
     rng = np.random.default_rng(40)
     u = rng.standard_normal(800)
     y = np.convolve(u, [0.3, 1.0, -0.4])[1:801] + 0.05 * rng.standard_normal(800)
-    a = ffid.fit_fir(u, y, n_ac=5, n_c=8, kernel=ffid.TC(), noise_variance=0.01, method="qr")
-    b = ffid.fit_fir(u, y, n_ac=5, n_c=8, kernel=ffid.TC(), noise_variance=0.01, method="gram")
+    a = ffid.fit_fir(u, y, n_ac=5, n_c=8, kernel=ffid.TC(), noise_variance=0.01, compression="qr")
+    b = ffid.fit_fir(u, y, n_ac=5, n_c=8, kernel=ffid.TC(), noise_variance=0.01, compression="gram")
     np.testing.assert_allclose(b.coef, a.coef, rtol=1e-8, atol=1e-10)
-    est = ffid.KernelFIR(n_ac=5, n_c=8, method="gram").fit(u, y)
-    assert est.get_params()["method"] == "gram"
+    est = ffid.KernelFIR(n_ac=5, n_c=8, compression="gram").fit(u, y)
+    assert est.get_params()["compression"] == "gram"

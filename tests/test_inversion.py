@@ -6,7 +6,7 @@ import scipy.signal
 
 from ffid.cases.printer import printer_loop
 from ffid.feedforward import apply_fir
-from ffid.inversion import relative_degree, stable_inverse, zpetc
+from ffid.feedforward.inversion import relative_degree, stable_inverse, zpetc
 from ffid.systems import frequency_response
 
 
@@ -100,7 +100,7 @@ def test_relative_degree_gives_preview_taps():
     "num, den, kwargs, pattern",
     [
         ([1.0, -1.0], [1.0, 0.5], {}, "no roots on the unit circle"),
-        ([0.0, 0.0], [1.0], {}, "num must not be all zero"),
+        ([0.0, 0.0], [1.0], {}, "num must have at least one nonzero coefficient"),
         ([1.0, 0.5], [1.0], {"n_ac": 3}, "n_ac and n_c must be given together"),
         ([1.0, 0.5], [1.0], {"tol": 0.0}, "tol must be a positive finite number"),
         ([1.0, 0.5], [1.0], {"n_ac": -1, "n_c": 0}, "n_ac must be a non-negative integer"),

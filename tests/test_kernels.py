@@ -13,13 +13,15 @@ import json
 
 import numpy as np
 import pytest
+
+from ffid.kernels import kernel_from_dict
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ffid._validation import ValidationError
-from ffid.basis import orthonormal_basis
+from ffid.util.validation import ValidationError
+from ffid.kernels.basis import orthonormal_basis
 from ffid.kernels import DC, OBF, SS, TC, Hyperparameter, Kernel, Ridge, Sum, TwoSided
-from ffid.structure import LagWindow
+from ffid.regression import LagWindow
 
 KINDS = {"positive", "unit", "correlation", "poles"}
 
@@ -127,18 +129,17 @@ def test_to_dict_values(name: str) -> None:
     kernel = KERNELS[name]
     back = json.loads(json.dumps(kernel.to_dict()))
     assert back["name"] == kernel.name
-    hp = back["hyperparameters"]
-    assert list(hp) == [h.name for h in kernel.hyperparameters]
+    # the constructor arguments: every hyperparameter's value, and its bounds as given
     for h in kernel.hyperparameters:
-        entry = hp[h.name]
-        assert entry["kind"] == h.kind
-        assert entry["fixed"] == h.fixed
-        assert entry["bounds"] == list(h.bounds)
         if h.kind == "poles":
-            got = np.array([complex(re, im) for re, im in entry["value"]])
+            got = np.array([complex(re, im) for re, im in back["poles"]])
             np.testing.assert_array_equal(got, h.value)
         else:
-            assert entry["value"] == h.value
+            assert back[h.name] == h.value
+    rebuilt = kernel_from_dict(back)
+    assert rebuilt == kernel
+    assert [(h.name, h.kind, h.bounds, h.fixed) for h in rebuilt.hyperparameters] == \
+        [(h.name, h.kind, h.bounds, h.fixed) for h in kernel.hyperparameters]
     if isinstance(kernel, OBF):
         assert back["n_inf"] == kernel.n_inf
 
@@ -152,7 +153,7 @@ def test_to_dict_composites() -> None:
     d = json.loads(json.dumps(t.to_dict()))
     assert d["name"] == "TwoSided"
     assert d["causal"]["name"] == "TC" and d["anticausal"]["name"] == "DC"
-    assert d["anticausal"]["hyperparameters"]["corr"]["value"] == -0.3
+    assert d["anticausal"]["corr"] == -0.3
 
 
 @kernel_params
@@ -388,11 +389,11 @@ def test_obf_matrix_is_scaled_gram_of_basis(name: str, window: LagWindow) -> Non
     k = KERNELS[name]
     assert isinstance(k, OBF)
     # the kernel uses the (faster) Kautz construction; D is the same for the state-space one
-    psi = orthonormal_basis(k.poles, n_ac=window.n_ac, n_c=window.n_c, n_inf=k.n_inf, method="kautz")
+    psi = orthonormal_basis(k.poles, n_ac=window.n_ac, n_c=window.n_c, n_inf=k.n_inf, construction="kautz")
     want = k.scale * psi @ psi.T
     np.testing.assert_allclose(k.matrix(window), want, rtol=0, atol=1e-14 * np.abs(want).max())
     np.testing.assert_allclose(k.factor(window), np.sqrt(k.scale) * psi, rtol=1e-15, atol=0)
-    ss = orthonormal_basis(k.poles, n_ac=window.n_ac, n_c=window.n_c, n_inf=k.n_inf, method="statespace")
+    ss = orthonormal_basis(k.poles, n_ac=window.n_ac, n_c=window.n_c, n_inf=k.n_inf, construction="statespace")
     np.testing.assert_allclose(k.matrix(window), k.scale * ss @ ss.T, rtol=0, atol=1e-12 * np.abs(want).max())
 
 

@@ -6,17 +6,9 @@ import scipy.signal
 
 from ffid.cases.printer import printer_controller, printer_plant
 from ffid.feedforward import apply_fir
-from ffid.inversion import stable_inverse
-from ffid.loop import (
-    ClosedLoopNoiseWarning,
-    UnstableLoopError,
-    closed_loop,
-    closed_loop_experiment,
-    fit_inverse_model,
-    simulate,
-    tracking_measures,
-)
-from ffid.structure import LagWindow, RegressionData
+from ffid.feedforward.inversion import stable_inverse
+from ffid.feedforward.loop import ClosedLoopNoiseWarning, UnstableLoopError, closed_loop, closed_loop_experiment, fit_inverse_model, simulate, tracking_measures
+from ffid.regression import LagWindow, RegressionData
 
 # P = g (z - 1.5)/(z (z - 0.5)), C = k with k g = -0.3:
 # T = -0.3 (z - 1.5)/(z^2 - 0.8 z + 0.45) (poles 0.4 +- 0.54i), one zero outside.
@@ -219,7 +211,7 @@ def test_fit_inverse_model_warns_for_loop_noise_only():
         (lambda: closed_loop(PLANT), ValueError, "plant and controller must both be given"),
         (lambda: closed_loop(PLANT, CONTROLLER, T=PLANT), ValueError, "either plant and controller, or T"),
         (lambda: closed_loop(([1.0],), CONTROLLER), ValueError, r"plant must be a \(num, den\) pair"),
-        (lambda: closed_loop(([1.0], [0.0]), CONTROLLER), ValueError, "plant den must not be all zero"),
+        (lambda: closed_loop(([1.0], [0.0]), CONTROLLER), ValueError, "plant den must have at least one nonzero coefficient"),
         (lambda: closed_loop(([1.0, 0.0], [1.0, 0.5]), ([-1.0], [1.0])), ValueError,
          r"must be well posed \(1 \+ P\(inf\) C\(inf\) != 0\)"),
         (lambda: simulate("loop", [1.0]), TypeError, "loop must be a ClosedLoop"),

@@ -7,15 +7,7 @@ import pytest
 
 import ffid
 from ffid.kernels import DC, OBF, SS, TC, Ridge, TwoSided
-from ffid.modelfile import (
-    MODEL_FILE_VERSION,
-    ModelFileError,
-    kernel_from_dict,
-    kernel_to_dict,
-    load_model,
-    model_to_dict,
-    save_model,
-)
+from ffid.io.modelfile import MODEL_FILE_VERSION, ModelFileError, kernel_from_dict, kernel_to_dict, load_model, model_to_dict, save_model
 
 POLES = (0.6 + 0.3j, 0.6 - 0.3j, 1.5, 1.2 + 0.4j, 1.2 - 0.4j)
 

@@ -7,21 +7,15 @@ import numpy as np
 import pytest
 
 import ffid
-from ffid._validation import ValidationError
+from ffid.util.validation import ValidationError
 from ffid.estimation import estimate
 from ffid.kernels import OBF, TC
-from ffid.polefit import (
-    FRFEstimate,
-    era_poles,
-    find_obf_kernel,
-    fit_rational_frf,
-    frf_estimate,
-    hankel_singular_values,
-    impulse_response_poles,
-)
-from ffid.structure import LagWindow, RegressionData
+from ffid.estimation.frf import FRFEstimate, fit_rational_frf, frf_estimate
+from ffid.estimation.realization import era_poles, hankel_singular_values, impulse_response_poles
+from ffid.estimation.polesearch import find_obf_kernel
+from ffid.regression import LagWindow, RegressionData
 from ffid.systems import frequency_response, two_sided_impulse_response
-from ffid.tuning import BoundaryWarning
+from ffid.estimation.tuning import BoundaryWarning
 
 #: A rational two-sided system: causal pair and real pole, anti-causal pair (by location) and real pole.
 CAUSAL = np.array([0.8 + 0.3j, 0.8 - 0.3j, 0.5])
@@ -204,7 +198,11 @@ def test_search_is_a_local_optimum_of_its_criterion_on_the_grid(searched, route)
     # causal poles inside, anti-causal ones outside, a valid OBF set
     assert all(abs(abs(p) - 1) > 1e-3 for p in best.kernel.poles)
     json.dumps(s.to_dict())
-    json.dumps(s.summary())
+    json.dumps(s.to_dict(brief=True))
+    with pytest.warns(DeprecationWarning):
+        assert s.summary() == s.to_dict(brief=True)
+    with pytest.warns(DeprecationWarning):
+        assert s.describe() == str(s)
 
 
 def test_search_finds_the_true_order_and_poles_near_the_truth(searched):

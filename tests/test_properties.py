@@ -18,10 +18,10 @@ from hypothesis import strategies as st
 
 import ffid
 from ffid import LagWindow, RegressionData, apply_fir, fit_fir
-from ffid.basis import orthonormal_basis
+from ffid.kernels.basis import orthonormal_basis
 from ffid.kernels import DC, OBF, SS, TC, Ridge, Sum, TwoSided
 from ffid.montecarlo import monte_carlo
-from ffid.tuning import BoundaryWarning
+from ffid.estimation.tuning import BoundaryWarning
 
 SETTINGS = settings(max_examples=40, deadline=None, derandomize=True,
                     suppress_health_check=[HealthCheck.too_slow])
@@ -176,7 +176,7 @@ def test_no_public_function_returns_nan_or_inf_for_finite_input(sig, w, k, edges
        w=windows, method=st.sampled_from(["statespace", "kautz"]))
 def test_basis_is_finite_and_has_at_most_unit_energy(r, angle, mult, n_inf, w, method):
     pair = [r * np.exp(1j * angle), r * np.exp(-1j * angle)]
-    psi = orthonormal_basis(pair * mult + [1 / r], n_ac=w.n_ac, n_c=w.n_c, n_inf=n_inf, method=method)
+    psi = orthonormal_basis(pair * mult + [1 / r], n_ac=w.n_ac, n_c=w.n_c, n_inf=n_inf, construction=method)
     assert np.all(np.isfinite(psi))
     assert np.all(np.sum(psi**2, axis=0) <= 1 + 1e-10)
 

@@ -29,11 +29,11 @@ import scipy.io
 
 import ffid
 from ffid import LagWindow, RegressionData, ValidationError, estimate, fit_fir
-from ffid.basis import orthonormal_basis
-from ffid.datafiles import DataFileError, read_columns
+from ffid.kernels.basis import orthonormal_basis
+from ffid.io.datafiles import DataFileError, read_columns
 from ffid.feedforward import apply_fir
 from ffid.kernels import DC, OBF, SS, TC, Kernel, Ridge, Sum
-from ffid.modelfile import ModelFileError, kernel_from_dict, load_model, save_model
+from ffid.io.modelfile import ModelFileError, kernel_from_dict, load_model, save_model
 
 _BESIDE = Path(sys.executable).with_name("ffid")
 FFID = str(_BESIDE) if _BESIDE.exists() else shutil.which("ffid")
@@ -354,11 +354,11 @@ def test_poles_near_the_unit_circle_are_orthonormal_on_a_long_window(radius, met
     enough for the tail, ``|xi|^(2 n) < 1e-15``, the functions are orthonormal."""
     poles = [radius, radius * np.exp(0.3j), radius * np.exp(-0.3j), 1 / radius]
     n = int(np.ceil(np.log(1e-15) / (2 * np.log(radius)))) + 200  # ~17 k / 173 k lags
-    psi = orthonormal_basis(poles, n_ac=n, n_c=n, method=method)
+    psi = orthonormal_basis(poles, n_ac=n, n_c=n, construction=method)
     assert np.all(np.isfinite(psi))
     assert _gram_error(psi) < 1e-9
     # on a short window: finite, and the energy of each function is at most one
-    short = orthonormal_basis(poles, n_ac=20, n_c=20, method=method)
+    short = orthonormal_basis(poles, n_ac=20, n_c=20, construction=method)
     assert np.all(np.isfinite(short)) and np.all(np.sum(short**2, axis=0) <= 1 + 1e-12)
 
 
@@ -370,11 +370,11 @@ def test_estimation_with_a_pole_at_radius_09999_on_a_short_window():
 @pytest.mark.parametrize("method", ["statespace", "kautz"])
 def test_a_pole_pair_repeated_eight_times(method):
     pair = [0.8 * np.exp(0.4j), 0.8 * np.exp(-0.4j)]
-    psi = orthonormal_basis(pair * 8 + [0.6] * 8, n_ac=0, n_c=600, method=method)
+    psi = orthonormal_basis(pair * 8 + [0.6] * 8, n_ac=0, n_c=600, construction=method)
     assert psi.shape == (601, 24)
     assert _gram_error(psi) < 1e-10
     other = orthonormal_basis(pair * 8 + [0.6] * 8, n_ac=0, n_c=600,
-                              method="kautz" if method == "statespace" else "statespace")
+                              construction="kautz" if method == "statespace" else "statespace")
     np.testing.assert_allclose(psi @ psi.T, other @ other.T, atol=1e-10)
 
 
@@ -556,7 +556,7 @@ def test_a_failed_figure_leaves_no_file_and_keeps_an_older_one(tmp_path, monkeyp
 
 
 def test_a_failed_write_in_the_middle_removes_the_temporary(tmp_path, monkeypatch):
-    from ffid import _io
+    from ffid.io import atomic as _io
 
     real_fsync = os.fsync
 
@@ -588,7 +588,7 @@ def test_outputs_never_overwrite_an_input(tmp_path, monkeypatch, capsys, command
 
 
 def test_library_writers_refuse_to_overwrite_an_input(tmp_path):
-    from ffid.datafiles import write_csv
+    from ffid.io.datafiles import write_csv
 
     src = tmp_path / "in.csv"
     src.write_text("a\n1\n")

@@ -59,14 +59,15 @@ def test_regressor_matches_definition(n, n_ac, n_c, edges, seed):
 @given(**RECORDS)
 def test_qr_block_is_the_regressor_with_y(n, n_ac, n_c, edges, seed):
     """The Fortran-ordered [Phi y] that the QR path factors equals the regressor and the output."""
-    from ffid.structure import _regression_block, row_times
+    from ffid.regression import row_times
+    from ffid.regression.regressor import regression_block
 
     if edges == "valid" and n < n_ac + n_c + 1:
         return
     rng = np.random.default_rng(seed)
     u, y = rng.standard_normal(n), rng.standard_normal(n)
     w = LagWindow(n_ac, n_c)
-    block = _regression_block(u, y, w, edges)
+    block = regression_block(u, y, w, edges)
     assert block.flags.f_contiguous
     np.testing.assert_array_equal(block[:, :-1], _phi_by_definition(u, n_ac, n_c, edges))
     np.testing.assert_array_equal(block[:, -1], y[row_times(n, w, edges)])

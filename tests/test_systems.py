@@ -17,7 +17,7 @@ import scipy.signal
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ffid._validation import ValidationError
+from ffid.util.validation import ValidationError
 from ffid.systems import (
     c2d_zoh,
     frequency_response,

@@ -8,7 +8,8 @@ import pytest
 import ffid
 from ffid import DC, OBF, SS, TC, LagWindow, RegressionData, TwoSided, regressor
 from ffid.systems import two_sided_impulse_response
-from ffid.tuning import BoundaryWarning, select_obf_structure, tune_kernel
+from ffid.estimation.tuning import BoundaryWarning, tune_kernel
+from ffid.estimation.polesearch import select_obf_structure
 
 
 def _prior_data(seed, kernel, n=400, n_ac=10, n_c=25, noise=0.05):
@@ -55,7 +56,7 @@ def test_tuned_value_never_worse_than_start(rational, name, method):
     data, _ = rational
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", BoundaryWarning)
-        res = tune_kernel(data, START_KERNELS[name], method=method)
+        res = tune_kernel(data, START_KERNELS[name], criterion=method)
     if method == "ml":
         assert res.value >= res.start_value
         assert res.value == pytest.approx(
@@ -140,7 +141,7 @@ def test_fit_fir_tune_and_estimator_class(rational):
     u = rng.standard_normal(300)
     y = np.convolve(u, [0.0, 1.0, 0.5, 0.25])[:300] + 0.1 * rng.standard_normal(300)
     res = ffid.fit_fir(u, y, n_ac=3, n_c=10, kernel=TC(), tune="ml")
-    assert res.tuning is not None and res.tuning.method == "ml"
+    assert res.tuning is not None and res.tuning.criterion == "ml"
     assert res.kernel == res.tuning.kernel and res.kernel != TC()
     assert res.log_marginal_likelihood == pytest.approx(res.tuning.value, rel=1e-12)
     est = ffid.KernelFIR(n_ac=3, n_c=10, kernel=TC(), tune="ml").fit(u, y)
@@ -167,7 +168,7 @@ def test_select_obf_structure_prefers_true_multiplicity():
         (lambda d: ffid.estimate(d, tune="ml"), ffid.ValidationError, "tune='ml' needs a kernel"),
         (lambda d: ffid.estimate(d, kernel=TC(), tune="bayes"), ffid.ValidationError, "tune must be one of 'ml', 'gcv'"),
         (lambda d: ffid.estimate(d, kernel=TC(), noise_variance="tune"), ffid.ValidationError, "needs tune='ml'"),
-        (lambda d: tune_kernel(d, TC(), method="gcv", noise_variance="tune"), ffid.ValidationError, "noise_variance='tune' is for tune='ml'"),
+        (lambda d: tune_kernel(d, TC(), criterion="gcv", noise_variance="tune"), ffid.ValidationError, "noise_variance='tune' is for tune='ml'"),
         (lambda d: tune_kernel(d, TC(), n_restarts=-1), ffid.ValidationError, "n_restarts must be a non-negative integer"),
         (lambda d: tune_kernel(d, TC(), rng="seed"), TypeError, "rng must be a numpy.random.Generator"),
         (lambda d: tune_kernel(d, None), TypeError, "kernel must be a ffid.kernels.Kernel to tune"),
@@ -186,7 +187,7 @@ def test_bad_tuning_arguments(rational, call, exc, match):
 def test_objective_gradient_in_optimiser_coordinates(rational, name):
     """The optimiser's gradient (analytic, with pole coordinates by differences of the factor)
     agrees with central differences of the objective itself."""
-    from ffid.tuning import _objective, _Parametrisation
+    from ffid.estimation.tuning import _objective, _Parametrisation
 
     data, _ = rational
     par = _Parametrisation(START_KERNELS[name], 0.02, True)
@@ -208,8 +209,8 @@ def test_objective_gradient_in_optimiser_coordinates(rational, name):
 @pytest.mark.parametrize("tune_noise", [False, True])
 def test_structured_tc_objective_equals_general_one(rational, kernel, tune_noise):
     """The precomputed F diag(w) F^T path for TC kernels gives the same value and gradient."""
-    from ffid.solvers import factored_solve
-    from ffid.tuning import _objective, _Parametrisation
+    from ffid.estimation.solvers import factored_solve
+    from ffid.estimation.tuning import _objective, _Parametrisation
 
     data, _ = rational
     par = _Parametrisation(kernel, 0.02, tune_noise)
@@ -231,7 +232,7 @@ def test_structured_tc_objective_equals_general_one(rational, kernel, tune_noise
 
 def test_tc_tuning_on_badly_conditioned_smooth_input():
     """A smooth input (cond(Phi) >> 1e6) must not break the TC path (it stays exact: a QR)."""
-    from ffid.tuning import _general_objective, _objective, _Parametrisation
+    from ffid.estimation.tuning import _general_objective, _objective, _Parametrisation
 
     rng = np.random.default_rng(8)
     t = np.arange(600)
@@ -275,12 +276,12 @@ def test_two_sided_tc_tunes_on_a_one_sided_window(n_ac, n_c):
 @pytest.mark.parametrize("tune_noise", [False, True])
 def test_obf_scale_objective_equals_general_one(rational, tune_noise):
     """OBF with fixed poles: the O(r) SVD objective gives the general QR path's value and gradient."""
-    from ffid.tuning import _general_objective, _objective, _obf_scale_objective, _Parametrisation
+    from ffid.estimation.tuning import _general_objective, _objective, _Parametrisation, _scale_objective
 
     data, _ = rational
     par = _Parametrisation(START_KERNELS["obf-scale"], 0.02, tune_noise)
     fast = _objective(par, data, "ml")
-    assert fast.__qualname__.startswith(_obf_scale_objective.__name__)
+    assert fast.__qualname__.startswith(_scale_objective.__name__)
     general = _general_objective(par, data, "ml")
     for shift in (-3.0, 0.0, 0.5, 4.0):
         x = par.x0 + shift
@@ -294,7 +295,7 @@ def test_obf_scale_objective_equals_direct_gaussian_density():
     """... and the N x N Gaussian log-density (scipy.stats.multivariate_normal), with its gradient."""
     import scipy.stats
 
-    from ffid.tuning import _objective, _Parametrisation
+    from ffid.estimation.tuning import _objective, _Parametrisation
 
     rng = np.random.default_rng(11)
     w = LagWindow(6, 9)
@@ -324,7 +325,7 @@ def test_obf_scale_objective_equals_direct_gaussian_density():
 @pytest.mark.parametrize("which", ["rational", "smooth"])
 def test_structured_hessian_matches_differences_of_the_gradient(rational, which):
     """The exact Hessian of the TC path (for Newton) against central differences of its gradient."""
-    from ffid.tuning import _objective, _Parametrisation
+    from ffid.estimation.tuning import _objective, _Parametrisation
 
     if which == "rational":
         data, _ = rational
@@ -355,7 +356,7 @@ def test_newton_reaches_the_lbfgsb_optimum(rational):
     """Newton on the TC path ends where L-BFGS-B on the general QR objective ends."""
     import scipy.optimize
 
-    from ffid.tuning import _general_objective, _Parametrisation
+    from ffid.estimation.tuning import _general_objective, _Parametrisation
 
     data, _ = rational
     start = TwoSided(causal=TC(1.0, 0.5), anticausal=TC(0.1, 0.3))

@@ -2,36 +2,48 @@
 
 Kernel-regularised estimation of non-causal FIR inverse models from measured
 data (Blanken, van den Meijdenberg & Oomen, "Kernel-Based Regression of
-Non-Causal Systems for Inverse Model Feedforward Estimation").
+Non-Causal Systems for Inverse Model Feedforward Estimation";
+``docs/paper-notes.md``).
 
-The public API:
+The packages are the layers of the architecture, data flowing one way
+(``docs/architecture.md``):
 
-* :func:`fit_fir`, :class:`KernelFIR`, :class:`FIRResult` -- estimation;
-* :mod:`ffid.kernels` -- :class:`~ffid.kernels.OBF` (the paper's kernel),
-  :class:`~ffid.kernels.TC`, :class:`~ffid.kernels.DC`, :class:`~ffid.kernels.SS`,
-  :class:`~ffid.kernels.TwoSided`;
-* :mod:`ffid.polefit` -- OBF poles and order from data
-  (:func:`find_obf_kernel`, :func:`frf_estimate`; ``fit_fir(..., kernel="obf-auto")``);
-* :mod:`ffid.structure` -- :class:`LagWindow`, :class:`RegressionData`, :func:`regressor`;
-* :mod:`ffid.basis` -- real orthonormal basis functions;
-* :mod:`ffid.systems` -- discretisation, frequency and two-sided impulse responses;
-* :mod:`ffid.feedforward`, :mod:`ffid.inversion`, :mod:`ffid.loop` -- applying
-  a non-causal filter, model-based inverses (exact stable inversion, ZPETC),
+* :mod:`ffid.util` -- validation, BLAS threads;
+* :mod:`ffid.systems`, :mod:`ffid.signals` -- LTI systems; applying a
+  non-causal FIR to a signal, fit measures;
+* :mod:`ffid.regression` -- :class:`LagWindow`, :class:`RegressionData`, :func:`regressor`;
+* :mod:`ffid.kernels` -- :class:`OBF` (the paper's kernel), :class:`TC`,
+  :class:`DC`, :class:`SS`, :class:`Ridge`, :class:`TwoSided`, their factor forms;
+* :mod:`ffid.estimation` -- :func:`fit_fir`, :class:`KernelFIR`,
+  :class:`FIRResult`, tuning, OBF poles and order from data;
+* :mod:`ffid.feedforward` -- applying a filter, exact stable inversion, ZPETC,
   closed-loop simulation;
-* :mod:`ffid.cases` -- the paper's case studies.
+* :mod:`ffid.io` -- data files and model files; :mod:`ffid.plotting`,
+  :mod:`ffid.report` -- figures and reports;
+* :mod:`ffid.cases` -- the paper's case studies; :mod:`ffid.cli` -- the command.
 """
 
-from ffid._validation import ValidationError
+from ffid import _compat
 from ffid._version import __version__
-from ffid.estimation import FIRResult, KernelFIR, NumericalWarning, estimate, fit_fir
-from ffid.evidence import gcv, log_marginal_likelihood
-from ffid.feedforward import FeedforwardSignal, apply_fir
-from ffid.inversion import stable_inverse, zpetc
+from ffid.estimation import (
+    FIRResult,
+    KernelFIR,
+    PoleSearch,
+    estimate,
+    find_obf_kernel,
+    fit_fir,
+    frf_estimate,
+    gcv,
+    log_marginal_likelihood,
+)
+from ffid.feedforward import ClosedLoopNoiseWarning, closed_loop, simulate, stable_inverse, zpetc
+from ffid.io import SavedModel, load_model, save_model
 from ffid.kernels import DC, OBF, SS, TC, Kernel, Ridge, Sum, TwoSided
-from ffid.loop import ClosedLoopNoiseWarning, closed_loop, simulate
-from ffid.modelfile import SavedModel, load_model, save_model
-from ffid.polefit import PoleSearch, find_obf_kernel, frf_estimate
-from ffid.structure import LagWindow, RegressionData, regressor
+from ffid.regression import LagWindow, RegressionData, regressor
+from ffid.signals import FeedforwardSignal, apply_fir
+from ffid.util.validation import NumericalWarning, ValidationError
+
+_compat.install()
 
 __all__ = [
     "__version__",
@@ -68,3 +80,12 @@ __all__ = [
     "RegressionData",
     "regressor",
 ]
+
+
+def __getattr__(name: str) -> object:
+    """``ffid.structure`` and the other old module paths of :mod:`ffid._compat`, on first use."""
+    if f"ffid.{name}" in _compat.MOVED:
+        import importlib
+
+        return importlib.import_module(f"ffid.{name}")
+    raise AttributeError(f"module 'ffid' has no attribute {name!r}")

@@ -189,7 +189,7 @@ def _distinct_outputs(*pairs: tuple[str, str | None]) -> None:
 
 def _build_kernel(args: argparse.Namespace) -> Any:
     """The kernel asked for by --kernel and its options; None for least squares."""
-    from ffid._validation import ValidationError, as_poles
+    from ffid.util.validation import ValidationError, as_poles
     from ffid.kernels import DC, OBF, SS, TC
 
     kind = args.kernel
@@ -236,7 +236,7 @@ def _build_kernel(args: argparse.Namespace) -> Any:
 
 
 def _read_records(args: argparse.Namespace) -> tuple[list[Any], list[Any]]:
-    from ffid.datafiles import read_columns
+    from ffid.io.datafiles import read_columns
 
     us, ys = [], []
     for path in args.data:
@@ -260,8 +260,8 @@ def _read_records(args: argparse.Namespace) -> tuple[list[Any], list[Any]]:
 
 def _fit(args: argparse.Namespace) -> tuple[Any, list[Any], list[Any]]:
     """Read the DATA files and fit the model the options ask for."""
-    import ffid
-    from ffid._validation import ValidationError
+    from ffid.estimation import fit_fir
+    from ffid.util.validation import ValidationError
 
     kernel = _build_kernel(args)
     auto = isinstance(kernel, str)  # --poles auto: tuned by marginal likelihood whatever --tune says
@@ -280,11 +280,11 @@ def _fit(args: argparse.Namespace) -> tuple[Any, list[Any], list[Any]]:
         raise _BadInput("--restarts applies to --tune ml/gcv; got --tune none")
     many = len(us) > 1
     try:
-        result = ffid.fit_fir(us if many else us[0], ys if many else ys[0], **kwargs)
+        result = fit_fir(us if many else us[0], ys if many else ys[0], **kwargs)
     except ValidationError as exc:
         raise _BadInput(f"cannot fit {', '.join(args.data)}: {exc}") from None
     if result.pole_search is not None:  # logged after the fit, so that bad input still gives one line on stderr
-        log.info("found OBF poles from the data: %s", result.pole_search.describe())
+        log.info("found OBF poles from the data: %s", result.pole_search)
     elif args.tune != "none":
         log.info("tuned the kernel by %s (%d start(s), seed %d)", args.tune, args.restarts + 1, args.seed)
     log.info("fitted %d coefficients on %d rows (%s)", result.coef.size, result.n_samples,
@@ -317,8 +317,8 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     _distinct_outputs(("--out", args.out), ("--plot", args.plot))
     result, _, _ = _fit(args)
 
-    from ffid._io import atomic_savefig
-    from ffid.modelfile import model_to_dict, save_model
+    from ffid.io.atomic import atomic_savefig
+    from ffid.io.modelfile import model_to_dict, save_model
     from ffid.report import model_summary
 
     if args.plot:
@@ -338,9 +338,9 @@ def _cmd_fit(args: argparse.Namespace) -> int:
 def _cmd_apply(args: argparse.Namespace) -> int:
     inputs = [args.model, args.reference]
     _check_output(args.out, "--out", inputs, (".csv", ".npz"))
-    from ffid.datafiles import list_columns, read_column, write_csv
-    from ffid.feedforward import apply_fir
-    from ffid.modelfile import load_model
+    from ffid.io.datafiles import list_columns, read_column, write_csv
+    from ffid.signals import apply_fir
+    from ffid.io.modelfile import load_model
 
     model = load_model(args.model)
     if args.column is None:
@@ -377,7 +377,7 @@ def _cmd_apply(args: argparse.Namespace) -> int:
 
         import numpy as np
 
-        from ffid._io import atomic_write_bytes
+        from ffid.io.atomic import atomic_write_bytes
 
         buf = io.BytesIO()
         np.savez(buf, **columns)
@@ -392,12 +392,12 @@ def _cmd_apply(args: argparse.Namespace) -> int:
 
 def _cmd_show(args: argparse.Namespace) -> int:
     _check_output(args.plot, "--plot", [args.model], _FIGURE_SUFFIXES)
-    from ffid.modelfile import load_model
+    from ffid.io.modelfile import load_model
     from ffid.report import model_summary
 
     model = load_model(args.model)
     if args.plot:
-        from ffid._io import atomic_savefig
+        from ffid.io.atomic import atomic_savefig
 
         if not model.has_cov and model.std is not None:
             log.info("%s has no covariance: the Bode diagram has no band (fit with --save-cov)", args.model)
@@ -422,7 +422,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     inputs = list(args.data) + ([args.poles[1:]] if args.poles and args.poles.startswith("@") else [])
     _check_output(args.out, "--out", inputs, (".html", ".htm"))
     result, us, ys = _fit(args)
-    from ffid.datafiles import read_columns
+    from ffid.io.datafiles import read_columns
     from ffid.report import fit_report, model_summary, write_report
 
     ref_col = args.y if args.reference is None else args.reference
@@ -459,10 +459,10 @@ def _check_scheduler(args: argparse.Namespace) -> None:
     if args.jobs != 1:
         raise _BadInput(f"--jobs applies to local worker processes; with --scheduler the cluster's workers "
                         f"run the runs (got --jobs {args.jobs} --scheduler {args.scheduler})")
-    from ffid.montecarlo import _import_distributed
+    from ffid.montecarlo import import_distributed
 
     try:
-        _import_distributed()
+        import_distributed()
     except ImportError as exc:
         raise _BadInput(f"--scheduler: {exc}") from None
 
@@ -652,7 +652,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     def show_warning(message: Any, category: type, filename: str, lineno: int, file: Any = None, line: Any = None) -> None:
         log.warning("warning: %s", " ".join(str(message).split()))
 
-    from ffid._validation import ValidationError
+    from ffid.util.validation import ValidationError
 
     try:
         with warnings.catch_warnings():

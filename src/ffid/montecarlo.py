@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any, Callable, TypeVar
 
 import numpy as np
 
-from ffid._validation import ValidationError, as_nonneg_int
+from ffid.util.validation import ValidationError, as_nonneg_int
 
 if TYPE_CHECKING:  # pragma: no cover
     from distributed import Client
@@ -44,7 +44,7 @@ def _run_one(task: Callable[[int, np.random.Generator], T], seed: int, i: int) -
         return task(i, np.random.default_rng([seed, i]))
 
 
-def _import_distributed() -> Any:
+def import_distributed() -> Any:
     """The ``distributed`` module, or an ImportError that says which extra to install."""
     try:
         import distributed
@@ -58,7 +58,7 @@ def _import_distributed() -> Any:
 
 def _connect(address: str) -> Client:
     """A new client of the Dask scheduler at `address`; clear errors if it cannot be reached."""
-    distributed = _import_distributed()
+    distributed = import_distributed()
     from distributed.comm import parse_address
     from distributed.comm.registry import get_backend
 

@@ -32,7 +32,7 @@ __all__ = [
 COLOURS = ("tab:red", "tab:blue", "tab:green", "tab:purple", "tab:orange", "tab:brown")
 
 
-def _axes(ax: Axes | None, figsize: tuple[float, float] = (7.0, 3.5)) -> tuple[Figure, Axes]:
+def new_axes(ax: Axes | None, figsize: tuple[float, float] = (7.0, 3.5)) -> tuple[Figure, Axes]:
     if ax is not None:
         return ax.figure, ax  # type: ignore[return-value]
     fig = Figure(figsize=figsize, layout="constrained")
@@ -62,7 +62,7 @@ def plot_impulse_response(
     band : float
         Width of the band in posterior standard deviations (0: none).
     """
-    fig, ax = _axes(ax)
+    fig, ax = new_axes(ax)
     x = result.lags * (1.0 if dt is None else dt)
     if band and result.std is not None:
         ax.fill_between(x, result.coef - band * result.std, result.coef + band * result.std,
@@ -131,7 +131,7 @@ def plot_coefficients(
     Like :func:`plot_impulse_response`, from arrays: `std` may be given
     without a covariance. The anti-causal lags ``k <= -1`` are shaded.
     """
-    fig, ax = _axes(ax)
+    fig, ax = new_axes(ax)
     x, unit = _xaxis(lags, dt)
     if np.any(np.asarray(lags) < 0):
         ax.axvspan(x[0], (-1 if dt is None else -dt), color="0.93", lw=0, label="anti-causal (preview)")
@@ -156,7 +156,7 @@ def plot_std(
     color: str = "tab:blue",
 ) -> Figure:
     """Posterior standard deviation of each coefficient against lag (or time)."""
-    fig, ax = _axes(ax)
+    fig, ax = new_axes(ax)
     x, unit = _xaxis(lags, dt)
     ax.plot(x, std, color=color, lw=1.0)
     ax.axvline(0.0, color="0.6", lw=0.6)
@@ -222,7 +222,7 @@ def plot_signals(
     title: str | None = None,
 ) -> Figure:
     """Several signals on one time axis."""
-    fig, ax = _axes(ax)
+    fig, ax = new_axes(ax)
     for i, (name, x) in enumerate(signals.items()):
         ax.plot(t, x, color=COLOURS[i % len(COLOURS)] if i else "black", lw=0.8, label=name)
     ax.set_xlabel(xlabel)
@@ -248,7 +248,7 @@ def plot_feedforward(
     `reference`, drawn on ``t = 0..N-1`` if given, is the signal the
     feedforward was computed from.
     """
-    fig, ax = _axes(ax)
+    fig, ax = new_axes(ax)
     x, unit = _xaxis(t, dt)
     if t[0] < 0:
         ax.axvspan(x[0], 0.0, color="0.9", lw=0, label="pre-actuation (t < 0)")

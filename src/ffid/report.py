@@ -24,11 +24,12 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ffid._io import atomic_write_text
 from ffid._version import __version__
-from ffid.estimation import FIRResult
-from ffid.feedforward import apply_fir
-from ffid.structure import row_times
+from ffid.estimation.results import FIRResult
+from ffid.io.atomic import atomic_write_text
+from ffid.regression.window import row_times
+from ffid.signals import apply_fir, fit_percent
+from ffid.systems import dtft_matrix
 
 __all__ = [
     "anticausal_share",
@@ -94,7 +95,7 @@ def frequency_response_band(
     """
     lags = np.asarray(lags, dtype=float)
     coef = np.asarray(coef, dtype=float)
-    a = np.exp(-1j * np.multiply.outer(np.asarray(w, dtype=float), lags))
+    a = dtft_matrix(lags, w)
     h = a @ coef
     if cov is None:
         return h, None, None
@@ -105,18 +106,6 @@ def frequency_response_band(
     mag_var = np.einsum("ij,jk,ik->i", g, cov, g)
     phase_var = np.einsum("ij,jk,ik->i", p, cov, p)
     return h, np.sqrt(np.clip(mag_var, 0.0, None)), np.sqrt(np.clip(phase_var, 0.0, None))
-
-
-def fit_percent(y: ArrayLike, y_hat: ArrayLike) -> float | None:
-    """``100 (1 - ||y - y_hat|| / ||y - mean(y)||)`` (the system-identification fit).
-
-    None when `y` is constant (the fit is undefined).
-    """
-    y = np.asarray(y, dtype=float)
-    den = np.linalg.norm(y - y.mean())
-    if den == 0.0:
-        return None
-    return float(100.0 * (1.0 - np.linalg.norm(y - np.asarray(y_hat)) / den))
 
 
 def _kernel_text(result: FIRResult) -> str:
@@ -162,7 +151,7 @@ def model_summary(
         "n_c": result.n_c,
         "n_theta": int(coef.size),
         "dt": dt,
-        "method": result.method,
+        "estimator": result.estimator,
         "kernel": _kernel_text(result),
         "noise_variance": result.noise_variance,
         "noise_variance_method": result.noise_variance_method,
@@ -178,13 +167,10 @@ def model_summary(
         "max_std": None if std is None else float(np.max(std)),
         "tuning": None,
     }
-    tuning = getattr(result, "tuning", None)
-    if tuning is not None:
-        out["tuning"] = {"method": tuning.method, "value": float(tuning.value),
-                         "start_value": float(tuning.start_value), "n_starts": len(tuning.starts),
-                         "at_bounds": list(tuning.at_bounds)}
-    search = getattr(result, "pole_search", None)
-    out["pole_search"] = None if search is None else {**search.summary(), "text": search.describe()}
+    if result.tuning is not None:
+        out["tuning"] = result.tuning.to_dict(brief=True)
+    search = result.pole_search
+    out["pole_search"] = None if search is None else {**search.to_dict(brief=True), "text": str(search)}
     return out
 
 
@@ -367,8 +353,8 @@ def fit_report(
         model_rows.insert(1, ("sampling time", f"{dt:g} s"))
     if summary["tuning"] is not None:
         tu = summary["tuning"]
-        criterion = "log marginal likelihood" if tu["method"] == "ml" else "GCV"
-        model_rows.insert(3, ("tuning", f"{tu['method']}: {criterion} {tu['start_value']:.6g} -> {tu['value']:.6g} "
+        criterion = "log marginal likelihood" if tu["criterion"] == "ml" else "GCV"
+        model_rows.insert(3, ("tuning", f"{tu['criterion']}: {criterion} {tu['start_value']:.6g} -> {tu['value']:.6g} "
                                         f"over {tu['n_starts']} start(s)"
                                         + (f"; on a bound: {', '.join(tu['at_bounds'])}" if tu["at_bounds"] else "")))
     if summary["pole_search"] is not None:

@@ -12,7 +12,7 @@ improper ``H`` (``deg num > deg den``) therefore has taps at negative lags
 (``z**d`` is lag ``-d``); a negative lag is preview (anticipation). Windows of
 lags are ``k = -n_ac, ..., 0, ..., n_c`` and arrays over a window are ordered
 by increasing lag, the same order as the FIR coefficients ``theta`` of the
-paper (see ``/work/shared/paper/NOTES.md``, "Conventions worth keeping").
+paper (see ``docs/paper-notes.md``, "Conventions").
 
 Frequencies are in radians per sample: ``w = 2 * pi * f * dt`` for a
 frequency ``f`` in Hz and a sampling time ``dt`` in seconds.
@@ -24,21 +24,22 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import binom, gammaln
 
-from ffid._validation import (
+from ffid.util.validation import (
     UNIT_CIRCLE_TOL,
     ValidationError,
     as_nonneg_int,
     as_positive_float,
     as_real_array,
-    as_signal,
     check_roots_off_circle,
 )
 
 __all__ = [
+    "as_transfer_function",
     "c2d_zoh",
     "frequency_response",
     "two_sided_impulse_response",
     "impulse_response_dtft",
+    "fir_frequency_response",
 ]
 
 #: Leading coefficients of a discretised numerator with |c| <= this times
@@ -63,29 +64,53 @@ _DTFT_CHUNK = 1 << 20
 
 
 # ---------------------------------------------------------------------------
-# validation helpers (private)
+# validation
 # ---------------------------------------------------------------------------
 
 
-def _as_poly(coeffs: ArrayLike, name: str) -> NDArray[np.float64]:
-    """Finite real 1-D coefficients with exact leading zeros removed; not all zero."""
-    arr = as_signal(coeffs, name)
-    nz = np.flatnonzero(arr)
-    if nz.size == 0:
+def as_transfer_function(
+    num: ArrayLike, den: ArrayLike, *, name: str = "", zero_num: bool = True, proper: bool = False
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Validate a discrete transfer function ``(num, den)``: the one check every module uses.
+
+    Each part must be real, finite and 1-D (a scalar is one coefficient);
+    exact leading zeros are removed. ``den`` must not be all zero; an all-zero
+    ``num`` is returned as ``[0.]`` when `zero_num`, else refused. `proper`
+    also requires ``deg num <= deg den``. `name` (``"plant"``, say) prefixes
+    the parts' names in messages.
+    """
+    prefix = f"{name} " if name else ""
+    out = []
+    for part, p in (("num", num), ("den", den)):
+        label = prefix + part
+        if isinstance(p, (str, bytes)):
+            raise TypeError(f"{label} must contain real numbers; got {type(p).__name__}")
+        arr = np.atleast_1d(np.asarray(p))
+        if arr.dtype == object or arr.dtype.kind in "USVMb":
+            raise TypeError(f"{label} must contain real numbers; got dtype {arr.dtype}")
+        if np.iscomplexobj(arr):
+            raise ValidationError(f"{label} must be real-valued; got complex dtype {arr.dtype}")
+        if arr.ndim != 1:
+            raise ValidationError(f"{label} must be 1-D; got an array of shape {arr.shape}")
+        arr = arr.astype(np.float64)
+        if not np.all(np.isfinite(arr)):
+            raise ValidationError(f"{label} must be finite; got a non-finite coefficient")
+        nz = np.flatnonzero(arr)
+        if nz.size == 0:
+            if part == "num" and zero_num:
+                out.append(np.zeros(1))
+                continue
+            raise ValidationError(
+                f"{label} must have at least one nonzero coefficient; got all zeros (length {arr.size})"
+            )
+        out.append(arr[nz[0]:])
+    num_a, den_a = out
+    if proper and num_a.size > den_a.size:
         raise ValidationError(
-            f"{name} must have at least one nonzero coefficient; got all zeros "
-            f"(length {arr.size})"
+            f"{prefix}must be proper (deg num <= deg den) to be simulated causally; got "
+            f"deg num = {num_a.size - 1} > deg den = {den_a.size - 1}"
         )
-    return arr[nz[0]:]
-
-
-def _as_num(coeffs: ArrayLike, name: str) -> NDArray[np.float64]:
-    """Like :func:`_as_poly` but an all-zero numerator is allowed (returned as ``[0.]``)."""
-    arr = as_signal(coeffs, name)
-    nz = np.flatnonzero(arr)
-    if nz.size == 0:
-        return np.zeros(1)
-    return arr[nz[0]:]
+    return num_a, den_a
 
 
 # ---------------------------------------------------------------------------
@@ -135,8 +160,7 @@ def c2d_zoh(
     True
     """
     dt = as_positive_float(dt, "dt")
-    num = _as_num(num, "num")
-    den = _as_poly(den, "den")
+    num, den = as_transfer_function(num, den)
     if num.size > den.size:
         raise ValidationError(
             "num must not have a higher degree than den (the continuous system must be "
@@ -185,8 +209,7 @@ def frequency_response(num: ArrayLike, den: ArrayLike, w: ArrayLike) -> NDArray[
         If an argument is invalid, or if some ``w`` hits a root of ``den``
         exactly (where ``H`` is unbounded).
     """
-    num = _as_num(num, "num")
-    den = _as_poly(den, "den")
+    num, den = as_transfer_function(num, den)
     w = as_real_array(w, "w")
     z = np.exp(1j * w)
     d = np.polyval(den, z)
@@ -245,8 +268,28 @@ def impulse_response_dtft(h: ArrayLike, lags: ArrayLike, w: ArrayLike) -> NDArra
     step = max(1, _DTFT_CHUNK // max(1, lag_arr.size))
     for start in range(0, flat.size, step):
         ws = flat[start:start + step]
-        out[start:start + step] = np.exp(-1j * np.multiply.outer(ws, lag_arr)) @ h_arr
+        out[start:start + step] = dtft_matrix(lag_arr, ws) @ h_arr
     return out.reshape(w_arr.shape)
+
+
+def fir_frequency_response(
+    coef: ArrayLike, lags: ArrayLike, w: ArrayLike, *, fs: float | None = None
+) -> NDArray[np.complex128]:
+    """``F(e^{i w}) = sum_k theta_k e^{-i w k}`` of a FIR filter on its lags.
+
+    The one FIR frequency response of ffid (estimates, model-based inverses,
+    reports): :func:`impulse_response_dtft` with `w` in rad/sample, or in Hz
+    when the sampling frequency `fs` is given.
+    """
+    w = as_real_array(w, "w")
+    if fs is not None:
+        w = 2 * np.pi * w / as_positive_float(fs, "fs")
+    return impulse_response_dtft(coef, lags, w)
+
+
+def dtft_matrix(lags: ArrayLike, w: ArrayLike) -> NDArray[np.complex128]:
+    """``E[j, k] = exp(-i w_j lag_k)``: ``E @ h`` is the DTFT of taps `h` at `w` (no checks)."""
+    return np.exp(-1j * np.multiply.outer(np.asarray(w, dtype=float), np.asarray(lags, dtype=float)))
 
 
 def two_sided_impulse_response(
@@ -313,8 +356,7 @@ def two_sided_impulse_response(
     """
     n_ac = as_nonneg_int(n_ac, "n_ac")
     n_c = as_nonneg_int(n_c, "n_c")
-    num = _as_num(num, "num")
-    den = _as_poly(den, "den")
+    num, den = as_transfer_function(num, den)
     lags = np.arange(-n_ac, n_c + 1)
     h = np.zeros(lags.size, dtype=np.complex128)
     if not np.any(num):

@@ -6,8 +6,8 @@ import warnings
 from typing import Callable
 
 from ffid.estimation import FIRResult
-from ffid.structure import RegressionData
-from ffid.tuning import BoundaryWarning
+from ffid.regression import RegressionData
+from ffid.estimation.tuning import BoundaryWarning
 
 #: An estimator of a case study: regression data -> FIRResult.
 Estimator = Callable[[RegressionData], FIRResult]

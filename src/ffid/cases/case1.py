@@ -26,6 +26,7 @@ from __future__ import annotations
 import functools
 import os
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping
@@ -34,15 +35,15 @@ import numpy as np
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from ffid._io import atomic_savefig, atomic_write_json, atomic_write_text
 from ffid.cases._common import Estimator, quiet
-from ffid.estimation import FIRResult, estimate
+from ffid.estimation import FIRResult, estimate, select_obf_structure
+from ffid.io.atomic import atomic_savefig, atomic_write_json, atomic_write_text
 from ffid.kernels import OBF, TC
 from ffid.montecarlo import monte_carlo
-from ffid.plotting import COLOURS, _axes, plot_bode
-from ffid.structure import LagWindow, RegressionData
+from ffid.plotting import COLOURS, new_axes, plot_bode
+from ffid.regression import LagWindow, RegressionData
+from ffid.signals import fit_percent as coefficient_fit
 from ffid.systems import c2d_zoh, frequency_response, two_sided_impulse_response
-from ffid.tuning import select_obf_structure
 
 __all__ = [
     "CASE1_KERNEL_POLES",
@@ -128,9 +129,12 @@ def simulate_case1(rng: np.random.Generator, setup: Case1Setup, h_long: NDArray[
     return y, r
 
 
-def fit_percent(estimate_: NDArray[np.float64], truth: NDArray[np.float64]) -> float:
-    """``100 (1 - ||theta_hat - theta0|| / ||theta0||)``."""
-    return float(100.0 * (1.0 - np.linalg.norm(estimate_ - truth) / np.linalg.norm(truth)))
+def fit_percent(estimate_: NDArray[np.float64], truth: NDArray[np.float64]) -> float | None:
+    """Deprecated: ``ffid.signals.fit_percent(truth, estimate_, centred=False)``, the fit
+    ``100 (1 - ||theta_hat - theta0|| / ||theta0||)``."""
+    warnings.warn("ffid.cases.case1.fit_percent(estimate, truth) is deprecated; use "
+                  "ffid.signals.fit_percent(truth, estimate, centred=False)", DeprecationWarning, stacklevel=2)
+    return coefficient_fit(truth, estimate_, centred=False)
 
 
 def _structure_selected(data: RegressionData) -> FIRResult:
@@ -329,7 +333,7 @@ def _case1_run(
         res = fn(data)
         elapsed = time.perf_counter() - t0
         on_bound = bool(res.tuning is not None and res.tuning.at_bounds)
-        out[name] = (float(np.sum((res.coef - theta0) ** 2)), fit_percent(res.coef, theta0), elapsed,
+        out[name] = (float(np.sum((res.coef - theta0) ** 2)), coefficient_fit(theta0, res.coef, centred=False), elapsed,
                      on_bound, res if i < n_examples else None)
     return out
 
@@ -382,7 +386,7 @@ def plot_case1_bode(study: Case1Study) -> Figure:
 
 def plot_case1_fit(study: Case1Study) -> Figure:
     """Box plot of fit% per estimator over the Monte Carlo runs."""
-    fig, ax = _axes(None, (7.0, 3.2))
+    fig, ax = new_axes(None, (7.0, 3.2))
     names = list(study.fit)
     ax.boxplot([study.fit[n] for n in names], tick_labels=names)
     ax.set_ylabel("fit [%]")

@@ -41,17 +41,17 @@ import numpy as np
 from matplotlib.figure import Figure
 from numpy.typing import ArrayLike, NDArray
 
-from ffid._io import atomic_savefig, atomic_write_json, atomic_write_text
+from ffid.io.atomic import atomic_savefig, atomic_write_json, atomic_write_text
 from ffid.cases._common import Estimator, quiet
-from ffid._validation import ValidationError, as_nonneg_int, as_positive_float
+from ffid.util.validation import ValidationError, as_nonneg_int, as_positive_float
 from ffid.cases.printer import PrinterParameters, printer_loop
 from ffid.estimation import FIRResult, estimate
-from ffid.feedforward import FeedforwardSignal, apply_fir
-from ffid.inversion import StableInverse, ZPETC, stable_inverse, zpetc
+from ffid.signals import FeedforwardSignal, apply_fir
+from ffid.feedforward.inversion import StableInverse, ZPETC, stable_inverse, zpetc
 from ffid.kernels import OBF, TC, TwoSided
-from ffid.loop import ClosedLoop, TrackingResult, closed_loop_experiment, simulate
+from ffid.feedforward.loop import ClosedLoop, TrackingResult, closed_loop_experiment, simulate
 from ffid.plotting import COLOURS
-from ffid.structure import LagWindow, RegressionData
+from ffid.regression import LagWindow, RegressionData
 
 __all__ = [
     "Move",

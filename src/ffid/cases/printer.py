@@ -36,8 +36,8 @@ import scipy.linalg
 import scipy.signal
 from numpy.typing import NDArray
 
-from ffid._validation import as_positive_float
-from ffid.loop import ClosedLoop, closed_loop
+from ffid.util.validation import as_positive_float
+from ffid.feedforward.loop import ClosedLoop, closed_loop
 from ffid.systems import c2d_zoh
 
 __all__ = [

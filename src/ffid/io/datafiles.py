@@ -31,8 +31,8 @@ from typing import Iterable, Mapping, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ffid._io import atomic_write_text
-from ffid._validation import ValidationError
+from ffid.io.atomic import atomic_write_text
+from ffid.util.validation import ValidationError
 
 __all__ = [
     "DataFileError",

@@ -19,7 +19,7 @@ noise         ``log sigma^2``                      (1e-8, 1e8) times the start
 ``xi = p`` for a causal pole and ``xi = 1/conj(p)`` for an anti-causal one,
 so causal poles stay inside and anti-causal poles outside the unit circle
 (NOTES item 2). The marginal-likelihood gradient is analytic for scalar
-hyperparameters (:mod:`ffid.evidence`) and by central differences of the
+hyperparameters (:mod:`ffid.estimation.evidence`) and by central differences of the
 kernel matrix for pole coordinates; GCV uses finite differences.
 
 Start 0 is the kernel as given (its free scales moved to the scale of the data
@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import contextlib
 import functools
-import itertools
 import logging
 import warnings
 from dataclasses import dataclass
@@ -43,40 +42,28 @@ import numpy as np
 import scipy.optimize
 from numpy.typing import NDArray
 
-from ffid._blas import one_blas_thread
-from ffid._validation import (
-    ValidationError,
-    as_choice,
-    as_nonneg_int,
-    as_poles,
-    pole_pairs,
-    as_positive_float,
-    require_excitation,
-)
-from ffid.evidence import (
-    factor_gradient,
-    gcv_value,
-    kernel_gradient,
-    noise_gradient,
-)
-from ffid.kernels import OBF, Kernel, _check_bounds
-from ffid.solvers import TriangularData, factored_solve, kernel_solve
-from ffid.structure import RegressionData
+from ffid.estimation.evidence import factor_gradient, gcv_value, kernel_gradient, noise_gradient
+from ffid.estimation.noise import resolve_noise_variance
+from ffid.estimation.results import StartRecord, TuningResult
+from ffid.estimation.solvers import Route, TriangularData, choose_route, kernel_solve, solve
+from ffid.kernels.base import Kernel, check_bounds
+from ffid.kernels.factors import Diagonalised, FactorForm, LowRank
+from ffid.kernels.obf import OBF
+from ffid.regression.compression import RegressionData
+from ffid.util.blas import one_blas_thread
+from ffid.util.validation import ValidationError, as_choice, as_nonneg_int, as_rng, renamed_keyword, require_excitation
 
 __all__ = [
     "BoundaryWarning",
-    "StartRecord",
-    "TuningResult",
+    "RADIUS_FLOOR",
     "tune_kernel",
-    "StructureCandidate",
-    "StructureSelection",
-    "select_obf_structure",
 ]
 
-Method = Literal["ml", "gcv"]
+Criterion = Literal["ml", "gcv"]
 
 _ANGLE_MARGIN = 1e-4
-_RADIUS_FLOOR = 1e-4
+#: Smallest basis-parameter radius a tuner (and a repeated pole's start) uses.
+RADIUS_FLOOR = 1e-4
 _FD_STEP = 1e-6
 #: A start kernel whose prior output power differs from ``y^T y`` by more than this
 #: factor has its free scale hyperparameters moved to the data first (see tune_kernel).
@@ -87,75 +74,6 @@ log = logging.getLogger("ffid")
 
 class BoundaryWarning(UserWarning):
     """A tuned hyperparameter ended on (or within a hair of) one of its bounds."""
-
-
-@dataclass(frozen=True)
-class StartRecord:
-    """One optimiser start: where it began and ended, and how."""
-
-    start: dict[str, Any]
-    end: dict[str, Any]
-    value: float
-    converged: bool
-    message: str
-    n_evaluations: int
-
-
-@dataclass(frozen=True)
-class TuningResult:
-    """Outcome of :func:`tune_kernel`.
-
-    Attributes
-    ----------
-    method : {"ml", "gcv"}
-    kernel : Kernel
-        The kernel at the best optimum.
-    noise_variance : float
-    noise_variance_method : {"given", "ls-residuals", "tuned"}
-    value : float
-        Log marginal likelihood (``"ml"``) or GCV (``"gcv"``) at the optimum.
-    start_value : float
-        The same criterion at the starting kernel.
-    starts : tuple of StartRecord
-        One record per start; start 0 is the given kernel.
-    at_bounds : tuple of str
-        Coordinates of the optimum that sit on a bound.
-    """
-
-    method: str
-    kernel: Kernel
-    noise_variance: float
-    noise_variance_method: str
-    value: float
-    start_value: float
-    starts: tuple[StartRecord, ...]
-    at_bounds: tuple[str, ...]
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "method": self.method,
-            "kernel": self.kernel.to_dict(),
-            "noise_variance": self.noise_variance,
-            "noise_variance_method": self.noise_variance_method,
-            "value": self.value,
-            "start_value": self.start_value,
-            "at_bounds": list(self.at_bounds),
-            "starts": [
-                {"start": _jsonable(r.start), "end": _jsonable(r.end), "value": r.value,
-                 "converged": r.converged, "message": r.message, "n_evaluations": r.n_evaluations}
-                for r in self.starts
-            ],
-        }
-
-
-def _jsonable(values: dict[str, Any]) -> dict[str, Any]:
-    out = {}
-    for k, v in values.items():
-        if isinstance(v, tuple):
-            out[k] = pole_pairs(v)
-        else:
-            out[k] = float(v)
-    return out
 
 
 # ------------------------------------------------------------ parametrisation
@@ -240,9 +158,9 @@ class _Parametrisation:
             elif h.kind == "poles":
                 groups = _pole_groups(tuple(h.value))
                 self.pole_groups[h.name] = [g for g, _ in groups]
-                rlo, rhi = _logit(max(lo, _RADIUS_FLOOR)), _logit(hi)
+                rlo, rhi = _logit(max(lo, RADIUS_FLOOR)), _logit(hi)
                 for j, (g, xi) in enumerate(groups):
-                    radius = min(max(abs(xi), max(lo, _RADIUS_FLOOR)), hi)
+                    radius = min(max(abs(xi), max(lo, RADIUS_FLOOR)), hi)
                     side = "causal" if g.causal else "anticausal"
                     self.coords.append(_Coord(f"{h.name}[{j}].radius ({side})", h.name, "radius", rlo, rhi, j))
                     x0.append(_logit(radius))
@@ -318,18 +236,18 @@ _SCALAR_KINDS: dict[str, Callable[[float], float]] = {
 def _structured_objective(par: _Parametrisation, tri: TriangularData) -> Callable[[NDArray[np.float64]], Any]:
     """Marginal likelihood for kernels ``D = F diag(w) F^T`` with ``F`` fixed (TC kernels).
 
-    The data are arranged once (:class:`ffid.solvers.TriangularData`); one
+    The data are arranged once (:class:`ffid.estimation.solvers.TriangularData`); one
     evaluation is then one QR of a triangle on a diagonal (``2/3 n^3`` flops,
     backward stable however badly conditioned ``Phi`` is) and one triangular
     inverse for ``diag(P^{-1})`` in the gradient
-    (:meth:`ffid.solvers.TriangularSolve.weight_gradient`).
+    (:meth:`ffid.estimation.solvers.TriangularSolve.weight_gradient`).
 
     With the noise variance fixed, the returned function has a ``newton``
     attribute that gives the value and a function of no arguments for the
     gradient and the exact Hessian in the optimiser's coordinates (formed only
     where :func:`_newton` needs them: not at line-search trials, nor at the
     point where it stops)
-    (:meth:`ffid.solvers.TriangularSolve.weight_hessian`; the second
+    (:meth:`ffid.estimation.solvers.TriangularSolve.weight_hessian`; the second
     derivatives of the weights by central differences of their analytic first
     derivatives), for :func:`_newton`.
     """
@@ -338,13 +256,14 @@ def _structured_objective(par: _Parametrisation, tri: TriangularData) -> Callabl
 
     def jacobian(x: NDArray[np.float64]) -> NDArray[np.float64]:
         kernel, _ = par.kernel_at(x)
-        _, dw = kernel.structured_weights(window)  # type: ignore[misc]
+        dw = _diagonalised(kernel, window).gradients
         params = kernel.get_params()
         return np.array([dw[co.hp] * _SCALAR_KINDS[co.kind](params[co.hp]) for co in coords])
 
     def evaluate(x: NDArray[np.float64], hessian: bool) -> tuple[Any, ...]:
         kernel, s = par.kernel_at(x)
-        w, dw = kernel.structured_weights(window)  # type: ignore[misc]
+        form = _diagonalised(kernel, window)
+        w, dw = form.weights, form.gradients
         sol = tri.solve(w, s)
         value = sol.log_ml
         if not np.isfinite(value):
@@ -455,19 +374,28 @@ def _newton(fun: Callable[[NDArray[np.float64]], tuple[float, Callable[[], tuple
                                          message="Newton: iteration limit reached")
 
 
-def _obf_scale_objective(par: _Parametrisation, data: RegressionData) -> Callable[[NDArray[np.float64]], Any]:
-    """Marginal likelihood of an OBF kernel with fixed poles: only its scale (and noise) vary.
+def _diagonalised(kernel: Kernel, window: Any) -> Diagonalised:
+    form = kernel.factor_form(window)
+    assert isinstance(form, Diagonalised)  # the route was chosen for this form
+    return form
 
-    With ``A = R_phi Psi = V diag(sigma) W^T`` (thin SVD, formed once, ``O(n_theta^2 r)``),
-    ``c = V^T Q^T y`` and ``rho_perp^2 = ||Q^T y - V c||^2``, the kernel ``lambda Psi Psi^T``
-    and noise variance ``s`` give (determinant lemma and Woodbury, as in :mod:`ffid.evidence`)
+
+def _scale_objective(par: _Parametrisation, data: RegressionData, form: LowRank) -> Callable[[NDArray[np.float64]], Any]:
+    """Marginal likelihood of a kernel ``lambda B B^T`` with ``B`` fixed (an OBF kernel with
+    fixed poles, Ridge): only its scale ``lambda`` (and the noise variance) vary.
+
+    With ``A = R_phi B = V diag(sigma) W^T`` (thin SVD, formed once, ``O(n_theta^2 r)``),
+    ``c = V^T Q^T y`` and ``rho_perp^2 = ||Q^T y - V c||^2``, the kernel ``lambda B B^T``
+    and noise variance ``s`` give (determinant lemma and Woodbury, as in
+    :mod:`ffid.estimation.evidence`)
 
     ``log det Sigma = (N - r) log s + sum_i log(s + lambda sigma_i^2)``,
     ``y^T Sigma^{-1} y = (rss_LS + rho_perp^2) / s + sum_i c_i^2 / (s + lambda sigma_i^2)``,
 
     so one evaluation, with its gradient, costs ``O(r)``.
     """
-    psi = par.kernel.basis(data.window)  # type: ignore[attr-defined]
+    psi = form.unit
+    scale_name = form.scale_of
     v, sig, _ = np.linalg.svd(data.R_phi @ psi, full_matrices=False)
     c = v.T @ data.r_proj
     outside = data.r_proj - v @ c
@@ -477,7 +405,7 @@ def _obf_scale_objective(par: _Parametrisation, data: RegressionData) -> Callabl
 
     def ml(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
         kernel, s = par.kernel_at(x)
-        lam = kernel.scale  # type: ignore[attr-defined]
+        lam = kernel.get_params()[scale_name]
         den = s + lam * sig2
         value = -0.5 * (rest / s + np.sum(c2 / den) + (n_rows - rank) * np.log(s) + np.sum(np.log(den))
                         + n_rows * np.log(2 * np.pi))
@@ -492,32 +420,33 @@ def _obf_scale_objective(par: _Parametrisation, data: RegressionData) -> Callabl
     return ml
 
 
-def _triangular_data(data: RegressionData, kernel: Kernel, method: str) -> TriangularData | None:
-    """The data arranged for the structured ML path, for kernels ``D = F diag(w) F^T``."""
-    structured = kernel.structured_factor(data.window) if method == "ml" else None
-    return None if structured is None else TriangularData(data, structured[0])
+def tuning_route(data: RegressionData, kernel: Kernel, criterion: str, free: Sequence[str]) -> tuple[Route, FactorForm]:
+    """The route :func:`ffid.estimation.solvers.choose_route` gives for tuning `kernel`, and the
+    kernel's factor form it was chosen from."""
+    form = kernel.factor_form(data.window)
+    return choose_route(form, criterion=criterion, free=free), form
 
 
-def _objective(par: _Parametrisation, data: RegressionData, method: str,
+def _objective(par: _Parametrisation, data: RegressionData, criterion: str,
                tri: TriangularData | None = None) -> Callable[[NDArray[np.float64]], Any]:
-    if method == "ml" and isinstance(par.kernel, OBF) and all(c.kind in ("log", "noise") for c in par.coords):
-        return _obf_scale_objective(par, data)
-    tri = _triangular_data(data, par.kernel, method) if tri is None else tri
-    if tri is not None:
-        return _structured_objective(par, tri)
-    return _general_objective(par, data, method)
+    route, form = tuning_route(data, par.kernel, criterion, [c.hp for c in par.coords])
+    if route == "low-rank-scale":
+        return _scale_objective(par, data, form)  # type: ignore[arg-type]
+    if route == "triangular" and criterion == "ml":
+        return _structured_objective(par, TriangularData(data, form.f) if tri is None else tri)  # type: ignore[attr-defined]
+    return _general_objective(par, data, criterion)
 
 
-def _general_objective(par: _Parametrisation, data: RegressionData, method: str) -> Callable[[NDArray[np.float64]], Any]:
+def _general_objective(par: _Parametrisation, data: RegressionData, criterion: str) -> Callable[[NDArray[np.float64]], Any]:
     window = data.window
     scalar_kinds = _SCALAR_KINDS
 
     def ml(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
         kernel, s = par.kernel_at(x)
         direct_obf = isinstance(kernel, OBF)
-        # OBF: the low-rank QR with its factor; others by kernel_solve (DC: the
-        # upper-triangular route, one dtpqrt instead of an eigendecomposition and a dense QR)
-        sol = factored_solve(data, kernel.factor(window), s) if direct_obf else kernel_solve(data, kernel, s)
+        # the route of a fit (OBF: the low-rank QR with its factor; DC: the upper-triangular
+        # route, one dtpqrt instead of an eigendecomposition and a dense QR)
+        sol = solve(data, kernel.factor_form(window), s)
         value = sol.log_ml
         if not np.isfinite(value):
             return 1e300, np.zeros(x.size)
@@ -565,18 +494,10 @@ def _general_objective(par: _Parametrisation, data: RegressionData, method: str)
         value = gcv_value(kernel_solve(data, kernel, s))
         return value if np.isfinite(value) else 1e300
 
-    return ml if method == "ml" else gcv
+    return ml if criterion == "ml" else gcv
 
 
 # ---------------------------------------------------------------------- tune
-
-
-def _as_rng(rng: Any) -> np.random.Generator:
-    if isinstance(rng, np.random.Generator):
-        return rng
-    if rng is None or isinstance(rng, (int, np.integer)):
-        return np.random.default_rng(rng)
-    raise TypeError(f"rng must be a numpy.random.Generator, an int or None; got {type(rng).__name__}")
 
 
 def _matched_scale(data: RegressionData, kernel: Kernel, tri: TriangularData | None = None) -> Kernel:
@@ -597,7 +518,7 @@ def _matched_scale(data: RegressionData, kernel: Kernel, tri: TriangularData | N
     if not free:
         return kernel
     if tri is not None:  # sum_k w_k ||Phi F e_k||^2, O(n_theta^2)
-        w, _ = kernel.structured_weights(data.window)  # type: ignore[misc]
+        w = _diagonalised(kernel, data.window).weights
         prior_power = float(w @ np.einsum("ij,ij->j", tri.b, tri.b))
     else:
         a = data.R_phi @ kernel.factor(data.window)
@@ -610,7 +531,7 @@ def _matched_scale(data: RegressionData, kernel: Kernel, tri: TriangularData | N
     values = {}
     for h in free:
         value = float(h.value) * g
-        if h.bounds != _check_bounds(float(h.value), None, h.name, "positive")[0]:
+        if h.bounds != check_bounds(float(h.value), None, h.name, "positive")[0]:
             value = min(max(value, h.bounds[0]), h.bounds[1])
         values[h.name] = value
     log.debug("tuning: start scale hyperparameters multiplied by %.3g to match the data", g)
@@ -621,11 +542,12 @@ def tune_kernel(
     data: RegressionData,
     kernel: Kernel,
     *,
-    method: Method = "ml",
+    criterion: Criterion = "ml",
     noise_variance: float | Literal["estimate", "tune"] = "estimate",
     n_restarts: int = 0,
     rng: np.random.Generator | int | None = None,
     maxiter: int = 200,
+    **deprecated: Any,
 ) -> TuningResult:
     """Tune the free hyperparameters of `kernel` on `data`.
 
@@ -634,13 +556,15 @@ def tune_kernel(
     data : RegressionData
     kernel : Kernel
         Start values, bounds and fixed flags come from its hyperparameters.
-    method : {"ml", "gcv"}
+    criterion : {"ml", "gcv"}
         Maximise the log marginal likelihood (empirical Bayes), or minimise
-        generalised cross-validation.
+        generalised cross-validation. (Formerly ``method``, which still works
+        with a DeprecationWarning.)
     noise_variance : float, "estimate" or "tune"
         Fixed at a given value; fixed at the least-squares residual estimate
         (the field's default); or tuned jointly (``"ml"`` only; it starts from
-        the least-squares estimate where there is one).
+        the least-squares estimate where there is one);
+        :func:`ffid.estimation.noise.resolve_noise_variance`.
     n_restarts : int
         Extra starts drawn uniformly in the transformed bounds.
     rng : numpy.random.Generator, int or None
@@ -652,39 +576,20 @@ def tune_kernel(
     -------
     TuningResult
     """
-    from ffid.estimation import _estimated_noise_variance  # local: estimation imports tuning
-
+    criterion = renamed_keyword(deprecated, "method", "criterion", criterion, "ml", where="tune_kernel")
     if not isinstance(data, RegressionData):
         raise TypeError(f"data must be a RegressionData; got {type(data).__name__}")
     if not isinstance(kernel, Kernel):
         raise TypeError(f"kernel must be a ffid.kernels.Kernel to tune; got {type(kernel).__name__}")
-    method = as_choice(method, "tune", ("ml", "gcv"))  # type: ignore[assignment]
+    criterion = as_choice(criterion, "tune", ("ml", "gcv"))  # type: ignore[assignment]
     require_excitation(data.R_phi, "u")
     n_restarts = as_nonneg_int(n_restarts, "n_restarts")
     maxiter = as_nonneg_int(maxiter, "maxiter")
-    gen = _as_rng(rng)
-    if isinstance(noise_variance, str):
-        how = as_choice(noise_variance, "noise_variance", ("estimate", "tune"))
-        if how == "estimate":
-            s0, nv_method, tune_noise = _estimated_noise_variance(data), "ls-residuals", False
-        else:
-            if method == "gcv":
-                raise ValidationError(
-                    "noise_variance='tune' is for tune='ml'; GCV depends only on the ratio of kernel "
-                    "scale and noise variance, so give noise_variance as a number or 'estimate'"
-                )
-            if not data.yty > 0:
-                raise ValidationError(
-                    "noise_variance='tune' needs a y that is not identically zero on the regression "
-                    "rows; got an all-zero y (give noise_variance as a number)"
-                )
-            if data.n_samples > data.window.n_theta and data.rss_ls > 0:
-                s0 = data.rss_ls / (data.n_samples - data.window.n_theta)
-            else:
-                s0 = max(data.yty / max(data.n_samples, 1), 1e-300)
-            nv_method, tune_noise = "tuned", True
-    else:
-        s0, nv_method, tune_noise = as_positive_float(noise_variance, "noise_variance"), "given", False
+    gen = as_rng(rng)
+    nv = resolve_noise_variance(data, noise_variance, criterion=criterion)
+    s0, nv_method, tune_noise = nv.value, nv.method, nv.tuned
+    free = [c.hp for c in _Parametrisation(kernel, s0, tune_noise).coords]
+    route, form = tuning_route(data, kernel, criterion, free)
 
     # The triangular route (TC kernels) and the low-rank OBF routes run many LAPACK calls on
     # n_theta-sized blocks, for which BLAS threads cost more than they give (measured at Case II
@@ -693,13 +598,13 @@ def tune_kernel(
     # The general dense route (DC, SS: eigendecompositions of D) keeps the threads.
     with contextlib.ExitStack() as limit:
         limit.enter_context(one_blas_thread())
-        tri = _triangular_data(data, kernel, method)
+        tri = TriangularData(data, form.f) if route == "triangular" and criterion == "ml" else None  # type: ignore[attr-defined]
         if tri is None and not isinstance(kernel, OBF):
             limit.close()
         kernel = _matched_scale(data, kernel, tri)
         par = _Parametrisation(kernel, s0, tune_noise)
-        fun = _objective(par, data, method, tri)
-        sign = -1.0 if method == "ml" else 1.0  # stored values: log ML (higher better), GCV (lower better)
+        fun = _objective(par, data, criterion, tri)
+        sign = -1.0 if criterion == "ml" else 1.0  # stored values: log ML (higher better), GCV (lower better)
 
         newton = None
         starts_seen: dict[bytes, Any] = {}  # evaluations at the starts, which the optimiser repeats
@@ -717,7 +622,7 @@ def tune_kernel(
 
         start_value = sign * value_of(par.x0)
         if par.x0.size == 0:
-            return TuningResult(method, kernel, s0, nv_method, start_value, start_value, (), ())
+            return TuningResult(criterion, kernel, s0, nv_method, start_value, start_value, (), ())
 
         starts = [par.x0] + [gen.uniform(par.lower, par.upper) for _ in range(n_restarts)]
         bounds = list(zip(par.lower, par.upper))
@@ -732,7 +637,7 @@ def tune_kernel(
                 # L-BFGS-B from the start, or to finish what Newton could not
                 begin = x_start if res is None else res.x
                 more = scipy.optimize.minimize(
-                    fun, begin, jac=(method == "ml"), method="L-BFGS-B", bounds=bounds,
+                    fun, begin, jac=(criterion == "ml"), method="L-BFGS-B", bounds=bounds,
                     options={"maxiter": maxiter},
                 )
                 if res is not None:
@@ -752,12 +657,12 @@ def tune_kernel(
           if min(v - lo, hi - v) <= 1e-6 * max(w, 1.0)]
     if on:
         warnings.warn(
-            f"tuning ({method}) ended on a bound for {', '.join(on)}; widen the bounds or fix "
+            f"tuning ({criterion}) ended on a bound for {', '.join(on)}; widen the bounds or fix "
             "these hyperparameters",
             BoundaryWarning,
             stacklevel=2,
         )
-    return TuningResult(method, tuned, s, nv_method, sign * best_f, start_value, tuple(records), tuple(on))
+    return TuningResult(criterion, tuned, s, nv_method, sign * best_f, start_value, tuple(records), tuple(on))
 
 
 def _named(par: _Parametrisation, x: NDArray[np.float64]) -> dict[str, Any]:
@@ -765,142 +670,3 @@ def _named(par: _Parametrisation, x: NDArray[np.float64]) -> dict[str, Any]:
     if par.tune_noise:
         params["noise_variance"] = noise
     return params
-
-
-# ------------------------------------------------------ OBF structure choice
-
-
-@dataclass(frozen=True)
-class StructureCandidate:
-    """One candidate structure of an OBF kernel, tuned, and its log marginal likelihood."""
-
-    multiplicities: tuple[int, ...]
-    n_inf: int
-    kernel: Kernel
-    noise_variance: float
-    log_marginal_likelihood: float
-    at_bounds: tuple[str, ...] = ()
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "multiplicities": list(self.multiplicities),
-            "n_inf": self.n_inf,
-            "log_marginal_likelihood": self.log_marginal_likelihood,
-            "at_bounds": list(self.at_bounds),
-            "kernel": self.kernel.to_dict(),
-        }
-
-
-@dataclass(frozen=True)
-class StructureSelection:
-    """Outcome of :func:`select_obf_structure`: every candidate, best first."""
-
-    candidates: tuple[StructureCandidate, ...]
-
-    @property
-    def best(self) -> StructureCandidate:
-        return self.candidates[0]
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"candidates": [c.to_dict() for c in self.candidates]}
-
-
-def select_obf_structure(
-    data: RegressionData,
-    pole_groups: Sequence[Sequence[complex]],
-    *,
-    multiplicities: Sequence[int] = (1, 2),
-    n_inf: Sequence[int] = (0,),
-    scale: float = 1.0,
-    tune_poles: bool = True,
-    separate_repeats: float = 0.0,
-    noise_variance: float | Literal["estimate", "tune"] = "estimate",
-    n_restarts: int = 0,
-    rng: np.random.Generator | int | None = None,
-) -> StructureSelection:
-    """Choose how often each pole group repeats, and ``n_inf``, by marginal likelihood.
-
-    Every combination of a multiplicity per group (from `multiplicities`) and
-    an ``n_inf`` (from `n_inf`) is built as an :class:`~ffid.kernels.OBF`
-    kernel, tuned by marginal likelihood (its scale, and its poles when
-    `tune_poles`), and scored by its log marginal likelihood.
-
-    Parameters
-    ----------
-    data : RegressionData
-    pole_groups : sequence of pole sets
-        Each group is a conjugate pair (``[p, conj(p)]``) or a real pole
-        (``[p]``), given by location.
-    multiplicities : sequence of int
-        Candidate repetition counts per group (each >= 1).
-    n_inf : sequence of int
-        Candidate numbers of poles at infinity.
-    scale : float
-        Starting kernel scale.
-    tune_poles : bool
-        Tune the poles (each copy separately) as well as the scale.
-    separate_repeats : float
-        Repeated copies of a group start identical, and a symmetric optimiser
-        keeps them identical (a repeated pole). A positive value starts copy
-        ``j`` with its radius ``|xi|`` moved by ``j * separate_repeats`` (toward
-        the origin), so that the copies can move apart.
-    noise_variance, n_restarts, rng
-        As in :func:`tune_kernel`.
-    """
-    groups = [as_poles(g, f"pole_groups[{i}]") for i, g in enumerate(pole_groups)]
-    for i, g in enumerate(groups):
-        if not (g.size == 1 or (g.size == 2 and g[0].imag != 0)):
-            raise ValidationError(
-                f"pole_groups[{i}] must be one conjugate pair or one real pole; got {g.tolist()}"
-            )
-    mults = [as_nonneg_int(m, "multiplicities") for m in multiplicities]
-    if not mults or min(mults) < 1:
-        raise ValidationError(f"multiplicities must be integers >= 1; got {list(multiplicities)}")
-    infs = [as_nonneg_int(k, "n_inf") for k in n_inf]
-    if not infs:
-        raise ValidationError("n_inf must list at least one candidate; got none")
-    gen = _as_rng(rng)
-    candidates = []
-    for combo in itertools.product(mults, repeat=len(groups)):
-        poles: list[complex] = []
-        for g, k in zip(groups, combo):
-            for j in range(k):
-                poles.extend(_moved(g, j * separate_repeats))
-        for k_inf in infs:
-            if not poles and k_inf == 0:
-                continue
-            kernel = OBF(tuple(poles), n_inf=k_inf, scale=scale,
-                         poles_bounds=None if tune_poles and poles else "fixed")
-            with warnings.catch_warnings():
-                # Reported once below, for the chosen candidate only.
-                warnings.simplefilter("ignore", BoundaryWarning)
-                res = tune_kernel(data, kernel, method="ml", noise_variance=noise_variance,
-                                  n_restarts=n_restarts, rng=gen)
-            candidates.append(StructureCandidate(tuple(combo), k_inf, res.kernel, res.noise_variance,
-                                                 res.value, res.at_bounds))
-    if not candidates:
-        raise ValidationError("no candidate structure: give pole groups or an n_inf candidate >= 1")
-    candidates.sort(key=lambda c: -c.log_marginal_likelihood)
-    best = candidates[0]
-    if best.at_bounds:
-        warnings.warn(
-            f"the chosen OBF structure (multiplicities {best.multiplicities}, n_inf={best.n_inf}) "
-            f"ended on a bound for {', '.join(best.at_bounds)}",
-            BoundaryWarning,
-            stacklevel=2,
-        )
-    return StructureSelection(tuple(candidates))
-
-
-def _moved(group: NDArray[np.complex128], delta: float) -> list[complex]:
-    """The group with its basis-parameter radius moved toward the origin by `delta`."""
-    if delta == 0.0:
-        return [complex(p) for p in group]
-    out = []
-    for p in group:
-        causal = abs(p) < 1
-        xi = p if causal else 1.0 / np.conj(p)
-        r = max(abs(xi) - delta, _RADIUS_FLOOR)
-        xi = r * np.exp(1j * np.angle(xi))
-        out.append(complex(xi if causal else 1.0 / np.conj(xi)))
-    return out

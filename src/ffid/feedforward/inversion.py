@@ -7,7 +7,7 @@ compared against (paper section III-B; Case II, section VI-B).
   for a rational ``T = num/den`` with zeros on both sides of the unit circle
   (paper eq. 1): zeros of ``T`` inside the unit circle expand causally, zeros
   outside anti-causally, and the improper part (relative degree ``d`` of ``T``)
-  gives ``d`` preview taps (NOTES "Conventions worth keeping"). Applied to
+  gives ``d`` preview taps (``docs/paper-notes.md``, "Conventions"). Applied to
   ``T`` it gives a unit impulse up to the truncation of its tails.
 * :func:`zpetc` -- Tomizuka's zero-phase-error tracking controller (1987): the
   poles and the acceptable (minimum-phase) zeros of ``T`` are cancelled; each
@@ -18,7 +18,7 @@ compared against (paper section III-B; Case II, section VI-B).
 Both are returned as non-causal FIR filters on a lag window ``-n_ac..n_c``
 (``docs/conventions.md``), either given or chosen from a tolerance on the
 relative energy of the omitted tails, and can be applied with
-:func:`ffid.feedforward.apply_fir`.
+:func:`ffid.signals.apply_fir`.
 
 Transfer functions are ``(num, den)`` in descending powers of ``z``.
 """
@@ -31,15 +31,16 @@ from typing import Any, Callable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ffid._validation import (
+from ffid.regression.window import LagWindow
+from ffid.systems import as_transfer_function, fir_frequency_response, two_sided_impulse_response
+from ffid.util.validation import (
     ValidationError,
     as_nonneg_int,
     as_positive_float,
     check_roots_off_circle,
     pole_pairs,
+    readonly,
 )
-from ffid.structure import LagWindow
-from ffid.systems import impulse_response_dtft, two_sided_impulse_response
 
 _ZERO_ON_CIRCLE = "T^-1 would have a pole there"
 
@@ -54,24 +55,8 @@ _START_HALF_LENGTH = 64
 
 
 def _as_tf(num: ArrayLike, den: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Validate a discrete transfer function: real finite 1-D, leading zeros trimmed."""
-    out = []
-    for name, p in (("num", num), ("den", den)):
-        arr = np.atleast_1d(np.asarray(p))
-        if arr.dtype == object or arr.dtype.kind in "USVMb":
-            raise TypeError(f"{name} must contain real numbers; got dtype {arr.dtype}")
-        if np.iscomplexobj(arr):
-            raise ValidationError(f"{name} must be real-valued; got complex dtype {arr.dtype}")
-        if arr.ndim != 1:
-            raise ValidationError(f"{name} must be 1-D; got an array of shape {arr.shape}")
-        arr = arr.astype(np.float64)
-        if not np.all(np.isfinite(arr)):
-            raise ValidationError(f"{name} must be finite; got a non-finite coefficient")
-        nz = np.flatnonzero(arr)
-        if nz.size == 0:
-            raise ValidationError(f"{name} must not be all zero; got {arr.tolist()}")
-        out.append(arr[nz[0]:])
-    return out[0], out[1]
+    """A transfer function to invert: neither part may be all zero."""
+    return as_transfer_function(num, den, zero_num=False)
 
 
 def relative_degree(num: ArrayLike, den: ArrayLike) -> int:
@@ -150,12 +135,6 @@ def _windowed(
     return taps(n_ac, n_c), n_ac, n_c, omitted
 
 
-def _ro(a: NDArray[Any]) -> NDArray[Any]:
-    a = np.array(a, copy=True)
-    a.setflags(write=False)
-    return a
-
-
 @dataclass(frozen=True)
 class _FIRMixin:
     lags: NDArray[np.int64]
@@ -175,10 +154,7 @@ class _FIRMixin:
 
     def frequency_response(self, w: ArrayLike, *, fs: float | None = None) -> NDArray[np.complex128]:
         """DTFT of the taps, ``sum_k coef_k e^{-i w k}`` (rad/sample, or Hz with `fs`)."""
-        w = np.asarray(w, dtype=float)
-        if fs is not None:
-            w = 2 * np.pi * w / as_positive_float(fs, "fs")
-        return impulse_response_dtft(self.coef, self.lags, w)
+        return fir_frequency_response(self.coef, self.lags, w, fs=fs)
 
 
 # ---------------------------------------------------------- stable inverse
@@ -287,10 +263,10 @@ def stable_inverse(
 
     coef, n_ac_, n_c_, omitted = _windowed(taps, n_ac, n_c, tol, max(d, 0))
     return StableInverse(
-        lags=_ro(np.arange(-n_ac_, n_c_ + 1, dtype=np.int64)),
-        coef=_ro(coef),
-        num=_ro(den / num[0]),
-        den=_ro(num / num[0]),
+        lags=readonly(np.arange(-n_ac_, n_c_ + 1, dtype=np.int64)),
+        coef=readonly(coef),
+        num=readonly(den / num[0]),
+        den=readonly(num / num[0]),
         omitted_energy=omitted,
         relative_degree=d,
     )
@@ -416,10 +392,10 @@ def zpetc(
     num_f = np.real(np.polymul(a, bu_star))
     den_f = k * bu_at_1**2 * np.polymul(ba, np.concatenate([[1.0], np.zeros(mu)]))
     return ZPETC(
-        lags=_ro(np.arange(-n_ac_, n_c_ + 1, dtype=np.int64)),
-        coef=_ro(coef),
-        num=_ro(num_f / den_f[0]),
-        den=_ro(den_f / den_f[0]),
-        unacceptable_zeros=_ro(zu.astype(np.complex128)),
+        lags=readonly(np.arange(-n_ac_, n_c_ + 1, dtype=np.int64)),
+        coef=readonly(coef),
+        num=readonly(num_f / den_f[0]),
+        den=readonly(den_f / den_f[0]),
+        unacceptable_zeros=readonly(zu.astype(np.complex128)),
         omitted_energy=omitted,
     )

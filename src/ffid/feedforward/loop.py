@@ -36,16 +36,16 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Literal, Sequence
+from typing import Any, Literal, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ffid._validation import ValidationError, as_choice, as_nonneg_int, as_signal
-from ffid.feedforward import FeedforwardSignal, apply_fir
-
-if TYPE_CHECKING:  # pragma: no cover
-    from ffid.estimation import FIRResult
+from ffid.estimation.fit import fit_fir
+from ffid.estimation.results import FIRResult
+from ffid.signals import FeedforwardSignal, apply_fir
+from ffid.systems import as_transfer_function
+from ffid.util.validation import ValidationError, as_choice, as_nonneg_int, as_rng, as_signal, readonly
 
 __all__ = [
     "ClosedLoop",
@@ -75,36 +75,13 @@ class ClosedLoopNoiseWarning(UserWarning):
 
 
 def _as_tf(tf: Any, name: str) -> TF:
+    """A ``(num, den)`` pair to simulate: proper, an all-zero numerator allowed."""
     if not isinstance(tf, (tuple, list)) or len(tf) != 2:
         raise ValidationError(
             f"{name} must be a (num, den) pair of coefficient arrays; got {type(tf).__name__}"
             + (f" of length {len(tf)}" if isinstance(tf, (tuple, list)) else "")
         )
-    out = []
-    for part, p in zip(("num", "den"), tf):
-        arr = np.atleast_1d(np.asarray(p))
-        if arr.dtype == object or arr.dtype.kind in "USVMb" or np.iscomplexobj(arr):
-            raise TypeError(f"{name} {part} must contain real numbers; got dtype {arr.dtype}")
-        if arr.ndim != 1:
-            raise ValidationError(f"{name} {part} must be 1-D; got an array of shape {arr.shape}")
-        arr = arr.astype(np.float64)
-        if not np.all(np.isfinite(arr)):
-            raise ValidationError(f"{name} {part} must be finite; got a non-finite coefficient")
-        nz = np.flatnonzero(arr)
-        if nz.size == 0:
-            if part == "den":
-                raise ValidationError(f"{name} den must not be all zero; got {arr.tolist()}")
-            arr = np.zeros(1)
-        else:
-            arr = arr[nz[0]:]
-        out.append(arr)
-    num, den = out
-    if num.size > den.size:
-        raise ValidationError(
-            f"{name} must be proper (deg num <= deg den) to be simulated causally; got "
-            f"deg num = {num.size - 1} > deg den = {den.size - 1}"
-        )
-    return num, den
+    return as_transfer_function(tf[0], tf[1], name=name, proper=True)
 
 
 def _check_stable(den: NDArray[np.float64], name: str) -> None:
@@ -127,20 +104,6 @@ def _lfilter(tf: TF, x: NDArray[np.float64]) -> NDArray[np.float64]:
     import scipy.signal  # imported here: it costs ~1 s, and `import ffid` need not pay it
 
     return scipy.signal.lfilter(b, den, x)
-
-
-def _ro(a: NDArray[Any]) -> NDArray[Any]:
-    a = np.array(a, copy=True)
-    a.setflags(write=False)
-    return a
-
-
-def _rng(rng: np.random.Generator | int | None) -> np.random.Generator:
-    if isinstance(rng, np.random.Generator):
-        return rng
-    if rng is None or (isinstance(rng, (int, np.integer)) and not isinstance(rng, bool)):
-        return np.random.default_rng(rng)
-    raise TypeError(f"rng must be a numpy Generator, an int seed or None; got {type(rng).__name__}")
 
 
 # ----------------------------------------------------------- closed loop
@@ -239,7 +202,7 @@ def closed_loop(
         t = _as_tf(T, "T")
         _check_stable(t[1], "T")
         scale = t[1][0]
-        return ClosedLoop(T=(_ro(t[0] / scale), _ro(t[1] / scale)))
+        return ClosedLoop(T=(readonly(t[0] / scale), readonly(t[1] / scale)))
     if plant is None or controller is None:
         raise ValidationError(
             "plant and controller must both be given (or T alone); got "
@@ -260,9 +223,9 @@ def closed_loop(
     den = den[nz[0]:]
     scale = den[0]
     _check_stable(den, "T = PC/(1+PC)")
-    t = (_ro(num_l / scale), _ro(den / scale))
-    s = (_ro(den_l / scale), t[1])
-    return ClosedLoop(T=t, S=s, plant=(_ro(n_p), _ro(d_p)), controller=(_ro(n_c), _ro(d_c)))
+    t = (readonly(num_l / scale), readonly(den / scale))
+    s = (readonly(den_l / scale), t[1])
+    return ClosedLoop(T=t, S=s, plant=(readonly(n_p), readonly(d_p)), controller=(readonly(n_c), readonly(d_c)))
 
 
 # ------------------------------------------------------------ simulation
@@ -441,12 +404,12 @@ def simulate(
         else:
             if not noise_variance > 0:
                 raise ValidationError(f"noise_variance must be >= 0; got {noise_variance}")
-            v_arr = np.sqrt(float(noise_variance)) * _rng(rng).standard_normal(t.size)
+            v_arr = np.sqrt(float(noise_variance)) * as_rng(rng).standard_normal(t.size)
         y = y + _lfilter(loop.S, v_arr)
     e = r_ext - y
     return TrackingResult(
-        t=_ro(t), r=_ro(r_ext), r_ff=_ro(r_ff), y=_ro(y), e=_ro(e),
-        v=None if v_arr is None else _ro(v_arr),
+        t=readonly(t), r=readonly(r_ext), r_ff=readonly(r_ff), y=readonly(y), e=readonly(e),
+        v=None if v_arr is None else readonly(v_arr),
     )
 
 
@@ -525,7 +488,7 @@ def closed_loop_experiment(
         raise ValidationError(f"noise_variance must be a number >= 0; got {noise_variance!r}") from None
     if not np.isfinite(s2) or s2 < 0:
         raise ValidationError(f"noise_variance must be a finite number >= 0; got {noise_variance!r}")
-    gen = _rng(rng)
+    gen = as_rng(rng)
     y = _lfilter(loop.T, r)
     if noise == "reference":
         r_meas = r + np.sqrt(s2) * gen.standard_normal(r.size)
@@ -537,7 +500,7 @@ def closed_loop_experiment(
         y = y + _lfilter(loop.S, np.sqrt(s2) * gen.standard_normal(r.size))
         r_meas = r.copy()
     return ClosedLoopExperiment(
-        r=_ro(r), r_measured=_ro(r_meas), y=_ro(y), noise=noise, noise_variance=s2
+        r=readonly(r), r_measured=readonly(r_meas), y=readonly(y), noise=noise, noise_variance=s2
     )
 
 
@@ -547,7 +510,7 @@ def fit_inverse_model(
     n_ac: int,
     n_c: int,
     **fit_kwargs: Any,
-) -> "FIRResult":
+) -> FIRResult:
     """Backward regression ``r = F(q) y + v`` (paper section II-B) on closed-loop data.
 
     Calls :func:`ffid.fit_fir` with ``u = y`` (the measured output) and
@@ -562,8 +525,6 @@ def fit_inverse_model(
         ``|S|^2 sigma^2`` is not small against ``|T|^2 Phi_r``, whatever the
         kernel; more data do not remove the bias.
     """
-    from ffid.estimation import fit_fir
-
     exps = [experiment] if isinstance(experiment, ClosedLoopExperiment) else list(experiment)
     if not exps or not all(isinstance(x, ClosedLoopExperiment) for x in exps):
         raise TypeError("experiment must be a ClosedLoopExperiment or a sequence of them")

@@ -48,10 +48,11 @@ import numpy as np
 import scipy.fft
 from numpy.typing import ArrayLike, NDArray
 
-from ffid._validation import ValidationError, as_choice
-from ffid.structure import EDGES, Edges, LagWindow, as_records
+from ffid.regression.records import Records
+from ffid.regression.window import EDGES, Edges, LagWindow
+from ffid.util.validation import as_choice
 
-__all__ = ["regression_statistics"]
+__all__ = ["regression_statistics", "records_statistics"]
 
 
 def _correlate(fa: NDArray[np.complex128], na: int, fb: NDArray[np.complex128], nb: int,
@@ -148,7 +149,7 @@ def regression_statistics(
     Examples
     --------
     >>> import numpy as np
-    >>> from ffid.structure import LagWindow, regressor
+    >>> from ffid.regression import LagWindow, regressor
     >>> rng = np.random.default_rng(0)
     >>> u, y = rng.standard_normal(50), rng.standard_normal(50)
     >>> w = LagWindow(2, 3)
@@ -158,17 +159,24 @@ def regression_statistics(
     (True, 50)
     """
     if not isinstance(window, LagWindow):
-        raise TypeError(f"window must be a ffid.structure.LagWindow; got {type(window).__name__}")
+        raise TypeError(f"window must be a ffid.regression.LagWindow; got {type(window).__name__}")
     edges = as_choice(edges, "edges", EDGES)  # type: ignore[assignment]
-    us, ys = as_records(u, "u"), as_records(y, "y")
-    _check_records(us, ys, window, edges)
+    records = Records.from_signals(u, y)
+    records.check_window(window, edges)
+    return records_statistics(records, window, edges)
+
+
+def records_statistics(
+    records: Records, window: LagWindow, edges: str
+) -> tuple[NDArray[np.float64], NDArray[np.float64], float, int]:
+    """:func:`regression_statistics` of records already validated (and checked against the window)."""
     n_theta = window.n_theta
     g = np.zeros((n_theta, n_theta))
     c = np.zeros(n_theta)
     yty, n_rows = 0.0, 0
-    for ui, yi in zip(us, ys):
+    for ui, yi in records:
         gi, ci, yi2, ni = _one_record(ui, yi, window, edges)
-        if len(us) == 1:
+        if records.n_records == 1:
             g = gi
         else:
             g += gi
@@ -176,31 +184,3 @@ def regression_statistics(
         yty += yi2
         n_rows += ni
     return g, c, yty, n_rows
-
-
-def check_record_pairs(us: list[NDArray[np.float64]], ys: list[NDArray[np.float64]]) -> None:
-    """As many `u` records as `y` records, of equal lengths pairwise."""
-    if len(us) != len(ys):
-        raise ValidationError(
-            f"u and y must hold the same number of records; got {len(us)} and {len(ys)}"
-        )
-    for i, (ui, yi) in enumerate(zip(us, ys)):
-        label = "" if len(us) == 1 else f"[{i}]"
-        if ui.size != yi.size:
-            raise ValidationError(
-                f"u{label} and y{label} must have equal lengths; got {ui.size} and {yi.size}"
-            )
-
-
-def _check_records(us: list[NDArray[np.float64]], ys: list[NDArray[np.float64]],
-                   window: LagWindow, edges: str) -> None:
-    """The record checks of :meth:`ffid.structure.RegressionData.from_signals`."""
-    check_record_pairs(us, ys)
-    minimum = window.min_length(edges)  # type: ignore[arg-type]
-    for i, ui in enumerate(us):
-        label = "" if len(us) == 1 else f"[{i}]"
-        if ui.size < minimum:
-            raise ValidationError(
-                f"u{label} must have at least {minimum} samples for edges={edges!r} with "
-                f"n_ac={window.n_ac}, n_c={window.n_c}; got {ui.size}"
-            )

@@ -1,13 +1,13 @@
 """Criteria for hyperparameters: the marginal likelihood (with its gradient) and GCV.
 
-Both are computed from :class:`~ffid.structure.RegressionData` (the triangular
+Both are computed from :class:`~ffid.regression.RegressionData` (the triangular
 factor ``R`` of ``[Phi y]``) and a kernel factor ``L`` (``D = L L^T``, rank
 ``r``), so their cost does not grow with the number of samples and is
 ``O(n_theta^2 r)`` for a rank-``r`` kernel.
 
 With ``s = sigma^2`` and ``Sigma = Phi D Phi^T + s I_N`` the log marginal
 likelihood is ``log N(y; 0, Sigma)``. The QR of the factored problem
-(:mod:`ffid.solvers`)
+(:mod:`ffid.estimation.solvers`)
 
 ``[[R_phi L, R_phi^{-T} Phi^T y], [sqrt(s) I_r, 0]] = Q [[Rb, qb], [0, rho]]``
 
@@ -31,10 +31,10 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from ffid._validation import as_positive_float
-from ffid.kernels import Kernel
-from ffid.solvers import FactoredSolve, kernel_solve
-from ffid.structure import RegressionData
+from ffid.estimation.solvers import FactoredSolve, kernel_solve
+from ffid.kernels.base import Kernel
+from ffid.regression.compression import RegressionData
+from ffid.util.validation import as_positive_float
 
 __all__ = [
     "log_marginal_likelihood",
@@ -64,7 +64,7 @@ def log_marginal_likelihood(
         Also return the derivatives by every scalar hyperparameter of the
         kernel (natural units, names as in ``kernel.hyperparameters``) and by
         ``"noise_variance"``. Pole hyperparameters are not included (see
-        :mod:`ffid.tuning`, which differentiates them through the basis).
+        :mod:`ffid.estimation.tuning`, which differentiates them through the basis).
 
     Returns
     -------

@@ -15,7 +15,7 @@ the coefficient of ``z^-k`` (``F(z) = sum_k theta_k z^-k``), the window is
   (NOTES item 2); they give the unit impulses at ``k = 0, -1, ..., -(n_inf-1)``.
 
 Complex poles enter as conjugate pairs, and the functions are made real with
-either of two constructions (NOTES item 5), selected by ``method``:
+either of two constructions (NOTES item 5), selected by ``construction``:
 ``"statespace"`` (a cascade of all-pass sections in input-normal,
 orthogonal state-space form) or ``"kautz"`` (closed-form second-order Kautz
 functions evaluated with :func:`scipy.signal.lfilter`). Both span the same
@@ -24,17 +24,17 @@ space, so the kernel ``D = Psi Psi^T`` of eq. (7) is the same for both.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ffid._validation import ValidationError, as_choice, as_nonneg_int, as_poles
+from ffid.util.validation import ValidationError, as_choice, as_nonneg_int, as_poles, renamed_keyword
 
 __all__ = ["split_poles", "orthonormal_basis"]
 
-Method = Literal["statespace", "kautz"]
-METHODS: tuple[str, ...] = ("statespace", "kautz")
+Construction = Literal["statespace", "kautz"]
+CONSTRUCTIONS: tuple[str, ...] = ("statespace", "kautz")
 
 
 # --------------------------------------------------------------------------
@@ -300,7 +300,8 @@ def orthonormal_basis(
     n_ac: int,
     n_c: int,
     n_inf: int = 0,
-    method: Method = "statespace",
+    construction: Construction = "statespace",
+    **deprecated: Any,
 ) -> NDArray[np.float64]:
     """Real non-causal orthonormal basis functions sampled on the lag window.
 
@@ -318,9 +319,9 @@ def orthonormal_basis(
     n_inf : int, default 0
         Number of poles "at infinity" (anti-causal parameters ``xi_u = 0``).
         An improper inverse of relative degree ``d`` needs ``d + 1``.
-    method : {"statespace", "kautz"}, default "statespace"
-        Real construction: orthogonal state-space cascade, or closed-form
-        Kautz functions filtered with :func:`scipy.signal.lfilter`.
+    construction : {"statespace", "kautz"}, default "statespace"
+        (Formerly ``method``, which still works with a DeprecationWarning.) Real construction: orthogonal state-space
+        cascade, or closed-form Kautz functions filtered with :func:`scipy.signal.lfilter`.
 
     Returns
     -------
@@ -343,7 +344,7 @@ def orthonormal_basis(
     ValidationError
         If a pole is not finite, lies on the unit circle or has no conjugate
         partner, if ``n_ac``, ``n_c`` or ``n_inf`` is not a non-negative
-        integer, if ``method`` is unknown, or if there are no functions at
+        integer, if ``construction`` is unknown, or if there are no functions at
         all (no poles and ``n_inf == 0``).
 
     See Also
@@ -379,7 +380,7 @@ def orthonormal_basis(
     multiplicity > 1); a pole at radius 0.999 needs tens of thousands of lags
     for ``1e-12``. No warning is issued: the kernel (7),
     ``D = Psi Psi^T``, is the restriction of the infinite-axis kernel and is
-    what the estimator uses. ``D`` does not depend on ``method`` or on the
+    what the estimator uses. ``D`` does not depend on the construction or on the
     order of the poles (NOTES item 5).
 
     ``"statespace"``: each real parameter is a first-order and each
@@ -405,7 +406,9 @@ def orthonormal_basis(
     n_ac = as_nonneg_int(n_ac, "n_ac")
     n_c = as_nonneg_int(n_c, "n_c")
     n_inf = as_nonneg_int(n_inf, "n_inf")
-    method = as_choice(method, "method", METHODS)  # type: ignore[assignment]
+    construction = renamed_keyword(deprecated, "method", "construction", construction, "statespace",
+                                   where="orthonormal_basis")
+    construction = as_choice(construction, "construction", CONSTRUCTIONS)  # type: ignore[assignment]
     xi_ac = np.concatenate([np.zeros(n_inf, dtype=np.complex128), xi_u])
     n_a, n_s = xi_ac.size, xi_s.size
     if n_a + n_s == 0:
@@ -413,7 +416,7 @@ def orthonormal_basis(
             "poles and n_inf must give at least one basis function; "
             "got no poles and n_inf=0"
         )
-    responses = _RESPONSES[method]
+    responses = _RESPONSES[construction]
     Psi = np.zeros((n_ac + n_c + 1, n_a + n_s))
     if n_a:
         # Rows k = -n_ac, ..., 0 hold phi_c(1 - k), i.e. k' = n_ac + 1, ..., 1.

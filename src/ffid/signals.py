@@ -1,4 +1,4 @@
-"""Applying a non-causal FIR feedforward filter to a finite reference.
+"""Signals: applying a non-causal FIR filter to a finite reference, and comparing signals.
 
 Given ``F(q) = sum_{k=-n_ac}^{n_c} theta_k q^{-k}`` (paper eq. 2) and a
 reference ``r`` on ``t = 0, ..., N-1`` (zero outside its record, the
@@ -12,7 +12,10 @@ It is non-zero up to ``n_ac`` samples *before* the reference starts (the
 pre-actuation that a non-minimum-phase system needs, paper Fig. 7) and up to
 ``n_c`` samples after it ends; outside that extended axis it is exactly zero.
 On the original axis ``t = 0..N-1`` it equals ``Phi(r) theta`` with the
-zero-edge regressor of :func:`ffid.structure.regressor`.
+zero-edge regressor of :func:`ffid.regression.regressor`.
+
+:func:`fit_percent` is the one fit measure of ffid (output fit, and the
+fit of coefficients against true ones).
 """
 
 from __future__ import annotations
@@ -23,17 +26,17 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ffid._validation import ValidationError, as_nonneg_int, as_positive_float, as_signal
+from ffid.util.validation import ValidationError, as_nonneg_int, as_positive_float, as_signal, readonly
 
-__all__ = ["FeedforwardSignal", "NonCausalFilter", "apply_fir", "as_fir"]
+__all__ = ["FeedforwardSignal", "NonCausalFilter", "apply_fir", "as_fir", "fit_percent"]
 
 
 @runtime_checkable
 class NonCausalFilter(Protocol):
     """Anything with contiguous increasing integer ``lags`` and ``coef`` beside them.
 
-    :class:`ffid.estimation.FIRResult`, :class:`ffid.inversion.StableInverse` and
-    :class:`ffid.inversion.ZPETC` are such filters.
+    :class:`ffid.estimation.FIRResult`, :class:`ffid.feedforward.StableInverse` and
+    :class:`ffid.feedforward.ZPETC` are such filters.
     """
 
     @property
@@ -120,7 +123,7 @@ class FeedforwardSignal:
     def clip(self) -> "FeedforwardSignal":
         """The signal on the reference axis ``t = 0..N-1`` only."""
         keep = (self.t >= 0) & (self.t < self.n_samples)
-        return FeedforwardSignal(_ro(self.t[keep]), _ro(self.values[keep]),
+        return FeedforwardSignal(readonly(self.t[keep]), readonly(self.values[keep]),
                                  self.n_samples, self.n_ac, self.n_c)
 
     @property
@@ -154,12 +157,6 @@ class FeedforwardSignal:
             "n_ac": self.n_ac,
             "n_c": self.n_c,
         }
-
-
-def _ro(a: NDArray[Any]) -> NDArray[Any]:
-    a = np.array(a, copy=True)
-    a.setflags(write=False)
-    return a
 
 
 def apply_fir(
@@ -208,5 +205,25 @@ def apply_fir(
         raise TypeError(f"clip must be a bool; got {type(clip).__name__}")
     values = np.convolve(r, coef)
     t = np.arange(-n_ac_, r.size + n_c, dtype=np.int64)
-    out = FeedforwardSignal(_ro(t), _ro(values), r.size, n_ac_, n_c)
+    out = FeedforwardSignal(readonly(t), readonly(values), r.size, n_ac_, n_c)
     return out.clip() if clip else out
+
+
+def fit_percent(reference: ArrayLike, estimate: ArrayLike, *, centred: bool = True) -> float | None:
+    """``100 (1 - ||reference - estimate|| / ||reference - c||)``, the fit in percent.
+
+    With ``centred=True`` (default) ``c = mean(reference)``: the
+    system-identification output fit (MATLAB's ``compare``). With
+    ``centred=False`` ``c = 0``: the fit of estimated coefficients to true
+    ones, ``100 (1 - ||theta_hat - theta0|| / ||theta0||)`` (the paper's Case I
+    measure, with ``reference = theta0``). None when the denominator is zero
+    (a constant reference, or a zero one without centring).
+    """
+    ref = np.asarray(reference, dtype=float)
+    est = np.asarray(estimate, dtype=float)
+    if ref.shape != est.shape:
+        raise ValidationError(f"reference and estimate must have the same shape; got {ref.shape} and {est.shape}")
+    den = np.linalg.norm(ref - ref.mean()) if centred else np.linalg.norm(ref)
+    if den == 0.0:
+        return None
+    return float(100.0 * (1.0 - np.linalg.norm(ref - est) / den))

@@ -2,12 +2,16 @@
 
 Every check raises :class:`ValidationError` (a :class:`ValueError`) or
 :class:`TypeError` with a message of the form
-``"<name> must be <requirement>; got <value>"``.
+``"<name> must be <requirement>; got <value>"``. Also here, because every layer
+needs them: the seeded random generator (:func:`as_rng`), read-only copies of
+arrays for immutable results (:func:`readonly`) and the one helper for renamed
+keyword arguments (:func:`renamed_keyword`).
 """
 
 from __future__ import annotations
 
 import numbers
+import warnings
 from typing import Any
 
 import numpy as np
@@ -24,6 +28,10 @@ __all__ = [
     "as_choice",
     "as_poles",
     "check_roots_off_circle",
+    "pole_pairs",
+    "as_rng",
+    "readonly",
+    "renamed_keyword",
 ]
 
 #: Distance from the unit circle below which a pole is rejected.
@@ -37,8 +45,7 @@ class ValidationError(ValueError):
 class NumericalWarning(UserWarning):
     """A numerical fallback was taken; the message says which.
 
-    Defined here so that every module can warn without importing
-    :mod:`ffid.estimation`; re-exported there and as ``ffid.NumericalWarning``.
+    Defined here so that every layer can warn; re-exported as ``ffid.NumericalWarning``.
     """
 
 
@@ -207,3 +214,41 @@ def check_roots_off_circle(roots: NDArray[np.complex128], name: str, *, why: str
             f"{name} must have no roots on the unit circle ({reason}||r| - 1| >= "
             f"{UNIT_CIRCLE_TOL:g}); got root {bad:.12g} with |r| = {abs(bad):.12g}"
         )
+
+
+def as_rng(rng: Any, name: str = "rng") -> np.random.Generator:
+    """A :class:`numpy.random.Generator` from a generator (returned as is), an int seed or None.
+
+    Booleans are refused (``True`` is an int to Python, but never meant as seed 1).
+    """
+    if isinstance(rng, np.random.Generator):
+        return rng
+    if rng is None or (isinstance(rng, (int, np.integer)) and not isinstance(rng, (bool, np.bool_))):
+        return np.random.default_rng(rng)
+    raise TypeError(f"{name} must be a numpy.random.Generator, an int seed or None; got {type(rng).__name__}")
+
+
+def readonly(a: Any) -> Any:
+    """A read-only copy of the array `a` (None stays None), for the fields of immutable results."""
+    if a is None:
+        return None
+    out = np.array(a, copy=True)
+    out.setflags(write=False)
+    return out
+
+
+def renamed_keyword(extra: dict[str, Any], old: str, new: str, value: Any, default: Any, *, where: str) -> Any:
+    """The value of keyword `new`, accepting its deprecated spelling `old` from `extra`.
+
+    `extra` holds the function's other keyword arguments (``**kwargs``); any
+    other name in it is a :class:`TypeError`, as for an unknown keyword.
+    """
+    unknown = sorted(set(extra) - {old})
+    if unknown:
+        raise TypeError(f"{where}() got an unexpected keyword argument {unknown[0]!r}")
+    if old not in extra:
+        return value
+    warnings.warn(f"{where}: the keyword {old!r} is deprecated; use {new!r}", DeprecationWarning, stacklevel=3)
+    if value is not default and value != default:
+        raise TypeError(f"{where}() got both {old!r} and {new!r}; give {new!r} only")
+    return extra[old]

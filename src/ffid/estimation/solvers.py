@@ -13,38 +13,43 @@ with ``Rb^T Rb = P = L^T Phi^T Phi L + s I_r``; the ReLS estimate is
 posterior covariance ``s (L Rb^{-1})(L Rb^{-1})^T``. The cost does not grow
 with the number of samples, and is ``O(n_theta^2 r)`` for a rank-``r`` factor.
 
-Routes (:func:`kernel_solve` picks one):
+Routes (:func:`choose_route` picks one from the kernel's factor form,
+:meth:`ffid.kernels.Kernel.factor_form`, for fits and for tuning alike):
 
-* :func:`factored_solve`: any factor, a dense QR (low-rank OBF kernels:
+* :func:`factored_solve`: any formed factor, a dense QR (low-rank OBF kernels:
   ``O(n_theta r^2)`` after one product with ``R_phi``).
 * :class:`TriangularData`, for kernels ``D = F diag(w) F^T`` with ``F`` fixed
-  (TC kernels, :meth:`ffid.kernels.Kernel.structured_factor`): with the
+  (TC kernels, :class:`~ffid.kernels.factors.Diagonalised`): with the
   coefficients reordered once so that ``F`` and ``R_phi`` are both upper
   triangular, the stacked matrix is a triangle on a diagonal and its QR
   (LAPACK ``tpqrt``) costs ``2/3 n^3`` instead of ``10/3 n^3`` flops, with the
   same backward stability; gradient and Hessian by the weights follow. The
   route for tuning.
 * :func:`upper_solve`, for kernels with an upper-triangular factor in the
-  lag order (:meth:`ffid.kernels.Kernel.upper_factor`: TC, DC), so the same
-  QR needs no reordering of the data. The route for fits, and for DC tuning.
+  lag order (:class:`~ffid.kernels.factors.UpperTriangular`: TC, DC), so the
+  same QR needs no reordering of the data. The route for fits, and for DC tuning.
 """
 
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable
-from typing import Any
+from collections.abc import Callable, Iterable
+from typing import Any, Literal
 
 import numpy as np
 import scipy.linalg
 import scipy.linalg.lapack
 from numpy.typing import NDArray
 
-from ffid._blas import one_blas_thread
-from ffid.kernels import Kernel, UpperBlock, _UpperFactor
-from ffid.structure import RegressionData
+from ffid.kernels.base import Kernel
+from ffid.kernels.factors import Diagonalised, FactorForm, LowRank, UpperTriangular
+from ffid.regression.compression import RegressionData
+from ffid.util.blas import one_blas_thread
 
 __all__ = [
+    "Route",
+    "choose_route",
+    "solve",
     "FactoredSolve",
     "factored_solve",
     "kernel_solve",
@@ -187,26 +192,65 @@ def factored_solve(data: RegressionData, factor: NDArray[np.float64], noise_vari
     return FactoredSolve(data, factor, s, rb, beta, rho2, product=product)
 
 
-def kernel_solve(data: RegressionData, kernel: Kernel, noise_variance: float) -> FactoredSolve:
-    """The factored solve for `kernel`.
+Route = Literal["upper", "triangular", "low-rank", "low-rank-scale", "dense"]
 
-    Kernels with an upper-triangular factor in the lag order
-    (:meth:`ffid.kernels.Kernel.upper_factor`: TC, DC and their two-sided
-    forms): :func:`upper_solve`, one QR of a triangle on a diagonal with no
-    rearrangement of the data. Other kernels ``D = F diag(w) F^T``:
-    :class:`TriangularData`. Otherwise :func:`factored_solve` on
-    ``kernel.factor``. All are the same QR up to an orthogonal change of the
-    factor (module docstring), so they give the same estimate, covariance and
-    likelihood up to rounding.
+
+def choose_route(form: FactorForm, *, criterion: str | None = None, free: Iterable[str] = ()) -> Route:
+    """The solve route for a kernel's factor form: the one place where it is chosen.
+
+    Parameters
+    ----------
+    form : FactorForm
+        ``kernel.factor_form(window)``.
+    criterion : {"ml", "gcv"} or None
+        None for a fit at fixed hyperparameters; the tuning criterion otherwise.
+    free : iterable of str
+        Names of the free (tuned) hyperparameters, ``"noise_variance"`` included
+        when it is tuned.
+
+    Returns
+    -------
+    {"upper", "triangular", "low-rank", "low-rank-scale", "dense"}
+        ``"upper"``: :func:`upper_solve` (one ``dtpqrt`` of ``R_phi L``, no
+        rearrangement). ``"triangular"``: :class:`TriangularData` (``F`` fixed,
+        the weights vary: ML tuning of TC kernels by Newton, with gradient and
+        Hessian by the weights). ``"low-rank"`` and ``"dense"``:
+        :func:`factored_solve` on the formed factor. ``"low-rank-scale"``:
+        ML tuning of a ``lambda B B^T`` kernel by its scale alone, one SVD of
+        ``R_phi B`` for all evaluations (:mod:`ffid.estimation.tuning`).
     """
-    blocks = kernel.upper_factor(data.window)
-    if blocks is not None:
-        return upper_solve(data, blocks, noise_variance)
-    structured = kernel.structured_factor(data.window)
-    if structured is None:
-        return factored_solve(data, kernel.factor(data.window), noise_variance)
-    f, w, _ = structured
-    return TriangularData(data, f).solve(w, noise_variance)
+    if criterion == "ml":
+        if isinstance(form, Diagonalised):
+            return "triangular"
+        if isinstance(form, LowRank) and form.scale_of is not None \
+                and set(free) <= {form.scale_of, "noise_variance"}:
+            return "low-rank-scale"
+    if isinstance(form, Diagonalised):
+        return "upper" if form.upper is not None else "triangular"
+    if isinstance(form, UpperTriangular):
+        return "upper"
+    if isinstance(form, LowRank):
+        return "low-rank"
+    return "dense"
+
+
+def solve(data: RegressionData, form: FactorForm, noise_variance: float) -> "FactoredSolve":
+    """The factored solve for a kernel's factor form, by the route :func:`choose_route` gives
+    for a fit. All routes are the same QR up to an orthogonal change of the factor (module
+    docstring), so they give the same estimate, covariance and likelihood up to rounding."""
+    route = choose_route(form)
+    if route == "upper":
+        upper = form.upper if isinstance(form, Diagonalised) else form
+        return upper_solve(data, upper, noise_variance)  # type: ignore[arg-type]
+    if route == "triangular":
+        assert isinstance(form, Diagonalised)
+        return TriangularData(data, form.f).solve(form.weights, noise_variance)
+    return factored_solve(data, form.matrix(), noise_variance)
+
+
+def kernel_solve(data: RegressionData, kernel: Kernel, noise_variance: float) -> "FactoredSolve":
+    """:func:`solve` for `kernel` on the data's window."""
+    return solve(data, kernel.factor_form(data.window), noise_variance)
 
 
 # ----------------------------------------------- triangular route for D = F diag(w) F^T
@@ -238,23 +282,6 @@ def _diagonal_on_triangle_qr(s: float, lower: NDArray[np.float64]) -> tuple[NDAr
     beta = scipy.linalg.solve_triangular(r_aug, rhs, check_finite=False)[:n]
     # upper triangle; below it the zeros of `top` (LAPACK reads only the triangle)
     return r_aug[:n, :n], beta, rho2
-
-
-def _ones_factor(f: NDArray[np.float64]) -> _UpperFactor | None:
-    """`f` as an :class:`~ffid.kernels._UpperFactor` if it is block-diagonal with
-    upper-triangular all-ones blocks (generators ``pre = 1``, ``rho = 1``, ``post = 1``)."""
-    n = f.shape[0]
-    blocks, start = [], 0
-    for k in range(1, n + 1):
-        if k == n or f[k - 1, k] == 0.0:
-            blocks.append((start, k))
-            start = k
-    pattern = np.zeros_like(f)
-    for a, b in blocks:
-        pattern[a:b, a:b] = np.triu(np.ones((b - a, b - a)))
-    if not np.array_equal(f, pattern):
-        return None
-    return _UpperFactor([(a, b, None, np.ones(b - a), np.ones(b - a)) for a, b in blocks])
 
 
 def _p_inverse(rb: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -316,7 +343,7 @@ class TriangularData:
         self.inverse_perm[perm] = np.arange(n)
         self.f = f  # in the lag order: L = P^T F' diag(sqrt w) = F diag(sqrt w)
         self.r_proj = rp[:, n].copy()
-        ones = _ones_factor(fp)
+        ones = UpperTriangular.all_ones(fp)
         if ones is not None:
             self.b = rp[:, :n]
             ones.right_multiply(self.b)  # column cumulative sums
@@ -346,7 +373,7 @@ class TriangularData:
         return _times_f(x, self._ones, self._fp)
 
 
-def _times_f(x: NDArray[np.float64], ones: _UpperFactor | None, fp: NDArray[np.float64] | None) -> NDArray[np.float64]:
+def _times_f(x: NDArray[np.float64], ones: UpperTriangular | None, fp: NDArray[np.float64] | None) -> NDArray[np.float64]:
     """``F' x``: by the all-ones factor's recursions (reverse cumulative sums), else by `fp`."""
     return ones.left_multiply(x) if ones is not None else fp @ x  # type: ignore[operator]
 
@@ -469,25 +496,25 @@ class TriangularSolve(FactoredSolve):
 # ------------------------------------------ upper-triangular route for TC and DC kernels
 
 
-def upper_solve(data: RegressionData, blocks: list[UpperBlock], noise_variance: float) -> "UpperSolve":
+def upper_solve(data: RegressionData, factor: UpperTriangular, noise_variance: float) -> "UpperSolve":
     """The factored solve for a kernel given by an upper-triangular factor in the lag order.
 
-    `blocks` are the generators of :meth:`ffid.kernels.Kernel.upper_factor`.
+    `factor` is the kernel's :class:`~ffid.kernels.factors.UpperTriangular` form.
     ``A = R_phi L`` is then upper triangular and is formed in ``O(n_theta^2)``
-    (:class:`_UpperFactor`), and the QR of ``[[sqrt(s) I, 0], [A, Q^T y]]`` is
+    by its recursions, and the QR of ``[[sqrt(s) I, 0], [A, Q^T y]]`` is
     one LAPACK ``dtpqrt`` (``2/3 n^3`` flops, backward stable), with no
     rearrangement of the data. This is the route for fits at fixed
     hyperparameters and for DC tuning; :class:`TriangularData` keeps ``F``
     fixed for TC tuning, where the gradient and Hessian are by the weights.
     """
     s = float(noise_variance)
-    lf = _UpperFactor(blocks)
+    lf = factor
     n = lf.n
     lower = np.empty((n, n + 1), order="F")
     lower[:, :n] = data.R_phi
     lower[:, n] = data.r_proj
     lf.right_multiply(lower[:, :n])
-    with one_blas_thread():  # faster on one (ffid._blas)
+    with one_blas_thread():  # faster on one (ffid.util.blas)
         rb, beta, rho2 = _diagonal_on_triangle_qr(s, lower)
     return UpperSolve(data, s, rb, beta, rho2, lf)
 
@@ -497,7 +524,7 @@ class UpperSolve(FactoredSolve):
     recursions (formed only on request)."""
 
     def __init__(self, data: RegressionData, noise_variance: float, rb: NDArray[np.float64],
-                 beta: NDArray[np.float64], rho2: float, lf: _UpperFactor) -> None:
+                 beta: NDArray[np.float64], rho2: float, lf: UpperTriangular) -> None:
         super().__init__(data, None, noise_variance, rb, beta, rho2)
         self.lf = lf
 

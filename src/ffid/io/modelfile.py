@@ -13,7 +13,6 @@ The format is documented in ``docs/model-file.md``. Its ``version`` field is
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import numbers
@@ -25,12 +24,15 @@ from typing import Any, Iterable
 import numpy as np
 from numpy.typing import NDArray
 
-from ffid._io import atomic_write_text
-from ffid._validation import ValidationError
 from ffid._version import __version__
-from ffid.estimation import FIRResult
-from ffid.kernels import DC, OBF, SS, TC, Kernel, Ridge, Sum, TwoSided
-from ffid.structure import EDGES
+from ffid.estimation.results import FIRResult
+from ffid.io.atomic import atomic_write_text
+from ffid.kernels.base import Kernel
+from ffid.kernels.serialize import KernelDictError
+from ffid.kernels.serialize import kernel_from_dict as _read_kernel
+from ffid.kernels.serialize import kernel_to_dict
+from ffid.regression.window import EDGES
+from ffid.util.validation import ValidationError, readonly
 
 __all__ = [
     "MODEL_FILE_FORMAT",
@@ -49,11 +51,6 @@ __all__ = [
 MODEL_FILE_FORMAT = "ffid-model"
 #: The model-file version this ffid writes and reads.
 MODEL_FILE_VERSION = 1
-
-#: Kernel classes by the ``name`` written to the file.
-KERNELS: dict[str, type[Kernel]] = {
-    cls.__name__: cls for cls in (OBF, TC, DC, SS, Ridge, TwoSided, Sum)
-}
 
 #: Fields every model file has, in the order they are written.
 _FIELDS = (
@@ -119,83 +116,12 @@ class SavedModel:
 # ------------------------------------------------------------------ kernels
 
 
-def _jsonable(value: Any, name: str) -> Any:
-    if value is None or isinstance(value, (bool, str)):
-        return value
-    if isinstance(value, numbers.Integral):
-        return int(value)
-    if isinstance(value, numbers.Real):
-        return float(value)
-    if isinstance(value, (tuple, list, np.ndarray)):
-        return [_jsonable(v, name) for v in value]
-    raise TypeError(f"kernel parameter {name} cannot be written to a model file; got {type(value).__name__}")
-
-
-def kernel_to_dict(kernel: Kernel) -> dict[str, Any]:
-    """The constructor arguments of a kernel as JSON-ready data, with its class ``name``.
-
-    Poles are written as ``[real, imag]`` pairs; bounds as ``null``,
-    ``"fixed"`` or ``[low, high]``; parts of composite kernels as nested
-    dictionaries. :func:`kernel_from_dict` inverts it exactly.
-    """
-    if not isinstance(kernel, Kernel) or not dataclasses.is_dataclass(kernel):
-        raise TypeError(f"kernel must be a ffid kernel; got {type(kernel).__name__}")
-    name = type(kernel).__name__
-    if name not in KERNELS:
-        raise TypeError(f"kernel {name} cannot be written to a model file; known kernels are {sorted(KERNELS)}")
-    out: dict[str, Any] = {"name": name}
-    for f in dataclasses.fields(kernel):
-        value = getattr(kernel, f.name)
-        if isinstance(value, Kernel):
-            out[f.name] = kernel_to_dict(value)
-        elif f.name == "poles":
-            out[f.name] = [[float(p.real), float(p.imag)] for p in np.asarray(value, dtype=complex).ravel()]
-        else:
-            out[f.name] = _jsonable(value, f"{name}.{f.name}")
-    return out
-
-
-def _from_json(value: Any) -> Any:
-    if isinstance(value, list):
-        return tuple(_from_json(v) for v in value)
-    return value
-
-
 def kernel_from_dict(data: Any, *, where: str = "kernel") -> Kernel:
-    """Rebuild a kernel from :func:`kernel_to_dict` output; raises :class:`ModelFileError`."""
-    if not isinstance(data, dict):
-        raise ModelFileError(f"{where} must be an object with a 'name'; got {type(data).__name__}")
-    name = data.get("name")
-    if name not in KERNELS:
-        raise ModelFileError(f"{where}: unknown kernel name {name!r}; expected one of {', '.join(sorted(KERNELS))}")
-    cls = KERNELS[name]
-    fields = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
-    unknown = sorted(set(data) - fields - {"name"})
-    if unknown:
-        raise ModelFileError(f"{where}: kernel {name} has no parameter {unknown[0]!r}; its parameters are {sorted(fields)}")
-    kwargs: dict[str, Any] = {}
-    for key, value in data.items():
-        if key == "name":
-            continue
-        if isinstance(value, dict):
-            kwargs[key] = kernel_from_dict(value, where=f"{where}.{key}")
-        elif key == "poles":
-            kwargs[key] = _poles(value, f"{where}.poles")
-        else:
-            kwargs[key] = _from_json(value)
+    """:func:`ffid.kernels.kernel_from_dict`, raising :class:`ModelFileError`."""
     try:
-        return cls(**kwargs)
-    except (ValidationError, TypeError) as exc:
-        raise ModelFileError(f"{where}: {exc}") from None
-
-
-def _poles(value: Any, where: str) -> tuple[complex, ...]:
-    ok = isinstance(value, list) and all(
-        isinstance(p, list) and len(p) == 2 and all(_is_real(x) for x in p) for p in value
-    )
-    if not ok:
-        raise ModelFileError(f"{where} must be a list of [real, imag] pairs; got {_short(value)}")
-    return tuple(complex(re, im) for re, im in value)
+        return _read_kernel(data, where=where)
+    except KernelDictError as exc:
+        raise ModelFileError(str(exc)) from None
 
 
 # -------------------------------------------------------------------- files
@@ -254,19 +180,17 @@ def model_to_dict(
 
 
 def _tuning_summary(result: FIRResult) -> dict[str, Any] | None:
-    """How the hyperparameters were tuned (informational; not read back into a TuningResult)."""
-    tuning = getattr(result, "tuning", None)
-    if tuning is None:
+    """How the hyperparameters were tuned (informational; not read back into a TuningResult).
+
+    :meth:`TuningResult.to_dict` (brief), with the criterion under the key ``"method"`` of
+    format 1, and the pole search (brief) when there was one.
+    """
+    if result.tuning is None:
         return None
-    return {
-        "method": tuning.method,
-        "value": float(tuning.value),
-        "start_value": float(tuning.start_value),
-        "n_starts": len(tuning.starts),
-        "at_bounds": list(tuning.at_bounds),
-        "noise_variance_method": tuning.noise_variance_method,
-        "pole_search": None if getattr(result, "pole_search", None) is None else result.pole_search.summary(),
-    }
+    brief = result.tuning.to_dict(brief=True)
+    out = {"method": brief.pop("criterion"), **brief}
+    out["pole_search"] = None if result.pole_search is None else result.pole_search.to_dict(brief=True)
+    return out
 
 
 def _dumps(doc: dict[str, Any]) -> str:
@@ -336,12 +260,6 @@ def _vector(doc: dict[str, Any], key: str, where: str, n: int, *, optional: bool
     return np.asarray(value, dtype=np.float64)
 
 
-def _frozen(a: NDArray[Any] | None) -> NDArray[Any] | None:
-    if a is not None:
-        a.setflags(write=False)
-    return a
-
-
 def model_from_dict(doc: Any, *, source: str = "model") -> SavedModel:
     """Validate a model-file document and rebuild the model; raises :class:`ModelFileError`.
 
@@ -408,9 +326,9 @@ def model_from_dict(doc: Any, *, source: str = "model") -> SavedModel:
     if tuning is not None and not isinstance(tuning, dict):
         raise ModelFileError(f"{where}: field 'tuning' must be null or an object; got {_short(tuning)}")
     result = FIRResult(
-        lags=_frozen(np.arange(-n_ac, n_c + 1, dtype=np.int64)),  # type: ignore[arg-type]
-        coef=_frozen(coef),  # type: ignore[arg-type]
-        cov=_frozen(cov),
+        lags=readonly(np.arange(-n_ac, n_c + 1, dtype=np.int64)),  # type: ignore[arg-type]
+        coef=readonly(coef),  # type: ignore[arg-type]
+        cov_source=readonly(cov),
         noise_variance=float(nv),
         noise_variance_method=method,
         kernel=kernel,
@@ -421,7 +339,7 @@ def model_from_dict(doc: Any, *, source: str = "model") -> SavedModel:
     )
     return SavedModel(
         result=result,
-        std=_frozen(std),
+        std=readonly(std),
         dt=None if dt is None else float(dt),
         command=command,
         ffid_version=ffid_version,

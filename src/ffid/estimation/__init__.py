@@ -1,0 +1,61 @@
+"""Estimation: from regression data and a kernel to an estimate, its covariance and its tuning.
+
+* :mod:`~ffid.estimation.results` -- :class:`FIRResult` and the records of tuning and
+  pole search (what files, plots and loops depend on);
+* :mod:`~ffid.estimation.least_squares`, :mod:`~ffid.estimation.noise` -- least squares
+  (eq. 3) and the noise-variance option;
+* :mod:`~ffid.estimation.solvers` -- the factored ReLS solve (eq. 4-5) and the one
+  dispatcher that picks its route from the kernel's factor form;
+* :mod:`~ffid.estimation.evidence` -- marginal likelihood with its gradient, GCV;
+* :mod:`~ffid.estimation.tuning` -- empirical Bayes / GCV tuning of hyperparameters;
+* :mod:`~ffid.estimation.realization`, :mod:`~ffid.estimation.frf`,
+  :mod:`~ffid.estimation.polesearch` -- OBF poles and order from data;
+* :mod:`~ffid.estimation.fit` -- :func:`fit_fir`, :func:`estimate`, :class:`KernelFIR`.
+
+May import :mod:`ffid.util`, :mod:`ffid.systems`, :mod:`ffid.signals`,
+:mod:`ffid.regression` and :mod:`ffid.kernels`.
+"""
+
+from ffid.estimation.evidence import gcv, log_marginal_likelihood
+from ffid.estimation.fit import AUTO_OBF, KernelFIR, estimate, fit_fir
+from ffid.estimation.frf import FRFEstimate, fit_rational_frf, frf_estimate
+from ffid.estimation.polesearch import find_obf_kernel, select_obf_structure
+from ffid.estimation.realization import era_poles, hankel_singular_values, impulse_response_poles
+from ffid.estimation.results import (
+    FIRResult,
+    PoleCandidate,
+    PoleSearch,
+    StartRecord,
+    StructureCandidate,
+    StructureSelection,
+    TuningResult,
+)
+from ffid.estimation.tuning import BoundaryWarning, tune_kernel
+from ffid.util.validation import NumericalWarning
+
+__all__ = [
+    "AUTO_OBF",
+    "FIRResult",
+    "KernelFIR",
+    "NumericalWarning",
+    "BoundaryWarning",
+    "estimate",
+    "fit_fir",
+    "log_marginal_likelihood",
+    "gcv",
+    "tune_kernel",
+    "TuningResult",
+    "StartRecord",
+    "find_obf_kernel",
+    "select_obf_structure",
+    "PoleSearch",
+    "PoleCandidate",
+    "StructureCandidate",
+    "StructureSelection",
+    "FRFEstimate",
+    "frf_estimate",
+    "fit_rational_frf",
+    "era_poles",
+    "hankel_singular_values",
+    "impulse_response_poles",
+]

@@ -1,0 +1,383 @@
+"""Estimating a non-causal FIR model: least squares and kernel-regularised least squares.
+
+Everything here works from :class:`~ffid.regression.RegressionData`, the
+triangular factor ``R`` of ``[Phi y]``, so no formula touches the N samples:
+
+* least squares (paper eq. 3) by the orthogonal factorisation, never the normal
+  equations (NOTES item 11; :mod:`ffid.estimation.least_squares`);
+* ReLS (paper eq. 4-5) in the factored form ``D = L L^T``, ``theta = L beta``
+  (NOTES item 6), which is exact for singular (low-rank) kernels
+  (:mod:`ffid.estimation.solvers`);
+* the posterior covariance of ``theta`` (Remark 2) and the log marginal
+  likelihood of the data under the prior ``theta ~ N(0, D)``.
+
+:func:`fit_fir` is the entry point from signals (it validates them once),
+:func:`estimate` the one from regression data, :class:`KernelFIR` the same
+estimator in the scikit-learn style. See ``docs/conventions.md`` for lags,
+shapes and edges.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal, Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ffid.estimation.frf import FRFEstimate, welch_frf
+from ffid.estimation.least_squares import ls_solution
+from ffid.estimation.noise import resolve_noise_variance
+from ffid.estimation.polesearch import find_obf_kernel
+from ffid.estimation.results import FIRResult, PoleSearch, TuningResult
+from ffid.estimation.solvers import kernel_solve
+from ffid.estimation.tuning import tune_kernel
+from ffid.kernels.base import Kernel
+from ffid.regression.compression import RegressionData
+from ffid.regression.records import Records
+from ffid.regression.window import LagWindow
+from ffid.util.validation import ValidationError, as_choice, readonly, renamed_keyword, require_excitation
+
+__all__ = [
+    "AUTO_OBF",
+    "KernelFIR",
+    "estimate",
+    "fit_fir",
+]
+
+#: The kernel name that asks for an OBF kernel whose poles are found from the data
+#: (:func:`ffid.estimation.polesearch.find_obf_kernel`).
+AUTO_OBF = "obf-auto"
+POLE_ROUTES = ("impulse", "frf")
+
+
+def _check_kernel(kernel: Any) -> Kernel | str | None:
+    if kernel is None or isinstance(kernel, Kernel):
+        return kernel
+    if isinstance(kernel, str):
+        if kernel == AUTO_OBF:
+            return kernel
+        raise ValidationError(f"kernel must be a ffid.kernels.Kernel, None or {AUTO_OBF!r}; got {kernel!r}")
+    raise TypeError(f"kernel must be a ffid.kernels.Kernel, None or {AUTO_OBF!r}; got {type(kernel).__name__}")
+
+
+def estimate(
+    data: RegressionData,
+    *,
+    kernel: Kernel | Literal["obf-auto"] | None = None,
+    noise_variance: float | Literal["estimate", "tune"] = "estimate",
+    tune: Literal["ml", "gcv"] | None = None,
+    n_restarts: int = 0,
+    rng: np.random.Generator | int | None = None,
+    frf: FRFEstimate | None = None,
+) -> FIRResult:
+    """Estimate the coefficients from regression data.
+
+    Parameters
+    ----------
+    data : RegressionData
+    kernel : Kernel, "obf-auto" or None
+        None gives least squares (eq. 3); a kernel gives ReLS (eq. 4-5), the
+        posterior mean under ``theta ~ N(0, D)``. ``"obf-auto"``: the OBF
+        kernel with poles and order found from the data and tuned by marginal
+        likelihood (:func:`ffid.estimation.polesearch.find_obf_kernel`; implies ``tune="ml"``).
+    noise_variance : float, "estimate" or "tune"
+        ``sigma^2`` of eq. (4). ``"estimate"``: ``rss_LS / (N - n_theta)``
+        from the least-squares residuals (the field's default). ``"tune"``:
+        tuned jointly with the kernel (``tune="ml"`` only).
+    tune : {"ml", "gcv"} or None
+        Tune the kernel's free hyperparameters first, by marginal likelihood
+        (empirical Bayes) or GCV (:func:`ffid.estimation.tuning.tune_kernel`).
+    n_restarts : int
+        Extra random starts for tuning.
+    rng : numpy.random.Generator, int or None
+        Seed for the restarts.
+    frf : FRFEstimate, optional
+        With ``kernel="obf-auto"``: find the poles from this frequency
+        response (:func:`ffid.estimation.frf.frf_estimate`) instead of a pilot
+        impulse response.
+
+    Returns
+    -------
+    FIRResult
+    """
+    if not isinstance(data, RegressionData):
+        raise TypeError(f"data must be a RegressionData; got {type(data).__name__}")
+    kernel = _check_kernel(kernel)
+    require_excitation(data.R_phi, "u")
+    common = dict(
+        lags=readonly(data.window.lags),
+        n_samples=data.n_samples,
+        n_records=data.n_records,
+        edges=data.edges,
+    )
+    if kernel == AUTO_OBF:
+        return _estimate_auto_obf(data, common, noise_variance=noise_variance, tune=tune,
+                                  n_restarts=n_restarts, rng=rng, frf=frf)
+    if frf is not None:
+        raise ValidationError(f"frf applies to kernel={AUTO_OBF!r}; got kernel={kernel!r}")
+    assert not isinstance(kernel, str)
+    if tune is not None:
+        tune = as_choice(tune, "tune", ("ml", "gcv"))  # type: ignore[assignment]
+        if kernel is None:
+            raise ValidationError(f"tune={tune!r} needs a kernel; got kernel=None (least squares has no hyperparameters)")
+        tuning = tune_kernel(data, kernel, criterion=tune, noise_variance=noise_variance,  # type: ignore[arg-type]
+                             n_restarts=n_restarts, rng=rng)
+        return _tuned_result(data, common, tuning)
+    nv = resolve_noise_variance(data, noise_variance)
+    if kernel is None:
+        coef = ls_solution(data)
+        return FIRResult(coef=readonly(coef), noise_variance=nv.value, noise_variance_method=nv.method,
+                         kernel=None, log_marginal_likelihood=None, **common)  # type: ignore[arg-type]
+    sol = kernel_solve(data, kernel, nv.value)
+    return FIRResult(coef=readonly(sol.coef), cov_source=sol.covariance_function(), noise_variance=nv.value,
+                     noise_variance_method=nv.method, kernel=kernel,
+                     log_marginal_likelihood=sol.log_ml, **common)  # type: ignore[arg-type]
+
+
+def _estimate_auto_obf(data: RegressionData, common: dict[str, Any], *, noise_variance: Any, tune: Any,
+                       n_restarts: int, rng: Any, frf: Any) -> FIRResult:
+    """ReLS with the OBF kernel found from the data (``kernel="obf-auto"``)."""
+    if tune is not None and tune != "ml":
+        raise ValidationError(f"kernel={AUTO_OBF!r} is tuned by marginal likelihood; got tune={tune!r} (give 'ml' or None)")
+    search = find_obf_kernel(data, frf=frf, noise_variance=noise_variance, n_restarts=n_restarts, rng=rng)
+    return _tuned_result(data, common, search.best.tuning, pole_search=search)
+
+
+def _tuned_result(data: RegressionData, common: dict[str, Any], tuning: TuningResult,
+                  pole_search: PoleSearch | None = None) -> FIRResult:
+    """ReLS at the tuned kernel and noise variance, with the tuning (and pole search) on the result."""
+    sol = kernel_solve(data, tuning.kernel, tuning.noise_variance)
+    return FIRResult(coef=readonly(sol.coef), cov_source=sol.covariance_function(), noise_variance=tuning.noise_variance,
+                     noise_variance_method=tuning.noise_variance_method, kernel=tuning.kernel,
+                     log_marginal_likelihood=sol.log_ml, tuning=tuning, pole_search=pole_search,
+                     **common)  # type: ignore[arg-type]
+
+
+def fit_fir(
+    u: ArrayLike | Sequence[ArrayLike],
+    y: ArrayLike | Sequence[ArrayLike],
+    *,
+    n_ac: int,
+    n_c: int,
+    kernel: Kernel | Literal["obf-auto"] | None = None,
+    noise_variance: float | Literal["estimate", "tune"] = "estimate",
+    edges: Literal["zero", "valid"] = "zero",
+    tune: Literal["ml", "gcv"] | None = None,
+    n_restarts: int = 0,
+    rng: np.random.Generator | int | None = None,
+    compression: Literal["auto", "qr", "gram"] = "auto",
+    pole_route: Literal["impulse", "frf"] = "impulse",
+    **deprecated: Any,
+) -> FIRResult:
+    """Estimate a non-causal FIR model ``y = F(q) u + v`` on lags ``-n_ac..n_c``.
+
+    For the inverse model of the paper, `u` is the measured closed-loop output
+    and `y` the reference: ``r = F(q) y_meas + v``.
+
+    Parameters
+    ----------
+    u, y : array_like or list of array_like
+        One record, or a list of records (experiments) of equal lengths pairwise.
+    n_ac, n_c : int
+        Anti-causal (preview) and strictly causal lags.
+    kernel : Kernel, "obf-auto" or None
+        None: least squares (eq. 3). A kernel: ReLS (eq. 4-5). ``"obf-auto"``:
+        ReLS with the OBF kernel whose poles and order are found from the data
+        (:func:`ffid.estimation.polesearch.find_obf_kernel`, tuned by marginal likelihood);
+        the result's ``pole_search`` records the route, poles and order.
+    noise_variance : float, "estimate" or "tune"
+        ``sigma^2``; ``"estimate"`` uses the least-squares residuals;
+        ``"tune"`` tunes it with the kernel (``tune="ml"``).
+    edges : {"zero", "valid"}
+        Samples outside a record are zero, or the rows that need them are
+        dropped (NOTES item 9).
+    tune : {"ml", "gcv"} or None
+        Tune the kernel's free hyperparameters by marginal likelihood or GCV
+        (see :func:`ffid.estimation.tuning.tune_kernel`); the result's ``kernel`` is the
+        tuned one and ``tuning`` records every start.
+    n_restarts : int
+        Extra random starts for tuning.
+    rng : numpy.random.Generator, int or None
+        Seed for the restarts.
+    compression : {"auto", "qr", "gram"}
+        How the regression data are compressed (``docs/conventions.md``):
+        QR of the formed regressor, or the FFT Gram statistics without forming
+        it (long records); ``"auto"`` picks by memory. (Formerly ``method``,
+        which still works with a DeprecationWarning.)
+    pole_route : {"impulse", "frf"}
+        With ``kernel="obf-auto"``: extract the poles from a pilot two-sided
+        TC estimate (``"impulse"``) or from a Welch frequency response of
+        `u` and `y` (``"frf"``, :func:`ffid.estimation.frf.frf_estimate`).
+
+    Returns
+    -------
+    FIRResult
+
+    Examples
+    --------
+    >>> import numpy as np, ffid
+    >>> rng = np.random.default_rng(0)
+    >>> u = rng.standard_normal(500)
+    >>> y = np.roll(u, -1) + 0.5 * u        # y(t) = u(t + 1) + 0.5 u(t): one preview tap
+    >>> y[-1] = 0.5 * u[-1]
+    >>> res = ffid.fit_fir(u, y, n_ac=2, n_c=2, noise_variance=1e-6)
+    >>> np.round(res.coef, 6) + 0.0
+    array([0. , 1. , 0.5, 0. , 0. ])
+    """
+    compression = renamed_keyword(deprecated, "method", "compression", compression, "auto", where="fit_fir")
+    window = LagWindow(n_ac, n_c)
+    route = as_choice(pole_route, "pole_route", POLE_ROUTES)
+    if route != "impulse" and kernel != AUTO_OBF:
+        raise ValidationError(f"pole_route applies to kernel={AUTO_OBF!r}; got kernel={kernel!r}")
+    records = Records.from_signals(u, y)
+    data = RegressionData.from_records(records, window, edges=edges, compression=compression)
+    frf = welch_frf(records) if route == "frf" else None
+    return estimate(data, kernel=kernel, noise_variance=noise_variance, tune=tune,
+                    n_restarts=n_restarts, rng=rng, frf=frf)
+
+
+class KernelFIR:
+    """Non-causal FIR estimator in the scikit-learn style.
+
+    ``__init__`` only stores the options; :meth:`fit` validates them, fits and
+    returns ``self``. Learned attributes end in ``_``. :meth:`get_params` with
+    ``deep=True`` also gives the kernel's hyperparameters as ``kernel__<name>``
+    and :meth:`set_params` takes them, so that
+    :class:`sklearn.model_selection.GridSearchCV` can search over them and
+    :func:`sklearn.base.clone` copies the estimator (kernels are immutable
+    and shared).
+
+    Parameters
+    ----------
+    n_ac, n_c : int
+    kernel : Kernel, "obf-auto" or None
+    noise_variance : float, "estimate" or "tune"
+    edges : {"zero", "valid"}
+    tune : {"ml", "gcv"} or None
+    n_restarts : int
+    rng : numpy.random.Generator, int or None
+    compression : {"auto", "qr", "gram"}
+    pole_route : {"impulse", "frf"}
+
+    Attributes
+    ----------
+    result_ : FIRResult
+    coef_, lags_, noise_variance_, kernel_ : as in :class:`FIRResult`
+    cov_ : ndarray or None
+        ``result_.cov``, formed on first access (a fit does not form it).
+    """
+
+    _param_names = ("n_ac", "n_c", "kernel", "noise_variance", "edges", "tune", "n_restarts", "rng", "compression",
+                    "pole_route")
+
+    def __init__(
+        self,
+        *,
+        n_ac: int,
+        n_c: int,
+        kernel: Kernel | Literal["obf-auto"] | None = None,
+        noise_variance: float | Literal["estimate", "tune"] = "estimate",
+        edges: Literal["zero", "valid"] = "zero",
+        tune: Literal["ml", "gcv"] | None = None,
+        n_restarts: int = 0,
+        rng: np.random.Generator | int | None = None,
+        compression: Literal["auto", "qr", "gram"] = "auto",
+        pole_route: Literal["impulse", "frf"] = "impulse",
+        **deprecated: Any,
+    ) -> None:
+        self.n_ac = n_ac
+        self.n_c = n_c
+        self.kernel = kernel
+        self.noise_variance = noise_variance
+        self.edges = edges
+        self.tune = tune
+        self.n_restarts = n_restarts
+        self.rng = rng
+        self.compression = renamed_keyword(deprecated, "method", "compression", compression, "auto",
+                                           where="KernelFIR")
+        self.pole_route = pole_route
+
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
+        """The constructor arguments by name; with `deep`, also ``kernel__<name>`` for each
+        hyperparameter of a kernel."""
+        out = {name: getattr(self, name) for name in self._param_names}
+        if deep and isinstance(self.kernel, Kernel):
+            for key, value in self.kernel.get_params().items():
+                out[f"kernel__{key}"] = value
+        return out
+
+    def set_params(self, **params: Any) -> "KernelFIR":
+        """Set constructor arguments, and kernel hyperparameters as ``kernel__<name>``
+        (the kernel is replaced by a copy with those values, :meth:`Kernel.with_params`)."""
+        nested = {k[len("kernel__"):]: v for k, v in params.items() if k.startswith("kernel__")}
+        for key, value in params.items():
+            if key.startswith("kernel__"):
+                continue
+            if key not in self._param_names:
+                raise ValidationError(
+                    f"unknown parameter {key!r} for KernelFIR; expected one of {list(self._param_names)}"
+                )
+            setattr(self, key, value)
+        if nested:
+            if not isinstance(self.kernel, Kernel):
+                raise ValidationError(
+                    f"kernel__{next(iter(nested))} needs a Kernel; got kernel={self.kernel!r}"
+                )
+            self.kernel = self.kernel.with_params(**nested)
+        return self
+
+    def fit(self, u: ArrayLike | Sequence[ArrayLike], y: ArrayLike | Sequence[ArrayLike]) -> "KernelFIR":
+        """Fit :func:`fit_fir` with the stored options; returns ``self``."""
+        self.result_ = fit_fir(u, y, **self.get_params(deep=False))
+        self.coef_ = self.result_.coef
+        self.lags_ = self.result_.lags
+        self.noise_variance_ = self.result_.noise_variance
+        self.kernel_ = self.result_.kernel
+        return self
+
+    @property
+    def cov_(self) -> NDArray[np.float64] | None:
+        return self._fitted().cov
+
+    def _fitted(self) -> FIRResult:
+        if not hasattr(self, "result_"):
+            raise RuntimeError("this KernelFIR is not fitted yet; call fit(u, y) first")
+        return self.result_
+
+    def predict(self, u: ArrayLike) -> NDArray[np.float64]:
+        """``F(q) u`` on the regression rows of `u` (the fit's edge convention)."""
+        return self._fitted().predict(u)
+
+    def score(self, u: ArrayLike, y: ArrayLike) -> float:
+        """The coefficient of determination ``R^2 = 1 - ||y - y_hat||^2 / ||y - mean(y)||^2``
+        of :meth:`predict` on held-out data (scikit-learn's score for regressors; higher is
+        better, 1 is perfect). The system-identification fit in percent is
+        ``100 (1 - sqrt(1 - R^2))`` (:func:`ffid.signals.fit_percent`).
+
+        `y` is compared on the regression rows of the fit's edge convention
+        (all samples for ``edges="zero"``).
+        """
+        fitted = self._fitted()
+        y_hat = fitted.predict(u)
+        y_rows = _rows_of(np.asarray(y, dtype=float), fitted)
+        if y_rows.shape != y_hat.shape:
+            raise ValidationError(f"y must have one sample per sample of u; got {np.size(y)} and {np.size(u)}")
+        e, d = y_rows - y_hat, y_rows - y_rows.mean()
+        den = float(d @ d)
+        if den == 0.0:
+            raise ValidationError("score needs a y that is not constant on the regression rows")
+        return float(1.0 - float(e @ e) / den)
+
+    def frequency_response(self, w: ArrayLike, *, fs: float | None = None) -> NDArray[np.complex128]:
+        return self._fitted().frequency_response(w, fs=fs)
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={getattr(self, k)!r}" for k in self._param_names)
+        return f"KernelFIR({args})"
+
+
+def _rows_of(y: NDArray[np.float64], result: FIRResult) -> NDArray[np.float64]:
+    """`y` on the regression rows of `result`'s edge convention."""
+    if result.edges == "zero" or y.ndim != 1:
+        return y
+    return y[result.n_c: y.size - result.n_ac]

@@ -1,0 +1,405 @@
+"""The OBF kernel without a model of the machine: its poles and order from data.
+
+The paper's kernel (eq. 6-7) needs the poles of ``T^{-1}``. This module finds
+them from a record of ``(u, y)`` alone, by one of two routes, and chooses the
+model order by marginal likelihood:
+
+``"impulse"`` (default)
+    A pilot estimate of the two-sided response with a kernel that needs no
+    poles (TC on each side, each with its own scale and decay, tuned by
+    marginal likelihood). Its causal part
+    ``theta_1, theta_2, ...`` and its time-reversed anti-causal part
+    ``theta_0, theta_-1, ...`` (NOTES item 4: the anti-causal functions hold the
+    direct term) are each realised by the Ho–Kalman / eigensystem realisation
+    algorithm (:func:`~ffid.estimation.realization.era_poles`). The anti-causal eigenvalues ``xi`` are the
+    basis parameters of eq. (6); the poles by location are ``1/xi`` (NOTES
+    item 2).
+``"frf"``
+    A non-parametric frequency response ``F(e^{iw})`` from Welch spectra with
+    its coherence (:func:`~ffid.estimation.frf.frf_estimate`, the paper's
+    "inexpensive FRF measurement") and a rational fit to it by
+    Sanathanan–Koerner iterations (:func:`~ffid.estimation.frf.fit_rational_frf`). Roots of the denominator inside the unit circle
+    are causal poles, those outside anti-causal ones. It needs excitation over
+    the band of interest: on white-noise data (Case I) both routes end at the
+    same kernels, but on the smooth motion reference of Case II, which gives
+    coherence only at low frequencies, the FRF route's kernel tracks much
+    worse than the impulse route's (``benchmarks/pole_routes.py``).
+
+:func:`find_obf_kernel` then searches the orders (pole counts on each side, or
+in all for the FRF route, and the number of poles at infinity) on a bounded
+grid: it starts at the order the Hankel singular values suggest and moves to
+the best neighbouring order while the marginal likelihood of the OBF kernel,
+with its poles and scale tuned (:func:`ffid.estimation.tuning.tune_kernel`), improves.
+Every candidate it evaluated is kept with its likelihood.
+
+:func:`select_obf_structure` chooses, for given pole groups, how often each
+repeats (and how many poles at infinity) by marginal likelihood.
+
+Extracted poles are kept inside safe radius bounds: a basis parameter whose
+radius exceeds `max_radius` (noise can put a causal eigenvalue outside the
+unit circle) is pulled in to `max_radius` along its angle, and one smaller than
+``1e-3`` (an anti-causal pole that would lie near infinity) out to ``1e-3``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+import time
+import warnings
+from typing import Literal, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ffid.estimation.frf import FRFEstimate, fit_rational_frf
+from ffid.estimation.realization import (
+    HANKEL_LENGTH,
+    MAX_RADIUS,
+    RANK_RTOL,
+    as_max_radius,
+    hankel_singular_values,
+    impulse_response_poles,
+    two_sided_parts,
+)
+from ffid.estimation.results import PoleCandidate, PoleSearch, StructureCandidate, StructureSelection
+from ffid.estimation.solvers import kernel_solve
+from ffid.estimation.tuning import RADIUS_FLOOR, BoundaryWarning, tune_kernel
+from ffid.kernels.base import Kernel
+from ffid.kernels.obf import OBF
+from ffid.kernels.standard import TC
+from ffid.kernels.twosided import TwoSided
+from ffid.regression.compression import RegressionData
+from ffid.util.validation import ValidationError, as_choice, as_nonneg_int, as_poles, as_rng
+
+__all__ = ["find_obf_kernel", "select_obf_structure"]
+
+log = logging.getLogger(__name__)
+
+
+Route = Literal["impulse", "frf"]
+
+
+def _numerical_rank(sv: NDArray[np.float64]) -> int:
+    return int(np.count_nonzero(sv > sv[0] * RANK_RTOL)) if sv.size and sv[0] > 0 else 0
+
+
+def _gap_order(sv: NDArray[np.float64], max_order: int) -> int:
+    """The order after which the Hankel singular values drop most (ratio ``s_k / s_{k+1}``).
+
+    Values below the numerical-rank floor count as the floor, so the tail of
+    round-off does not make a gap; ties go to the lower order.
+    """
+    k = min(max_order, sv.size - 1)
+    if k < 1 or not sv[0] > 0:
+        return 0
+    floored = np.maximum(sv[: k + 1], sv[0] * RANK_RTOL)
+    return int(np.argmax(floored[:-1] / floored[1:])) + 1
+
+
+def _n_free(kernel: Kernel) -> int:
+    """Free real hyperparameters of a kernel: one per scalar, one per pole (a pair has two coordinates)."""
+    return sum(len(h.value) if h.kind == "poles" else 1  # type: ignore[arg-type]
+               for h in kernel.hyperparameters if not h.fixed)
+
+
+def find_obf_kernel(
+    data: RegressionData,
+    *,
+    frf: FRFEstimate | None = None,
+    max_order: int = 4,
+    max_n_inf: int = 2,
+    criterion: Literal["bic", "ml"] = "bic",
+    start: Sequence[int] | None = None,
+    pilot: Kernel | None = None,
+    noise_variance: float | Literal["estimate", "tune"] = "estimate",
+    max_radius: float = MAX_RADIUS,
+    hankel_length: int | None = HANKEL_LENGTH,
+    n_restarts: int = 0,
+    rng: np.random.Generator | int | None = None,
+) -> PoleSearch:
+    """Find OBF poles and the model order from data; tune them by marginal likelihood.
+
+    Parameters
+    ----------
+    data : RegressionData
+    frf : FRFEstimate, optional
+        Given: the ``"frf"`` route (poles from a rational fit to it, see
+        :func:`frf_estimate`). None: the ``"impulse"`` route (poles from a
+        pilot estimate of the two-sided response).
+    max_order : int
+        Largest number of poles on each side, >= 1 (the FRF route, which does
+        not choose the sides, allows ``2 * max_order`` in all).
+    max_n_inf : int
+        Largest number of poles at infinity.
+    criterion : {"bic", "ml"}
+        How candidate orders are compared: ``"bic"`` (default), the tuned log
+        marginal likelihood less ``(k/2) log N`` for ``k`` tuned
+        hyperparameters (:attr:`PoleCandidate.bic`); ``"ml"``, the tuned log
+        marginal likelihood alone. Maximising the likelihood over the poles
+        makes every extra pole look a little better: on Case I (6 runs,
+        ``benchmarks/pole_routes.py --criterion ml``) the plain likelihood
+        chose 5 to 8 poles by margins of 1-2 nats and lower fits (median
+        86.8 %) where the penalised one kept the true 4 (median 91.3 % on
+        20 runs).
+    start : sequence of int, optional
+        Starting order: ``(n_causal, n_anticausal, n_inf)`` (impulse) or
+        ``(n_poles, n_inf)`` (FRF). Default: the Hankel-singular-value gap of
+        each side of the pilot and ``n_inf = 0`` (impulse); ``(2, 0)`` (FRF).
+    pilot : Kernel, optional
+        Kernel of the pilot estimate (impulse route), tuned by marginal
+        likelihood; default ``TwoSided(causal=TC(), anticausal=TC())`` (each side its
+        own scale and decay).
+    noise_variance : float, "estimate" or "tune"
+        As in :func:`ffid.tuning.tune_kernel` (used for the pilot and every candidate).
+    max_radius : float
+        Largest basis-parameter radius of an extracted pole, < 1.
+    hankel_length : int or None
+        Samples of each side used by the realisation (impulse route).
+    n_restarts : int
+        Extra random starts of each candidate's tuning (:func:`ffid.tuning.tune_kernel`).
+    rng : numpy.random.Generator, int or None
+        Seed for the restarts.
+
+    Returns
+    -------
+    PoleSearch
+        ``.kernel`` is the chosen OBF kernel (poles and scale tuned);
+        ``.candidates`` lists every order evaluated with its likelihood.
+
+    Notes
+    -----
+    The search is greedy on the bounded grid: from the start it evaluates
+    every neighbour (each order coordinate moved by 1 or 2 — one real pole or
+    one pair — and ``n_inf`` by 1), moves to the best one if it raises the
+    `criterion`, and stops when none does. An order whose realisation fails
+    (a side of numerical rank below it) is skipped.
+    """
+    if not isinstance(data, RegressionData):
+        raise TypeError(f"data must be a RegressionData; got {type(data).__name__}")
+    if frf is not None and not isinstance(frf, FRFEstimate):
+        raise TypeError(f"frf must be an FRFEstimate (see ffid.estimation.frf.frf_estimate); got {type(frf).__name__}")
+    max_order = as_nonneg_int(max_order, "max_order")
+    if max_order < 1:
+        raise ValidationError(f"max_order must be >= 1; got {max_order}")
+    max_n_inf = as_nonneg_int(max_n_inf, "max_n_inf")
+    criterion = as_choice(criterion, "criterion", ("bic", "ml"))  # type: ignore[assignment]
+    max_radius = as_max_radius(max_radius)
+    n_restarts = as_nonneg_int(n_restarts, "n_restarts")
+    gen = as_rng(rng)
+    route: Route = "impulse" if frf is None else "frf"
+    window = data.window
+
+    hsv: dict[str, list[float]] | None = None
+    if route == "impulse":
+        pilot = TwoSided(causal=TC(), anticausal=TC()) if pilot is None else pilot
+        if not isinstance(pilot, Kernel):
+            raise TypeError(f"pilot must be a ffid.kernels.Kernel; got {type(pilot).__name__}")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", BoundaryWarning)
+            pilot_tuning = tune_kernel(data, pilot, criterion="ml", noise_variance=noise_variance,
+                                       n_restarts=n_restarts, rng=gen)
+        pilot_coef = kernel_solve(data, pilot_tuning.kernel, pilot_tuning.noise_variance).coef  # no covariance needed
+        causal, anti = two_sided_parts(pilot_coef, window)
+        sides = {"causal": causal, "anticausal": anti}
+        sv = {k: (hankel_singular_values(v, hankel_length=hankel_length) if v.size >= 3 else np.zeros(0))
+              for k, v in sides.items()}
+        hsv = {k: (v[: 2 * max_order + 2] / v[0]).tolist() if v.size and v[0] > 0 else [] for k, v in sv.items()}
+        # orders up to the numerical rank of each side, so that every order on the grid is realisable
+        limits = [max(0, min(max_order, (v.size - 1) // 2, _numerical_rank(sv[k]))) for k, v in sides.items()]
+        lower, upper = [0, 0, 0], limits + [max_n_inf]
+        default_start = [_gap_order(sv["causal"], limits[0]), _gap_order(sv["anticausal"], limits[1]), 0]
+        pilot_info = {"kernel": pilot_tuning.kernel.to_dict(), "log_marginal_likelihood": pilot_tuning.value}
+        cache: dict[tuple[int, ...], tuple[complex, ...]] = {}
+
+        def poles_of(order: tuple[int, ...], n_inf: int) -> tuple[complex, ...]:
+            if order not in cache:
+                cache[order] = impulse_response_poles(pilot_coef, window, n_causal=order[0],
+                                                      n_anticausal=order[1], max_radius=max_radius,
+                                                      hankel_length=hankel_length)
+            return cache[order]
+        steps: list[tuple[int, ...]] = [(1, 0, 0), (2, 0, 0), (0, 1, 0), (0, 2, 0), (0, 0, 1)]
+    else:
+        assert frf is not None
+        lower, upper = [1, 0], [2 * max_order, max_n_inf]
+        default_start = [min(2, max_order), 0]
+        pilot_info = {"frf": frf.to_dict()}
+        weights = frf.weights()
+        fcache: dict[tuple[int, int], tuple[complex, ...]] = {}
+
+        def poles_of(order: tuple[int, ...], n_inf: int) -> tuple[complex, ...]:
+            key = (order[0], max(n_inf - 1, 0))
+            if key not in fcache:
+                fcache[key] = fit_rational_frf(frf.w, frf.response, n_poles=key[0], n_preview=key[1],
+                                               weights=weights, max_radius=max_radius)
+            return fcache[key]
+        steps = [(1, 0), (2, 0), (0, 1)]
+
+    if start is None:
+        begin = default_start
+    else:
+        begin = [as_nonneg_int(v, "start") for v in start]
+        if len(begin) != len(lower):
+            raise ValidationError(f"start must have {len(lower)} entries for the {route} route; got {len(begin)}")
+    if not all(lo <= b <= hi for b, lo, hi in zip(begin, lower, upper)):
+        raise ValidationError(f"start {tuple(begin)} lies outside the search bounds {tuple(lower)}..{tuple(upper)}")
+
+    evaluated: dict[tuple[int, ...], PoleCandidate | None] = {}
+
+    def evaluate(point: tuple[int, ...]) -> float:
+        if point not in evaluated:
+            order, n_inf = point[:-1], point[-1]
+            try:
+                poles: tuple[complex, ...] | None = poles_of(order, n_inf)
+            except ValidationError as exc:  # e.g. a side of lower numerical rank than the order
+                log.debug("pole search (%s): order %s skipped: %s", route, tuple(order), exc)
+                poles = None
+            if poles is None or (not poles and n_inf == 0):
+                evaluated[point] = None
+            else:
+                kernel = OBF(poles, n_inf=n_inf, poles_bounds=None if poles else "fixed")
+                t0 = time.perf_counter()
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", BoundaryWarning)
+                    res = tune_kernel(data, kernel, criterion="ml", noise_variance=noise_variance,
+                                      n_restarts=n_restarts, rng=gen)
+                n_hyper = _n_free(kernel) + (noise_variance == "tune")
+                evaluated[point] = PoleCandidate(tuple(order), n_inf, poles, res.kernel,  # type: ignore[arg-type]
+                                                 res.noise_variance, res.value, n_hyper, data.n_samples, res)
+                log.debug("pole search (%s): order %s, n_inf %d: log ML %.6g, BIC %.6g (%.2f s)", route,
+                          tuple(order), n_inf, res.value, evaluated[point].bic, time.perf_counter() - t0)
+        cand = evaluated[point]
+        return -np.inf if cand is None else cand.score(criterion)
+
+    if not any(begin) and upper[-1] >= 1:  # no poles at all: start from the direct term instead
+        begin[-1] = 1
+    current = tuple(begin)
+    value = evaluate(current)
+    while True:
+        moves = []
+        for step in steps:
+            for sign in (1, -1):
+                p = tuple(c + sign * s for c, s in zip(current, step))
+                if all(lo <= v <= hi for v, lo, hi in zip(p, lower, upper)) and p != current:
+                    moves.append(p)
+        scored = [(evaluate(p), p) for p in moves]
+        if not scored:
+            break
+        best_value, best_point = max(scored, key=lambda t: t[0])
+        if not best_value > value + 1e-9 * max(1.0, abs(value)):
+            break
+        value, current = best_value, best_point
+    cands = [c for c in evaluated.values() if c is not None]
+    if not cands:
+        raise ValidationError("no admissible candidate order: raise max_order or max_n_inf")
+    cands.sort(key=lambda c: -c.score(criterion))
+    best = cands[0]
+    if best.at_bounds:
+        warnings.warn(
+            f"the OBF kernel found from data (order {best.order}, n_inf={best.n_inf}) ended on a "
+            f"bound for {', '.join(best.at_bounds)}",
+            BoundaryWarning,
+            stacklevel=2,
+        )
+    return PoleSearch(route, criterion, tuple(cands), tuple(begin), pilot_info, hsv)
+
+
+def select_obf_structure(
+    data: RegressionData,
+    pole_groups: Sequence[Sequence[complex]],
+    *,
+    multiplicities: Sequence[int] = (1, 2),
+    n_inf: Sequence[int] = (0,),
+    scale: float = 1.0,
+    tune_poles: bool = True,
+    separate_repeats: float = 0.0,
+    noise_variance: float | Literal["estimate", "tune"] = "estimate",
+    n_restarts: int = 0,
+    rng: np.random.Generator | int | None = None,
+) -> StructureSelection:
+    """Choose how often each pole group repeats, and ``n_inf``, by marginal likelihood.
+
+    Every combination of a multiplicity per group (from `multiplicities`) and
+    an ``n_inf`` (from `n_inf`) is built as an :class:`~ffid.kernels.OBF`
+    kernel, tuned by marginal likelihood (its scale, and its poles when
+    `tune_poles`), and scored by its log marginal likelihood.
+
+    Parameters
+    ----------
+    data : RegressionData
+    pole_groups : sequence of pole sets
+        Each group is a conjugate pair (``[p, conj(p)]``) or a real pole
+        (``[p]``), given by location.
+    multiplicities : sequence of int
+        Candidate repetition counts per group (each >= 1).
+    n_inf : sequence of int
+        Candidate numbers of poles at infinity.
+    scale : float
+        Starting kernel scale.
+    tune_poles : bool
+        Tune the poles (each copy separately) as well as the scale.
+    separate_repeats : float
+        Repeated copies of a group start identical, and a symmetric optimiser
+        keeps them identical (a repeated pole). A positive value starts copy
+        ``j`` with its radius ``|xi|`` moved by ``j * separate_repeats`` (toward
+        the origin), so that the copies can move apart.
+    noise_variance, n_restarts, rng
+        As in :func:`tune_kernel`.
+    """
+    groups = [as_poles(g, f"pole_groups[{i}]") for i, g in enumerate(pole_groups)]
+    for i, g in enumerate(groups):
+        if not (g.size == 1 or (g.size == 2 and g[0].imag != 0)):
+            raise ValidationError(
+                f"pole_groups[{i}] must be one conjugate pair or one real pole; got {g.tolist()}"
+            )
+    mults = [as_nonneg_int(m, "multiplicities") for m in multiplicities]
+    if not mults or min(mults) < 1:
+        raise ValidationError(f"multiplicities must be integers >= 1; got {list(multiplicities)}")
+    infs = [as_nonneg_int(k, "n_inf") for k in n_inf]
+    if not infs:
+        raise ValidationError("n_inf must list at least one candidate; got none")
+    gen = as_rng(rng)
+    candidates = []
+    for combo in itertools.product(mults, repeat=len(groups)):
+        poles: list[complex] = []
+        for g, k in zip(groups, combo):
+            for j in range(k):
+                poles.extend(_moved(g, j * separate_repeats))
+        for k_inf in infs:
+            if not poles and k_inf == 0:
+                continue
+            kernel = OBF(tuple(poles), n_inf=k_inf, scale=scale,
+                         poles_bounds=None if tune_poles and poles else "fixed")
+            with warnings.catch_warnings():
+                # Reported once below, for the chosen candidate only.
+                warnings.simplefilter("ignore", BoundaryWarning)
+                res = tune_kernel(data, kernel, criterion="ml", noise_variance=noise_variance,
+                                  n_restarts=n_restarts, rng=gen)
+            candidates.append(StructureCandidate(tuple(combo), k_inf, res.kernel, res.noise_variance,
+                                                 res.value, res.at_bounds))
+    if not candidates:
+        raise ValidationError("no candidate structure: give pole groups or an n_inf candidate >= 1")
+    candidates.sort(key=lambda c: -c.log_marginal_likelihood)
+    best = candidates[0]
+    if best.at_bounds:
+        warnings.warn(
+            f"the chosen OBF structure (multiplicities {best.multiplicities}, n_inf={best.n_inf}) "
+            f"ended on a bound for {', '.join(best.at_bounds)}",
+            BoundaryWarning,
+            stacklevel=2,
+        )
+    return StructureSelection(tuple(candidates))
+
+
+def _moved(group: NDArray[np.complex128], delta: float) -> list[complex]:
+    """The group with its basis-parameter radius moved toward the origin by `delta`."""
+    if delta == 0.0:
+        return [complex(p) for p in group]
+    out = []
+    for p in group:
+        causal = abs(p) < 1
+        xi = p if causal else 1.0 / np.conj(p)
+        r = max(abs(xi) - delta, RADIUS_FLOOR)
+        xi = r * np.exp(1j * np.angle(xi))
+        out.append(complex(xi if causal else 1.0 / np.conj(xi)))
+    return out

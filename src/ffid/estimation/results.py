@@ -1,0 +1,436 @@
+"""Results of estimation: the estimate, how its hyperparameters were tuned, the pole search.
+
+Immutable records that model files, plots, reports and loops depend on,
+instead of the estimators that make them:
+
+* :class:`FIRResult` -- an estimated non-causal FIR model with its posterior
+  covariance (formed on first access) and marginal likelihood;
+* :class:`TuningResult`, :class:`StartRecord` -- empirical-Bayes / GCV tuning;
+* :class:`PoleCandidate`, :class:`PoleSearch` -- OBF poles and order from data;
+* :class:`StructureCandidate`, :class:`StructureSelection` -- OBF pole multiplicities.
+"""
+
+from __future__ import annotations
+
+import functools
+import warnings
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ffid.kernels.base import Kernel
+from ffid.kernels.obf import OBF
+from ffid.regression.regressor import regressor
+from ffid.regression.window import EDGES, LagWindow
+from ffid.signals import apply_fir
+from ffid.systems import fir_frequency_response
+from ffid.util.validation import as_choice, pole_pairs, readonly
+
+__all__ = [
+    "FIRResult",
+    "StartRecord",
+    "TuningResult",
+    "PoleCandidate",
+    "PoleSearch",
+    "StructureCandidate",
+    "StructureSelection",
+]
+
+
+@dataclass(frozen=True)
+class FIRResult:
+    """An estimated non-causal FIR model ``y = F(q) u + v``.
+
+    Attributes
+    ----------
+    lags : ndarray of int, shape (n_theta,)
+        ``-n_ac, ..., n_c``.
+    coef : ndarray, shape (n_theta,)
+        Estimated coefficients ``theta_k`` in lag order.
+    cov : ndarray, shape (n_theta, n_theta) or None
+        Posterior covariance of ``theta`` (ReLS); None for least squares.
+        Computed on first access from ``cov_source`` (an ``O(n_theta^3)``
+        inverse that a fit need not pay when only the estimate is used), then
+        kept, read-only.
+    noise_variance : float
+        The noise variance used (given or estimated).
+    noise_variance_method : {"given", "ls-residuals"}
+    kernel : Kernel or None
+        The kernel used; None for least squares.
+    log_marginal_likelihood : float or None
+        ``log p(y | kernel, noise_variance)`` for ReLS; None for least squares.
+    n_samples : int
+        Number of regression rows (all records).
+    n_records : int
+    edges : {"zero", "valid"}
+    tuning : TuningResult or None
+        How the hyperparameters were tuned (``tune="ml"`` or ``"gcv"``).
+    pole_search : PoleSearch or None
+        For ``kernel="obf-auto"``: the route, the poles found, the order
+        chosen and every candidate with its likelihood.
+    cov_source : ndarray, callable or None
+        What :attr:`cov` comes from: the covariance itself, or a function of
+        no arguments that forms it (holding only the triangular factor it
+        needs, about the size of the covariance).
+    """
+
+    lags: NDArray[np.int64]
+    coef: NDArray[np.float64]
+    noise_variance: float
+    noise_variance_method: str
+    kernel: Kernel | None
+    log_marginal_likelihood: float | None
+    n_samples: int
+    n_records: int
+    edges: str
+    tuning: "TuningResult | None" = None
+    pole_search: "PoleSearch | None" = None
+    cov_source: Any = field(default=None, repr=False, compare=False)
+
+    @functools.cached_property
+    def cov(self) -> NDArray[np.float64] | None:
+        """Posterior covariance of ``theta`` (Remark 2), formed on first access."""
+        source = self.cov_source
+        return readonly(source() if callable(source) else source)
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        # pickles hold the covariance, not the function that forms it
+        state["cov_source"] = state["cov"] = self.cov
+        return state
+
+    @property
+    def window(self) -> LagWindow:
+        return LagWindow(int(-self.lags[0]), int(self.lags[-1]))
+
+    @property
+    def n_ac(self) -> int:
+        return int(-self.lags[0])
+
+    @property
+    def n_c(self) -> int:
+        return int(self.lags[-1])
+
+    @property
+    def estimator(self) -> Literal["ls", "rels"]:
+        """``"ls"`` (least squares, eq. 3) or ``"rels"`` (kernel-regularised, eq. 4-5)."""
+        return "ls" if self.kernel is None else "rels"
+
+    @property
+    def method(self) -> Literal["ls", "rels"]:
+        """Deprecated name of :attr:`estimator`."""
+        warnings.warn("FIRResult.method is deprecated; use FIRResult.estimator", DeprecationWarning, stacklevel=2)
+        return self.estimator
+
+    @property
+    def std(self) -> NDArray[np.float64] | None:
+        """Posterior standard deviation of each coefficient (None for least squares)."""
+        if self.cov is None:
+            return None
+        return np.sqrt(np.clip(np.diag(self.cov), 0.0, None))
+
+    def predict(self, u: ArrayLike, *, edges: str | None = None) -> NDArray[np.float64]:
+        """``F(q) u`` on the regression rows of `u` (``Phi(u) @ coef``).
+
+        Parameters
+        ----------
+        u : array_like, shape (N,)
+        edges : {"zero", "valid"}, optional
+            Defaults to the edge convention of the fit.
+        """
+        e = self.edges if edges is None else as_choice(edges, "edges", EDGES)
+        return regressor(u, self.window, edges=e) @ self.coef  # type: ignore[arg-type]
+
+    def frequency_response(self, w: ArrayLike, *, fs: float | None = None) -> NDArray[np.complex128]:
+        """``F(e^{i w}) = sum_k theta_k e^{-i w k}``.
+
+        Parameters
+        ----------
+        w : array_like
+            Frequencies in rad/sample, or in Hz when `fs` is given.
+        fs : float, optional
+            Sampling frequency in Hz.
+        """
+        return fir_frequency_response(self.coef, self.lags, w, fs=fs)
+
+    def feedforward(self, r: ArrayLike, *, clip: bool = False) -> Any:
+        """The feedforward signal ``F(q) r`` with its pre-actuation.
+
+        See :func:`ffid.signals.apply_fir`: the signal lives on the extended
+        axis ``t = -n_ac .. N-1+n_c`` (``clip=True`` keeps ``0 .. N-1``).
+        """
+        return apply_fir(self, r, clip=clip)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary (coefficients, standard deviations, kernel, likelihood)."""
+        std = self.std
+        return {
+            "lags": self.lags.tolist(),
+            "coef": self.coef.tolist(),
+            "std": None if std is None else std.tolist(),
+            "noise_variance": self.noise_variance,
+            "noise_variance_method": self.noise_variance_method,
+            "kernel": None if self.kernel is None else self.kernel.to_dict(),
+            "log_marginal_likelihood": self.log_marginal_likelihood,
+            "n_samples": self.n_samples,
+            "n_records": self.n_records,
+            "edges": self.edges,
+            "tuning": None if self.tuning is None else self.tuning.to_dict(),
+            "pole_search": None if self.pole_search is None else self.pole_search.to_dict(),
+        }
+
+
+@dataclass(frozen=True)
+class StartRecord:
+    """One optimiser start: where it began and ended, and how."""
+
+    start: dict[str, Any]
+    end: dict[str, Any]
+    value: float
+    converged: bool
+    message: str
+    n_evaluations: int
+
+
+@dataclass(frozen=True)
+class TuningResult:
+    """Outcome of :func:`tune_kernel`.
+
+    Attributes
+    ----------
+    criterion : {"ml", "gcv"}
+        What was optimised (formerly ``method``, which still works with a
+        ``DeprecationWarning``).
+    kernel : Kernel
+        The kernel at the best optimum.
+    noise_variance : float
+    noise_variance_method : {"given", "ls-residuals", "tuned"}
+    value : float
+        Log marginal likelihood (``"ml"``) or GCV (``"gcv"``) at the optimum.
+    start_value : float
+        The same criterion at the starting kernel.
+    starts : tuple of StartRecord
+        One record per start; start 0 is the given kernel.
+    at_bounds : tuple of str
+        Coordinates of the optimum that sit on a bound.
+    """
+
+    criterion: str
+    kernel: Kernel
+    noise_variance: float
+    noise_variance_method: str
+    value: float
+    start_value: float
+    starts: tuple[StartRecord, ...]
+    at_bounds: tuple[str, ...]
+
+    @property
+    def method(self) -> str:
+        """Deprecated name of :attr:`criterion`."""
+        warnings.warn("TuningResult.method is deprecated; use TuningResult.criterion",
+                      DeprecationWarning, stacklevel=2)
+        return self.criterion
+
+    def to_dict(self, *, brief: bool = False) -> dict[str, Any]:
+        """JSON-ready record. ``brief=True`` (model files, summaries) gives the criterion, its
+        value at the start and the optimum, the number of starts and the coordinates on a
+        bound, without the kernel and the starts."""
+        if brief:
+            return {
+                "criterion": self.criterion,
+                "value": float(self.value),
+                "start_value": float(self.start_value),
+                "n_starts": len(self.starts),
+                "at_bounds": list(self.at_bounds),
+                "noise_variance_method": self.noise_variance_method,
+            }
+        return {
+            "criterion": self.criterion,
+            "kernel": self.kernel.to_dict(),
+            "noise_variance": self.noise_variance,
+            "noise_variance_method": self.noise_variance_method,
+            "value": self.value,
+            "start_value": self.start_value,
+            "at_bounds": list(self.at_bounds),
+            "starts": [
+                {"start": _jsonable(r.start), "end": _jsonable(r.end), "value": r.value,
+                 "converged": r.converged, "message": r.message, "n_evaluations": r.n_evaluations}
+                for r in self.starts
+            ],
+        }
+
+
+def _jsonable(values: dict[str, Any]) -> dict[str, Any]:
+    out = {}
+    for k, v in values.items():
+        if isinstance(v, tuple):
+            out[k] = pole_pairs(v)
+        else:
+            out[k] = float(v)
+    return out
+
+
+@dataclass(frozen=True)
+class PoleCandidate:
+    """One candidate order: its extracted poles, the tuned kernel and its log marginal likelihood.
+
+    ``order`` is ``(n_causal, n_anticausal)`` for the impulse route and
+    ``(n_poles,)`` for the FRF route. ``n_hyperparameters`` counts the tuned
+    real hyperparameters (scale, one per real pole, two per pair, the noise
+    variance if tuned) and ``n_samples`` the regression rows, for :attr:`bic`.
+    """
+
+    order: tuple[int, ...]
+    n_inf: int
+    initial_poles: tuple[complex, ...]
+    kernel: OBF
+    noise_variance: float
+    log_marginal_likelihood: float
+    n_hyperparameters: int
+    n_samples: int
+    tuning: "TuningResult" = field(repr=False)
+
+    @property
+    def bic(self) -> float:
+        """``log ML - (k / 2) log N``, ``k`` the number of tuned hyperparameters (higher is better)."""
+        return self.log_marginal_likelihood - 0.5 * self.n_hyperparameters * np.log(self.n_samples)
+
+    def score(self, criterion: str) -> float:
+        return self.log_marginal_likelihood if criterion == "ml" else self.bic
+
+    @property
+    def at_bounds(self) -> tuple[str, ...]:
+        return self.tuning.at_bounds
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "order": list(self.order),
+            "n_inf": self.n_inf,
+            "initial_poles": pole_pairs(self.initial_poles),
+            "poles": pole_pairs(self.kernel.poles),
+            "scale": self.kernel.scale,
+            "log_marginal_likelihood": self.log_marginal_likelihood,
+            "n_hyperparameters": self.n_hyperparameters,
+            "bic": self.bic,
+            "at_bounds": list(self.at_bounds),
+        }
+
+
+@dataclass(frozen=True)
+class PoleSearch:
+    """Outcome of :func:`find_obf_kernel`.
+
+    Attributes
+    ----------
+    route : {"impulse", "frf"}
+    candidates : tuple of PoleCandidate
+        Every order evaluated, best (highest log marginal likelihood) first.
+    start : tuple of int
+        The order the search started from (``order + (n_inf,)``).
+    hankel_singular_values : dict or None
+        Impulse route: the normalised Hankel singular values of each side of the pilot.
+    pilot : dict
+        What the poles were extracted from (pilot kernel and its likelihood, or the FRF settings).
+    """
+
+    route: str
+    criterion: str
+    candidates: tuple[PoleCandidate, ...]
+    start: tuple[int, ...]
+    pilot: dict[str, Any] = field(default_factory=dict)
+    hankel_singular_values: dict[str, list[float]] | None = None
+
+    @property
+    def best(self) -> PoleCandidate:
+        return self.candidates[0]
+
+    @property
+    def kernel(self) -> OBF:
+        """The chosen kernel, poles and scale tuned."""
+        return self.best.kernel
+
+    @property
+    def noise_variance(self) -> float:
+        return self.best.noise_variance
+
+    def __str__(self) -> str:
+        """One line for logs and reports."""
+        side = ("causal, anti-causal poles" if self.route == "impulse" else "poles")
+        order = ", ".join(str(v) for v in self.best.order)
+        return (f"{self.route} route: {side} {order}, n_inf {self.best.n_inf}, chosen by {self.criterion} "
+                f"among {len(self.candidates)} candidate orders")
+
+    def to_dict(self, *, brief: bool = False) -> dict[str, Any]:
+        """JSON-ready record: route, criterion, order chosen, poles and every candidate.
+
+        ``brief=True`` (the model file's form) leaves out the start, the pilot and the
+        Hankel singular values, and gives each candidate only its order and scores.
+        """
+        out: dict[str, Any] = {
+            "route": self.route,
+            "criterion": self.criterion,
+            "order": list(self.best.order),
+            "n_inf": self.best.n_inf,
+        }
+        if brief:
+            out["poles"] = pole_pairs(self.kernel.poles)
+            out["candidates"] = [{"order": list(c.order), "n_inf": c.n_inf,
+                                  "log_marginal_likelihood": c.log_marginal_likelihood, "bic": c.bic}
+                                 for c in self.candidates]
+            return out
+        out.update({
+            "start": list(self.start),
+            "poles": pole_pairs(self.kernel.poles),
+            "pilot": self.pilot,
+            "hankel_singular_values": self.hankel_singular_values,
+            "candidates": [c.to_dict() for c in self.candidates],
+        })
+        return out
+
+    def summary(self) -> dict[str, Any]:
+        """Deprecated: ``to_dict(brief=True)``."""
+        warnings.warn("PoleSearch.summary() is deprecated; use PoleSearch.to_dict(brief=True)",
+                      DeprecationWarning, stacklevel=2)
+        return self.to_dict(brief=True)
+
+    def describe(self) -> str:
+        """Deprecated: ``str(search)``."""
+        warnings.warn("PoleSearch.describe() is deprecated; use str(search)", DeprecationWarning, stacklevel=2)
+        return str(self)
+
+
+@dataclass(frozen=True)
+class StructureCandidate:
+    """One candidate structure of an OBF kernel, tuned, and its log marginal likelihood."""
+
+    multiplicities: tuple[int, ...]
+    n_inf: int
+    kernel: Kernel
+    noise_variance: float
+    log_marginal_likelihood: float
+    at_bounds: tuple[str, ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "multiplicities": list(self.multiplicities),
+            "n_inf": self.n_inf,
+            "log_marginal_likelihood": self.log_marginal_likelihood,
+            "at_bounds": list(self.at_bounds),
+            "kernel": self.kernel.to_dict(),
+        }
+
+
+@dataclass(frozen=True)
+class StructureSelection:
+    """Outcome of :func:`select_obf_structure`: every candidate, best first."""
+
+    candidates: tuple[StructureCandidate, ...]
+
+    @property
+    def best(self) -> StructureCandidate:
+        return self.candidates[0]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"candidates": [c.to_dict() for c in self.candidates]}

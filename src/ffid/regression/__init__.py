@@ -1,0 +1,30 @@
+"""Regression data: from signals to the compressed linear regression ``y = Phi theta + v``.
+
+* :mod:`~ffid.regression.window` -- the lag window ``-n_ac..n_c`` and the regression rows;
+* :mod:`~ffid.regression.records` -- input/output records, validated once;
+* :mod:`~ffid.regression.regressor` -- the regression matrix Phi (paper eq. 2);
+* :mod:`~ffid.regression.gram` -- ``Phi^T Phi``, ``Phi^T y`` by FFT without forming Phi;
+* :mod:`~ffid.regression.compression` -- :class:`RegressionData`, the triangular factor of
+  ``[Phi y]`` that every estimator works from.
+
+May import :mod:`ffid.util` only.
+"""
+
+from ffid.regression.compression import COMPRESSIONS, RegressionData
+from ffid.regression.gram import regression_statistics
+from ffid.regression.records import Records, as_records
+from ffid.regression.regressor import regressor
+from ffid.regression.window import EDGES, Edges, LagWindow, row_times
+
+__all__ = [
+    "LagWindow",
+    "EDGES",
+    "Edges",
+    "row_times",
+    "Records",
+    "as_records",
+    "regressor",
+    "regression_statistics",
+    "RegressionData",
+    "COMPRESSIONS",
+]

@@ -1,0 +1,79 @@
+"""Input/output records, validated once at the public entry point.
+
+A :class:`Records` holds one or several experiments ``(u_i, y_i)`` as finite,
+real, 1-D float64 arrays of pairwise equal lengths. Every public function that
+takes signals (``fit_fir``, ``RegressionData.from_signals``,
+``regression_statistics``, ``frf_estimate``) builds one with
+:meth:`Records.from_signals`; everything below it takes the validated object
+and checks nothing again.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterator, Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ffid.regression.window import LagWindow
+from ffid.util.validation import ValidationError, as_signal
+
+__all__ = ["Records", "as_records"]
+
+
+def as_records(x: ArrayLike | Sequence[ArrayLike], name: str) -> list[NDArray[np.float64]]:
+    """Interpret `x` as one record (a 1-D array) or several (a list of 1-D arrays)."""
+    if isinstance(x, (list, tuple)) and len(x) > 0 and all(np.ndim(r) >= 1 for r in x):
+        return [as_signal(r, f"{name}[{i}]") for i, r in enumerate(x)]
+    return [as_signal(x, name)]
+
+
+@dataclass(frozen=True)
+class Records:
+    """Validated records ``(u_i, y_i)``: finite real 1-D float64 arrays, equal lengths pairwise.
+
+    Build with :meth:`from_signals`; the arrays are not copied.
+    """
+
+    u: tuple[NDArray[np.float64], ...]
+    y: tuple[NDArray[np.float64], ...]
+
+    @classmethod
+    def from_signals(cls, u: ArrayLike | Sequence[ArrayLike], y: ArrayLike | Sequence[ArrayLike]) -> "Records":
+        """Validate one record (1-D arrays) or several (lists of 1-D arrays)."""
+        us, ys = as_records(u, "u"), as_records(y, "y")
+        if len(us) != len(ys):
+            raise ValidationError(
+                f"u and y must hold the same number of records; got {len(us)} and {len(ys)}"
+            )
+        for i, (ui, yi) in enumerate(zip(us, ys)):
+            label = "" if len(us) == 1 else f"[{i}]"
+            if ui.size != yi.size:
+                raise ValidationError(
+                    f"u{label} and y{label} must have equal lengths; got {ui.size} and {yi.size}"
+                )
+        return cls(tuple(us), tuple(ys))
+
+    @property
+    def n_records(self) -> int:
+        return len(self.u)
+
+    @property
+    def shortest(self) -> int:
+        """Length of the shortest record."""
+        return min(x.size for x in self.u)
+
+    def __iter__(self) -> Iterator[tuple[NDArray[np.float64], NDArray[np.float64]]]:
+        return iter(zip(self.u, self.y))
+
+    def check_window(self, window: LagWindow, edges: str) -> None:
+        """Every record long enough for at least one regression row of `window`."""
+        minimum = window.min_length(edges)  # type: ignore[arg-type]
+        for i, ui in enumerate(self.u):
+            label = "" if self.n_records == 1 else f"[{i}]"
+            if ui.size < minimum:
+                raise ValidationError(
+                    f"u{label} must have at least {minimum} samples for edges={edges!r} with "
+                    f"n_ac={window.n_ac}, n_c={window.n_c}; got {ui.size}"
+                )

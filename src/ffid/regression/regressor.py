@@ -1,0 +1,61 @@
+"""The regression matrix Phi of paper eq. (2), and its stacked form ``[Phi y]``.
+
+``Phi[i, j] = u(t_i - k_j)`` with ``k_j = window.lags[j]``, on the rows
+``t_i`` of the edge convention (``docs/conventions.md``, NOTES item 9).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ffid.regression.window import EDGES, Edges, LagWindow, row_times
+from ffid.util.validation import as_choice, as_signal
+
+__all__ = ["regressor", "regression_block"]
+
+
+def regressor(u: ArrayLike, window: LagWindow, *, edges: Edges = "zero") -> NDArray[np.float64]:
+    """The regression matrix Phi of paper eq. (2) for one record.
+
+    ``Phi[i, j] = u(t_i - k_j)`` with ``k_j = window.lags[j]``.
+
+    Parameters
+    ----------
+    u : array_like, shape (N,)
+        Input signal of the model (for the inverse model of the paper, the
+        measured output of the closed loop).
+    window : LagWindow
+        The lag window.
+    edges : {"zero", "valid"}
+        ``"zero"``: samples outside the record are zero and all ``N`` rows
+        ``t = 0, ..., N-1`` are kept. ``"valid"``: only the rows
+        ``t = n_c, ..., N-1-n_ac`` that need no sample outside the record
+        (``N - n_ac - n_c`` rows). See NOTES item 9.
+
+    Returns
+    -------
+    ndarray, shape (n_rows, n_theta)
+    """
+    edges = as_choice(edges, "edges", EDGES)  # type: ignore[assignment]
+    u = as_signal(u, "u", min_length=window.min_length(edges))
+    n = u.size
+    padded = np.concatenate([np.zeros(window.n_c), u, np.zeros(window.n_ac)])
+    # Row t holds u(t + n_ac), ..., u(t - n_c); padded index of u(s) is s + n_c.
+    view = np.lib.stride_tricks.sliding_window_view(padded, window.n_theta)[:n, ::-1]
+    rows = row_times(n, window, edges)
+    return np.ascontiguousarray(view[rows])
+
+
+def regression_block(u: NDArray[np.float64], y: NDArray[np.float64], window: LagWindow,
+                     edges: str) -> NDArray[np.float64]:
+    """``[Phi y]`` of one record, in Fortran order (as :func:`regressor`, for the QR)."""
+    rows = row_times(u.size, window, edges)  # type: ignore[arg-type]
+    block = np.empty((rows.size, window.n_theta + 1), order="F")
+    padded = np.concatenate([np.zeros(window.n_c), u, np.zeros(window.n_ac)])
+    # column j (lag k_j) holds u(t - k_j) = padded[t + n_c - k_j]
+    for j, k in enumerate(window.lags):
+        start = window.n_c - int(k)
+        block[:, j] = padded[start + rows[0]: start + rows[0] + rows.size]
+    block[:, -1] = y[rows]
+    return block

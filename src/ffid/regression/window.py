@@ -1,0 +1,87 @@
+"""The lag window of a non-causal FIR model and the rows of its regression.
+
+The model is paper eq. (2),
+
+.. math:: F(q, \\theta) = \\sum_{k=-n_{ac}}^{n_c} \\theta_k q^{-k},
+
+so that ``y(t) = sum_k theta_k u(t - k) + v(t)``; see ``docs/conventions.md``
+for the lag order, the sign of lags and the edge conventions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ffid.util.validation import as_nonneg_int
+
+__all__ = ["LagWindow", "EDGES", "Edges", "row_times", "n_rows"]
+
+Edges = Literal["zero", "valid"]
+EDGES: tuple[str, ...] = ("zero", "valid")
+
+
+@dataclass(frozen=True)
+class LagWindow:
+    """The lag window ``k = -n_ac, ..., n_c`` of a non-causal FIR model.
+
+    Parameters
+    ----------
+    n_ac : int
+        Number of anti-causal (preview) lags, ``k = -n_ac, ..., -1``.
+    n_c : int
+        Number of strictly causal lags, ``k = 1, ..., n_c``.
+
+    Notes
+    -----
+    The direct term ``k = 0`` is always part of the window, so
+    ``n_theta = n_ac + n_c + 1``. Coefficient vectors are ordered by
+    increasing lag.
+    """
+
+    n_ac: int
+    n_c: int
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "n_ac", as_nonneg_int(self.n_ac, "n_ac"))
+        object.__setattr__(self, "n_c", as_nonneg_int(self.n_c, "n_c"))
+
+    @property
+    def n_theta(self) -> int:
+        """Number of coefficients, ``n_ac + n_c + 1``."""
+        return self.n_ac + self.n_c + 1
+
+    @property
+    def lags(self) -> NDArray[np.int64]:
+        """The lags ``-n_ac, ..., n_c`` in coefficient order."""
+        return np.arange(-self.n_ac, self.n_c + 1, dtype=np.int64)
+
+    @property
+    def causal(self) -> NDArray[np.bool_]:
+        """Mask of the strictly causal lags ``k >= 1``."""
+        return self.lags >= 1
+
+    @property
+    def anticausal(self) -> NDArray[np.bool_]:
+        """Mask of the lags ``k <= 0`` (preview lags and the direct term)."""
+        return self.lags <= 0
+
+    def min_length(self, edges: Edges) -> int:
+        """Shortest record that gives at least one regression row."""
+        return 1 if edges == "zero" else self.n_ac + self.n_c + 1
+
+
+
+def row_times(n: int, window: LagWindow, edges: Edges) -> NDArray[np.int64]:
+    """Sample times of the regression rows of a record of length `n` (NOTES item 9)."""
+    if edges == "zero":
+        return np.arange(n, dtype=np.int64)
+    return np.arange(window.n_c, n - window.n_ac, dtype=np.int64)
+
+
+def n_rows(n: int, window: LagWindow, edges: str) -> int:
+    """Number of regression rows of a record of length `n`."""
+    return n if edges == "zero" else n - window.n_ac - window.n_c
