@@ -15,7 +15,7 @@ METHODS = ("statespace", "kautz")
 
 # Paper Case I kernel poles (section VI-A), each pair repeated twice; the
 # anti-causal ones are given by their location outside the unit circle
-# (NOTES item 2).
+# (paper note 2).
 CASE_I = [0.895 + 0.285j, 0.895 - 0.285j] * 2 + [1.054 + 0.153j, 1.054 - 0.153j] * 2
 
 
@@ -240,7 +240,7 @@ def test_kernel_invariant_to_pole_order(seed):
 
 def complex_tm_causal(xi: np.ndarray, n: int) -> np.ndarray:
     """Complex TM functions of eq. (6), k > 0, with the corrected all-pass of
-    NOTES item 3, prod_{m<k} (1 - conj(xi_m) z)/(z - xi_m); values at lags
+    paper note 3, prod_{m<k} (1 - conj(xi_m) z)/(z - xi_m); values at lags
     1..n, by complex lfilter (coefficients in z^-1)."""
     out = np.empty((n, xi.size), dtype=complex)
     sig = np.zeros(n + 1, dtype=complex)
@@ -280,7 +280,7 @@ def test_matches_complex_takenaka_malmquist(method, seed):
 
 
 def test_matches_eq6_frequency_domain():
-    """Evaluate eq. (6) (both branches, conjugated all-passes of NOTES item 3)
+    """Evaluate eq. (6) (both branches, conjugated all-passes of paper note 3)
     on the unit circle and invert with an FFT: an independent check of the
     lag convention and of the anti-causal time reversal."""
     xi_s, xi_u = split_poles(CASE_I + [0.5, -1.6])

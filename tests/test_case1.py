@@ -1,4 +1,4 @@
-"""Case I of the paper (section VI-A, NOTES item 1)."""
+"""Case I of the paper (section VI-A, paper note 1)."""
 
 import numpy as np
 import pytest

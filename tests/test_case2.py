@@ -1,4 +1,4 @@
-"""Case II of the paper: feedforward for the printer stand-in (section VI-B, NOTES items 10-11)."""
+"""Case II of the paper: feedforward for the printer stand-in (section VI-B, paper notes 10-11)."""
 
 import json
 
@@ -104,7 +104,7 @@ def test_rels_obf_feedforward_acts_before_the_motion_starts(study):
 
 
 def test_least_squares_survives_the_ill_conditioned_regressor(study):
-    # NOTES item 11: cond(Phi) is huge for a smooth reference; QR still gives the LS fit
+    # paper note 11: cond(Phi) is huge for a smooth reference; QR still gives the LS fit
     assert study.condition_number > 1e12
     assert study.ls_noise_variance == pytest.approx(study.setup.noise_variance, rel=0.1)
     # LS fits the estimation task but extrapolates badly to the second task

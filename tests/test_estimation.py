@@ -51,7 +51,7 @@ def test_rels_primal_dual_factored_agree(name):
     s = 0.05
     phi = regressor(u, w)
     d = kernel.matrix(w)
-    # eq. (5) with the identity of size n_theta (NOTES item 6)
+    # eq. (5) with the identity of size n_theta (paper note 6)
     primal = np.linalg.solve(d @ phi.T @ phi + s * np.eye(w.n_theta), d @ phi.T @ y)
     # dual form
     big = phi @ d @ phi.T + s * np.eye(len(y))

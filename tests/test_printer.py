@@ -1,4 +1,4 @@
-"""The printer-like benchmark system standing in for the paper's printer (NOTES item 10)."""
+"""The printer-like benchmark system standing in for the paper's printer (paper note 10)."""
 
 from pathlib import Path
 

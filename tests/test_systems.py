@@ -58,7 +58,7 @@ def _case1_continuous(zeta1=0.1, zeta2=0.2):
 
 
 def _case1_discrete(zeta1=0.1, zeta2=0.2):
-    # NOTES.md item 1: the sampling time is 0.05 s, not the printed 0.02 s.
+    # paper note 1: the sampling time is 0.05 s, not the printed 0.02 s.
     return c2d_zoh(*_case1_continuous(zeta1, zeta2), 0.05)
 
 
@@ -77,7 +77,7 @@ def _sorted_poles(p):
     [
         # Paper, section VI-A: 0.922 +- 0.298i in D and 1.020 +- 0.158i in E.
         ((0.1, 0.2), [0.922 + 0.298j, 0.922 - 0.298j, 1.020 + 0.158j, 1.020 - 0.158j]),
-        # Doubled damping: the paper's kernel poles (NOTES.md item 1).
+        # Doubled damping: the paper's kernel poles (paper note 1).
         ((0.2, 0.4), [0.895 + 0.285j, 0.895 - 0.285j, 1.054 + 0.153j, 1.054 - 0.153j]),
     ],
 )

@@ -151,7 +151,7 @@ def c2d_zoh(
     Uses :func:`scipy.signal.cont2discrete` with ``method="zoh"``:
     ``G(z) = (1 - z^-1) Z{ L^-1[G(s)/s](k dt) }``; the poles map as
     ``p_z = exp(p_s dt)``. The paper's Case I uses ``dt = 0.05`` s
-    (NOTES.md item 1; the printed 0.02 s is a misprint).
+    (paper note 1; the printed 0.02 s is a misprint).
 
     Examples
     --------
@@ -329,7 +329,7 @@ def two_sided_impulse_response(
     -----
     Partial fractions (:func:`scipy.signal.residue` in descending powers of
     ``z``) give ``H(z) = sum_i r_i / (z - p_i)^{j_i} + k(z)``. Each term is
-    expanded in the annulus containing the unit circle (NOTES.md,
+    expanded in the annulus containing the unit circle (docs/paper-notes.md,
     "Conventions worth keeping"):
 
     * ``|p| < 1`` (causal): ``1/(z-p)^j = z^-j (1 - p z^-1)^-j``, so

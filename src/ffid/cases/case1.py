@@ -1,6 +1,6 @@
 """Case I of the paper: identification of a non-causal fourth-order inverse system.
 
-Case I (paper section VI-A, with NOTES item 1): a fourth-order non-causal
+Case I (paper section VI-A, with paper note 1): a fourth-order non-causal
 inverse system
 
 .. math:: T^{-1}(s) = \\prod_{i=1}^{2} \\frac{\\omega_i^2}{s^2 + 2\\zeta_i\\omega_i s + \\omega_i^2},
@@ -61,7 +61,7 @@ __all__ = [
 ]
 
 #: The paper's Case I kernel poles, by location: {0.895 +- 0.285i} x 2 causal and
-#: {1.054 +- 0.153i} x 2 anti-causal (NOTES items 1-2).
+#: {1.054 +- 0.153i} x 2 anti-causal (paper notes 1-2).
 CASE1_KERNEL_POLES: tuple[complex, ...] = (
     0.895 + 0.285j, 0.895 - 0.285j, 0.895 + 0.285j, 0.895 - 0.285j,
     1.054 + 0.153j, 1.054 - 0.153j, 1.054 + 0.153j, 1.054 - 0.153j,
@@ -76,7 +76,7 @@ def case1_inverse_system(
     Parameters
     ----------
     dt : float
-        Sampling time in s (0.05 s: NOTES item 1).
+        Sampling time in s (0.05 s: paper note 1).
     damping_factor : float
         Multiplies both damping ratios; 2 gives the poles the paper's kernel
         uses (0.895 +- 0.285i, 1.054 +- 0.153i).
@@ -97,7 +97,7 @@ def case1_kernel(*, scale: float = 1.0) -> OBF:
 
 @dataclass(frozen=True)
 class Case1Setup:
-    """Settings of Case I (paper VI-A with NOTES items 1 and 8)."""
+    """Settings of Case I (paper VI-A with paper notes 1 and 8)."""
 
     n_samples: int = 1000
     n_ac: int = 200

@@ -1,6 +1,6 @@
 """Case II of the paper: feedforward for a printer-like system (section VI-B).
 
-The printer model of the paper is not public (NOTES item 10); the stand-in
+The printer model of the paper is not public (paper note 10); the stand-in
 of :mod:`ffid.cases.printer` (``docs/printer.md``) has its stated properties:
 ``T`` of 10th order, ``Ts = 1 ms``, unit DC gain, three zeros outside the unit
 circle, an impulse response that starts negative.
@@ -180,7 +180,7 @@ TASK_VALIDATION = Task("second task", 2500, (Move(0.8, 0.3, 6.0), Move(1.4, 0.4,
 
 @dataclass(frozen=True)
 class Case2Setup:
-    """Settings of Case II (paper VI-B; NOTES items 10-11)."""
+    """Settings of Case II (paper VI-B; paper notes 10-11)."""
 
     n_ac: int = 500
     n_c: int = 500
@@ -212,7 +212,7 @@ class Case2Setup:
 def case2_kernel(loop: ClosedLoop) -> OBF:
     """The paper's Case II kernel: eq. (7) at the poles of ``T^{-1}``.
 
-    The poles of ``T^{-1}`` are the zeros of ``T`` (by location; NOTES item 2),
+    The poles of ``T^{-1}`` are the zeros of ``T`` (by location; paper note 2),
     plus ``n_inf = d + 1`` poles at infinity for the relative degree ``d`` of
     ``T`` (the direct term and ``d`` preview taps). The scale starts at 1 and
     is free, so ``tune="ml"`` tunes it (the poles are fixed).
@@ -277,7 +277,7 @@ class Case2Study:
     tracking : dict of task name to dict of filter name to TrackingResult
         Noise-free runs with each feedforward (and without).
     condition_number : float
-        ``cond(Phi)`` of the estimation regressor (NOTES item 11).
+        ``cond(Phi)`` of the estimation regressor (paper note 11).
     ls_noise_variance : float
         ``rss_LS / (N - n_theta)``, to compare with the true ``sigma^2``.
     """

@@ -3,7 +3,7 @@
 The paper's Case II uses a 10th-order model of the closed loop ``T`` of an
 Oce Arizona flatbed printer, with three zeros outside the unit circle and an
 impulse response that starts in the negative direction; the model is not
-public (NOTES item 10). This module builds a stand-in with those properties
+public (paper note 10). This module builds a stand-in with those properties
 from a physical description, written out in ``docs/printer.md``:
 
 * a gantry: two X-carriages (left, right) joined by a beam through compliant

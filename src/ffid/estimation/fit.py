@@ -4,9 +4,9 @@ Everything here works from :class:`~ffid.regression.RegressionData`, the
 triangular factor ``R`` of ``[Phi y]``, so no formula touches the N samples:
 
 * least squares (paper eq. 3) by the orthogonal factorisation, never the normal
-  equations (NOTES item 11; :mod:`ffid.estimation.least_squares`);
+  equations (paper note 11; :mod:`ffid.estimation.least_squares`);
 * ReLS (paper eq. 4-5) in the factored form ``D = L L^T``, ``theta = L beta``
-  (NOTES item 6), which is exact for singular (low-rank) kernels
+  (paper note 6), which is exact for singular (low-rank) kernels
   (:mod:`ffid.estimation.solvers`);
 * the posterior covariance of ``theta`` (Remark 2) and the log marginal
   likelihood of the data under the prior ``theta ~ N(0, D)``.
@@ -190,7 +190,7 @@ def fit_fir(
         ``"tune"`` tunes it with the kernel (``tune="ml"``).
     edges : {"zero", "valid"}
         Samples outside a record are zero, or the rows that need them are
-        dropped (NOTES item 9).
+        dropped (paper note 9).
     tune : {"ml", "gcv"} or None
         Tune the kernel's free hyperparameters by marginal likelihood or GCV
         (see :func:`ffid.estimation.tuning.tune_kernel`); the result's ``kernel`` is the

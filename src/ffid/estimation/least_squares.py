@@ -1,6 +1,6 @@
 """Least squares from the compressed data (paper eq. 3), by the orthogonal factor.
 
-Never the normal equations (NOTES item 11 of ``docs/paper-notes.md``): the
+Never the normal equations (paper note 11 of ``docs/paper-notes.md``): the
 triangular factor ``R_phi`` of :class:`~ffid.regression.RegressionData` gives
 ``R_phi theta = Q^T y`` directly.
 """

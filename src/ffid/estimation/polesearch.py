@@ -9,11 +9,11 @@ model order by marginal likelihood:
     poles (TC on each side, each with its own scale and decay, tuned by
     marginal likelihood). Its causal part
     ``theta_1, theta_2, ...`` and its time-reversed anti-causal part
-    ``theta_0, theta_-1, ...`` (NOTES item 4: the anti-causal functions hold the
+    ``theta_0, theta_-1, ...`` (paper note 4: the anti-causal functions hold the
     direct term) are each realised by the Ho–Kalman / eigensystem realisation
     algorithm (:func:`~ffid.estimation.realization.era_poles`). The anti-causal eigenvalues ``xi`` are the
-    basis parameters of eq. (6); the poles by location are ``1/xi`` (NOTES
-    item 2).
+    basis parameters of eq. (6); the poles by location are ``1/xi`` (paper
+    note 2).
 ``"frf"``
     A non-parametric frequency response ``F(e^{iw})`` from Welch spectra with
     its coherence (:func:`~ffid.estimation.frf.frf_estimate`, the paper's

@@ -1,10 +1,10 @@
 """Poles from a two-sided impulse response: Ho–Kalman / eigensystem realisation (ERA).
 
 The causal part ``theta_1, theta_2, ...`` of a two-sided response and its
-time-reversed anti-causal part ``theta_0, theta_-1, ...`` (NOTES item 4: the
+time-reversed anti-causal part ``theta_0, theta_-1, ...`` (paper note 4: the
 anti-causal functions hold the direct term) are each realised by ERA
 (:func:`era_poles`). The anti-causal eigenvalues ``xi`` are the basis
-parameters of eq. (6); the poles by location are ``1/xi`` (NOTES item 2).
+parameters of eq. (6); the poles by location are ``1/xi`` (paper note 2).
 
 Extracted poles are kept inside safe radius bounds: a basis parameter whose
 radius exceeds `max_radius` (noise can put a causal eigenvalue outside the
@@ -139,7 +139,7 @@ def _safe_xi(xi: NDArray[np.complex128], max_radius: float) -> NDArray[np.comple
 
 def pole_locations(xi_causal: NDArray[np.complex128], xi_anticausal: NDArray[np.complex128],
                max_radius: float) -> tuple[complex, ...]:
-    """Pole locations: ``xi`` inside for causal, ``1/xi`` outside for anti-causal (NOTES item 2)."""
+    """Pole locations: ``xi`` inside for causal, ``1/xi`` outside for anti-causal (paper note 2)."""
     c = _safe_xi(xi_causal, max_radius)
     a = _safe_xi(xi_anticausal, max_radius)
     return tuple(complex(p) for p in c) + tuple(complex(1.0 / p) for p in a)

@@ -9,7 +9,7 @@ compressed data (:class:`~ffid.structure.RegressionData`, the triangular factor
 ``[[R_phi L, R_phi^{-T} Phi^T y], [sqrt(s) I_r, 0]] = Q [[Rb, qb], [0, rho]]``
 
 with ``Rb^T Rb = P = L^T Phi^T Phi L + s I_r``; the ReLS estimate is
-``theta = L Rb^{-1} qb`` (paper eq. 4-5, factored form of NOTES item 6) and its
+``theta = L Rb^{-1} qb`` (paper eq. 4-5, factored form of paper note 6) and its
 posterior covariance ``s (L Rb^{-1})(L Rb^{-1})^T``. The cost does not grow
 with the number of samples, and is ``O(n_theta^2 r)`` for a rank-``r`` factor.
 

@@ -18,7 +18,7 @@ noise         ``log sigma^2``                      (1e-8, 1e8) times the start
 
 ``xi = p`` for a causal pole and ``xi = 1/conj(p)`` for an anti-causal one,
 so causal poles stay inside and anti-causal poles outside the unit circle
-(NOTES item 2). The marginal-likelihood gradient is analytic for scalar
+(paper note 2). The marginal-likelihood gradient is analytic for scalar
 hyperparameters (:mod:`ffid.estimation.evidence`) and by central differences of the
 kernel matrix for pole coordinates; GCV uses finite differences.
 

@@ -11,7 +11,7 @@
 
 On a window with anti-causal lags, TC, DC and SS mean their two-sided version
 (the same kernel on the causal lags and, independently, on the lags ``k <= 0``;
-NOTES item 4 of ``docs/paper-notes.md``). Every kernel gives a factor
+paper note 4 of ``docs/paper-notes.md``). Every kernel gives a factor
 ``L L^T = D``; estimators use only the factor, which is what makes singular
 kernels safe.
 

@@ -7,15 +7,15 @@ the coefficient of ``z^-k`` (``F(z) = sum_k theta_k z^-k``), the window is
 
 * Causal functions (poles ``|p| < 1``, parameters ``xi_s = p``) are the
   strictly causal Takenaka--Malmquist functions, supported on ``k >= 1``.
-* Anti-causal functions (poles ``|p| > 1``, parameters ``xi_u = 1/p``; NOTES
-  item 2) are the causal construction on ``xi_u`` time-reversed and shifted,
-  ``phi_ac(k) = phi_c(1 - k)`` for ``k <= 0`` (NOTES item 4), so they include
+* Anti-causal functions (poles ``|p| > 1``, parameters ``xi_u = 1/p``; paper
+  note 2) are the causal construction on ``xi_u`` time-reversed and shifted,
+  ``phi_ac(k) = phi_c(1 - k)`` for ``k <= 0`` (paper note 4), so they include
   the direct term ``k = 0``.
 * ``n_inf`` poles "at infinity" are extra anti-causal parameters ``xi_u = 0``
-  (NOTES item 2); they give the unit impulses at ``k = 0, -1, ..., -(n_inf-1)``.
+  (paper note 2); they give the unit impulses at ``k = 0, -1, ..., -(n_inf-1)``.
 
 Complex poles enter as conjugate pairs, and the functions are made real with
-either of two constructions (NOTES item 5), selected by ``construction``:
+either of two constructions (paper note 5), selected by ``construction``:
 ``"statespace"`` (a cascade of all-pass sections in input-normal,
 orthogonal state-space form) or ``"kautz"`` (closed-form second-order Kautz
 functions evaluated with :func:`scipy.signal.lfilter`). Both span the same
@@ -52,7 +52,7 @@ def split_poles(
     poles : array_like of complex, shape (n,)
         Pole locations, finite, off the unit circle and closed under complex
         conjugation. Poles outside the unit circle are given by their
-        location (NOTES item 2), not by their reciprocal. May be empty.
+        location (paper note 2), not by their reciprocal. May be empty.
 
     Returns
     -------
@@ -71,7 +71,7 @@ def split_poles(
     -----
     Eq. (6) needs every parameter in the open unit disc. A pole ``p`` of
     ``T^{-1}`` with ``|p| > 1`` enters the anti-causal functions as
-    ``xi_u = 1/p`` (NOTES item 2). Both outputs are conjugate-closed and keep
+    ``xi_u = 1/p`` (paper note 2). Both outputs are conjugate-closed and keep
     the order of the input; each complex value (positive imaginary part) is
     immediately followed by its exact conjugate.
     """
@@ -106,7 +106,7 @@ def _sections(xi: NDArray[np.complex128]) -> list[tuple[float, ...]]:
     """Group paired parameters into first-order (real) and second-order sections.
 
     A real ``xi`` gives ``(xi, sqrt(1 - xi^2))``. A conjugate pair gives the
-    Kautz parameters ``(b, c, sqrt(1 - b^2), sqrt(1 - c^2))`` of NOTES item 5,
+    Kautz parameters ``(b, c, sqrt(1 - b^2), sqrt(1 - c^2))`` of paper note 5,
     with ``b = 2 Re xi / (1 + |xi|^2)`` and ``c = -|xi|^2``. The square roots
     are computed in factored form so that they keep full relative accuracy for
     parameters close to the unit circle.
@@ -155,7 +155,7 @@ def _section_matrix(sec: tuple[float, ...]) -> NDArray[np.float64]:
          [    sb,     b,   0],
          [-b sc, sb sc,  -c]]
 
-    The states are the two Kautz functions of NOTES item 5,
+    The states are the two Kautz functions of paper note 5,
     ``x1 = sc (z - b)/den u`` and ``x2 = sc sb/den u`` with
     ``den = z^2 + b (c - 1) z - c = z^2 + a1 z + a2``, and the output is the
     all-pass ``y = (a2 z^2 + a1 z + 1)/den u``. The last row is the cross
@@ -266,7 +266,7 @@ def _kautz_responses(xi: NDArray[np.complex128], n: int) -> NDArray[np.float64]:
             allpass = np.array([-x, 1.0])  # (1 - xi z)/(z - xi)
             j += 1
         else:
-            # NOTES item 5, checked numerically (orthonormal to 1e-15 on
+            # paper note 5, checked numerically (orthonormal to 1e-15 on
             # Case I poles; also follows from the orthogonal realisation in
             # _section_matrix): the pair is
             #   sqrt(1-c^2)(z - b)/den  and  sqrt((1-c^2)(1-b^2))/den,
@@ -354,19 +354,19 @@ def orthonormal_basis(
     Notes
     -----
     The functions are real-valued versions of the Takenaka--Malmquist
-    functions of eq. (6), with the conjugate in the all-pass factor of NOTES
-    item 3. On ``k >= 1``,
+    functions of eq. (6), with the conjugate in the all-pass factor of paper
+    note 3. On ``k >= 1``,
 
     .. math::
 
         \\psi_j(z) = \\frac{\\sqrt{1-|\\xi_j|^2}}{z-\\xi_j}
                     \\prod_{m<j} \\frac{1-\\bar\\xi_m z}{z-\\xi_m},
 
-    with conjugate pairs replaced by the real Kautz pair of NOTES item 5 and
+    with conjugate pairs replaced by the real Kautz pair of paper note 5 and
     the product replaced by the real all-pass of the previous sections. The
     anti-causal functions are the same construction on the parameters
     ``(0, ..., 0, xi_u)`` (``n_inf`` zeros first) reflected in time,
-    ``phi_ac(k) = phi_c(1 - k)`` for ``k <= 0`` (NOTES item 4), i.e.
+    ``phi_ac(k) = phi_c(1 - k)`` for ``k <= 0`` (paper note 4), i.e.
     ``z^-1 psi(1/z)``, which is the ``k <= 0`` branch of eq. (6). Because the
     zeros come first, the at-infinity functions are exactly the unit impulses
     at ``k = 0, ..., -(n_inf - 1)``, and the anti-causal functions of the poles
@@ -381,7 +381,7 @@ def orthonormal_basis(
     for ``1e-12``. No warning is issued: the kernel (7),
     ``D = Psi Psi^T``, is the restriction of the infinite-axis kernel and is
     what the estimator uses. ``D`` does not depend on the construction or on the
-    order of the poles (NOTES item 5).
+    order of the poles (paper note 5).
 
     ``"statespace"``: each real parameter is a first-order and each
     conjugate pair a second-order all-pass section with an orthogonal system

@@ -1,7 +1,7 @@
 """Factor forms of a kernel matrix: what a kernel tells the solvers about ``D = L L^T``.
 
 Every estimator works with a factor ``L`` of the kernel matrix, never with
-``D`` itself (paper eq. 4-5 in factored form, NOTES item 6). A kernel states
+``D`` itself (paper eq. 4-5 in factored form, paper note 6). A kernel states
 the form of its factor on a window with :meth:`ffid.kernels.Kernel.factor_form`,
 and :func:`ffid.estimation.solvers.choose_route` picks the solve route from the
 form, in one place:

@@ -20,7 +20,7 @@ __all__ = ["OBF"]
 
 @dataclass(frozen=True)
 class OBF(Kernel):
-    """The paper's non-causal kernel, eq. (7), with a scale (NOTES item 7).
+    """The paper's non-causal kernel, eq. (7), with a scale (paper note 7).
 
     ``D = scale * Psi Psi^T`` where the columns of ``Psi`` are real orthonormal
     basis functions (:func:`ffid.kernels.basis.orthonormal_basis`) for `poles` and
@@ -30,7 +30,7 @@ class OBF(Kernel):
     ----------
     poles : array_like of complex
         Poles by location: ``|p| < 1`` causal, ``|p| > 1`` anti-causal (the
-        basis uses ``1/p``; NOTES item 2). Complex poles in conjugate pairs;
+        basis uses ``1/p``; paper note 2). Complex poles in conjugate pairs;
         repeated poles allowed.
     n_inf : int
         Number of poles at infinity (anti-causal parameters 0): the direct term

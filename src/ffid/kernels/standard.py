@@ -6,7 +6,7 @@ lags they mean their two-sided version (:class:`~ffid.kernels.twosided.TwoSided`
 with the same kernel on both sides): the kernel on the causal lags ``k >= 1``
 (index ``k``) and, independently, on the lags ``k <= 0`` (index ``1 - k``, so
 the direct term belongs to the anti-causal block, as for the OBF kernel;
-NOTES item 4).
+paper note 4).
 """
 
 from __future__ import annotations

@@ -35,7 +35,7 @@ COMPRESSIONS: tuple[str, ...] = ("auto", "qr", "gram")
 #: many bytes (``n_rows * (n_theta + 1) * 8``), and the Gram path otherwise.
 QR_MEMORY_BUDGET: int = 256 * 2**20
 #: Largest condition number of ``Phi^T Phi`` accepted from the Gram path: beyond it, least
-#: squares from the normal equations has lost (almost) all digits (NOTES item 11).
+#: squares from the normal equations has lost (almost) all digits (paper note 11).
 GRAM_MAX_CONDITION: float = 1e12
 
 
@@ -181,7 +181,7 @@ class RegressionData:
         then ``r_proj = R_phi^{-T} Phi^T y`` and
         ``R[-1, -1] = sqrt(max(y^T y - ||r_proj||^2, 0))``, so that
         ``R^T R = [[G, c], [c^T, y^T y]]`` as with QR. Squaring the regressor
-        squares its condition number (NOTES item 11), so the factor is only
+        squares its condition number (paper note 11), so the factor is only
         accepted when the Cholesky succeeds and the LAPACK estimate of
         ``cond_1(G)`` is at most :data:`GRAM_MAX_CONDITION` (1e12). Otherwise:
 
@@ -229,7 +229,7 @@ class RegressionData:
         if fits:
             warnings.warn(
                 f"the Gram matrix Phi^T Phi is {problem}; least squares from it would lose its "
-                "digits (NOTES item 11), so the regression data are computed by QR of the formed "
+                "digits (paper note 11), so the regression data are computed by QR of the formed "
                 "regressor instead",
                 NumericalWarning,
                 stacklevel=3,

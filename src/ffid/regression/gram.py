@@ -3,7 +3,7 @@
 For one record, with ``Phi[t, j] = u(t - k_j)`` on the lags ``k_j = -n_ac, ..., n_c``
 (``docs/conventions.md``) and the rows ``t = t0, ..., t1 - 1`` of the edge
 convention (``"zero"``: ``t0 = 0, t1 = N``, samples outside the record are zero;
-``"valid"``: ``t0 = n_c, t1 = N - n_ac``; NOTES item 9), this module computes
+``"valid"``: ``t0 = n_c, t1 = N - n_ac``; paper note 9), this module computes
 
 * ``G = Phi^T Phi``, ``c = Phi^T y`` and ``y^T y`` over those rows,
 
@@ -127,7 +127,7 @@ def regression_statistics(
         Lags ``-n_ac, ..., n_c`` (``docs/conventions.md``).
     edges : {"zero", "valid"}
         ``"zero"``: all ``N`` rows, zeros outside the record. ``"valid"``: rows
-        ``t = n_c, ..., N-1-n_ac`` (NOTES item 9).
+        ``t = n_c, ..., N-1-n_ac`` (paper note 9).
 
     Returns
     -------

@@ -1,7 +1,7 @@
 """The regression matrix Phi of paper eq. (2), and its stacked form ``[Phi y]``.
 
 ``Phi[i, j] = u(t_i - k_j)`` with ``k_j = window.lags[j]``, on the rows
-``t_i`` of the edge convention (``docs/conventions.md``, NOTES item 9).
+``t_i`` of the edge convention (``docs/conventions.md``, paper note 9).
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ def regressor(u: ArrayLike, window: LagWindow, *, edges: Edges = "zero") -> NDAr
         ``"zero"``: samples outside the record are zero and all ``N`` rows
         ``t = 0, ..., N-1`` are kept. ``"valid"``: only the rows
         ``t = n_c, ..., N-1-n_ac`` that need no sample outside the record
-        (``N - n_ac - n_c`` rows). See NOTES item 9.
+        (``N - n_ac - n_c`` rows). See paper note 9.
 
     Returns
     -------

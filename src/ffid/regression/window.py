@@ -76,7 +76,7 @@ class LagWindow:
 
 
 def row_times(n: int, window: LagWindow, edges: Edges) -> NDArray[np.int64]:
-    """Sample times of the regression rows of a record of length `n` (NOTES item 9)."""
+    """Sample times of the regression rows of a record of length `n` (paper note 9)."""
     if edges == "zero":
         return np.arange(n, dtype=np.int64)
     return np.arange(window.n_c, n - window.n_ac, dtype=np.int64)
