@@ -40,6 +40,7 @@ from ffid.util.validation import ValidationError, as_choice, readonly, renamed_k
 __all__ = [
     "AUTO_OBF",
     "KernelFIR",
+    "NotFittedError",
     "estimate",
     "fit_fir",
 ]
@@ -48,6 +49,12 @@ __all__ = [
 #: (:func:`ffid.estimation.polesearch.find_obf_kernel`).
 AUTO_OBF = "obf-auto"
 POLE_ROUTES = ("impulse", "frf")
+
+
+class NotFittedError(ValueError, AttributeError, RuntimeError):
+    """A :class:`KernelFIR` was used before :meth:`KernelFIR.fit`: a ``ValueError`` and an
+    ``AttributeError``, as scikit-learn's exception of that name, and a ``RuntimeError``, as
+    earlier releases raised."""
 
 
 def _check_kernel(kernel: Any) -> Kernel | str | None:
@@ -341,7 +348,7 @@ class KernelFIR:
 
     def _fitted(self) -> FIRResult:
         if not hasattr(self, "result_"):
-            raise RuntimeError("this KernelFIR is not fitted yet; call fit(u, y) first")
+            raise NotFittedError("this KernelFIR is not fitted yet; call fit(u, y) first")
         return self.result_
 
     def predict(self, u: ArrayLike) -> NDArray[np.float64]:
@@ -374,6 +381,14 @@ class KernelFIR:
     def __repr__(self) -> str:
         args = ", ".join(f"{k}={getattr(self, k)!r}" for k in self._param_names)
         return f"KernelFIR({args})"
+
+    def __sklearn_tags__(self) -> Any:
+        """What scikit-learn needs to know (called only by scikit-learn, which is then installed):
+        a regressor whose input is one signal (1-D) or a list of them, not a feature matrix."""
+        from sklearn.utils import InputTags, RegressorTags, Tags, TargetTags
+
+        return Tags(estimator_type="regressor", target_tags=TargetTags(required=True, one_d_labels=True),
+                    regressor_tags=RegressorTags(), input_tags=InputTags(one_d_array=True, two_d_array=False))
 
 
 def _rows_of(y: NDArray[np.float64], result: FIRResult) -> NDArray[np.float64]:
