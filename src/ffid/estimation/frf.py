@@ -18,6 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ffid.estimation.realization import MAX_RADIUS, as_max_radius, pole_locations
 from ffid.regression.records import Records
+from ffid.systems import dtft_matrix
 from ffid.util.validation import ValidationError, as_nonneg_int
 
 __all__ = ["FRFEstimate", "frf_estimate", "welch_frf", "fit_rational_frf"]
@@ -175,8 +176,8 @@ def fit_rational_frf(
         )
     iterations = as_nonneg_int(iterations, "iterations")
     max_radius = as_max_radius(max_radius)
-    eb = np.exp(-1j * np.outer(w, np.arange(-d, n + 1)))
-    ea = np.exp(-1j * np.outer(w, np.arange(1, n + 1)))
+    eb = dtft_matrix(np.arange(-d, n + 1), w)
+    ea = dtft_matrix(np.arange(1, n + 1), w)
     a = np.zeros(n)
     for _ in range(max(iterations, 1)):
         s = np.sqrt(wt) / np.maximum(np.abs(1.0 + ea @ a), 1e-12)

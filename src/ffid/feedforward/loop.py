@@ -44,7 +44,7 @@ from numpy.typing import ArrayLike, NDArray
 from ffid.estimation.fit import fit_fir
 from ffid.estimation.results import FIRResult
 from ffid.signals import FeedforwardSignal, apply_fir
-from ffid.systems import as_transfer_function
+from ffid.systems import as_transfer_function, frequency_response
 from ffid.util.validation import ValidationError, as_choice, as_nonneg_int, as_rng, as_signal, readonly
 
 __all__ = [
@@ -151,9 +151,8 @@ class ClosedLoop:
         return float(np.polyval(self.T[0], 1.0) / np.polyval(self.T[1], 1.0))
 
     def T_response(self, w: ArrayLike) -> NDArray[np.complex128]:
-        """``T(e^{iw})`` at `w` rad/sample."""
-        z = np.exp(1j * np.asarray(w, dtype=float))
-        return np.polyval(self.T[0], z) / np.polyval(self.T[1], z)
+        """``T(e^{iw})`` at `w` rad/sample (:func:`ffid.systems.frequency_response`)."""
+        return frequency_response(self.T[0], self.T[1], w)
 
     def to_dict(self) -> dict[str, Any]:
         def tf(x: TF | None) -> Any:
