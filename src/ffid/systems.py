@@ -30,6 +30,7 @@ from ffid.util.validation import (
     as_nonneg_int,
     as_positive_float,
     as_real_array,
+    as_signal,
     check_roots_off_circle,
 )
 
@@ -83,18 +84,13 @@ def as_transfer_function(
     out = []
     for part, p in (("num", num), ("den", den)):
         label = prefix + part
-        if isinstance(p, (str, bytes)):
-            raise TypeError(f"{label} must contain real numbers; got {type(p).__name__}")
-        arr = np.atleast_1d(np.asarray(p))
-        if arr.dtype == object or arr.dtype.kind in "USVMb":
-            raise TypeError(f"{label} must contain real numbers; got dtype {arr.dtype}")
-        if np.iscomplexobj(arr):
-            raise ValidationError(f"{label} must be real-valued; got complex dtype {arr.dtype}")
-        if arr.ndim != 1:
-            raise ValidationError(f"{label} must be 1-D; got an array of shape {arr.shape}")
-        arr = arr.astype(np.float64)
-        if not np.all(np.isfinite(arr)):
-            raise ValidationError(f"{label} must be finite; got a non-finite coefficient")
+        try:
+            raw = p if isinstance(p, (str, bytes)) else np.atleast_1d(np.asarray(p))
+        except (TypeError, ValueError):  # ragged nested sequences
+            raise TypeError(f"{label} must be a 1-D array of real numbers; got {type(p).__name__}") from None
+        if getattr(raw, "dtype", None) is not None and raw.dtype.kind == "b":
+            raise TypeError(f"{label} must contain real numbers; got dtype bool")
+        arr = as_signal(raw, label)
         nz = np.flatnonzero(arr)
         if nz.size == 0:
             if part == "num" and zero_num:

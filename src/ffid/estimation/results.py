@@ -23,9 +23,8 @@ from numpy.typing import ArrayLike, NDArray
 from ffid.kernels.base import Kernel
 from ffid.kernels.obf import OBF
 from ffid.regression.regressor import regressor
-from ffid.regression.window import EDGES, LagWindow
+from ffid.regression.window import EDGES, NonCausalFIR
 from ffid.signals import apply_fir
-from ffid.systems import fir_frequency_response
 from ffid.util.validation import as_choice, pole_pairs, readonly
 
 __all__ = [
@@ -40,7 +39,7 @@ __all__ = [
 
 
 @dataclass(frozen=True)
-class FIRResult:
+class FIRResult(NonCausalFIR):
     """An estimated non-causal FIR model ``y = F(q) u + v``.
 
     Attributes
@@ -76,8 +75,6 @@ class FIRResult:
         needs, about the size of the covariance).
     """
 
-    lags: NDArray[np.int64]
-    coef: NDArray[np.float64]
     noise_variance: float
     noise_variance_method: str
     kernel: Kernel | None
@@ -100,18 +97,6 @@ class FIRResult:
         # pickles hold the covariance, not the function that forms it
         state["cov_source"] = state["cov"] = self.cov
         return state
-
-    @property
-    def window(self) -> LagWindow:
-        return LagWindow(int(-self.lags[0]), int(self.lags[-1]))
-
-    @property
-    def n_ac(self) -> int:
-        return int(-self.lags[0])
-
-    @property
-    def n_c(self) -> int:
-        return int(self.lags[-1])
 
     @property
     def estimator(self) -> Literal["ls", "rels"]:
@@ -142,18 +127,6 @@ class FIRResult:
         """
         e = self.edges if edges is None else as_choice(edges, "edges", EDGES)
         return regressor(u, self.window, edges=e) @ self.coef  # type: ignore[arg-type]
-
-    def frequency_response(self, w: ArrayLike, *, fs: float | None = None) -> NDArray[np.complex128]:
-        """``F(e^{i w}) = sum_k theta_k e^{-i w k}``.
-
-        Parameters
-        ----------
-        w : array_like
-            Frequencies in rad/sample, or in Hz when `fs` is given.
-        fs : float, optional
-            Sampling frequency in Hz.
-        """
-        return fir_frequency_response(self.coef, self.lags, w, fs=fs)
 
     def feedforward(self, r: ArrayLike, *, clip: bool = False) -> Any:
         """The feedforward signal ``F(q) r`` with its pre-actuation.

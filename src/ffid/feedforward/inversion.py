@@ -31,8 +31,8 @@ from typing import Any, Callable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ffid.regression.window import LagWindow
-from ffid.systems import as_transfer_function, fir_frequency_response, two_sided_impulse_response
+from ffid.regression.window import NonCausalFIR
+from ffid.systems import as_transfer_function, two_sided_impulse_response
 from ffid.util.validation import (
     ValidationError,
     as_nonneg_int,
@@ -135,33 +135,11 @@ def _windowed(
     return taps(n_ac, n_c), n_ac, n_c, omitted
 
 
-@dataclass(frozen=True)
-class _FIRMixin:
-    lags: NDArray[np.int64]
-    coef: NDArray[np.float64]
-
-    @property
-    def n_ac(self) -> int:
-        return int(-self.lags[0])
-
-    @property
-    def n_c(self) -> int:
-        return int(self.lags[-1])
-
-    @property
-    def window(self) -> LagWindow:
-        return LagWindow(self.n_ac, self.n_c)
-
-    def frequency_response(self, w: ArrayLike, *, fs: float | None = None) -> NDArray[np.complex128]:
-        """DTFT of the taps, ``sum_k coef_k e^{-i w k}`` (rad/sample, or Hz with `fs`)."""
-        return fir_frequency_response(self.coef, self.lags, w, fs=fs)
-
-
 # ---------------------------------------------------------- stable inverse
 
 
 @dataclass(frozen=True)
-class StableInverse(_FIRMixin):
+class StableInverse(NonCausalFIR):
     """The bounded two-sided inverse ``T^{-1}`` of a rational model, on a lag window.
 
     Attributes
@@ -276,7 +254,7 @@ def stable_inverse(
 
 
 @dataclass(frozen=True)
-class ZPETC(_FIRMixin):
+class ZPETC(NonCausalFIR):
     """Tomizuka's zero-phase-error tracking controller for a model ``T``, on a lag window.
 
     Attributes

@@ -14,11 +14,12 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
+from ffid.systems import fir_frequency_response
 from ffid.util.validation import as_nonneg_int
 
-__all__ = ["LagWindow", "EDGES", "Edges", "row_times", "n_rows"]
+__all__ = ["LagWindow", "NonCausalFIR", "EDGES", "Edges", "row_times", "n_rows"]
 
 Edges = Literal["zero", "valid"]
 EDGES: tuple[str, ...] = ("zero", "valid")
@@ -85,3 +86,37 @@ def row_times(n: int, window: LagWindow, edges: Edges) -> NDArray[np.int64]:
 def n_rows(n: int, window: LagWindow, edges: str) -> int:
     """Number of regression rows of a record of length `n`."""
     return n if edges == "zero" else n - window.n_ac - window.n_c
+
+
+@dataclass(frozen=True)
+class NonCausalFIR:
+    """Coefficients ``coef`` on the contiguous lags ``lags = -n_ac..n_c``: the data that an
+    estimate (:class:`ffid.estimation.FIRResult`) and a model-based inverse
+    (:class:`ffid.feedforward.StableInverse`, :class:`ffid.feedforward.ZPETC`) share."""
+
+    lags: NDArray[np.int64]
+    coef: NDArray[np.float64]
+
+    @property
+    def n_ac(self) -> int:
+        return int(-self.lags[0])
+
+    @property
+    def n_c(self) -> int:
+        return int(self.lags[-1])
+
+    @property
+    def window(self) -> LagWindow:
+        return LagWindow(self.n_ac, self.n_c)
+
+    def frequency_response(self, w: ArrayLike, *, fs: float | None = None) -> NDArray[np.complex128]:
+        """``F(e^{i w}) = sum_k theta_k e^{-i w k}`` (:func:`ffid.systems.fir_frequency_response`).
+
+        Parameters
+        ----------
+        w : array_like
+            Frequencies in rad/sample, or in Hz when `fs` is given.
+        fs : float, optional
+            Sampling frequency in Hz.
+        """
+        return fir_frequency_response(self.coef, self.lags, w, fs=fs)
