@@ -15,7 +15,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from ffid.estimation import FIRResult
+from ffid.estimation.results import FIRResult
 
 __all__ = [
     "plot_impulse_response",

@@ -5,7 +5,7 @@ from __future__ import annotations
 import warnings
 from typing import Callable
 
-from ffid.estimation import FIRResult
+from ffid.estimation.results import FIRResult
 from ffid.regression import RegressionData
 from ffid.estimation.tuning import BoundaryWarning
 
