@@ -8,7 +8,7 @@ so the sizes compare like with like; ``edges="zero"``.
 Tasks, each in its own subprocess (so the peak resident memory, ``ru_maxrss``,
 belongs to that task; it includes the interpreter and the data, about 100 MB):
 
-* ``build``: the regression data. ffid: ``RegressionData.from_signals`` (method
+* ``build``: the regression data. ffid: ``RegressionData.from_signals`` (compression
   "auto": QR when [Phi y] fits in 256 MiB, FFT Gram otherwise). Direct: form Phi,
   ``Phi^T Phi`` and ``Phi^T y`` (normal equations).
 * ``fit TC``: ReLS with a fixed two-sided TC kernel and sigma^2 = 0.3, from the
@@ -100,7 +100,7 @@ def _child(impl, task, n, side):
         t0 = time.perf_counter()
         data = RegressionData.from_signals(u, y, w)
         t_build = time.perf_counter() - t0
-        out["method"] = data.method
+        out["method"] = data.compression
         t0 = time.perf_counter()
         if task == "build":
             out["check"] = data.yty
