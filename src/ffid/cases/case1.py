@@ -14,7 +14,7 @@ white ``y`` (variance 1) and white ``v`` (variance 0.3), ``N = 1000``; models on
 The simulation treats ``y`` as a finite record (zero outside ``t = 0..N-1``)
 and applies the full bounded two-sided response of ``T^{-1}`` to it, tails
 beyond the model window included; so the zero-edge regression of
-:mod:`ffid.structure` is exact up to the truncation of ``theta0`` to the
+:mod:`ffid.regression` is exact up to the truncation of ``theta0`` to the
 window, which is the bias the paper's comparison contains as well.
 
 Each Monte Carlo run ``i`` draws from ``numpy.random.default_rng([seed, i])``,

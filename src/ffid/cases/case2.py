@@ -12,7 +12,7 @@ The study follows the paper:
    piecewise constant, rest to rest, out and back, the motion starting at
    ``t = 1 s`` so that there is room for pre-actuation); ``y = T r`` and the
    *measured* reference is contaminated by white noise of variance
-   ``sigma^2 = 1e-3`` (:func:`ffid.loop.closed_loop_experiment` with
+   ``sigma^2 = 1e-3`` (:func:`ffid.feedforward.loop.closed_loop_experiment` with
    ``noise="reference"``).
 2. **Estimates** of ``F ~ T^{-1}`` on ``n_ac = n_c = 500`` from the backward
    regression ``r = F(q) y + v``: least squares (eq. 3); ReLS (eq. 5) with

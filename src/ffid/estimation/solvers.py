@@ -1,10 +1,10 @@
 """The factored ReLS solve: one QR for a kernel factor and a noise variance, in three routes.
 
-Everything that :mod:`ffid.evidence` (the marginal likelihood, its gradient,
-GCV) and :mod:`ffid.estimation` (the estimate and its covariance) need for one
-kernel ``D = L L^T`` and noise variance ``s`` follows from one QR of the
-compressed data (:class:`~ffid.structure.RegressionData`, the triangular factor
-``R`` of ``[Phi y]``):
+Everything that :mod:`ffid.estimation.evidence` (the marginal likelihood, its
+gradient, GCV) and :mod:`ffid.estimation.fit` (the estimate and its covariance)
+need for one kernel ``D = L L^T`` and noise variance ``s`` follows from one QR
+of the compressed data (:class:`~ffid.regression.RegressionData`, the
+triangular factor ``R`` of ``[Phi y]``):
 
 ``[[R_phi L, R_phi^{-T} Phi^T y], [sqrt(s) I_r, 0]] = Q [[Rb, qb], [0, rho]]``
 
