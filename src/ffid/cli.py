@@ -535,7 +535,7 @@ def _fit_options(p: argparse.ArgumentParser) -> None:
                    help="OBF poles by location, comma-separated Python complex numbers with their conjugates "
                         "(0.895+0.285j,0.895-0.285j,1.054+0.153j,1.054-0.153j), or @FILE; "
                         "write --poles=-0.5,... when the first pole is negative; 'auto': find poles, "
-                        "order and n_inf from the data, tuned by marginal likelihood (ffid.polefit)")
+                        "order and n_inf from the data, tuned by marginal likelihood (ffid.estimation.polesearch)")
     m.add_argument("--pole-route", choices=("impulse", "frf"), default=None,
                    help="with --poles auto: extract the poles from a pilot two-sided TC estimate (impulse, "
                         "default) or from a Welch frequency response of the data (frf)")

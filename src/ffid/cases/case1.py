@@ -168,10 +168,10 @@ def default_case1_estimators(*, tuned: bool = True) -> dict[str, Estimator]:
     symmetric optimiser, stays a double pair) and once with each pair once;
     and the OBF kernel whose pair multiplicities (once or twice) are
     chosen by marginal likelihood, each candidate with its poles tuned
-    (:func:`ffid.tuning.select_obf_structure`; copies start identical: starting
+    (:func:`ffid.estimation.polesearch.select_obf_structure`; copies start identical: starting
     them apart, ``separate_repeats=0.02``, gave lower fits in a 20-run probe: median 90.5 against 91.5);
     and the OBF kernel with no pole knowledge at all: poles and order found
-    from the data (``kernel="obf-auto"``, :func:`ffid.polefit.find_obf_kernel`,
+    from the data (``kernel="obf-auto"``, :func:`ffid.estimation.polesearch.find_obf_kernel`,
     impulse route).
     """
     kernel = case1_kernel()
@@ -281,7 +281,7 @@ def run_case1(
         Run ``i`` uses ``numpy.random.default_rng([seed, i])``.
     setup : Case1Setup, optional
     estimators : mapping of name to callable, optional
-        Each maps :class:`~ffid.structure.RegressionData` to a
+        Each maps :class:`~ffid.regression.RegressionData` to a
         :class:`~ffid.estimation.FIRResult`. Default:
         :func:`default_case1_estimators` (LS, the paper's kernel, and the
         kernels tuned by marginal likelihood).

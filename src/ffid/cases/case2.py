@@ -19,7 +19,8 @@ The study follows the paper:
    the OBF kernel (eq. 7) at the poles of ``T^{-1}`` (the zeros of ``T``, with
    ``n_inf = d + 1`` poles at infinity for the relative degree ``d`` of ``T``),
    its scale tuned by marginal likelihood; ReLS with a two-sided TC kernel
-   tuned by marginal likelihood.
+   tuned by marginal likelihood; ReLS with the OBF kernel whose poles and
+   order are found from the data (``kernel="obf-auto"``).
 3. **Feedforward** (paper Fig. 1): each estimate is applied, noise-free, on the
    estimation task and on a second, different task (another point-to-point
    profile, different length, amplitude and speed), beside no feedforward,
@@ -235,7 +236,7 @@ def default_case2_estimators(loop: ClosedLoop, *, tc: bool = True, auto: bool = 
     the paper), the TC kernel (if `tc`) its causal and anti-causal scales and
     decays. With `auto`, the OBF kernel with no model knowledge: poles, order
     and scale from the data (``kernel="obf-auto"``,
-    :func:`ffid.polefit.find_obf_kernel`). The noise variance comes from the
+    :func:`ffid.estimation.polesearch.find_obf_kernel`). The noise variance comes from the
     least-squares residuals.
     """
     obf = case2_kernel(loop)
@@ -348,9 +349,9 @@ def run_case2(
         The estimation data use ``numpy.random.default_rng([seed, 0])``.
     setup : Case2Setup, optional
     estimators : mapping of name to callable, optional
-        Each maps :class:`~ffid.structure.RegressionData` to a
+        Each maps :class:`~ffid.regression.RegressionData` to a
         :class:`~ffid.estimation.FIRResult`. Default:
-        :func:`default_case2_estimators` (LS, ReLS-OBF, ReLS-TC).
+        :func:`default_case2_estimators` (LS, ReLS-OBF, ReLS-TC, ReLS-OBF from data).
     progress : callable(done, total), optional
         Called after each estimator.
 

@@ -10,8 +10,8 @@ from a physical description, written out in ``docs/printer.md``:
   joints; the beam translates and yaws, its yaw restrained by a torsional
   stiffness; the left motor drives, the right encoder measures
   (non-collocated: the modal signs alternate);
-* a rigid-body mode and three lightly damped flexible modes (about 56, 144
-  and 204 Hz);
+* a rigid-body mode and three lightly damped flexible modes (about 53, 144
+  and 210 Hz; ``docs/printer.md`` tabulates them);
 * a PD controller with a second-order low-pass, sampled with the plant at
   1 kHz by zero-order hold.
 

@@ -55,7 +55,7 @@ class FIRResult(NonCausalFIR):
         kept, read-only.
     noise_variance : float
         The noise variance used (given or estimated).
-    noise_variance_method : {"given", "ls-residuals"}
+    noise_variance_method : {"given", "ls-residuals", "tuned"}
     kernel : Kernel or None
         The kernel used; None for least squares.
     log_marginal_likelihood : float or None

@@ -1,4 +1,4 @@
-"""The factored ReLS solve: one QR for a kernel factor and a noise variance, in three routes.
+"""The factored ReLS solve: one QR for a kernel factor and a noise variance, by one of its routes.
 
 Everything that :mod:`ffid.estimation.evidence` (the marginal likelihood, its
 gradient, GCV) and :mod:`ffid.estimation.fit` (the estimate and its covariance)
@@ -161,7 +161,7 @@ class FactoredSolve:
         return r.T @ (a - q1 @ (q1.T @ a)) / self.noise_variance
 
     def gradient_terms(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """``m = Phi^T Sigma^{-1} y`` and ``M = Phi^T Sigma^{-1} Phi`` (:mod:`ffid.evidence`)."""
+        """``m = Phi^T Sigma^{-1} y`` and ``M = Phi^T Sigma^{-1} Phi`` (:mod:`ffid.estimation.evidence`)."""
         s = self.noise_variance
         r = self.data.R_phi
         m = self.m_vector()

@@ -6,18 +6,17 @@ the form of its factor on a window with :meth:`ffid.kernels.Kernel.factor_form`,
 and :func:`ffid.estimation.solvers.choose_route` picks the solve route from the
 form, in one place:
 
-=====================  ==============================================  ===================
-form                   what is known                                   kernels
-=====================  ==============================================  ===================
-:class:`LowRank`       ``L`` formed (``n_theta x r``), optionally      OBF, Ridge, sums,
-                       ``D = scale * B B^T`` with ``B`` fixed           two-sided mixtures
-:class:`Diagonalised`  ``D = F diag(w) F^T`` with ``F`` independent    TC (one- and
-                       of the hyperparameters, ``dw/dh``, and the      two-sided)
-                       same ``D`` as an :class:`UpperTriangular`
-:class:`UpperTriangular`  ``L`` upper triangular in the lag order, by  DC, TC/DC mixtures
-                       its generators (never formed)
-:class:`Dense`         only ``D``; ``L`` by an eigendecomposition      any other kernel
-=====================  ==============================================  ===================
+* :class:`LowRank` -- ``L`` formed (``n_theta x r``), optionally with
+  ``D = scale * B B^T`` and ``B`` fixed: OBF, Ridge, sums, SS and two-sided
+  mixtures without a closed form;
+* :class:`Diagonalised` -- ``D = F diag(w) F^T`` with ``F`` independent of the
+  hyperparameters, ``dw/dh``, and the same ``D`` as an :class:`UpperTriangular`:
+  TC, one- and two-sided;
+* :class:`UpperTriangular` -- ``L`` upper triangular in the lag order, given by
+  its generators and never formed: DC, TC/DC mixtures;
+* :class:`Dense` -- only ``D``; ``L`` from the kernel's ``factor`` (an
+  eigendecomposition by default): the default of :class:`~ffid.kernels.Kernel`,
+  for kernels that state nothing else.
 """
 
 from __future__ import annotations
