@@ -7,7 +7,7 @@
 * :mod:`~ffid.regression.compression` -- :class:`RegressionData`, the triangular factor of
   ``[Phi y]`` that every estimator works from.
 
-May import :mod:`ffid.util` only.
+May import :mod:`ffid.util` and :mod:`ffid.systems`.
 """
 
 from ffid.regression.compression import COMPRESSIONS, RegressionData
