@@ -26,11 +26,22 @@ model order by marginal likelihood:
     worse than the impulse route's (``benchmarks/pole_routes.py``).
 
 :func:`find_obf_kernel` then searches the orders (pole counts on each side, or
-in all for the FRF route, and the number of poles at infinity) on a bounded
-grid: it starts at the order the Hankel singular values suggest and moves to
-the best neighbouring order while the marginal likelihood of the OBF kernel,
-with its poles and scale tuned (:func:`ffid.estimation.tuning.tune_kernel`), improves.
-Every candidate it evaluated is kept with its likelihood.
+in all for the FRF route, and the number of poles at infinity) greedily on a
+bounded grid. From the order the Hankel singular values suggest it evaluates
+every neighbour (each order coordinate moved by 1 or 2 — one real pole or one
+pair — and ``n_inf`` by 1), each the OBF kernel of the extracted poles with its
+poles and scale tuned by marginal likelihood
+(:func:`ffid.estimation.tuning.tune_kernel`); it moves to the best neighbour
+if that raises the criterion, and stops when none does. An order whose
+realisation fails (a side of numerical rank below it) is skipped. Every
+candidate it evaluated is kept with its likelihood.
+
+The orders are compared by BIC by default: the tuned log marginal likelihood
+less ``(k/2) log N`` for ``k`` tuned hyperparameters. Maximising the
+likelihood over the poles makes every extra pole look a little better: on
+Case I (6 runs, ``benchmarks/pole_routes.py --criterion ml``) the plain
+likelihood chose 5 to 8 poles by margins of 1-2 nats and lower fits (median
+86.8 %) where the penalised one kept the true 4 (median 91.3 % on 20 runs).
 
 :func:`select_obf_structure` chooses, for given pole groups, how often each
 repeats (and how many poles at infinity) by marginal likelihood.
@@ -43,11 +54,13 @@ unit circle) is pulled in to `max_radius` along its angle, and one smaller than
 
 from __future__ import annotations
 
+import functools
 import itertools
 import logging
 import time
 import warnings
-from typing import Literal, Sequence
+from dataclasses import dataclass
+from typing import Any, Callable, Iterator, Literal, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -62,7 +75,7 @@ from ffid.estimation.realization import (
     impulse_response_poles,
     two_sided_parts,
 )
-from ffid.estimation.results import PoleCandidate, PoleSearch, StructureCandidate, StructureSelection
+from ffid.estimation.results import PoleCandidate, PoleSearch, StructureCandidate, StructureSelection, TuningResult
 from ffid.estimation.solvers import kernel_solve
 from ffid.estimation.tuning import RADIUS_FLOOR, BoundaryWarning, tune_kernel
 from ffid.kernels.base import Kernel
@@ -136,12 +149,8 @@ def find_obf_kernel(
         How candidate orders are compared: ``"bic"`` (default), the tuned log
         marginal likelihood less ``(k/2) log N`` for ``k`` tuned
         hyperparameters (:attr:`PoleCandidate.bic`); ``"ml"``, the tuned log
-        marginal likelihood alone. Maximising the likelihood over the poles
-        makes every extra pole look a little better: on Case I (6 runs,
-        ``benchmarks/pole_routes.py --criterion ml``) the plain likelihood
-        chose 5 to 8 poles by margins of 1-2 nats and lower fits (median
-        86.8 %) where the penalised one kept the true 4 (median 91.3 % on
-        20 runs).
+        marginal likelihood alone, which favours extra poles (measured: see
+        the module docstring).
     start : sequence of int, optional
         Starting order: ``(n_causal, n_anticausal, n_inf)`` (impulse) or
         ``(n_poles, n_inf)`` (FRF). Default: the Hankel-singular-value gap of
@@ -169,139 +178,262 @@ def find_obf_kernel(
 
     Notes
     -----
-    The search is greedy on the bounded grid: from the start it evaluates
-    every neighbour (each order coordinate moved by 1 or 2 — one real pole or
-    one pair — and ``n_inf`` by 1), moves to the best one if it raises the
-    `criterion`, and stops when none does. An order whose realisation fails
-    (a side of numerical rank below it) is skipped.
+    The search is greedy on the bounded grid (its moves are in the module
+    docstring). An order whose realisation fails is skipped.
     """
     if not isinstance(data, RegressionData):
         raise TypeError(f"data must be a RegressionData; got {type(data).__name__}")
     if frf is not None and not isinstance(frf, FRFEstimate):
         raise TypeError(f"frf must be an FRFEstimate (see ffid.estimation.frf.frf_estimate); got {type(frf).__name__}")
-    max_order = as_nonneg_int(max_order, "max_order")
-    if max_order < 1:
-        raise ValidationError(f"max_order must be >= 1; got {max_order}")
-    max_n_inf = as_nonneg_int(max_n_inf, "max_n_inf")
-    criterion = as_choice(criterion, "criterion", ("bic", "ml"))  # type: ignore[assignment]
-    max_radius = as_max_radius(max_radius)
-    n_restarts = as_nonneg_int(n_restarts, "n_restarts")
-    gen = as_rng(rng)
-    route: Route = "impulse" if frf is None else "frf"
-    window = data.window
+    settings = _SearchSettings.checked(max_order=max_order, max_n_inf=max_n_inf, criterion=criterion,
+                                       noise_variance=noise_variance, max_radius=max_radius,
+                                       hankel_length=hankel_length, n_restarts=n_restarts, rng=rng)
+    route = _impulse_route(data, pilot, settings) if frf is None else _frf_route(frf, settings)
+    begin = _start_point(start, route)
+    candidates = _Candidates(data, route, settings)
+    _greedy_search(candidates.score, tuple(begin), route.lower, route.upper, route.steps)
+    ranked = candidates.ranked()
+    best = ranked[0]
+    _warn_on_bounds(f"the OBF kernel found from data (order {best.order}, n_inf={best.n_inf})", best.at_bounds)
+    return PoleSearch(route.name, settings.criterion, tuple(ranked), tuple(begin), route.pilot_info, route.hsv)
 
+
+@dataclass(frozen=True)
+class _SearchSettings:
+    """The validated options of :func:`find_obf_kernel` that its routes and candidates share."""
+
+    criterion: Literal["bic", "ml"]
+    max_order: int
+    max_n_inf: int
+    noise_variance: float | Literal["estimate", "tune"]
+    max_radius: float
+    hankel_length: int | None
+    n_restarts: int
+    gen: np.random.Generator
+
+    @classmethod
+    def checked(cls, *, max_order: int, max_n_inf: int, criterion: str,
+                noise_variance: float | Literal["estimate", "tune"], max_radius: float,
+                hankel_length: int | None, n_restarts: int,
+                rng: np.random.Generator | int | None) -> _SearchSettings:
+        max_order = as_nonneg_int(max_order, "max_order")
+        if max_order < 1:
+            raise ValidationError(f"max_order must be >= 1; got {max_order}")
+        max_n_inf = as_nonneg_int(max_n_inf, "max_n_inf")
+        criterion = as_choice(criterion, "criterion", ("bic", "ml"))
+        max_radius = as_max_radius(max_radius)
+        n_restarts = as_nonneg_int(n_restarts, "n_restarts")
+        return cls(criterion, max_order, max_n_inf, noise_variance,  # type: ignore[arg-type]
+                   max_radius, hankel_length, n_restarts, as_rng(rng))
+
+
+def _tuned_quietly(data: RegressionData, kernel: Kernel, noise_variance: float | Literal["estimate", "tune"],
+                   n_restarts: int, gen: np.random.Generator) -> TuningResult:
+    """:func:`tune_kernel` by marginal likelihood, its :class:`BoundaryWarning` silenced.
+
+    The searches tune many candidates; a bound is reported once, for the
+    chosen one only (:func:`_warn_on_bounds`).
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BoundaryWarning)
+        return tune_kernel(data, kernel, criterion="ml", noise_variance=noise_variance,
+                           n_restarts=n_restarts, rng=gen)
+
+
+def _warn_on_bounds(chosen: str, at_bounds: Sequence[str]) -> None:
+    """The :class:`BoundaryWarning` for the `chosen` candidate, pointing at the search's caller."""
+    if at_bounds:
+        warnings.warn(f"{chosen} ended on a bound for {', '.join(at_bounds)}", BoundaryWarning, stacklevel=3)
+
+
+# ------------------------------------------------------------- pole routes
+
+
+@dataclass(frozen=True)
+class _Route:
+    """What the order search of :func:`find_obf_kernel` needs of a pole route.
+
+    A point of the search grid is the order coordinates followed by ``n_inf``.
+
+    Attributes
+    ----------
+    name : {"impulse", "frf"}
+    lower, upper : list of int
+        Bounds of the grid.
+    default_start : list of int
+        The point the search starts from when no `start` is given.
+    steps : list of tuple of int
+        The moves to a neighbouring point (each taken in both directions).
+    poles_of : callable
+        ``poles_of(order, n_inf)``: the poles extracted for an order (by
+        location), computed once per order; raises :class:`ValidationError`
+        where the order cannot be realised.
+    pilot_info : dict
+        What the poles are extracted from (:attr:`PoleSearch.pilot`).
+    hsv : dict or None
+        The normalised Hankel singular values of each side of the pilot
+        (impulse route).
+    """
+
+    name: Route
+    lower: list[int]
+    upper: list[int]
+    default_start: list[int]
+    steps: list[tuple[int, ...]]
+    poles_of: Callable[[tuple[int, ...], int], tuple[complex, ...]]
+    pilot_info: dict[str, Any]
     hsv: dict[str, list[float]] | None = None
-    if route == "impulse":
-        pilot = TwoSided(causal=TC(), anticausal=TC()) if pilot is None else pilot
-        if not isinstance(pilot, Kernel):
-            raise TypeError(f"pilot must be a ffid.kernels.Kernel; got {type(pilot).__name__}")
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", BoundaryWarning)
-            pilot_tuning = tune_kernel(data, pilot, criterion="ml", noise_variance=noise_variance,
-                                       n_restarts=n_restarts, rng=gen)
-        pilot_coef = kernel_solve(data, pilot_tuning.kernel, pilot_tuning.noise_variance).coef  # no covariance needed
-        causal, anti = two_sided_parts(pilot_coef, window)
-        sides = {"causal": causal, "anticausal": anti}
-        sv = {k: (hankel_singular_values(v, hankel_length=hankel_length) if v.size >= 3 else np.zeros(0))
-              for k, v in sides.items()}
-        hsv = {k: (v[: 2 * max_order + 2] / v[0]).tolist() if v.size and v[0] > 0 else [] for k, v in sv.items()}
-        # orders up to the numerical rank of each side, so that every order on the grid is realisable
-        limits = [max(0, min(max_order, (v.size - 1) // 2, _numerical_rank(sv[k]))) for k, v in sides.items()]
-        lower, upper = [0, 0, 0], limits + [max_n_inf]
-        default_start = [_gap_order(sv["causal"], limits[0]), _gap_order(sv["anticausal"], limits[1]), 0]
-        pilot_info = {"kernel": pilot_tuning.kernel.to_dict(), "log_marginal_likelihood": pilot_tuning.value}
-        cache: dict[tuple[int, ...], tuple[complex, ...]] = {}
 
-        def poles_of(order: tuple[int, ...], n_inf: int) -> tuple[complex, ...]:
-            if order not in cache:
-                cache[order] = impulse_response_poles(pilot_coef, window, n_causal=order[0],
-                                                      n_anticausal=order[1], max_radius=max_radius,
-                                                      hankel_length=hankel_length)
-            return cache[order]
-        steps: list[tuple[int, ...]] = [(1, 0, 0), (2, 0, 0), (0, 1, 0), (0, 2, 0), (0, 0, 1)]
-    else:
-        assert frf is not None
-        lower, upper = [1, 0], [2 * max_order, max_n_inf]
-        default_start = [min(2, max_order), 0]
-        pilot_info = {"frf": frf.to_dict()}
-        weights = frf.weights()
-        fcache: dict[tuple[int, int], tuple[complex, ...]] = {}
 
-        def poles_of(order: tuple[int, ...], n_inf: int) -> tuple[complex, ...]:
-            key = (order[0], max(n_inf - 1, 0))
-            if key not in fcache:
-                fcache[key] = fit_rational_frf(frf.w, frf.response, n_poles=key[0], n_preview=key[1],
-                                               weights=weights, max_radius=max_radius)
-            return fcache[key]
-        steps = [(1, 0), (2, 0), (0, 1)]
+def _impulse_route(data: RegressionData, pilot: Kernel | None, settings: _SearchSettings) -> _Route:
+    """The impulse route: a pilot fit, and the ERA poles of each side of it per order."""
+    pilot = TwoSided(causal=TC(), anticausal=TC()) if pilot is None else pilot
+    if not isinstance(pilot, Kernel):
+        raise TypeError(f"pilot must be a ffid.kernels.Kernel; got {type(pilot).__name__}")
+    window, max_order, hankel_length = data.window, settings.max_order, settings.hankel_length
+    pilot_tuning = _tuned_quietly(data, pilot, settings.noise_variance, settings.n_restarts, settings.gen)
+    pilot_coef = kernel_solve(data, pilot_tuning.kernel, pilot_tuning.noise_variance).coef  # no covariance needed
+    causal, anti = two_sided_parts(pilot_coef, window)
+    sides = {"causal": causal, "anticausal": anti}
+    sv = {k: (hankel_singular_values(v, hankel_length=hankel_length) if v.size >= 3 else np.zeros(0))
+          for k, v in sides.items()}
+    hsv = {k: (v[: 2 * max_order + 2] / v[0]).tolist() if v.size and v[0] > 0 else [] for k, v in sv.items()}
+    # orders up to the numerical rank of each side, so that every order on the grid is realisable
+    limits = [max(0, min(max_order, (v.size - 1) // 2, _numerical_rank(sv[k]))) for k, v in sides.items()]
 
+    @functools.cache
+    def realised(n_causal: int, n_anticausal: int) -> tuple[complex, ...]:
+        return impulse_response_poles(pilot_coef, window, n_causal=n_causal, n_anticausal=n_anticausal,
+                                      max_radius=settings.max_radius, hankel_length=hankel_length)
+
+    return _Route(
+        "impulse", [0, 0, 0], limits + [settings.max_n_inf],
+        [_gap_order(sv["causal"], limits[0]), _gap_order(sv["anticausal"], limits[1]), 0],
+        [(1, 0, 0), (2, 0, 0), (0, 1, 0), (0, 2, 0), (0, 0, 1)],
+        lambda order, n_inf: realised(*order),  # the poles at infinity do not enter the realisation
+        {"kernel": pilot_tuning.kernel.to_dict(), "log_marginal_likelihood": pilot_tuning.value},
+        hsv,
+    )
+
+
+def _frf_route(frf: FRFEstimate, settings: _SearchSettings) -> _Route:
+    """The FRF route: the poles of a rational fit to the FRF per number of poles.
+
+    ``n_inf`` poles at infinity are fitted as ``n_inf - 1`` preview taps.
+    """
+    pilot_info = {"frf": frf.to_dict()}
+    weights = frf.weights()
+
+    @functools.cache
+    def fitted(n_poles: int, n_preview: int) -> tuple[complex, ...]:
+        return fit_rational_frf(frf.w, frf.response, n_poles=n_poles, n_preview=n_preview,
+                                weights=weights, max_radius=settings.max_radius)
+
+    return _Route(
+        "frf", [1, 0], [2 * settings.max_order, settings.max_n_inf], [min(2, settings.max_order), 0],
+        [(1, 0), (2, 0), (0, 1)], lambda order, n_inf: fitted(order[0], max(n_inf - 1, 0)), pilot_info,
+    )
+
+
+# ------------------------------------------------------------ order search
+
+
+def _start_point(start: Sequence[int] | None, route: _Route) -> list[int]:
+    """The validated starting point; with no poles at all, the direct term instead (``n_inf = 1``)."""
     if start is None:
-        begin = default_start
+        begin = list(route.default_start)
     else:
         begin = [as_nonneg_int(v, "start") for v in start]
-        if len(begin) != len(lower):
-            raise ValidationError(f"start must have {len(lower)} entries for the {route} route; got {len(begin)}")
-    if not all(lo <= b <= hi for b, lo, hi in zip(begin, lower, upper)):
-        raise ValidationError(f"start {tuple(begin)} lies outside the search bounds {tuple(lower)}..{tuple(upper)}")
-
-    evaluated: dict[tuple[int, ...], PoleCandidate | None] = {}
-
-    def evaluate(point: tuple[int, ...]) -> float:
-        if point not in evaluated:
-            order, n_inf = point[:-1], point[-1]
-            try:
-                poles: tuple[complex, ...] | None = poles_of(order, n_inf)
-            except ValidationError as exc:  # e.g. a side of lower numerical rank than the order
-                log.debug("pole search (%s): order %s skipped: %s", route, tuple(order), exc)
-                poles = None
-            if poles is None or (not poles and n_inf == 0):
-                evaluated[point] = None
-            else:
-                kernel = OBF(poles, n_inf=n_inf, poles_bounds=None if poles else "fixed")
-                t0 = time.perf_counter()
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore", BoundaryWarning)
-                    res = tune_kernel(data, kernel, criterion="ml", noise_variance=noise_variance,
-                                      n_restarts=n_restarts, rng=gen)
-                n_hyper = _n_free(kernel) + (noise_variance == "tune")
-                evaluated[point] = PoleCandidate(tuple(order), n_inf, poles, res.kernel,  # type: ignore[arg-type]
-                                                 res.noise_variance, res.value, n_hyper, data.n_samples, res)
-                log.debug("pole search (%s): order %s, n_inf %d: log ML %.6g, BIC %.6g (%.2f s)", route,
-                          tuple(order), n_inf, res.value, evaluated[point].bic, time.perf_counter() - t0)
-        cand = evaluated[point]
-        return -np.inf if cand is None else cand.score(criterion)
-
-    if not any(begin) and upper[-1] >= 1:  # no poles at all: start from the direct term instead
+        if len(begin) != len(route.lower):
+            raise ValidationError(f"start must have {len(route.lower)} entries for the {route.name} route; "
+                                  f"got {len(begin)}")
+    if not all(lo <= b <= hi for b, lo, hi in zip(begin, route.lower, route.upper)):
+        raise ValidationError(f"start {tuple(begin)} lies outside the search bounds "
+                              f"{tuple(route.lower)}..{tuple(route.upper)}")
+    if not any(begin) and route.upper[-1] >= 1:
         begin[-1] = 1
-    current = tuple(begin)
+    return begin
+
+
+class _Candidates:
+    """The candidate orders of a pole search, each evaluated once: poles extracted, OBF kernel tuned."""
+
+    def __init__(self, data: RegressionData, route: _Route, settings: _SearchSettings) -> None:
+        self.data, self.route, self.settings = data, route, settings
+        #: every point evaluated; None where it is not admissible
+        self.evaluated: dict[tuple[int, ...], PoleCandidate | None] = {}
+
+    def score(self, point: tuple[int, ...]) -> float:
+        """The criterion of the candidate at `point`; ``-inf`` where there is none."""
+        if point not in self.evaluated:
+            self.evaluated[point] = self._candidate(point)
+        cand = self.evaluated[point]
+        return -np.inf if cand is None else cand.score(self.settings.criterion)
+
+    def ranked(self) -> list[PoleCandidate]:
+        """The admissible candidates, best criterion first."""
+        cands = [c for c in self.evaluated.values() if c is not None]
+        if not cands:
+            raise ValidationError("no admissible candidate order: raise max_order or max_n_inf")
+        cands.sort(key=lambda c: -c.score(self.settings.criterion))
+        return cands
+
+    def _candidate(self, point: tuple[int, ...]) -> PoleCandidate | None:
+        order, n_inf = point[:-1], point[-1]
+        name, settings = self.route.name, self.settings
+        try:
+            poles: tuple[complex, ...] | None = self.route.poles_of(order, n_inf)
+        except ValidationError as exc:  # e.g. a side of lower numerical rank than the order
+            log.debug("pole search (%s): order %s skipped: %s", name, tuple(order), exc)
+            poles = None
+        if poles is None or (not poles and n_inf == 0):
+            return None
+        kernel = OBF(poles, n_inf=n_inf, poles_bounds=None if poles else "fixed")
+        t0 = time.perf_counter()
+        res = _tuned_quietly(self.data, kernel, settings.noise_variance, settings.n_restarts, settings.gen)
+        n_hyper = _n_free(kernel) + (settings.noise_variance == "tune")
+        cand = PoleCandidate(tuple(order), n_inf, poles, res.kernel,  # type: ignore[arg-type]
+                             res.noise_variance, res.value, n_hyper, self.data.n_samples, res)
+        log.debug("pole search (%s): order %s, n_inf %d: log ML %.6g, BIC %.6g (%.2f s)", name,
+                  tuple(order), n_inf, res.value, cand.bic, time.perf_counter() - t0)
+        return cand
+
+
+def _greedy_search(evaluate: Callable[[tuple[int, ...]], float], start: tuple[int, ...],
+                   lower: Sequence[int], upper: Sequence[int],
+                   steps: Sequence[tuple[int, ...]]) -> tuple[tuple[int, ...], float]:
+    """Greedy ascent of `evaluate` on the integer grid ``lower <= point <= upper``.
+
+    Evaluates every neighbour of the current point (:func:`_neighbours`) and
+    moves to the best one while that raises the value by more than a relative
+    ``1e-9``. Returns the last point and its value.
+    """
+    current = start
     value = evaluate(current)
     while True:
-        moves = []
-        for step in steps:
-            for sign in (1, -1):
-                p = tuple(c + sign * s for c, s in zip(current, step))
-                if all(lo <= v <= hi for v, lo, hi in zip(p, lower, upper)) and p != current:
-                    moves.append(p)
-        scored = [(evaluate(p), p) for p in moves]
+        scored = [(evaluate(p), p) for p in _neighbours(current, lower, upper, steps)]
         if not scored:
             break
         best_value, best_point = max(scored, key=lambda t: t[0])
         if not best_value > value + 1e-9 * max(1.0, abs(value)):
             break
         value, current = best_value, best_point
-    cands = [c for c in evaluated.values() if c is not None]
-    if not cands:
-        raise ValidationError("no admissible candidate order: raise max_order or max_n_inf")
-    cands.sort(key=lambda c: -c.score(criterion))
-    best = cands[0]
-    if best.at_bounds:
-        warnings.warn(
-            f"the OBF kernel found from data (order {best.order}, n_inf={best.n_inf}) ended on a "
-            f"bound for {', '.join(best.at_bounds)}",
-            BoundaryWarning,
-            stacklevel=2,
-        )
-    return PoleSearch(route, criterion, tuple(cands), tuple(begin), pilot_info, hsv)
+    return current, value
+
+
+def _neighbours(point: tuple[int, ...], lower: Sequence[int], upper: Sequence[int],
+                steps: Sequence[tuple[int, ...]]) -> list[tuple[int, ...]]:
+    """`point` moved by each step forwards and backwards, those within the bounds, in that order."""
+    moves = []
+    for step in steps:
+        for sign in (1, -1):
+            p = tuple(c + sign * s for c, s in zip(point, step))
+            if all(lo <= v <= hi for v, lo, hi in zip(p, lower, upper)) and p != point:
+                moves.append(p)
+    return moves
+
+
+# --------------------------------------------------------- given pole groups
 
 
 def select_obf_structure(
@@ -346,12 +478,7 @@ def select_obf_structure(
     noise_variance, n_restarts, rng
         As in :func:`tune_kernel`.
     """
-    groups = [as_poles(g, f"pole_groups[{i}]") for i, g in enumerate(pole_groups)]
-    for i, g in enumerate(groups):
-        if not (g.size == 1 or (g.size == 2 and g[0].imag != 0)):
-            raise ValidationError(
-                f"pole_groups[{i}] must be one conjugate pair or one real pole; got {g.tolist()}"
-            )
+    groups = _as_pole_groups(pole_groups)
     mults = [as_nonneg_int(m, "multiplicities") for m in multiplicities]
     if not mults or min(mults) < 1:
         raise ValidationError(f"multiplicities must be integers >= 1; got {list(multiplicities)}")
@@ -360,6 +487,38 @@ def select_obf_structure(
         raise ValidationError("n_inf must list at least one candidate; got none")
     gen = as_rng(rng)
     candidates = []
+    for combo, poles, k_inf in _structures(groups, mults, infs, separate_repeats):
+        kernel = OBF(tuple(poles), n_inf=k_inf, scale=scale,
+                     poles_bounds=None if tune_poles and poles else "fixed")
+        res = _tuned_quietly(data, kernel, noise_variance, n_restarts, gen)
+        candidates.append(StructureCandidate(tuple(combo), k_inf, res.kernel, res.noise_variance,
+                                             res.value, res.at_bounds))
+    if not candidates:
+        raise ValidationError("no candidate structure: give pole groups or an n_inf candidate >= 1")
+    candidates.sort(key=lambda c: -c.log_marginal_likelihood)
+    best = candidates[0]
+    _warn_on_bounds(f"the chosen OBF structure (multiplicities {best.multiplicities}, n_inf={best.n_inf})",
+                    best.at_bounds)
+    return StructureSelection(tuple(candidates))
+
+
+def _as_pole_groups(pole_groups: Sequence[Sequence[complex]]) -> list[NDArray[np.complex128]]:
+    """The validated groups: each one conjugate pair or one real pole."""
+    groups = [as_poles(g, f"pole_groups[{i}]") for i, g in enumerate(pole_groups)]
+    for i, g in enumerate(groups):
+        if not (g.size == 1 or (g.size == 2 and g[0].imag != 0)):
+            raise ValidationError(
+                f"pole_groups[{i}] must be one conjugate pair or one real pole; got {g.tolist()}"
+            )
+    return groups
+
+
+def _structures(groups: Sequence[NDArray[np.complex128]], mults: Sequence[int], infs: Sequence[int],
+                separate_repeats: float) -> Iterator[tuple[tuple[int, ...], list[complex], int]]:
+    """Every ``(multiplicity per group, poles, n_inf)`` with at least one basis function.
+
+    Copy ``j`` of a group has its radius moved by ``j * separate_repeats`` (:func:`_moved`).
+    """
     for combo in itertools.product(mults, repeat=len(groups)):
         poles: list[complex] = []
         for g, k in zip(groups, combo):
@@ -368,27 +527,7 @@ def select_obf_structure(
         for k_inf in infs:
             if not poles and k_inf == 0:
                 continue
-            kernel = OBF(tuple(poles), n_inf=k_inf, scale=scale,
-                         poles_bounds=None if tune_poles and poles else "fixed")
-            with warnings.catch_warnings():
-                # Reported once below, for the chosen candidate only.
-                warnings.simplefilter("ignore", BoundaryWarning)
-                res = tune_kernel(data, kernel, criterion="ml", noise_variance=noise_variance,
-                                  n_restarts=n_restarts, rng=gen)
-            candidates.append(StructureCandidate(tuple(combo), k_inf, res.kernel, res.noise_variance,
-                                                 res.value, res.at_bounds))
-    if not candidates:
-        raise ValidationError("no candidate structure: give pole groups or an n_inf candidate >= 1")
-    candidates.sort(key=lambda c: -c.log_marginal_likelihood)
-    best = candidates[0]
-    if best.at_bounds:
-        warnings.warn(
-            f"the chosen OBF structure (multiplicities {best.multiplicities}, n_inf={best.n_inf}) "
-            f"ended on a bound for {', '.join(best.at_bounds)}",
-            BoundaryWarning,
-            stacklevel=2,
-        )
-    return StructureSelection(tuple(candidates))
+            yield combo, poles, k_inf
 
 
 def _moved(group: NDArray[np.complex128], delta: float) -> list[complex]:
