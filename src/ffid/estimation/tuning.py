@@ -36,7 +36,7 @@ import functools
 import logging
 import warnings
 from dataclasses import dataclass
-from typing import Any, Callable, Literal, Sequence
+from typing import Any, Callable, Iterator, Literal, Sequence
 
 import numpy as np
 import scipy.optimize
@@ -587,10 +587,29 @@ def tune_kernel(
     maxiter = as_nonneg_int(maxiter, "maxiter")
     gen = as_rng(rng)
     nv = resolve_noise_variance(data, noise_variance, criterion=criterion)
-    s0, nv_method, tune_noise = nv.value, nv.method, nv.tuned
-    free = [c.hp for c in _Parametrisation(kernel, s0, tune_noise).coords]
-    route, form = tuning_route(data, kernel, criterion, free)
+    sign = -1.0 if criterion == "ml" else 1.0  # stored values: log ML (higher better), GCV (lower better)
+    with _tuning_problem(data, kernel, criterion, nv.value, nv.tuned) as (par, evaluations):
+        start_value = sign * evaluations.value(par.x0)
+        if par.x0.size == 0:
+            return TuningResult(criterion, par.kernel, nv.value, nv.method, start_value, start_value, (), ())
+        starts = [par.x0] + [gen.uniform(par.lower, par.upper) for _ in range(n_restarts)]
+        best_x, best_f, records = _optimise_starts(evaluations, par, starts, gradient=criterion == "ml",
+                                                   sign=sign, maxiter=maxiter)
+    tuned, s = par.kernel_at(best_x)
+    on = _bound_report(par, best_x, criterion)
+    return TuningResult(criterion, tuned, s, nv.method, sign * best_f, start_value, records, on)
 
+
+@contextlib.contextmanager
+def _tuning_problem(data: RegressionData, kernel: Kernel, criterion: str, noise_start: float,
+                    tune_noise: bool) -> Iterator[tuple[_Parametrisation, _StartEvaluations]]:
+    """The parametrisation and objective of a tuning, and the BLAS threads it runs on.
+
+    The kernel's free scales are first moved to the data where they are far
+    off (:func:`_matched_scale`).
+    """
+    free = [c.hp for c in _Parametrisation(kernel, noise_start, tune_noise).coords]
+    route, form = tuning_route(data, kernel, criterion, free)
     # The triangular route (TC kernels) and the low-rank OBF routes run many LAPACK calls on
     # n_theta-sized blocks, for which BLAS threads cost more than they give (measured at Case II
     # size: two-sided TC tuned in 1.16 s with 2 OpenBLAS threads, 0.36 s with one; an OBF
@@ -602,67 +621,98 @@ def tune_kernel(
         if tri is None and not isinstance(kernel, OBF):
             limit.close()
         kernel = _matched_scale(data, kernel, tri)
-        par = _Parametrisation(kernel, s0, tune_noise)
-        fun = _objective(par, data, criterion, tri)
-        sign = -1.0 if criterion == "ml" else 1.0  # stored values: log ML (higher better), GCV (lower better)
+        par = _Parametrisation(kernel, noise_start, tune_noise)
+        yield par, _StartEvaluations(_objective(par, data, criterion, tri))
 
-        newton = None
-        starts_seen: dict[bytes, Any] = {}  # evaluations at the starts, which the optimiser repeats
-        if hasattr(fun, "newton"):
-            def newton(x: NDArray[np.float64]) -> Any:
-                key = np.asarray(x, dtype=float).tobytes()
-                return starts_seen[key] if key in starts_seen else fun.newton(x)
 
-        def value_of(x: NDArray[np.float64]) -> float:
-            key = np.asarray(x, dtype=float).tobytes()
-            if key not in starts_seen:
-                starts_seen[key] = fun.newton(x) if newton is not None else fun(x)
-            out = starts_seen[key]
-            return float(out[0] if isinstance(out, tuple) else out)
+class _StartEvaluations:
+    """The objective, with its evaluations at the starts kept: the optimisers evaluate a start again.
 
-        start_value = sign * value_of(par.x0)
-        if par.x0.size == 0:
-            return TuningResult(criterion, kernel, s0, nv_method, start_value, start_value, (), ())
+    Where the objective has an exact Hessian (its ``newton`` attribute, see
+    :func:`_structured_objective`) a start is evaluated by ``newton``, whose
+    derivatives are formed only when :func:`_newton` asks for them, and
+    :meth:`newton` hands the kept evaluation to :func:`_newton`.
+    """
 
-        starts = [par.x0] + [gen.uniform(par.lower, par.upper) for _ in range(n_restarts)]
-        bounds = list(zip(par.lower, par.upper))
-        records = []
-        best_x, best_f = par.x0, value_of(par.x0)
-        for x_start in starts:
-            f_start = value_of(x_start)
-            res = None
-            if newton is not None:
-                res = _newton(newton, x_start, par.lower, par.upper, maxiter)
-            if res is None or not res.success:
-                # L-BFGS-B from the start, or to finish what Newton could not
-                begin = x_start if res is None else res.x
-                more = scipy.optimize.minimize(
-                    fun, begin, jac=(criterion == "ml"), method="L-BFGS-B", bounds=bounds,
-                    options={"maxiter": maxiter},
-                )
-                if res is not None:
-                    more.nfev += res.nfev
-                    more.message = f"{res.message}; then L-BFGS-B: {more.message}"
-                res = more
-            x_end, f_end = (res.x, float(res.fun)) if res.fun <= f_start else (x_start, f_start)
-            records.append(StartRecord(
-                start=_named(par, x_start), end=_named(par, x_end), value=sign * f_end,
-                converged=bool(res.success), message=str(res.message), n_evaluations=int(res.nfev),
-            ))
-            if f_end < best_f:
-                best_x, best_f = x_end, f_end
-    tuned, s = par.kernel_at(best_x)
+    def __init__(self, fun: Callable[[NDArray[np.float64]], Any]) -> None:
+        self.fun = fun
+        self.exact_hessian = hasattr(fun, "newton")
+        self._kept: dict[bytes, Any] = {}
+
+    @staticmethod
+    def _key(x: NDArray[np.float64]) -> bytes:
+        return np.asarray(x, dtype=float).tobytes()
+
+    def value(self, x: NDArray[np.float64]) -> float:
+        """The objective at a start `x` (evaluated once, then kept)."""
+        key = self._key(x)
+        if key not in self._kept:
+            self._kept[key] = self.fun.newton(x) if self.exact_hessian else self.fun(x)  # type: ignore[attr-defined]
+        out = self._kept[key]
+        return float(out[0] if isinstance(out, tuple) else out)
+
+    def newton(self, x: NDArray[np.float64]) -> Any:
+        """``fun.newton(x)``: the kept evaluation where `x` is a start."""
+        key = self._key(x)
+        return self._kept[key] if key in self._kept else self.fun.newton(x)  # type: ignore[attr-defined]
+
+
+def _optimise_starts(evaluations: _StartEvaluations, par: _Parametrisation, starts: list[NDArray[np.float64]],
+                     *, gradient: bool, sign: float,
+                     maxiter: int) -> tuple[NDArray[np.float64], float, tuple[StartRecord, ...]]:
+    """Minimise from every start; the best point, its objective value and a record per start.
+
+    A start whose optimiser ends above its own value keeps the start.
+    """
+    records = []
+    best_x, best_f = par.x0, evaluations.value(par.x0)
+    for x_start in starts:
+        f_start = evaluations.value(x_start)
+        res = _minimise(evaluations, x_start, par, gradient=gradient, maxiter=maxiter)
+        x_end, f_end = (res.x, float(res.fun)) if res.fun <= f_start else (x_start, f_start)
+        records.append(StartRecord(
+            start=_named(par, x_start), end=_named(par, x_end), value=sign * f_end,
+            converged=bool(res.success), message=str(res.message), n_evaluations=int(res.nfev),
+        ))
+        if f_end < best_f:
+            best_x, best_f = x_end, f_end
+    return best_x, best_f, tuple(records)
+
+
+def _minimise(evaluations: _StartEvaluations, x_start: NDArray[np.float64], par: _Parametrisation, *,
+              gradient: bool, maxiter: int) -> scipy.optimize.OptimizeResult:
+    """One start: :func:`_newton` where there is an exact Hessian; L-BFGS-B from the start,
+    or to finish what Newton could not."""
+    res = None
+    if evaluations.exact_hessian:
+        res = _newton(evaluations.newton, x_start, par.lower, par.upper, maxiter)
+    if res is None or not res.success:
+        begin = x_start if res is None else res.x
+        more = scipy.optimize.minimize(
+            evaluations.fun, begin, jac=gradient, method="L-BFGS-B", bounds=list(zip(par.lower, par.upper)),
+            options={"maxiter": maxiter},
+        )
+        if res is not None:
+            more.nfev += res.nfev
+            more.message = f"{res.message}; then L-BFGS-B: {more.message}"
+        res = more
+    return res
+
+
+def _bound_report(par: _Parametrisation, x: NDArray[np.float64], criterion: str) -> tuple[str, ...]:
+    """The coordinates of `x` on (within ``1e-6`` of the span of) a bound, with a
+    :class:`BoundaryWarning` pointing at the caller of :func:`tune_kernel` if any."""
     span = par.upper - par.lower
-    on = [c.label for c, v, lo, hi, w in zip(par.coords, best_x, par.lower, par.upper, span)
+    on = [c.label for c, v, lo, hi, w in zip(par.coords, x, par.lower, par.upper, span)
           if min(v - lo, hi - v) <= 1e-6 * max(w, 1.0)]
     if on:
         warnings.warn(
             f"tuning ({criterion}) ended on a bound for {', '.join(on)}; widen the bounds or fix "
             "these hyperparameters",
             BoundaryWarning,
-            stacklevel=2,
+            stacklevel=3,
         )
-    return TuningResult(criterion, tuned, s, nv_method, sign * best_f, start_value, tuple(records), tuple(on))
+    return tuple(on)
 
 
 def _named(par: _Parametrisation, x: NDArray[np.float64]) -> dict[str, Any]:
