@@ -14,17 +14,53 @@ the coefficient of ``z^-k`` (``F(z) = sum_k theta_k z^-k``), the window is
 * ``n_inf`` poles "at infinity" are extra anti-causal parameters ``xi_u = 0``
   (paper note 2); they give the unit impulses at ``k = 0, -1, ..., -(n_inf-1)``.
 
+On ``k >= 1`` the functions are real-valued versions of the
+Takenaka--Malmquist functions of eq. (6), with the conjugate in the all-pass
+factor of paper note 3,
+
+.. math::
+
+    \\psi_j(z) = \\frac{\\sqrt{1-|\\xi_j|^2}}{z-\\xi_j}
+                \\prod_{m<j} \\frac{1-\\bar\\xi_m z}{z-\\xi_m},
+
+with conjugate pairs replaced by the real Kautz pair of paper note 5 and the
+product replaced by the real all-pass of the previous sections. The
+anti-causal functions are this construction on the parameters
+``(0, ..., 0, xi_u)`` (``n_inf`` zeros first) reflected in time as above,
+i.e. ``z^-1 psi(1/z)``, which is the ``k <= 0`` branch of eq. (6). Because the
+zeros come first, the at-infinity functions are exactly the unit impulses,
+and the anti-causal functions of the poles are orthogonal to them.
+
+The functions are orthonormal on the infinite lag axis,
+``sum_{k in Z} phi_i(k) phi_j(k) = delta_ij``; causal and anti-causal
+functions have disjoint supports. ``Psi`` (:func:`orthonormal_basis`) is their
+restriction to the window, so ``Psi^T Psi = I`` only up to the energy outside
+the window (about ``|xi|^(2 n)`` times a polynomial in ``n`` for a pole of
+multiplicity > 1); a pole at radius 0.999 needs tens of thousands of lags for
+``1e-12``. No warning is issued: the kernel (7), ``D = Psi Psi^T``, is the
+restriction of the infinite-axis kernel and is what the estimator uses.
+
 Complex poles enter as conjugate pairs, and the functions are made real with
-either of two constructions (paper note 5), selected by ``construction``:
-``"statespace"`` (a cascade of all-pass sections in input-normal,
-orthogonal state-space form) or ``"kautz"`` (closed-form second-order Kautz
-functions evaluated with :func:`scipy.signal.lfilter`). Both span the same
-space, so the kernel ``D = Psi Psi^T`` of eq. (7) is the same for both.
+either of two constructions (paper note 5), selected by ``construction``. Both
+span the same space, so ``D`` does not depend on the construction, nor on the
+order of the poles (paper note 5):
+
+``"statespace"``
+    Each real parameter is a first-order and each conjugate pair a
+    second-order all-pass section with an orthogonal system matrix; the
+    cascade has ``A A^T + B B^T = I`` (input-normal form; Ninness and
+    Gustafsson 1997; Heuberger, Van den Hof and Wahlberg 2005) and the
+    functions are the state trajectories ``x(k) = A^(k-1) B``, computed by
+    iterating ``x(k+1) = A x(k)``.
+``"kautz"``
+    Closed-form first- and second-order Kautz functions: each function is its
+    section's filter applied, with :func:`scipy.signal.lfilter`, to the
+    impulse response of the all-pass of the previous sections.
 """
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Any, Callable, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -327,17 +363,12 @@ def orthonormal_basis(
     -------
     Psi : ndarray of float64, shape (n_ac + n_c + 1, n_funcs)
         Column ``j`` is basis function ``j`` at the lags ``-n_ac, ..., n_c``
-        (rows by increasing lag). ``n_funcs = n_inf + (number of poles)``.
-        Column order:
-
-        1. the ``n_inf`` at-infinity functions, which are the unit impulses
-           at ``k = 0, -1, ..., -(n_inf - 1)`` in this order;
-        2. the anti-causal functions of the poles ``|p| > 1``, in the order
-           of ``xi_u`` from :func:`split_poles`;
-        3. the causal functions of the poles ``|p| < 1``, in the order of
-           ``xi_s``.
-
-        Conjugate pairs give two consecutive real columns.
+        (rows by increasing lag); ``n_funcs = n_inf + (number of poles)``.
+        Columns: the ``n_inf`` at-infinity functions (the unit impulses at
+        ``k = 0, -1, ..., -(n_inf - 1)``, in this order), then the anti-causal
+        functions of the poles ``|p| > 1`` (in the order of ``xi_u`` from
+        :func:`split_poles`), then the causal ones (order of ``xi_s``); a
+        conjugate pair gives two consecutive real columns.
 
     Raises
     ------
@@ -353,46 +384,10 @@ def orthonormal_basis(
 
     Notes
     -----
-    The functions are real-valued versions of the Takenaka--Malmquist
-    functions of eq. (6), with the conjugate in the all-pass factor of paper
-    note 3. On ``k >= 1``,
-
-    .. math::
-
-        \\psi_j(z) = \\frac{\\sqrt{1-|\\xi_j|^2}}{z-\\xi_j}
-                    \\prod_{m<j} \\frac{1-\\bar\\xi_m z}{z-\\xi_m},
-
-    with conjugate pairs replaced by the real Kautz pair of paper note 5 and
-    the product replaced by the real all-pass of the previous sections. The
-    anti-causal functions are the same construction on the parameters
-    ``(0, ..., 0, xi_u)`` (``n_inf`` zeros first) reflected in time,
-    ``phi_ac(k) = phi_c(1 - k)`` for ``k <= 0`` (paper note 4), i.e.
-    ``z^-1 psi(1/z)``, which is the ``k <= 0`` branch of eq. (6). Because the
-    zeros come first, the at-infinity functions are exactly the unit impulses
-    at ``k = 0, ..., -(n_inf - 1)``, and the anti-causal functions of the poles
-    are orthogonal to them.
-
-    The functions are orthonormal on the infinite lag axis,
-    ``sum_{k in Z} phi_i(k) phi_j(k) = delta_ij``; causal and anti-causal
-    functions have disjoint supports. ``Psi`` is their restriction to the
-    window, so ``Psi^T Psi = I`` only up to the energy outside the window
-    (about ``|xi|^(2 n)`` times a polynomial in ``n`` for a pole of
-    multiplicity > 1); a pole at radius 0.999 needs tens of thousands of lags
-    for ``1e-12``. No warning is issued: the kernel (7),
-    ``D = Psi Psi^T``, is the restriction of the infinite-axis kernel and is
-    what the estimator uses. ``D`` does not depend on the construction or on the
-    order of the poles (paper note 5).
-
-    ``"statespace"``: each real parameter is a first-order and each
-    conjugate pair a second-order all-pass section with an orthogonal system
-    matrix; the cascade has ``A A^T + B B^T = I`` (input-normal form; Ninness
-    and Gustafsson 1997; Heuberger, Van den Hof and Wahlberg 2005) and the
-    functions are the state trajectories ``x(k) = A^(k-1) B``, computed by
-    iterating ``x(k+1) = A x(k)``.
-
-    ``"kautz"``: each function is its section's first- or second-order
-    filter applied, with :func:`scipy.signal.lfilter`, to the impulse
-    response of the all-pass of the previous sections.
+    The functions of eq. (6), made real (paper notes 3-5) and restricted to
+    the window: ``Psi^T Psi = I`` only up to their energy outside it, and
+    ``D = Psi Psi^T`` (eq. 7) is the same for both constructions. The maths
+    and the constructions are in the module docstring (:mod:`ffid.kernels.basis`).
 
     Examples
     --------
@@ -410,13 +405,24 @@ def orthonormal_basis(
                                    where="orthonormal_basis")
     construction = as_choice(construction, "construction", CONSTRUCTIONS)  # type: ignore[assignment]
     xi_ac = np.concatenate([np.zeros(n_inf, dtype=np.complex128), xi_u])
-    n_a, n_s = xi_ac.size, xi_s.size
-    if n_a + n_s == 0:
+    if xi_ac.size + xi_s.size == 0:
         raise ValidationError(
             "poles and n_inf must give at least one basis function; "
             "got no poles and n_inf=0"
         )
-    responses = _RESPONSES[construction]
+    return _on_window(_RESPONSES[construction], xi_ac, xi_s, n_ac, n_c)
+
+
+def _on_window(
+    responses: Callable[[NDArray[np.complex128], int], NDArray[np.float64]],
+    xi_ac: NDArray[np.complex128],
+    xi_s: NDArray[np.complex128],
+    n_ac: int,
+    n_c: int,
+) -> NDArray[np.float64]:
+    """The anti-causal functions of `xi_ac` (reflected in time) and the causal ones of `xi_s`
+    on the lags ``-n_ac, ..., n_c``, in that column order."""
+    n_a, n_s = xi_ac.size, xi_s.size
     Psi = np.zeros((n_ac + n_c + 1, n_a + n_s))
     if n_a:
         # Rows k = -n_ac, ..., 0 hold phi_c(1 - k), i.e. k' = n_ac + 1, ..., 1.
