@@ -292,53 +292,66 @@ def fit_report(
     band : float
         Width of the credible bands in posterior standard deviations.
     """
+    u = [np.asarray(r, dtype=float) for r in u]
+    y = [np.asarray(r, dtype=float) for r in y]
+    names = list(sources) or [f"record {i}" for i in range(len(u))]
+    fits = [fit_percent(yi[_rows(result, ui)], result.predict(ui)) for ui, yi in zip(u, y)]
+    sections = [
+        _data_section(u, y, names, columns, dt),
+        _model_section(result, fits, dt, band),
+        _uncertainty_section(result, u[0], y[0], f"{names[0]} (fit {_fmt(fits[0], '.2f')} %)", dt),
+        _frequency_section(result, dt, band),
+        _feedforward_section(result, reference, reference_label, dt),
+    ]
+    subtitle = f"written by ffid {__version__}" + (f" — {command}" if command else "")
+    return html_page("ffid report", sections, subtitle=subtitle)
+
+
+def _rows(result: FIRResult, u: NDArray[np.float64]) -> NDArray[np.int64]:
+    """The times of the regression rows of a record of length ``u.size``."""
+    return row_times(u.size, result.window, result.edges)  # type: ignore[arg-type]
+
+
+def _time_label(dt: float | None) -> str:
+    return "sample t" if dt is None else "time [s]"
+
+
+def _data_section(u: list[NDArray[np.float64]], y: list[NDArray[np.float64]], names: list[str],
+                  columns: tuple[str, str], dt: float | None) -> Section:
+    """The records: u and y of (at most) the first four, and their lengths."""
     from matplotlib.figure import Figure
 
     from ffid import plotting
 
-    u = [np.asarray(r, dtype=float) for r in u]
-    y = [np.asarray(r, dtype=float) for r in y]
-    names = list(sources) or [f"record {i}" for i in range(len(u))]
-    time_label = "sample t" if dt is None else "time [s]"
-    std = result.std
-    unit = "rad/sample" if dt is None else "Hz"
-    w = frequency_grid()
-    freq = w if dt is None else w / (2 * np.pi * dt)
-    h, mag_std, phase_std = frequency_response_band(result.lags, result.coef, result.cov, w)
-    summary = model_summary(result, dt=dt)
-
-    # the data
     n_show = min(len(u), 4)
     fig = Figure(figsize=(8.0, 2.2 * n_show + 0.4), layout="constrained")
     axes = np.atleast_1d(fig.subplots(n_show, 1, squeeze=False)[:, 0])
-    fits = []
-    for i, (ui, yi) in enumerate(zip(u, y)):
-        rows = row_times(ui.size, result.window, result.edges)  # type: ignore[arg-type]
-        fits.append(fit_percent(yi[rows], result.predict(ui)))
     for i, ax in enumerate(axes):
         t = np.arange(u[i].size) * (1.0 if dt is None else dt)
         plotting.plot_signals(t, {f"u ({columns[0]})": u[i], f"y ({columns[1]})": y[i]}, ax=ax,
-                              xlabel=time_label, title=names[i])
-    data_fig = figure_png(fig)
+                              xlabel=_time_label(dt), title=names[i])
+    return Section("Data", paragraphs=[f"u = column {columns[0]!r}, y = column {columns[1]!r}; the model is "
+                                       "y(t) = sum_k theta_k u(t - k) + v(t) (docs/conventions.md)."],
+                   table=[(names[i], f"{u[i].size} samples") for i in range(len(u))],
+                   figures=[("The data: u and y of each record"
+                             + (f" (first {n_show} of {len(u)})." if len(u) > n_show else "."),
+                             figure_png(fig))])
 
-    # the model and its uncertainty
-    imp_fig = figure_png(plotting.plot_coefficients(result.lags, result.coef, std, dt=dt, band=band))
-    unc_figs = []
-    if std is not None:
-        unc_figs.append(("Posterior standard deviation of each coefficient.",
-                         figure_png(plotting.plot_std(result.lags, std, dt=dt))))
-    rows0 = row_times(u[0].size, result.window, result.edges)  # type: ignore[arg-type]
-    resid = y[0][rows0] - result.predict(u[0])
-    tr = rows0 * (1.0 if dt is None else dt)
-    unc_figs.append((f"Residual y - F(q) u on {names[0]} (fit {_fmt(fits[0], '.2f')} %).",
-                     figure_png(plotting.plot_signals(tr, {"residual": resid}, xlabel=time_label))))
-    bode_fig = figure_png(plotting.plot_bode_band(freq, h, mag_std=mag_std, phase_std=phase_std,
-                                                  band=band, unit=unit))
-    ff = apply_fir(result, reference)
-    ff_fig = figure_png(plotting.plot_feedforward(ff.t, ff.values, reference=np.asarray(reference, float), dt=dt))
 
-    data_rows = [(names[i], f"{u[i].size} samples") for i in range(len(u))]
-    model_rows = [
+def _model_section(result: FIRResult, fits: list[float], dt: float | None, band: float) -> Section:
+    """The fitted model's table and its impulse response with the credible band."""
+    from ffid import plotting
+
+    imp_fig = figure_png(plotting.plot_coefficients(result.lags, result.coef, result.std, dt=dt, band=band))
+    return Section("Fitted model", table=_model_rows(result, fits, dt),
+                   figures=[(f"Impulse response theta_k with its {band:g}-sigma credible band; negative lags "
+                             "are anti-causal (preview).", imp_fig)])
+
+
+def _model_rows(result: FIRResult, fits: list[float], dt: float | None) -> list[tuple[str, str]]:
+    """The rows of the fitted model's table (:func:`model_summary` as text)."""
+    summary = model_summary(result, dt=dt)
+    rows = [
         ("lag window", f"k = -{result.n_ac} .. {result.n_c} ({summary['n_theta']} coefficients)"),
         ("kernel", summary["kernel"]),
         ("noise variance", f"{result.noise_variance:.6g} ({result.noise_variance_method})"),
@@ -350,38 +363,64 @@ def fit_report(
             f" +- {summary['dc_gain_std']:.3g}" if summary["dc_gain_std"] is not None else "")),
     ]
     if dt is not None:
-        model_rows.insert(1, ("sampling time", f"{dt:g} s"))
+        rows.insert(1, ("sampling time", f"{dt:g} s"))
     if summary["tuning"] is not None:
         tu = summary["tuning"]
         criterion = "log marginal likelihood" if tu["criterion"] == "ml" else "GCV"
-        model_rows.insert(3, ("tuning", f"{tu['criterion']}: {criterion} {tu['start_value']:.6g} -> {tu['value']:.6g} "
-                                        f"over {tu['n_starts']} start(s)"
-                                        + (f"; on a bound: {', '.join(tu['at_bounds'])}" if tu["at_bounds"] else "")))
+        rows.insert(3, ("tuning", f"{tu['criterion']}: {criterion} {tu['start_value']:.6g} -> {tu['value']:.6g} "
+                                  f"over {tu['n_starts']} start(s)"
+                                  + (f"; on a bound: {', '.join(tu['at_bounds'])}" if tu["at_bounds"] else "")))
     if summary["pole_search"] is not None:
-        model_rows.insert(3, ("poles from data", summary["pole_search"]["text"]))
+        rows.insert(3, ("poles from data", summary["pole_search"]["text"]))
+    return rows
+
+
+def _uncertainty_section(result: FIRResult, u: NDArray[np.float64], y: NDArray[np.float64], record: str,
+                         dt: float | None) -> Section:
+    """The posterior standard deviations (if any) and the residual on the first `record`."""
+    from ffid import plotting
+
+    std = result.std
+    figures = []
+    if std is not None:
+        figures.append(("Posterior standard deviation of each coefficient.",
+                        figure_png(plotting.plot_std(result.lags, std, dt=dt))))
+    rows = _rows(result, u)
+    resid = y[rows] - result.predict(u)
+    tr = rows * (1.0 if dt is None else dt)
+    figures.append((f"Residual y - F(q) u on {record}.",
+                    figure_png(plotting.plot_signals(tr, {"residual": resid}, xlabel=_time_label(dt)))))
+    return Section("Uncertainty", paragraphs=[] if std is not None else
+                   ["Least squares: no posterior covariance."], figures=figures)
+
+
+def _frequency_section(result: FIRResult, dt: float | None, band: float) -> Section:
+    """The Bode diagram of F with its credible band (none for least squares)."""
+    from ffid import plotting
+
+    w = frequency_grid()
+    freq = w if dt is None else w / (2 * np.pi * dt)
+    h, mag_std, phase_std = frequency_response_band(result.lags, result.coef, result.cov, w)
+    bode_fig = figure_png(plotting.plot_bode_band(freq, h, mag_std=mag_std, phase_std=phase_std,
+                                                  band=band, unit="rad/sample" if dt is None else "Hz"))
     band_note = "" if mag_std is not None else " No band: the model has no covariance (least squares)."
-    sections = [
-        Section("Data", paragraphs=[f"u = column {columns[0]!r}, y = column {columns[1]!r}; the model is "
-                                    "y(t) = sum_k theta_k u(t - k) + v(t) (docs/conventions.md)."],
-                table=data_rows, figures=[("The data: u and y of each record"
-                                           + (f" (first {n_show} of {len(u)})." if len(u) > n_show else "."),
-                                           data_fig)]),
-        Section("Fitted model", table=model_rows,
-                figures=[(f"Impulse response theta_k with its {band:g}-sigma credible band; negative lags "
-                          "are anti-causal (preview).", imp_fig)]),
-        Section("Uncertainty", paragraphs=[] if std is not None else
-                ["Least squares: no posterior covariance."], figures=unc_figs),
-        Section("Frequency response", figures=[(f"Bode diagram of F with its {band:g}-sigma band "
-                                                "(first-order propagation of the posterior covariance)."
-                                                + band_note, bode_fig)]),
-        Section("Feedforward on the reference",
-                paragraphs=[f"F(q) applied to {reference_label}, on the extended time axis "
-                            f"t = -{result.n_ac} .. N-1+{result.n_c}: the shaded part is the pre-actuation "
-                            "before the reference starts."],
-                figures=[("Feedforward signal and the reference it comes from.", ff_fig)]),
-    ]
-    subtitle = f"written by ffid {__version__}" + (f" — {command}" if command else "")
-    return html_page("ffid report", sections, subtitle=subtitle)
+    return Section("Frequency response", figures=[(f"Bode diagram of F with its {band:g}-sigma band "
+                                                   "(first-order propagation of the posterior covariance)."
+                                                   + band_note, bode_fig)])
+
+
+def _feedforward_section(result: FIRResult, reference: ArrayLike, reference_label: str,
+                         dt: float | None) -> Section:
+    """F(q) applied to the reference, with its pre-actuation."""
+    from ffid import plotting
+
+    ff = apply_fir(result, reference)
+    ff_fig = figure_png(plotting.plot_feedforward(ff.t, ff.values, reference=np.asarray(reference, float), dt=dt))
+    return Section("Feedforward on the reference",
+                   paragraphs=[f"F(q) applied to {reference_label}, on the extended time axis "
+                               f"t = -{result.n_ac} .. N-1+{result.n_c}: the shaded part is the pre-actuation "
+                               "before the reference starts."],
+                   figures=[("Feedforward signal and the reference it comes from.", ff_fig)])
 
 
 def write_report(
