@@ -19,7 +19,7 @@ import numbers
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Callable, Iterable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -260,71 +260,29 @@ def _vector(doc: dict[str, Any], key: str, where: str, n: int, *, optional: bool
     return np.asarray(value, dtype=np.float64)
 
 
+def _checked(doc: dict[str, Any], key: str, where: str, ok: Callable[[Any], bool], expected: str) -> Any:
+    """Field `key`, refused unless ``ok(value)``; `expected` says what it must be."""
+    value = _field(doc, key, where)
+    if not ok(value):
+        raise ModelFileError(f"{where}: field {key!r} must be {expected}; got {_short(value)}")
+    return value
+
+
+def _is_str(x: Any) -> bool:
+    return isinstance(x, str)
+
+
 def model_from_dict(doc: Any, *, source: str = "model") -> SavedModel:
     """Validate a model-file document and rebuild the model; raises :class:`ModelFileError`.
 
     `source` names the document in messages (the file name).
     """
     where = source
-    if not isinstance(doc, dict):
-        raise ModelFileError(f"{where}: must be a JSON object; got {type(doc).__name__}")
-    fmt = doc.get("format")
-    if fmt != MODEL_FILE_FORMAT:
-        raise ModelFileError(f"{where}: is not an ffid model file (field 'format' must be {MODEL_FILE_FORMAT!r}; got {_short(fmt)})")
-    version = _field(doc, "version", where)
-    if version != MODEL_FILE_VERSION:
-        raise ModelFileError(
-            f"{where}: has model-file version {_short(version)}; this ffid ({__version__}) reads version {MODEL_FILE_VERSION}"
-        )
-    for key in _FIELDS:
-        _field(doc, key, where)
-    n_ac = _int(doc, "n_ac", where)
-    n_c = _int(doc, "n_c", where)
-    n = n_ac + n_c + 1
-    lags = _field(doc, "lags", where)
-    if lags != list(range(-n_ac, n_c + 1)):
-        raise ModelFileError(f"{where}: field 'lags' must be the integers {-n_ac}..{n_c} in increasing order; got {_short(lags)}")
-    coef = _vector(doc, "coef", where, n)
-    std = _vector(doc, "std", where, n, optional=True)
-    cov_raw = _field(doc, "cov", where)
-    cov = None
-    if cov_raw is not None:
-        ok = isinstance(cov_raw, list) and len(cov_raw) == n and all(
-            isinstance(row, list) and len(row) == n and all(_is_real(x) for x in row) for row in cov_raw
-        )
-        if not ok:
-            raise ModelFileError(f"{where}: field 'cov' must be null or a {n}x{n} list of lists of finite numbers")
-        cov = np.asarray(cov_raw, dtype=np.float64)
-    nv = _field(doc, "noise_variance", where)
-    if not _is_real(nv) or nv <= 0:
-        raise ModelFileError(f"{where}: field 'noise_variance' must be a positive finite number; got {_short(nv)}")
-    method = _field(doc, "noise_variance_method", where)
-    if not isinstance(method, str):
-        raise ModelFileError(f"{where}: field 'noise_variance_method' must be a string; got {_short(method)}")
-    kernel_raw = _field(doc, "kernel", where)
-    kernel = None if kernel_raw is None else kernel_from_dict(kernel_raw, where=f"{where}: field 'kernel'")
-    logml = _field(doc, "log_marginal_likelihood", where)
-    if logml is not None and not _is_real(logml):
-        raise ModelFileError(f"{where}: field 'log_marginal_likelihood' must be null or a finite number; got {_short(logml)}")
-    if kernel is None and (std is not None or cov is not None):
-        raise ModelFileError(f"{where}: a least-squares model (kernel null) has no 'std' or 'cov'")
-    if kernel is not None and std is None:
-        raise ModelFileError(f"{where}: field 'std' must be a list of {n} numbers for a model with a kernel; got null")
-    edges = _field(doc, "edges", where)
-    if edges not in EDGES:
-        raise ModelFileError(f"{where}: field 'edges' must be one of {', '.join(map(repr, EDGES))}; got {_short(edges)}")
-    dt = _field(doc, "dt", where)
-    if dt is not None and (not _is_real(dt) or dt <= 0):
-        raise ModelFileError(f"{where}: field 'dt' must be null or a positive number; got {_short(dt)}")
-    command = _field(doc, "command", where)
-    if command is not None and not isinstance(command, str):
-        raise ModelFileError(f"{where}: field 'command' must be null or a string; got {_short(command)}")
-    ffid_version = _field(doc, "ffid_version", where)
-    if not isinstance(ffid_version, str):
-        raise ModelFileError(f"{where}: field 'ffid_version' must be a string; got {_short(ffid_version)}")
-    tuning = doc.get("tuning")
-    if tuning is not None and not isinstance(tuning, dict):
-        raise ModelFileError(f"{where}: field 'tuning' must be null or an object; got {_short(tuning)}")
+    doc = _header(doc, where)
+    n_ac, n_c, coef, std, cov = _coefficients(doc, where)
+    nv, method, kernel, logml = _estimator(doc, where, coef.size, std, cov)
+    edges = _checked(doc, "edges", where, lambda v: v in EDGES, f"one of {', '.join(map(repr, EDGES))}")
+    dt, command, ffid_version, tuning = _provenance(doc, where)
     result = FIRResult(
         lags=readonly(np.arange(-n_ac, n_c + 1, dtype=np.int64)),  # type: ignore[arg-type]
         coef=readonly(coef),  # type: ignore[arg-type]
@@ -346,6 +304,73 @@ def model_from_dict(doc: Any, *, source: str = "model") -> SavedModel:
         version=MODEL_FILE_VERSION,
         tuning=tuning,
     )
+
+
+def _header(doc: Any, where: str) -> dict[str, Any]:
+    """The document, refused unless it is a model file of this version with every field."""
+    if not isinstance(doc, dict):
+        raise ModelFileError(f"{where}: must be a JSON object; got {type(doc).__name__}")
+    fmt = doc.get("format")
+    if fmt != MODEL_FILE_FORMAT:
+        raise ModelFileError(f"{where}: is not an ffid model file (field 'format' must be {MODEL_FILE_FORMAT!r}; got {_short(fmt)})")
+    version = _field(doc, "version", where)
+    if version != MODEL_FILE_VERSION:
+        raise ModelFileError(
+            f"{where}: has model-file version {_short(version)}; this ffid ({__version__}) reads version {MODEL_FILE_VERSION}"
+        )
+    for key in _FIELDS:
+        _field(doc, key, where)
+    return doc
+
+
+def _coefficients(doc: dict[str, Any], where: str) -> tuple[
+        int, int, NDArray[np.float64], NDArray[np.float64] | None, NDArray[np.float64] | None]:
+    """``n_ac``, ``n_c``, the coefficients, their standard deviations and covariance (each may be null)."""
+    n_ac = _int(doc, "n_ac", where)
+    n_c = _int(doc, "n_c", where)
+    n = n_ac + n_c + 1
+    lags = _field(doc, "lags", where)
+    if lags != list(range(-n_ac, n_c + 1)):
+        raise ModelFileError(f"{where}: field 'lags' must be the integers {-n_ac}..{n_c} in increasing order; got {_short(lags)}")
+    coef = _vector(doc, "coef", where, n)
+    std = _vector(doc, "std", where, n, optional=True)
+    cov_raw = _field(doc, "cov", where)
+    cov = None
+    if cov_raw is not None:
+        ok = isinstance(cov_raw, list) and len(cov_raw) == n and all(
+            isinstance(row, list) and len(row) == n and all(_is_real(x) for x in row) for row in cov_raw
+        )
+        if not ok:
+            raise ModelFileError(f"{where}: field 'cov' must be null or a {n}x{n} list of lists of finite numbers")
+        cov = np.asarray(cov_raw, dtype=np.float64)
+    return n_ac, n_c, coef, std, cov  # type: ignore[return-value]
+
+
+def _estimator(doc: dict[str, Any], where: str, n: int, std: NDArray[np.float64] | None,
+               cov: NDArray[np.float64] | None) -> tuple[float, str, Kernel | None, float | None]:
+    """Noise variance and its method, kernel and log marginal likelihood, consistent with `std` and `cov`."""
+    nv = _checked(doc, "noise_variance", where, lambda v: _is_real(v) and v > 0, "a positive finite number")
+    method = _checked(doc, "noise_variance_method", where, _is_str, "a string")
+    kernel_raw = _field(doc, "kernel", where)
+    kernel = None if kernel_raw is None else kernel_from_dict(kernel_raw, where=f"{where}: field 'kernel'")
+    logml = _checked(doc, "log_marginal_likelihood", where, lambda v: v is None or _is_real(v),
+                     "null or a finite number")
+    if kernel is None and (std is not None or cov is not None):
+        raise ModelFileError(f"{where}: a least-squares model (kernel null) has no 'std' or 'cov'")
+    if kernel is not None and std is None:
+        raise ModelFileError(f"{where}: field 'std' must be a list of {n} numbers for a model with a kernel; got null")
+    return nv, method, kernel, logml
+
+
+def _provenance(doc: dict[str, Any], where: str) -> tuple[float | None, str | None, str, dict[str, Any] | None]:
+    """Sampling time, command line, writing ffid version and the tuning summary (optional field)."""
+    dt = _checked(doc, "dt", where, lambda v: v is None or (_is_real(v) and v > 0), "null or a positive number")
+    command = _checked(doc, "command", where, lambda v: v is None or _is_str(v), "null or a string")
+    ffid_version = _checked(doc, "ffid_version", where, _is_str, "a string")
+    tuning = doc.get("tuning")
+    if tuning is not None and not isinstance(tuning, dict):
+        raise ModelFileError(f"{where}: field 'tuning' must be null or an object; got {_short(tuning)}")
+    return dt, command, ffid_version, tuning
 
 
 def load_model(path: str | os.PathLike[str]) -> SavedModel:
