@@ -295,11 +295,12 @@ def fit_report(
     u = [np.asarray(r, dtype=float) for r in u]
     y = [np.asarray(r, dtype=float) for r in y]
     names = list(sources) or [f"record {i}" for i in range(len(u))]
+    std = result.std  # its first access forms the covariance
     fits = [fit_percent(yi[_rows(result, ui)], result.predict(ui)) for ui, yi in zip(u, y)]
     sections = [
         _data_section(u, y, names, columns, dt),
-        _model_section(result, fits, dt, band),
-        _uncertainty_section(result, u[0], y[0], f"{names[0]} (fit {_fmt(fits[0], '.2f')} %)", dt),
+        _model_section(result, std, fits, dt, band),
+        _uncertainty_section(result, std, u[0], y[0], f"{names[0]} (fit {_fmt(fits[0], '.2f')} %)", dt),
         _frequency_section(result, dt, band),
         _feedforward_section(result, reference, reference_label, dt),
     ]
@@ -338,11 +339,12 @@ def _data_section(u: list[NDArray[np.float64]], y: list[NDArray[np.float64]], na
                              figure_png(fig))])
 
 
-def _model_section(result: FIRResult, fits: list[float], dt: float | None, band: float) -> Section:
+def _model_section(result: FIRResult, std: NDArray[np.float64] | None, fits: list[float], dt: float | None,
+                   band: float) -> Section:
     """The fitted model's table and its impulse response with the credible band."""
     from ffid import plotting
 
-    imp_fig = figure_png(plotting.plot_coefficients(result.lags, result.coef, result.std, dt=dt, band=band))
+    imp_fig = figure_png(plotting.plot_coefficients(result.lags, result.coef, std, dt=dt, band=band))
     return Section("Fitted model", table=_model_rows(result, fits, dt),
                    figures=[(f"Impulse response theta_k with its {band:g}-sigma credible band; negative lags "
                              "are anti-causal (preview).", imp_fig)])
@@ -375,12 +377,11 @@ def _model_rows(result: FIRResult, fits: list[float], dt: float | None) -> list[
     return rows
 
 
-def _uncertainty_section(result: FIRResult, u: NDArray[np.float64], y: NDArray[np.float64], record: str,
-                         dt: float | None) -> Section:
-    """The posterior standard deviations (if any) and the residual on the first `record`."""
+def _uncertainty_section(result: FIRResult, std: NDArray[np.float64] | None, u: NDArray[np.float64],
+                         y: NDArray[np.float64], record: str, dt: float | None) -> Section:
+    """The posterior standard deviations `std` (if any) and the residual on the first `record`."""
     from ffid import plotting
 
-    std = result.std
     figures = []
     if std is not None:
         figures.append(("Posterior standard deviation of each coefficient.",
