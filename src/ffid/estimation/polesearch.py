@@ -160,13 +160,13 @@ def find_obf_kernel(
         likelihood; default ``TwoSided(causal=TC(), anticausal=TC())`` (each side its
         own scale and decay).
     noise_variance : float, "estimate" or "tune"
-        As in :func:`ffid.tuning.tune_kernel` (used for the pilot and every candidate).
+        As in :func:`ffid.estimation.tuning.tune_kernel` (used for the pilot and every candidate).
     max_radius : float
         Largest basis-parameter radius of an extracted pole, < 1.
     hankel_length : int or None
         Samples of each side used by the realisation (impulse route).
     n_restarts : int
-        Extra random starts of each candidate's tuning (:func:`ffid.tuning.tune_kernel`).
+        Extra random starts of each candidate's tuning (:func:`ffid.estimation.tuning.tune_kernel`).
     rng : numpy.random.Generator, int or None
         Seed for the restarts.
 
