@@ -20,7 +20,7 @@ from ffid import ValidationError
 from ffid.cases.case1 import default_case1_estimators, run_case1
 from ffid.montecarlo import monte_carlo
 
-from test_cli import FFID, _numbers
+from tests.test_cli import FFID, _numbers
 
 
 def _task(i, rng):

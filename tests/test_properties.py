@@ -2,7 +2,6 @@
 
 * the estimate is linear in the output signal for a fixed kernel and noise variance;
 * a time shift of the input equals a shift of the lags (edges="zero", zero-padded records);
-* every kernel matrix is symmetric positive semi-definite, and its factor reproduces it;
 * the same seed gives identical results (tuning with restarts, Monte Carlo);
 * no public function returns NaN or inf for finite, valid input.
 """
@@ -19,39 +18,22 @@ from hypothesis import strategies as st
 import ffid
 from ffid import LagWindow, RegressionData, apply_fir, fit_fir
 from ffid.kernels.basis import orthonormal_basis
-from ffid.kernels import DC, OBF, SS, TC, Ridge, Sum, TwoSided
+from ffid.kernels import TC
 from ffid.montecarlo import monte_carlo
 from ffid.estimation.tuning import BoundaryWarning
+from tests.kernels.cases import kernels as registered
+from tests.kernels.cases import redrawn_kernels
 
 SETTINGS = settings(max_examples=40, deadline=None, derandomize=True,
                     suppress_health_check=[HealthCheck.too_slow])
 
 seeds = st.integers(0, 2**32 - 1)
-decays = st.floats(0.05, 0.98)
-scales = st.floats(1e-3, 1e3)
 radii = st.floats(0.05, 0.95)
 
 
-@st.composite
-def kernels(draw):
-    """Any kernel of ffid with hyperparameters in their domain."""
-    kind = draw(st.sampled_from(["tc", "dc", "ss", "ridge", "obf", "twosided", "sum"]))
-    if kind == "tc":
-        return TC(draw(scales), draw(decays))
-    if kind == "dc":
-        return DC(draw(scales), draw(decays), draw(st.floats(-0.95, 0.95)))
-    if kind == "ss":
-        return SS(draw(scales), draw(decays))
-    if kind == "ridge":
-        return Ridge(draw(scales))
-    if kind == "obf":
-        r, angle = draw(radii), draw(st.floats(0.1, 3.0))
-        pair = [r * np.exp(1j * angle), r * np.exp(-1j * angle)]
-        outside = 1.0 / draw(radii)
-        return OBF(pair + [outside], n_inf=draw(st.integers(0, 3)), scale=draw(scales))
-    if kind == "twosided":
-        return TwoSided(causal=SS(draw(scales), draw(decays)), anticausal=TC(draw(scales), draw(decays)))
-    return Sum(TC(draw(scales), draw(decays)), Ridge(draw(scales)))
+def kernels():
+    """Any registered kernel (tests/kernels/cases.py) with its hyperparameters redrawn in their domains."""
+    return redrawn_kernels(ranges={"unit": (0.05, 0.98)})
 
 
 windows = st.builds(LagWindow, st.integers(0, 8), st.integers(0, 12))
@@ -59,19 +41,6 @@ windows = st.builds(LagWindow, st.integers(0, 8), st.integers(0, 12))
 
 def _signal(seed, n, scale=1.0):
     return scale * np.random.default_rng(seed).standard_normal(n)
-
-
-@SETTINGS
-@given(k=kernels(), w=windows)
-def test_every_kernel_matrix_is_symmetric_psd_and_factored(k, w):
-    d = k.matrix(w)
-    assert d.shape == (w.n_theta, w.n_theta)
-    assert np.all(np.isfinite(d))
-    np.testing.assert_allclose(d, d.T, rtol=0, atol=1e-14 * max(1.0, np.abs(d).max()))
-    eig = np.linalg.eigvalsh((d + d.T) / 2)
-    assert eig.min() >= -1e-10 * max(eig.max(), 1e-300)
-    f = k.factor(w)
-    np.testing.assert_allclose(f @ f.T, d, rtol=0, atol=1e-9 * max(np.abs(d).max(), 1e-300))
 
 
 @SETTINGS
@@ -94,7 +63,7 @@ def test_estimate_is_linear_in_the_output(k, w, seed, a, b, edges):
 
 @SETTINGS
 @given(seed=seeds, n_ac=st.integers(0, 5), n_c=st.integers(0, 8), data=st.data(),
-       kernel=st.sampled_from([None, Ridge(0.5)]))
+       kernel=st.sampled_from([None, *registered("ridge")]))
 def test_time_shift_of_the_input_is_a_lag_shift(seed, n_ac, n_c, data, kernel):
     """u'(t) = u(t - d) turns the coefficient on lag k into the one on lag k - d.
 
@@ -115,7 +84,7 @@ def test_time_shift_of_the_input_is_a_lag_shift(seed, n_ac, n_c, data, kernel):
 
 
 @settings(max_examples=5, deadline=None, derandomize=True)
-@given(seed=st.integers(0, 1000), kernel=st.sampled_from([TC(), DC(), OBF([0.6, 1.4], n_inf=1)]))
+@given(seed=st.integers(0, 1000), kernel=st.sampled_from(registered("tc", "dc-positive-corr", "obf-real")))
 def test_tuning_with_restarts_is_reproducible(seed, kernel):
     u, y = _signal(seed, 150), _signal(seed + 7, 150)
     y = y + np.convolve(u, [1.0, 0.5, 0.2])[:150]
@@ -182,7 +151,7 @@ def test_basis_is_finite_and_has_at_most_unit_energy(r, angle, mult, n_inf, w, m
 
 
 @settings(max_examples=10, deadline=None, derandomize=True)
-@given(seed=seeds, k=st.sampled_from([TC(), SS(), DC()]), tune=st.sampled_from(["ml", "gcv"]))
+@given(seed=seeds, k=st.sampled_from(registered("tc", "ss", "dc-negative-corr")), tune=st.sampled_from(["ml", "gcv"]))
 def test_tuned_estimates_are_finite(seed, k, tune):
     u, y = _signal(seed, 100), _signal(seed + 3, 100)
     with warnings.catch_warnings():

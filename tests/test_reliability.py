@@ -1,4 +1,4 @@
-"""Reliability (issue 7): bad input, numerical edge cases, atomic output.
+"""Reliability (issue 7): bad input through the API and the command line, atomic output.
 
 The bad-input table ``BAD`` holds one row per kind of bad input. Each row has
 the call through the Python API (exception type and message pattern) and the
@@ -6,8 +6,11 @@ equivalent ``ffid`` command line (exit status 2, exactly one line on stderr,
 message pattern). Both are run for every row: the command line in-process
 through :func:`ffid.cli.main` (the same code as the console script, without
 the interpreter start-up), and a sample through the installed script.
-Bad inputs already covered by test_estimation.py, test_cli_fit.py,
-test_datafiles.py and test_modelfile.py are not repeated with the same values.
+Bad inputs already covered by estimation/test_fit.py, test_cli_fit.py,
+io/test_datafiles.py and io/test_modelfile.py are not repeated with the same values.
+The numerical edge cases of issue 7 are tested with their subjects: the basis
+(kernels/test_basis.py), the factor forms (kernels/test_factors.py), least
+squares, fits, tuning and solvers (estimation/), atomic writes (io/test_atomic.py).
 """
 
 from __future__ import annotations
@@ -32,16 +35,13 @@ from ffid import LagWindow, RegressionData, ValidationError, estimate, fit_fir
 from ffid.kernels.basis import orthonormal_basis
 from ffid.io.datafiles import DataFileError, read_columns
 from ffid.feedforward import apply_fir
-from ffid.kernels import DC, OBF, SS, TC, Kernel, Ridge, Sum
+from ffid.kernels import DC, OBF, SS, TC
 from ffid.io.modelfile import ModelFileError, kernel_from_dict, load_model, save_model
+from tests.common import N, U, Y
 
 _BESIDE = Path(sys.executable).with_name("ffid")
 FFID = str(_BESIDE) if _BESIDE.exists() else shutil.which("ffid")
 
-N = 120
-_RNG = np.random.default_rng(7)
-U = _RNG.standard_normal(N)
-Y = np.convolve(U, [0.4, 1.0, 0.5, 0.25])[1 : 1 + N] + 0.05 * _RNG.standard_normal(N)
 CIRCLE = (complex(np.exp(0.5j)), complex(np.exp(-0.5j)))  # a conjugate pair on the unit circle
 
 
@@ -305,26 +305,6 @@ def test_bad_input_through_the_console_script(files):
 # ------------------------------------------------------ constant input: a warning
 
 
-def test_constant_input_warns_for_least_squares_and_is_fine_for_rels():
-    """A constant u makes the valid-row columns collinear.
-
-    Least squares cannot separate the lags: it warns (NumericalWarning) and
-    returns the minimum-norm solution, whose sum of taps is still right (the
-    DC gain is what a constant input identifies). ReLS separates the lags
-    through the prior, without a warning. With edges="zero" the edge
-    transients identify every lag (a step experiment), so no warning at all.
-    """
-    u = np.full(200, 2.0)
-    y = 1.5 * u + 0.01 * np.random.default_rng(1).standard_normal(200)
-    with pytest.warns(ffid.NumericalWarning, match="rank deficient"):
-        ls = fit_fir(u, y, n_ac=1, n_c=2, edges="valid", noise_variance=0.01)
-    assert ls.coef.sum() == pytest.approx(1.5, abs=1e-2)
-    rels = fit_fir(u, y, n_ac=1, n_c=2, edges="valid", kernel=TC(), noise_variance=0.01)
-    assert np.all(np.isfinite(rels.coef)) and rels.coef.sum() == pytest.approx(1.5, abs=1e-2)
-    step = fit_fir(u, y, n_ac=1, n_c=2, edges="zero")
-    assert np.all(np.isfinite(step.coef))
-
-
 def test_constant_input_warning_through_the_cli_is_one_line(tmp_path, monkeypatch, capsys):
     _csv(tmp_path / "c.csv", "u,y", [(2.0, 3.0 + 0.01 * np.sin(i)) for i in range(60)])
     monkeypatch.chdir(tmp_path)
@@ -337,179 +317,6 @@ def test_constant_input_warning_through_the_cli_is_one_line(tmp_path, monkeypatc
         "ffid: warning: the regressor Phi is rank deficient to working precision; least squares returns "
         "the minimum-norm solution (SVD) instead of the unique one"
     ]
-
-
-# -------------------------------------------------------- numerical edge cases
-
-
-def _gram_error(psi):
-    return np.abs(psi.T @ psi - np.eye(psi.shape[1])).max()
-
-
-@pytest.mark.parametrize("radius", [0.999, 0.9999])
-@pytest.mark.parametrize("method", ["statespace", "kautz"])
-def test_poles_near_the_unit_circle_are_orthonormal_on_a_long_window(radius, method):
-    """Decision: no error and no warning for a short window (the kernel is the
-    restriction of the infinite-axis kernel, basis.py Notes); on a window long
-    enough for the tail, ``|xi|^(2 n) < 1e-15``, the functions are orthonormal."""
-    poles = [radius, radius * np.exp(0.3j), radius * np.exp(-0.3j), 1 / radius]
-    n = int(np.ceil(np.log(1e-15) / (2 * np.log(radius)))) + 200  # ~17 k / 173 k lags
-    psi = orthonormal_basis(poles, n_ac=n, n_c=n, construction=method)
-    assert np.all(np.isfinite(psi))
-    assert _gram_error(psi) < 1e-9
-    # on a short window: finite, and the energy of each function is at most one
-    short = orthonormal_basis(poles, n_ac=20, n_c=20, construction=method)
-    assert np.all(np.isfinite(short)) and np.all(np.sum(short**2, axis=0) <= 1 + 1e-12)
-
-
-def test_estimation_with_a_pole_at_radius_09999_on_a_short_window():
-    res = fit_fir(U, Y, n_ac=3, n_c=10, kernel=OBF([0.9999, 1 / 0.9999], n_inf=1), noise_variance=0.01)
-    assert np.all(np.isfinite(res.coef)) and np.all(np.isfinite(res.cov))
-
-
-@pytest.mark.parametrize("method", ["statespace", "kautz"])
-def test_a_pole_pair_repeated_eight_times(method):
-    pair = [0.8 * np.exp(0.4j), 0.8 * np.exp(-0.4j)]
-    psi = orthonormal_basis(pair * 8 + [0.6] * 8, n_ac=0, n_c=600, construction=method)
-    assert psi.shape == (601, 24)
-    assert _gram_error(psi) < 1e-10
-    other = orthonormal_basis(pair * 8 + [0.6] * 8, n_ac=0, n_c=600,
-                              construction="kautz" if method == "statespace" else "statespace")
-    np.testing.assert_allclose(psi @ psi.T, other @ other.T, atol=1e-10)
-
-
-def test_badly_conditioned_regressor_of_a_smooth_reference():
-    """A smooth reference makes Phi nearly rank deficient (cond ~1e11 here).
-
-    Least squares by the orthogonal factorisation still gives the minimal
-    residual to a relative 1e-8 (the coefficients themselves are not
-    determined to that accuracy, as expected); ReLS is accurate and well posed.
-    """
-    t = np.arange(600)
-    r = np.sin(np.pi * t / 600) ** 4  # a smooth point-to-point profile
-    taps = np.array([0.2, 1.0, -0.3, 0.1, 0.05])  # lags -1..3
-    y = np.convolve(r, taps)[1:601] + 1e-6 * np.random.default_rng(3).standard_normal(600)
-    window = LagWindow(6, 12)
-    phi = ffid.regressor(r, window)
-    assert np.linalg.cond(phi) > 1e8
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ffid.NumericalWarning)  # may warn of rank deficiency: allowed
-        ls = fit_fir(r, y, n_ac=6, n_c=12, noise_variance=1e-12)
-    best = np.linalg.lstsq(phi, y, rcond=None)[0]
-    rss_best = np.sum((y - phi @ best) ** 2)
-    rss_ls = np.sum((y - phi @ ls.coef) ** 2)
-    assert rss_ls <= rss_best * (1 + 1e-6) + 1e-24
-    rels = fit_fir(r, y, n_ac=6, n_c=12, kernel=TC(scale=1.0, decay=0.7), noise_variance=1e-12)
-    assert np.all(np.isfinite(rels.coef)) and np.all(np.isfinite(rels.cov))
-    assert np.sum((y - phi @ rels.coef) ** 2) < 10 * rss_best + 1e-9
-    assert np.abs(phi @ rels.coef - phi @ np.r_[np.zeros(5), taps, np.zeros(9)]).max() < 1e-4
-
-
-_SCALES = (1e-9, 1e9)
-
-
-def _scaled_data():
-    rng = np.random.default_rng(11)
-    u = rng.standard_normal(300)
-    y = np.convolve(u, [0.3, 1.0, 0.5, 0.25, 0.12, 0.06])[1:301] + 0.05 * rng.standard_normal(300)
-    return u, y
-
-
-@pytest.mark.parametrize("a", _SCALES)
-def test_least_squares_scales_with_the_signals(a):
-    u, y = _scaled_data()
-    base = fit_fir(u, y, n_ac=2, n_c=6)
-    np.testing.assert_allclose(fit_fir(u, a * y, n_ac=2, n_c=6).coef, a * base.coef, rtol=1e-10, atol=0)
-    np.testing.assert_allclose(fit_fir(a * u, y, n_ac=2, n_c=6).coef, base.coef / a, rtol=1e-10, atol=0)
-    assert fit_fir(u, a * y, n_ac=2, n_c=6).noise_variance == pytest.approx(a * a * base.noise_variance, rel=1e-10)
-
-
-@pytest.mark.parametrize("a", _SCALES)
-@pytest.mark.parametrize("kernel", [TC(), DC(), SS(), OBF([0.5, 1.5], n_inf=1)], ids=lambda k: k.name)
-def test_tuned_rels_scales_with_the_signals(kernel, a):
-    """y -> a y scales the tuned ReLS estimate by a; u -> b u by 1/b.
-
-    Fixed in tuning.py/kernels.py: the default start scale=1 was 18 decades
-    from the data, the marginal likelihood flat there, and the tuned estimate zero.
-    """
-    u, y = _scaled_data()
-    base = fit_fir(u, y, n_ac=2, n_c=6, kernel=kernel, tune="ml")
-    tol = 1e-5 * np.abs(base.coef).max()
-    up = fit_fir(u, a * y, n_ac=2, n_c=6, kernel=kernel, tune="ml")
-    np.testing.assert_allclose(up.coef / a, base.coef, rtol=0, atol=tol)
-    down = fit_fir(a * u, y, n_ac=2, n_c=6, kernel=kernel, tune="ml")
-    np.testing.assert_allclose(down.coef * a, base.coef, rtol=0, atol=tol)
-
-
-def test_rels_with_given_kernel_and_noise_scales_linearly():
-    """With the kernel scale and noise variance scaled by a^2 the ReLS estimate scales by a exactly."""
-    u, y = _scaled_data()
-    base = fit_fir(u, y, n_ac=2, n_c=6, kernel=TC(scale=2.0, decay=0.5), noise_variance=0.01)
-    for a in _SCALES:
-        res = fit_fir(u, a * y, n_ac=2, n_c=6, kernel=TC(scale=2.0 * a * a, decay=0.5), noise_variance=0.01 * a * a)
-        np.testing.assert_allclose(res.coef, a * base.coef, rtol=1e-9, atol=0)
-
-
-class _Explicit(Kernel):
-    """A kernel given by its matrix (for singular and non-PSD cases)."""
-
-    def __init__(self, d):
-        self.d = np.asarray(d, dtype=float)
-
-    def matrix(self, window):
-        return self.d
-
-    @property
-    def hyperparameters(self):
-        return ()
-
-
-def _primal(phi, y, d, s):
-    return d @ phi.T @ np.linalg.solve(phi @ d @ phi.T + s * np.eye(phi.shape[0]), y)
-
-
-@pytest.mark.parametrize("kernel", [
-    DC(scale=1.0, decay=0.999, corr=0.99999),  # numerically rank deficient
-    TC(scale=1.0, decay=1e-4),                  # decay^m underflows past a few lags
-    Sum(OBF([0.5]), OBF([0.5])),                # exactly rank 1 twice over
-    Ridge(1.0) + OBF([0.7, 1.3], n_inf=1, scale=1e-14),
-], ids=["DC-corr", "TC-tiny-decay", "Sum-rank1", "Ridge+tiny-OBF"])
-def test_numerically_singular_kernels_are_safe(kernel):
-    """The factored form D = L L^T drops directions without prior variance: exact, no crash, no warning."""
-    w = LagWindow(5, 25)
-    phi = ffid.regressor(U, w)
-    res = fit_fir(U, Y, n_ac=5, n_c=25, kernel=kernel, noise_variance=0.01)
-    assert np.all(np.isfinite(res.coef)) and np.all(np.isfinite(res.cov))
-    assert np.isfinite(res.log_marginal_likelihood)
-    d = kernel.matrix(w)
-    np.testing.assert_allclose(res.coef, _primal(phi, Y, d, 0.01), atol=1e-7 * max(1.0, np.abs(res.coef).max()))
-
-
-def test_a_kernel_that_is_not_psd_falls_back_with_a_warning():
-    n = LagWindow(1, 3).n_theta
-    d = np.eye(n)
-    d[0, 0] = -0.5  # not a covariance
-    with pytest.warns(ffid.NumericalWarning, match="not positive semi-definite.*negative directions are dropped"):
-        res = fit_fir(U, Y, n_ac=1, n_c=3, kernel=_Explicit(d), noise_variance=0.01)
-    assert np.all(np.isfinite(res.coef)) and res.coef[0] == 0.0
-
-
-def test_a_kernel_with_nan_entries_is_an_error():
-    d = np.eye(5)
-    d[1, 2] = np.nan
-    with pytest.raises(ValidationError, match="the kernel matrix must be finite"):
-        fit_fir(U, Y, n_ac=1, n_c=3, kernel=_Explicit(d), noise_variance=0.01)
-
-
-@pytest.mark.parametrize("w, exc, match", [
-    ("fast", TypeError, "w must be an array of real numbers; got str"),
-    ([0.1, np.nan], ValidationError, "w must be finite; got nan"),
-    ([0.1 + 1j], ValidationError, "w must be real-valued"),
-])
-def test_frequency_response_validates_its_grid(w, exc, match):
-    res = fit_fir(U, Y, n_ac=1, n_c=3)
-    with pytest.raises(exc, match=match):
-        res.frequency_response(w)
 
 
 # ------------------------------------------------------------------ files
@@ -555,23 +362,6 @@ def test_a_failed_figure_leaves_no_file_and_keeps_an_older_one(tmp_path, monkeyp
     assert (tmp_path / "fig.png").read_bytes() == b"old figure"
 
 
-def test_a_failed_write_in_the_middle_removes_the_temporary(tmp_path, monkeypatch):
-    from ffid.io import atomic as _io
-
-    real_fsync = os.fsync
-
-    def broken_fsync(fd):
-        raise OSError(5, "Input/output error")
-
-    monkeypatch.setattr(os, "fsync", broken_fsync)
-    with pytest.raises(OSError, match="Input/output error"):
-        _io.atomic_write_text(tmp_path / "out.csv", "a,b\n1,2\n")
-    assert _listing(tmp_path) == []
-    monkeypatch.setattr(os, "fsync", real_fsync)
-    _io.atomic_write_text(tmp_path / "out.csv", "a,b\n1,2\n")
-    assert _listing(tmp_path) == ["out.csv"]
-
-
 @pytest.mark.parametrize("command", [
     ["apply", "m.json", "m.json", "--column", "coef", "--out", "m.json"],
     ["fit", "d.csv", *FIT, "--out", "./d.csv"],
@@ -585,15 +375,3 @@ def test_outputs_never_overwrite_an_input(tmp_path, monkeypatch, capsys, command
     assert _main(command) == 2
     assert len(capsys.readouterr().err.splitlines()) == 1
     assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
-
-
-def test_library_writers_refuse_to_overwrite_an_input(tmp_path):
-    from ffid.io.datafiles import write_csv
-
-    src = tmp_path / "in.csv"
-    src.write_text("a\n1\n")
-    with pytest.raises(ValidationError, match="is also an input file; refusing to overwrite it"):
-        write_csv(src, {"a": [1.0]}, inputs=[src])
-    with pytest.raises(ValidationError, match="is also an input file"):
-        save_model(fit_fir(U, Y, n_ac=1, n_c=3), src, inputs=[src])
-    assert src.read_text() == "a\n1\n"

@@ -1,4 +1,5 @@
-"""Empirical Bayes and GCV tuning: optimiser properties and recovery of known hyperparameters."""
+"""Empirical Bayes and GCV tuning: optimiser properties and recovery of known hyperparameters
+(ffid.estimation.tuning)."""
 
 import warnings
 
@@ -6,40 +7,16 @@ import numpy as np
 import pytest
 
 import ffid
-from ffid import DC, OBF, SS, TC, LagWindow, RegressionData, TwoSided, regressor
-from ffid.systems import two_sided_impulse_response
-from ffid.estimation.tuning import BoundaryWarning, tune_kernel
+from ffid import OBF, TC, LagWindow, RegressionData, TwoSided, fit_fir, regressor
 from ffid.estimation.polesearch import select_obf_structure
+from ffid.estimation.tuning import BoundaryWarning, tune_kernel
+from tests.estimation.common import SCALES, prior_data, rational_data, scaled_signals
+from tests.kernels.cases import KERNELS, kernel_params
+
+#: The registered kernels tuned from their values as start (by both criteria).
 
 
-def _prior_data(seed, kernel, n=400, n_ac=10, n_c=25, noise=0.05):
-    """Data whose true response is drawn from the kernel's prior."""
-    rng = np.random.default_rng(seed)
-    w = LagWindow(n_ac, n_c)
-    d = kernel.matrix(w)
-    theta0 = np.linalg.cholesky(d + 1e-12 * np.trace(d) * np.eye(w.n_theta)) @ rng.standard_normal(w.n_theta)
-    u = rng.standard_normal(n)
-    y = regressor(u, w) @ theta0 + np.sqrt(noise) * rng.standard_normal(n)
-    return RegressionData.from_signals(u, y, w), theta0
-
-
-def _rational_data(seed, num, den, n=600, n_ac=30, n_c=40, noise=0.01):
-    rng = np.random.default_rng(seed)
-    w = LagWindow(n_ac, n_c)
-    theta0 = two_sided_impulse_response(num, den, n_ac=n_ac, n_c=n_c)
-    u = rng.standard_normal(n)
-    y = regressor(u, w) @ theta0 + np.sqrt(noise) * rng.standard_normal(n)
-    return RegressionData.from_signals(u, y, w), theta0
-
-
-START_KERNELS = {
-    "tc": TC(1.0, 0.5),
-    "dc": DC(1.0, 0.5, 0.1),
-    "ss": SS(1.0, 0.5),
-    "two-sided": TwoSided(causal=TC(1.0, 0.5), anticausal=TC(0.1, 0.3)),
-    "obf-scale": OBF([0.7 + 0.2j, 0.7 - 0.2j, 1.6], n_inf=1, scale=0.01),
-    "obf-poles": OBF([0.6 + 0.3j, 0.6 - 0.3j, 1.6], n_inf=1, scale=0.1, poles_bounds=(0.05, 0.99)),
-}
+TUNED = ("tc", "dc-negative-corr", "ss", "two-sided-tc", "obf-real", "obf-near-rational")
 
 
 @pytest.fixture(scope="module")
@@ -47,16 +24,16 @@ def rational():
     # causal pair, anti-causal real pole, direct term
     num = np.poly([0.3, -0.5]) * 0.5
     den = np.poly([0.75 + 0.3j, 0.75 - 0.3j, 1.5]).real
-    return _rational_data(1, num, den)
+    return rational_data(1, num, den)
 
 
-@pytest.mark.parametrize("name", sorted(START_KERNELS))
+@pytest.mark.parametrize("name", TUNED)
 @pytest.mark.parametrize("method", ["ml", "gcv"])
 def test_tuned_value_never_worse_than_start(rational, name, method):
     data, _ = rational
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", BoundaryWarning)
-        res = tune_kernel(data, START_KERNELS[name], criterion=method)
+        res = tune_kernel(data, KERNELS[name], criterion=method)
     if method == "ml":
         assert res.value >= res.start_value
         assert res.value == pytest.approx(
@@ -71,7 +48,7 @@ def test_tuned_value_never_worse_than_start(rational, name, method):
 
 def test_more_restarts_never_lower_and_seed_reproducible(rational):
     data, _ = rational
-    kernel = START_KERNELS["obf-poles"]
+    kernel = KERNELS["obf-near-rational"]
     values = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", BoundaryWarning)
@@ -88,7 +65,7 @@ def test_ml_recovers_prior_hyperparameters():
     true = TC(scale=0.5, decay=0.8)
     values = []
     for seed in range(6):
-        data, _ = _prior_data(seed, true)
+        data, _ = prior_data(seed, true)
         res = tune_kernel(data, TC(1.0, 0.5), noise_variance="tune")
         values.append((res.kernel.decay, res.kernel.scale, res.noise_variance))
     decay, scale, noise = np.median(np.array(values), axis=0)
@@ -120,7 +97,7 @@ def test_fixed_hyperparameters_stay_fixed(rational):
 
 def test_poles_stay_on_their_side_and_approach_truth(rational):
     data, _ = rational
-    res = tune_kernel(data, START_KERNELS["obf-poles"], n_restarts=2, rng=0)
+    res = tune_kernel(data, KERNELS["obf-near-rational"], n_restarts=2, rng=0)
     poles = np.asarray(res.kernel.poles)
     assert np.sum(np.abs(poles) < 1) == 2 and np.sum(np.abs(poles) > 1) == 1
     assert np.min(np.abs(poles - (0.75 + 0.3j))) < 0.05
@@ -133,33 +110,6 @@ def test_boundary_warning_names_the_coordinate(rational):
     with pytest.warns(BoundaryWarning, match="decay"):
         res = tune_kernel(data, TC(1.0, 0.15, decay_bounds=(0.1, 0.2)))
     assert "decay" in res.at_bounds
-
-
-def test_fit_fir_tune_and_estimator_class(rational):
-    data, _ = rational
-    rng = np.random.default_rng(3)
-    u = rng.standard_normal(300)
-    y = np.convolve(u, [0.0, 1.0, 0.5, 0.25])[:300] + 0.1 * rng.standard_normal(300)
-    res = ffid.fit_fir(u, y, n_ac=3, n_c=10, kernel=TC(), tune="ml")
-    assert res.tuning is not None and res.tuning.criterion == "ml"
-    assert res.kernel == res.tuning.kernel and res.kernel != TC()
-    assert res.log_marginal_likelihood == pytest.approx(res.tuning.value, rel=1e-12)
-    est = ffid.KernelFIR(n_ac=3, n_c=10, kernel=TC(), tune="ml").fit(u, y)
-    np.testing.assert_array_equal(est.coef_, res.coef)
-    assert res.to_dict()["tuning"]["starts"][0]["converged"] in (True, False)
-
-
-def test_select_obf_structure_prefers_true_multiplicity():
-    # double causal real pole 0.8, simple anti-causal real pole 1.5
-    num = np.array([1.0, 0.0, 0.0])
-    den = np.poly([0.8, 0.8, 1.5])
-    data, _ = _rational_data(2, num, den, noise=0.001)
-    sel = select_obf_structure(data, [[0.8], [1.5]], multiplicities=(1, 2), n_inf=(0, 1), tune_poles=False)
-    assert len(sel.candidates) == 8
-    lmls = [c.log_marginal_likelihood for c in sel.candidates]
-    assert lmls == sorted(lmls, reverse=True)
-    assert sel.best.multiplicities[0] == 2
-    assert sel.to_dict()["candidates"][0]["multiplicities"] == list(sel.best.multiplicities)
 
 
 @pytest.mark.parametrize(
@@ -183,14 +133,14 @@ def test_bad_tuning_arguments(rational, call, exc, match):
         call(data)
 
 
-@pytest.mark.parametrize("name", ["obf-poles", "two-sided", "dc"])
+@pytest.mark.parametrize("name", ["obf-near-rational", "two-sided-tc", "dc-negative-corr"])
 def test_objective_gradient_in_optimiser_coordinates(rational, name):
     """The optimiser's gradient (analytic, with pole coordinates by differences of the factor)
     agrees with central differences of the objective itself."""
     from ffid.estimation.tuning import _objective, _Parametrisation
 
     data, _ = rational
-    par = _Parametrisation(START_KERNELS[name], 0.02, True)
+    par = _Parametrisation(KERNELS[name], 0.02, True)
     fun = _objective(par, data, "ml")
     x = par.x0 + 0.01  # off the start, inside the box
     _, grad = fun(x)
@@ -201,11 +151,7 @@ def test_objective_gradient_in_optimiser_coordinates(rational, name):
         assert grad[i] == pytest.approx(fd, rel=1e-5, abs=1e-5), par.coords[i].label
 
 
-@pytest.mark.parametrize(
-    "kernel",
-    [TC(0.7, 0.6), TwoSided(causal=TC(1.0, 0.7), anticausal=TC(0.2, 0.4))],
-    ids=["tc", "two-sided-tc"],
-)
+@kernel_params("tc", "two-sided-tc")
 @pytest.mark.parametrize("tune_noise", [False, True])
 def test_structured_tc_objective_equals_general_one(rational, kernel, tune_noise):
     """The precomputed F diag(w) F^T path for TC kernels gives the same value and gradient."""
@@ -279,7 +225,7 @@ def test_obf_scale_objective_equals_general_one(rational, tune_noise):
     from ffid.estimation.tuning import _general_objective, _objective, _Parametrisation, _scale_objective
 
     data, _ = rational
-    par = _Parametrisation(START_KERNELS["obf-scale"], 0.02, tune_noise)
+    par = _Parametrisation(KERNELS["obf-real"], 0.02, tune_noise)
     fast = _objective(par, data, "ml")
     assert fast.__qualname__.startswith(_scale_objective.__name__)
     general = _general_objective(par, data, "ml")
@@ -371,8 +317,7 @@ def test_newton_reaches_the_lbfgsb_optimum(rational):
     assert res.value == pytest.approx(-ref.fun, rel=1e-7)
 
 
-@pytest.mark.parametrize("kernel", [TwoSided(causal=TC(), anticausal=TC()), OBF([0.5, 2.0], scale=0.1)],
-                         ids=["tc", "obf"])
+@kernel_params("two-sided-tc", "obf-real")
 def test_tuning_restores_the_blas_thread_setting(kernel):
     # the triangular and low-rank routes run on one BLAS thread and give the process's setting back
     from threadpoolctl import threadpool_info
@@ -391,3 +336,20 @@ def test_tuning_restores_the_blas_thread_setting(kernel):
     assert blas_threads() == before
     ffid.estimate(data, kernel=res.kernel, noise_variance=res.noise_variance)
     assert blas_threads() == before
+
+
+@pytest.mark.parametrize("a", SCALES)
+@kernel_params("tc", "dc-negative-corr", "ss", "obf-real")
+def test_tuned_rels_scales_with_the_signals(kernel, a):
+    """y -> a y scales the tuned ReLS estimate by a; u -> b u by 1/b.
+
+    Fixed in tuning.py/kernels.py: the default start scale=1 was 18 decades
+    from the data, the marginal likelihood flat there, and the tuned estimate zero.
+    """
+    u, y = scaled_signals()
+    base = fit_fir(u, y, n_ac=2, n_c=6, kernel=kernel, tune="ml")
+    tol = 1e-5 * np.abs(base.coef).max()
+    up = fit_fir(u, a * y, n_ac=2, n_c=6, kernel=kernel, tune="ml")
+    np.testing.assert_allclose(up.coef / a, base.coef, rtol=0, atol=tol)
+    down = fit_fir(a * u, y, n_ac=2, n_c=6, kernel=kernel, tune="ml")
+    np.testing.assert_allclose(down.coef * a, base.coef, rtol=0, atol=tol)

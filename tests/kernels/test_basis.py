@@ -1,4 +1,4 @@
-"""Tests for ffid.basis: real non-causal orthonormal basis functions (eq. 6-7)."""
+"""Real non-causal orthonormal basis functions (paper eq. 6-7; ffid.kernels.basis)."""
 
 from __future__ import annotations
 
@@ -408,3 +408,39 @@ def test_errors(poles, kwargs, pattern):
 def test_split_poles_errors(poles):
     with pytest.raises(ValidationError, match=r"^poles must"):
         split_poles(poles)
+
+
+# --------------------------------------------------------------------------
+# Poles near the unit circle, repeated poles (issue 7)
+# --------------------------------------------------------------------------
+
+
+def _gram_error(psi):
+    return np.abs(psi.T @ psi - np.eye(psi.shape[1])).max()
+
+
+@pytest.mark.parametrize("radius", [0.999, 0.9999])
+@pytest.mark.parametrize("method", ["statespace", "kautz"])
+def test_poles_near_the_unit_circle_are_orthonormal_on_a_long_window(radius, method):
+    """Decision: no error and no warning for a short window (the kernel is the
+    restriction of the infinite-axis kernel, basis.py Notes); on a window long
+    enough for the tail, ``|xi|^(2 n) < 1e-15``, the functions are orthonormal."""
+    poles = [radius, radius * np.exp(0.3j), radius * np.exp(-0.3j), 1 / radius]
+    n = int(np.ceil(np.log(1e-15) / (2 * np.log(radius)))) + 200  # ~17 k / 173 k lags
+    psi = orthonormal_basis(poles, n_ac=n, n_c=n, construction=method)
+    assert np.all(np.isfinite(psi))
+    assert _gram_error(psi) < 1e-9
+    # on a short window: finite, and the energy of each function is at most one
+    short = orthonormal_basis(poles, n_ac=20, n_c=20, construction=method)
+    assert np.all(np.isfinite(short)) and np.all(np.sum(short**2, axis=0) <= 1 + 1e-12)
+
+
+@pytest.mark.parametrize("method", ["statespace", "kautz"])
+def test_a_pole_pair_repeated_eight_times(method):
+    pair = [0.8 * np.exp(0.4j), 0.8 * np.exp(-0.4j)]
+    psi = orthonormal_basis(pair * 8 + [0.6] * 8, n_ac=0, n_c=600, construction=method)
+    assert psi.shape == (601, 24)
+    assert _gram_error(psi) < 1e-10
+    other = orthonormal_basis(pair * 8 + [0.6] * 8, n_ac=0, n_c=600,
+                              construction="kautz" if method == "statespace" else "statespace")
+    np.testing.assert_allclose(psi @ psi.T, other @ other.T, atol=1e-10)

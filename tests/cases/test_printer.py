@@ -18,7 +18,7 @@ from ffid.cases.printer import (
 )
 from ffid.systems import frequency_response
 
-DOCS = Path(__file__).resolve().parents[1] / "docs" / "printer.md"
+DOCS = Path(__file__).resolve().parents[2] / "docs" / "printer.md"
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""Applying a non-causal FIR to a finite reference (ffid.feedforward)."""
+"""Applying a non-causal FIR to a finite reference, and the fit measure (ffid.signals)."""
 
 import numpy as np
 import pytest
@@ -6,6 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import ffid
+from ffid.cases.case1 import fit_percent as case1_fit_percent
 from ffid.feedforward import FeedforwardSignal, apply_fir
 from ffid.regression import LagWindow, regressor
 
@@ -142,3 +143,18 @@ def test_fir_result_feedforward_method_equals_apply_fir():
     np.testing.assert_array_equal(a.values, b.values)
     assert a.t[0] == -2 and a.t[-1] == 39 + 3
     np.testing.assert_allclose(res.feedforward(r, clip=True).values, res.predict(r), rtol=1e-12, atol=1e-14)
+
+
+# ------------------------------------------------------------------ fit_percent
+
+
+def test_fit_percent_closed_form():
+    """The paper's coefficient fit, ffid.signals.fit_percent(truth, estimate, centred=False)."""
+    from ffid.signals import fit_percent as coefficient_fit
+
+    truth = np.array([3.0, 4.0])
+    assert coefficient_fit(truth, truth, centred=False) == 100.0
+    assert coefficient_fit(truth, np.zeros(2), centred=False) == 0.0
+    assert coefficient_fit(truth, truth + [0.0, 2.5], centred=False) == pytest.approx(50.0)
+    with pytest.warns(DeprecationWarning, match="centred=False"):
+        assert case1_fit_percent(truth + [0.0, 2.5], truth) == pytest.approx(50.0)

@@ -11,7 +11,6 @@ from ffid.cases.case1 import (
     default_case1_estimators,
     case1_inverse_system,
     case1_true_frequency_response,
-    fit_percent,
     run_case1,
 )
 from ffid.systems import impulse_response_dtft, two_sided_impulse_response
@@ -39,18 +38,6 @@ def test_case1_dtft_of_two_sided_response_matches_inverse_system():
     ref = case1_true_frequency_response(w)
     got = impulse_response_dtft(h, np.arange(-n, n + 1), w)
     assert np.max(np.abs(got - ref)) / np.max(np.abs(ref)) < 1e-9
-
-
-def test_fit_percent_closed_form():
-    """The paper's coefficient fit, ffid.signals.fit_percent(truth, estimate, centred=False)."""
-    from ffid.signals import fit_percent as coefficient_fit
-
-    truth = np.array([3.0, 4.0])
-    assert coefficient_fit(truth, truth, centred=False) == 100.0
-    assert coefficient_fit(truth, np.zeros(2), centred=False) == 0.0
-    assert coefficient_fit(truth, truth + [0.0, 2.5], centred=False) == pytest.approx(50.0)
-    with pytest.warns(DeprecationWarning, match="centred=False"):
-        assert fit_percent(truth + [0.0, 2.5], truth) == pytest.approx(50.0)
 
 
 def test_runs_are_independent_of_run_count():

@@ -1,104 +1,52 @@
-"""Regression statistics without forming Phi (ffid.gram) and the Gram path of RegressionData."""
+"""The compressed regression data: the triangular factor of [Phi y] by QR or from the Gram
+statistics (ffid.regression.compression)."""
 
 from __future__ import annotations
 
-import re
 import tracemalloc
 
 import numpy as np
 import pytest
 import scipy.signal
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 import ffid.regression
 from ffid.cases.case1 import Case1Setup, _true_response, case1_kernel, simulate_case1
 from ffid.estimation import NumericalWarning, estimate
+from ffid.regression import LagWindow, RegressionData, regressor
 from ffid.regression.gram import regression_statistics
-from ffid.kernels import TC, TwoSided
-from ffid.regression import LagWindow, RegressionData, regressor, row_times
 from ffid.util.validation import ValidationError
+from tests.kernels.cases import KERNELS
+from tests.regression.common import phi_by_definition
 
 
-def _dense(us, ys, window, edges):
-    """Phi^T Phi, Phi^T y, y^T y and rows from the formed regressor (the reference)."""
-    g = np.zeros((window.n_theta, window.n_theta))
-    c = np.zeros(window.n_theta)
-    yty, rows = 0.0, 0
+@pytest.mark.parametrize("edges", ["zero", "valid"])
+def test_regression_data_factor_equals_gram_of_stacked_records(edges):
+    rng = np.random.default_rng(1)
+    w = LagWindow(3, 5)
+    us = [rng.standard_normal(n) for n in (40, 25, 60)]
+    ys = [rng.standard_normal(n) for n in (40, 25, 60)]
+    data = RegressionData.from_signals(us, ys, w, edges=edges)
+    blocks = []
     for u, y in zip(us, ys):
-        phi = regressor(u, window, edges=edges)
-        t = y[row_times(u.size, window, edges)]
-        g += phi.T @ phi
-        c += phi.T @ t
-        yty += float(t @ t)
-        rows += phi.shape[0]
-    return g, c, yty, rows
+        phi = phi_by_definition(u, 3, 5, edges)
+        times = range(len(u)) if edges == "zero" else range(5, len(u) - 3)
+        blocks.append(np.column_stack([phi, y[list(times)]]))
+    full = np.vstack(blocks)
+    assert data.n_samples == full.shape[0]
+    assert data.n_records == 3
+    np.testing.assert_allclose(data.R.T @ data.R, full.T @ full, rtol=1e-12, atol=1e-10)
+    np.testing.assert_allclose(data.gram, full[:, :-1].T @ full[:, :-1], atol=1e-10)
+    np.testing.assert_allclose(data.cross, full[:, :-1].T @ full[:, -1], atol=1e-10)
+    assert np.isclose(data.yty, full[:, -1] @ full[:, -1], rtol=1e-12)
+    lstsq = np.linalg.lstsq(full[:, :-1], full[:, -1], rcond=None)
+    assert np.isclose(data.rss_ls, lstsq[1][0], rtol=1e-9)
 
 
-@st.composite
-def _problem(draw):
-    n_ac = draw(st.integers(0, 15))
-    n_c = draw(st.integers(0, 15))
-    edges = draw(st.sampled_from(["zero", "valid"]))
-    window = LagWindow(n_ac, n_c)
-    # edges="zero" includes records shorter than the window.
-    low = 1 if edges == "zero" else window.n_theta
-    lengths = draw(st.lists(st.integers(low, low + 80), min_size=1, max_size=3))
-    seed = draw(st.integers(0, 2**32 - 1))
-    return window, edges, lengths, seed
-
-
-@settings(deadline=None, max_examples=150)
-@given(_problem())
-def test_statistics_equal_dense(problem):
-    window, edges, lengths, seed = problem
-    rng = np.random.default_rng(seed)
-    # Offsets and scales so that the relative comparison is not flattered by zero means.
-    us = [rng.standard_normal(n) * rng.uniform(0.1, 10) + rng.uniform(-3, 3) for n in lengths]
-    ys = [rng.standard_normal(n) * rng.uniform(0.1, 10) for n in lengths]
-    arg_u, arg_y = (us[0], ys[0]) if len(us) == 1 and seed % 2 else (us, ys)
-    g, c, yty, rows = regression_statistics(arg_u, arg_y, window, edges=edges)
-    g0, c0, yty0, rows0 = _dense(us, ys, window, edges)
-    assert rows == rows0
-    assert g.shape == (window.n_theta,) * 2 and c.shape == (window.n_theta,)
-    np.testing.assert_array_equal(g, g.T)
-    # Relative to the scales the FFT error is proportional to: max |G| (the largest
-    # energy of a column) and ||u|| ||y|| (the Cauchy-Schwarz bound of c).
-    g_scale = max(np.abs(g0).max(), 1e-300)
-    assert np.abs(g - g0).max() <= 1e-10 * g_scale
-    c_scale = max(np.sqrt(sum(u @ u for u in us) * sum(y @ y for y in ys)), 1e-300)
-    assert np.abs(c - c0).max() <= 1e-10 * c_scale
-    assert yty == pytest.approx(yty0, rel=1e-12)
-
-
-def test_statistics_docstring_sizes():
-    rng = np.random.default_rng(3)
-    window = LagWindow(40, 60)
-    u, y = rng.standard_normal(3000), rng.standard_normal(3000)
-    for edges in ("zero", "valid"):
-        g, c, yty, rows = regression_statistics(u, y, window, edges=edges)
-        g0, c0, yty0, rows0 = _dense([u], [y], window, edges)
-        assert rows == rows0
-        assert np.abs(g - g0).max() <= 1e-12 * np.abs(g0).max()
-        assert np.abs(c - c0).max() <= 1e-12 * np.sqrt((u @ u) * (y @ y))
-
-
-@pytest.mark.parametrize(
-    ("u", "y", "window", "kwargs", "exc", "pattern"),
-    [
-        (np.ones(5), np.ones(4), LagWindow(1, 1), {}, ValidationError, "equal lengths; got 5 and 4"),
-        ([np.ones(5)], [np.ones(5), np.ones(5)], LagWindow(1, 1), {}, ValidationError,
-         "same number of records; got 1 and 2"),
-        (np.ones(2), np.ones(2), LagWindow(1, 1), {"edges": "valid"}, ValidationError,
-         "at least 3 samples"),
-        (np.ones(5), np.ones(5), LagWindow(1, 1), {"edges": "periodic"}, ValidationError, "edges"),
-        (np.ones(5), np.ones(5), (1, 1), {}, TypeError, "window must be a ffid.regression.LagWindow"),
-        (np.array([1.0, np.nan]), np.ones(2), LagWindow(0, 0), {}, ValidationError, "u"),
-    ],
-)
-def test_statistics_bad_input(u, y, window, kwargs, exc, pattern):
-    with pytest.raises(exc, match=re.escape(pattern) if " " in pattern else pattern):
-        regression_statistics(u, y, window, **kwargs)
+def test_regression_data_short_record_padded_square():
+    w = LagWindow(2, 2)
+    data = RegressionData.from_signals(np.ones(3) * [1, 2, 3], np.array([1.0, 0.0, 2.0]), w)
+    assert data.R.shape == (6, 6)
+    assert data.n_samples == 3
 
 
 def test_from_signals_bad_method():
@@ -106,7 +54,7 @@ def test_from_signals_bad_method():
         RegressionData.from_signals(np.ones(5), np.ones(5), LagWindow(1, 1), compression="svd")
 
 
-# ------------------------------------------------------------ RegressionData, Gram path
+# ------------------------------------------------------------ the Gram path
 
 
 @pytest.fixture(scope="module")
@@ -135,10 +83,7 @@ def test_case1_gram_factor(case1_data):
     assert _rel(gram.gram, qr.gram) < 1e-12 and _rel(gram.cross, qr.cross) < 1e-12
 
 
-@pytest.mark.parametrize("kernel", [case1_kernel(scale=1.0),
-                                    TwoSided(causal=TC(scale=1.0, decay=0.9),
-                                             anticausal=TC(scale=0.5, decay=0.8))],
-                         ids=["obf", "tc"])
+@pytest.mark.parametrize("kernel", [case1_kernel(scale=1.0), KERNELS["two-sided-tc"]], ids=["obf", "tc"])
 def test_case1_rels_gram_equals_qr(case1_data, kernel):
     setup, qr, gram = case1_data
     a = estimate(qr, kernel=kernel, noise_variance=setup.noise_variance)
@@ -268,16 +213,3 @@ def test_large_record_without_forming_phi():
     coef = estimate(data).coef
     # y(t) = 0.5 u(t + 1) + u(t) - 0.3 u(t - 1) + noise: lags -1, 0, 1.
     np.testing.assert_allclose(coef[w.n_ac - 1 : w.n_ac + 2], [0.5, 1.0, -0.3], atol=0.01)
-
-
-def test_fit_fir_method_option_agrees():
-    import ffid
-
-    rng = np.random.default_rng(40)
-    u = rng.standard_normal(800)
-    y = np.convolve(u, [0.3, 1.0, -0.4])[1:801] + 0.05 * rng.standard_normal(800)
-    a = ffid.fit_fir(u, y, n_ac=5, n_c=8, kernel=ffid.TC(), noise_variance=0.01, compression="qr")
-    b = ffid.fit_fir(u, y, n_ac=5, n_c=8, kernel=ffid.TC(), noise_variance=0.01, compression="gram")
-    np.testing.assert_allclose(b.coef, a.coef, rtol=1e-8, atol=1e-10)
-    est = ffid.KernelFIR(n_ac=5, n_c=8, compression="gram").fit(u, y)
-    assert est.get_params()["compression"] == "gram"

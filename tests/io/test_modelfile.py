@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 import ffid
-from ffid.kernels import DC, OBF, SS, TC, Ridge, TwoSided
+from ffid.kernels import OBF, TC
 from ffid.io.modelfile import MODEL_FILE_VERSION, ModelFileError, kernel_from_dict, kernel_to_dict, load_model, model_to_dict, save_model
-
-POLES = (0.6 + 0.3j, 0.6 - 0.3j, 1.5, 1.2 + 0.4j, 1.2 - 0.4j)
+from tests.kernels.cases import OBF_POLES_5 as POLES
+from tests.kernels.cases import cases, kernels
 
 
 @pytest.fixture(scope="module")
@@ -20,20 +20,7 @@ def data():
     return u, y
 
 
-KERNELS = [
-    None,
-    OBF(POLES, n_inf=1, scale=0.7),
-    OBF(POLES, scale=2.0, scale_bounds=(1e-3, 1e3), poles_bounds=None),
-    TC(scale=0.5, decay=0.8, decay_bounds="fixed"),
-    DC(scale=1.5, decay=0.7, corr=-0.3),
-    SS(decay=0.85, scale_bounds=(0.01, 100.0)),
-    Ridge(scale=3.0),
-    TwoSided(causal=TC(decay=0.7), anticausal=SS(decay=0.6)),
-    Ridge(0.1) + OBF(POLES[:3], n_inf=2),
-]
-
-
-@pytest.mark.parametrize("kernel", KERNELS, ids=lambda k: "LS" if k is None else k.name)
+@pytest.mark.parametrize("kernel", [None, *kernels()], ids=["LS", *(c.id for c in cases())])
 @pytest.mark.parametrize("include_cov", [False, True])
 def test_model_file_round_trips_exactly(tmp_path, data, kernel, include_cov):
     u, y = data

@@ -1,0 +1,15 @@
+"""Data shared by test modules of several packages."""
+
+import numpy as np
+
+
+N = 120
+
+
+_RNG = np.random.default_rng(7)
+
+
+U = _RNG.standard_normal(N)
+
+
+Y = np.convolve(U, [0.4, 1.0, 0.5, 0.25])[1 : 1 + N] + 0.05 * _RNG.standard_normal(N)
