@@ -1,5 +1,7 @@
 """Applying a non-causal FIR to a finite reference, and the fit measure (ffid.signals)."""
 
+import re
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -9,6 +11,7 @@ import ffid
 from ffid.cases.case1 import fit_percent as case1_fit_percent
 from ffid.feedforward import FeedforwardSignal, apply_fir
 from ffid.regression import LagWindow, regressor
+from ffid.signals import fit_percent
 
 
 def _brute_force(coef, n_ac, r, t):
@@ -158,3 +161,49 @@ def test_fit_percent_closed_form():
     assert coefficient_fit(truth, truth + [0.0, 2.5], centred=False) == pytest.approx(50.0)
     with pytest.warns(DeprecationWarning, match="centred=False"):
         assert case1_fit_percent(truth + [0.0, 2.5], truth) == pytest.approx(50.0)
+
+
+def _reference_and_estimate(seed=17, n=60):
+    rng = np.random.default_rng(seed)
+    ref = 3.0 + rng.standard_normal(n)
+    return ref, ref + 0.2 * rng.standard_normal(n)
+
+
+def test_fit_percent_centred_against_its_closed_form():
+    ref, est = _reference_and_estimate()
+    want = 100.0 * (1.0 - np.sqrt(np.sum((ref - est) ** 2)) / np.sqrt(np.sum((ref - ref.mean()) ** 2)))
+    assert fit_percent(ref, est) == pytest.approx(want, rel=1e-13)
+    assert fit_percent(ref, ref) == 100.0
+    assert fit_percent(ref, np.full_like(ref, ref.mean())) == pytest.approx(0.0, abs=1e-12)
+    # by hand: den = ||[-1, 0, 1]|| = sqrt(2), num = ||[2, 0, -2]|| = sqrt(8): 100 (1 - 2) = -100
+    assert fit_percent([1.0, 2.0, 3.0], [3.0, 2.0, 1.0]) == pytest.approx(-100.0, rel=1e-14)
+    # list input and any shape
+    assert fit_percent(ref.reshape(6, 10), est.reshape(6, 10)) == pytest.approx(want, rel=1e-13)
+
+
+def test_fit_percent_not_centred_against_its_closed_form():
+    ref, est = _reference_and_estimate(18)
+    want = 100.0 * (1.0 - np.linalg.norm(ref - est) / np.linalg.norm(ref))
+    assert fit_percent(ref, est, centred=False) == pytest.approx(want, rel=1e-13)
+    # by hand: ||[3, 4]|| = 5, ||[0, 1]|| = 1: 100 (1 - 1/5) = 80
+    assert fit_percent([3.0, 4.0], [3.0, 3.0], centred=False) == pytest.approx(80.0, rel=1e-14)
+    # a constant reference has a fit without centring
+    assert fit_percent([2.0, 2.0], [2.0, 1.0], centred=False) == pytest.approx(100.0 * (1 - 1 / np.sqrt(8)))
+
+
+@pytest.mark.parametrize("reference, centred", [
+    ([2.0, 2.0, 2.0], True), ([0.0, 0.0, 0.0], True), ([0.0, 0.0, 0.0], False), ([5.0], True),
+], ids=["constant", "zero", "zero, not centred", "one sample"])
+def test_fit_percent_is_none_without_a_denominator(reference, centred):
+    assert fit_percent(reference, np.arange(len(reference), dtype=float), centred=centred) is None
+
+
+@pytest.mark.parametrize("reference, estimate, shapes", [
+    (np.ones(3), np.ones(2), "(3,) and (2,)"),
+    (np.ones((2, 3)), np.ones(6), "(2, 3) and (6,)"),
+    (np.ones(3), 1.0, "(3,) and ()"),
+])
+def test_fit_percent_needs_equal_shapes(reference, estimate, shapes):
+    with pytest.raises(ffid.ValidationError,
+                       match=re.escape(f"reference and estimate must have the same shape; got {shapes}")):
+        fit_percent(reference, estimate)

@@ -10,6 +10,7 @@ difference equation ``den(q) h = num(q) delta``.
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -19,7 +20,9 @@ from hypothesis import strategies as st
 
 from ffid.util.validation import ValidationError
 from ffid.systems import (
+    as_transfer_function,
     c2d_zoh,
+    fir_frequency_response,
     frequency_response,
     impulse_response_dtft,
     two_sided_impulse_response,
@@ -444,3 +447,114 @@ def test_bad_inputs(call, exc, pattern):
 def test_options_are_keyword_only():
     with pytest.raises(TypeError):
         two_sided_impulse_response([1.0], [1.0, -0.5], 3, 3)  # type: ignore[misc]
+
+
+# ---------------------------------------------------------------------------
+# as_transfer_function: the one check of (num, den)
+# ---------------------------------------------------------------------------
+
+
+TF_BAD = [
+    pytest.param(dict(num="1 2", den=[1.0]), TypeError, "num must contain real numbers; got str", id="text num"),
+    pytest.param(dict(num=[1.0], den=b"12"), TypeError, "den must contain real numbers; got bytes", id="bytes den"),
+    pytest.param(dict(num=[1.0, None], den=[1.0]), TypeError, "num must contain real numbers; got dtype object",
+                 id="object num"),
+    pytest.param(dict(num=[True, False], den=[1.0]), TypeError, "num must contain real numbers; got dtype bool",
+                 id="bool num"),
+    pytest.param(dict(num=[1.0], den=[1.0, 0.5j]), ValidationError, "den must be real-valued; got complex dtype complex128",
+                 id="complex den"),
+    pytest.param(dict(num=[[1.0, 2.0]], den=[1.0]), ValidationError, "num must be 1-D; got an array of shape (1, 2)",
+                 id="2-D num"),
+    pytest.param(dict(num=[1.0, np.inf], den=[1.0]), ValidationError, "num must be finite; got a non-finite coefficient",
+                 id="inf num"),
+    pytest.param(dict(num=[1.0], den=[0.0, 0.0, 0.0]), ValidationError,
+                 "den must have at least one nonzero coefficient; got all zeros (length 3)", id="zero den"),
+    pytest.param(dict(num=[0.0, 0.0], den=[1.0], zero_num=False), ValidationError,
+                 "num must have at least one nonzero coefficient; got all zeros (length 2)", id="zero num refused"),
+    pytest.param(dict(num=[1.0, 0.0, 0.0], den=[1.0, 0.5], proper=True), ValidationError,
+                 "must be proper (deg num <= deg den) to be simulated causally; got deg num = 2 > deg den = 1",
+                 id="improper"),
+    pytest.param(dict(num=[1.0, np.nan], den=[1.0], name="plant"), ValidationError,
+                 "plant num must be finite; got a non-finite coefficient", id="named part"),
+    pytest.param(dict(num=[1.0, 0.0], den=[1.0], name="plant", proper=True), ValidationError,
+                 "plant must be proper (deg num <= deg den)", id="named improper"),
+]
+
+
+@pytest.mark.parametrize(("kwargs", "exc", "message"), TF_BAD)
+def test_as_transfer_function_refuses_bad_parts(kwargs, exc, message):
+    with pytest.raises(exc, match="^" + re.escape(message)):
+        as_transfer_function(**kwargs)
+
+
+@pytest.mark.parametrize(("num", "den", "want_num", "want_den"), [
+    ([0.0, 0.0, 1.0, 2.0], [0.0, 1.0, 0.5], [1.0, 2.0], [1.0, 0.5]),  # exact leading zeros trimmed
+    ([1.0, 0.0], [2.0, 0.0, 0.0], [1.0, 0.0], [2.0, 0.0, 0.0]),        # trailing zeros are powers of z: kept
+    ([1e-300, 1.0], [1.0], [1e-300, 1.0], [1.0]),                      # only exact zeros are trimmed
+    (2, 4.0, [2.0], [4.0]),                                            # a scalar is one coefficient
+    ([1, 2], (3, 4), [1.0, 2.0], [3.0, 4.0]),                          # integers become floats
+], ids=["leading zeros", "trailing zeros", "tiny kept", "scalars", "integers"])
+def test_as_transfer_function_trims_leading_zeros_only(num, den, want_num, want_den):
+    n, d = as_transfer_function(num, den)
+    assert n.dtype == d.dtype == np.float64 and n.ndim == d.ndim == 1
+    np.testing.assert_array_equal(n, want_num)
+    np.testing.assert_array_equal(d, want_den)
+
+
+def test_as_transfer_function_zero_numerator_and_properness():
+    n, d = as_transfer_function([0.0, 0.0, 0.0], [1.0, -0.5])
+    np.testing.assert_array_equal(n, [0.0])
+    np.testing.assert_array_equal(d, [1.0, -0.5])
+    # proper: equal degrees are accepted, and a zero numerator is proper
+    for num in ([1.0, 2.0], [0.0, 0.0, 0.0]):
+        as_transfer_function(num, [1.0, -0.5], proper=True)
+    n, _ = as_transfer_function([0.0, 1.0, 2.0, 3.0], [1.0, 0.1, 0.2], proper=True)  # deg 2 after trimming
+    np.testing.assert_array_equal(n, [1.0, 2.0, 3.0])
+
+
+# ---------------------------------------------------------------------------
+# fir_frequency_response
+# ---------------------------------------------------------------------------
+
+
+def _direct_dtft(coef, lags, w):
+    return np.array([sum(c * np.exp(-1j * wi * k) for c, k in zip(coef, lags)) for wi in np.ravel(w)])
+
+
+@pytest.mark.parametrize("lags", [np.arange(-3, 6), np.arange(0, 4), np.arange(-5, 1)], ids=["two-sided", "causal",
+                                                                                             "anti-causal"])
+def test_fir_frequency_response_is_the_direct_sum(lags):
+    rng = np.random.default_rng(len(lags))
+    coef = rng.standard_normal(lags.size)
+    w = np.linspace(-np.pi, np.pi, 33)
+    np.testing.assert_allclose(fir_frequency_response(coef, lags, w), _direct_dtft(coef, lags, w),
+                               rtol=1e-13, atol=1e-13)
+    # any shape of w, the response has its shape
+    grid = w[:32].reshape(4, 8)
+    got = fir_frequency_response(coef, lags, grid)
+    assert got.shape == (4, 8)
+    np.testing.assert_allclose(got.ravel(), _direct_dtft(coef, lags, grid), rtol=1e-13, atol=1e-13)
+
+
+def test_fir_frequency_response_in_hz_with_fs():
+    rng = np.random.default_rng(3)
+    lags = np.arange(-2, 4)
+    coef = rng.standard_normal(lags.size)
+    fs = 50.0
+    f = np.linspace(0.0, fs / 2, 11)
+    np.testing.assert_allclose(fir_frequency_response(coef, lags, f, fs=fs),
+                               _direct_dtft(coef, lags, 2 * np.pi * f / fs), rtol=1e-13, atol=1e-13)
+    # at the Nyquist frequency e^{-i pi k} = (-1)^k; at 0 the sum of the taps
+    assert fir_frequency_response(coef, lags, [fs / 2], fs=fs)[0] == pytest.approx(np.sum(coef * (-1.0) ** lags))
+    assert fir_frequency_response(coef, lags, [0.0], fs=fs)[0] == pytest.approx(coef.sum())
+
+
+@pytest.mark.parametrize(("kwargs", "exc", "message"), [
+    (dict(w=[0.1, np.nan]), ValidationError, "w must be finite; got nan"),
+    (dict(w="fast"), TypeError, "w must be an array of real numbers; got str"),
+    (dict(w=[0.1], fs=0.0), ValidationError, "fs must be a positive finite number; got 0.0"),
+    (dict(w=[0.1], fs=-50.0), ValidationError, "fs must be a positive finite number; got -50.0"),
+])
+def test_fir_frequency_response_refuses_bad_frequencies(kwargs, exc, message):
+    with pytest.raises(exc, match=re.escape(message)):
+        fir_frequency_response([1.0, 0.5], [0, 1], **kwargs)

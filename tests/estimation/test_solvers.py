@@ -6,11 +6,19 @@ import scipy.stats
 
 import ffid
 from ffid import TC, LagWindow, RegressionData, fit_fir, regressor
-from ffid.estimation.solvers import factored_solve
+from ffid.estimation.solvers import (
+    FactoredSolve,
+    TriangularSolve,
+    UpperSolve,
+    choose_route,
+    factored_solve,
+    kernel_solve,
+    solve,
+)
 from ffid.kernels.factors import Diagonalised
 from tests.common import U, Y
 from tests.estimation.common import fir_data
-from tests.kernels.cases import KERNELS, kernel_params
+from tests.kernels.cases import KERNELS, ExplicitKernel, kernel_params, kernels
 
 
 def test_gradient_terms_against_dense_forms():
@@ -164,3 +172,106 @@ def test_numerically_singular_kernels_are_safe(kernel):
     assert np.isfinite(res.log_marginal_likelihood)
     d = kernel.matrix(w)
     np.testing.assert_allclose(res.coef, _primal(phi, Y, d, 0.01), atol=1e-7 * max(1.0, np.abs(res.coef).max()))
+
+
+# ------------------------------------------------ choose_route: the one place where a route is chosen
+
+
+def _diagonalised_without_upper(kernel, window):
+    """The kernel's Diagonalised form without its upper-triangular factor (a kernel with F fixed only)."""
+    form = kernel.factor_form(window)
+    return Diagonalised(form.weights, form.gradients, lambda: form.f, None)
+
+
+W = LagWindow(4, 5)
+ROUTES = [
+    # (form, criterion, free hyperparameters, route)
+    ("obf-mixed", None, (), "low-rank"),
+    ("obf-mixed", "ml", ("scale",), "low-rank-scale"),
+    ("obf-mixed", "ml", ("scale", "noise_variance"), "low-rank-scale"),
+    ("obf-mixed", "ml", ("noise_variance",), "low-rank-scale"),
+    ("obf-mixed", "ml", (), "low-rank-scale"),
+    ("obf-mixed", "gcv", ("scale",), "low-rank"),
+    ("obf-free-poles", "ml", ("scale", "poles"), "low-rank"),
+    ("obf-free-poles", "ml", ("scale",), "low-rank-scale"),
+    ("ridge", "ml", ("scale", "noise_variance"), "low-rank-scale"),
+    ("ridge", None, ("scale",), "low-rank"),
+    ("sum-obf-tc", "ml", ("k1__scale",), "low-rank"),
+    ("ss", "ml", ("scale", "decay"), "low-rank"),
+    ("ss", None, (), "low-rank"),
+    ("tc", None, (), "upper"),
+    ("tc", "ml", ("scale", "decay"), "triangular"),
+    ("tc", "ml", ("noise_variance",), "triangular"),
+    ("tc", "gcv", ("scale", "decay"), "upper"),
+    ("two-sided-tc", "ml", ("causal__decay",), "triangular"),
+    ("dc-negative-corr", None, (), "upper"),
+    ("dc-negative-corr", "ml", ("scale", "decay", "corr", "noise_variance"), "upper"),
+    ("dc-negative-corr", "gcv", ("corr",), "upper"),
+    ("two-sided-tc-dc", "ml", ("causal__scale",), "upper"),
+    ("tc without upper", None, (), "triangular"),
+    ("tc without upper", "ml", ("scale",), "triangular"),
+    ("tc without upper", "gcv", ("scale",), "triangular"),
+    ("explicit", None, (), "dense"),
+    ("explicit", "ml", (), "dense"),
+    ("explicit", "gcv", ("noise_variance",), "dense"),
+]
+
+
+def _form(name, window=W):
+    if name == "tc without upper":
+        return _diagonalised_without_upper(KERNELS["tc"], window)
+    if name == "explicit":
+        return ExplicitKernel(KERNELS["dc-negative-corr"].matrix(window)).factor_form(window)
+    return KERNELS[name].factor_form(window)
+
+
+@pytest.mark.parametrize("name, criterion, free, route", ROUTES,
+                         ids=[f"{n}-{c}-{'+'.join(f) or 'none'}" for n, c, f, _ in ROUTES])
+def test_choose_route(name, criterion, free, route):
+    assert choose_route(_form(name), criterion=criterion, free=free) == route
+    assert choose_route(_form(name), criterion=criterion, free=list(free)) == route  # any iterable
+
+
+# ------------------------------------------------ solve: every route is the same QR
+
+
+SOLVED = [
+    # (form, route, type of the solve)
+    ("obf-mixed", "low-rank", FactoredSolve),
+    ("ridge", "low-rank", FactoredSolve),
+    ("sum-obf-tc", "low-rank", FactoredSolve),
+    ("ss", "low-rank", FactoredSolve),
+    ("tc", "upper", UpperSolve),
+    ("two-sided-tc-underflow", "upper", UpperSolve),
+    ("dc-negative-corr", "upper", UpperSolve),
+    ("two-sided-tc-dc", "upper", UpperSolve),
+    ("tc without upper", "triangular", TriangularSolve),
+    ("explicit", "dense", FactoredSolve),
+]
+
+
+@pytest.mark.parametrize("window", [LagWindow(6, 8), LagWindow(0, 5), LagWindow(4, 0)], ids=str)
+@pytest.mark.parametrize("name, route, kind", SOLVED, ids=[n for n, _, _ in SOLVED])
+def test_solve_on_every_route_equals_the_qr_with_the_formed_factor(name, route, kind, window):
+    data, *_ = fir_data(14, n=150, n_ac=window.n_ac, n_c=window.n_c)
+    form = _form(name, window)
+    assert choose_route(form) == route
+    for s in (0.1, 1e-4):
+        sol = solve(data, form, s)
+        assert type(sol) is kind
+        ref = factored_solve(data, form.matrix(), s)
+        assert sol.log_ml == pytest.approx(ref.log_ml, rel=1e-12)
+        np.testing.assert_allclose(sol.coef, ref.coef, rtol=1e-10, atol=1e-12 * np.abs(ref.coef).max())
+        cov, ref_cov = sol.covariance(), ref.covariance()
+        np.testing.assert_allclose(cov, ref_cov, rtol=1e-9, atol=1e-12 * np.abs(ref_cov).max())
+        assert sol.rss == pytest.approx(ref.rss, rel=1e-10)
+        assert sol.dof() == pytest.approx(ref.dof(), rel=1e-10)
+
+
+def test_kernel_solve_is_solve_on_the_kernels_form():
+    data, *_ = fir_data(15)
+    for kernel in kernels("tc", "dc-negative-corr", "obf-mixed"):
+        a = kernel_solve(data, kernel, 0.1)
+        b = solve(data, kernel.factor_form(data.window), 0.1)
+        assert type(a) is type(b) and a.log_ml == b.log_ml
+        np.testing.assert_array_equal(a.coef, b.coef)

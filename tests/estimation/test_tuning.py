@@ -353,3 +353,23 @@ def test_tuned_rels_scales_with_the_signals(kernel, a):
     np.testing.assert_allclose(up.coef / a, base.coef, rtol=0, atol=tol)
     down = fit_fir(a * u, y, n_ac=2, n_c=6, kernel=kernel, tune="ml")
     np.testing.assert_allclose(down.coef * a, base.coef, rtol=0, atol=tol)
+
+
+@pytest.mark.xfail(strict=True, raises=ffid.ValidationError,
+                   reason="bug: the tuner maps a scale at its upper bound back by exp(log(high)), which exceeds "
+                          "high by rounding (exp(log(100)) = 100.00000000000004), and the kernel then refuses "
+                          "its own bounds: 'scale_bounds (0.01, 100) must contain scale=100'")
+def test_a_scale_tuned_to_its_given_upper_bound_stays_inside_it():
+    rng = np.random.default_rng(0)
+    u = rng.standard_normal(300)
+    w = LagWindow(2, 6)
+    y = 1e3 * (regressor(u, w) @ (0.8 ** np.abs(w.lags))) + rng.standard_normal(300)  # wants scale >> 100
+    data = RegressionData.from_signals(u, y, w)
+    kernel = KERNELS["ss-bounded"]
+    assert kernel.hyperparameters[0].bounds == (0.01, 100.0)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", BoundaryWarning)
+        res = tune_kernel(data, kernel)
+    assert any(issubclass(w.category, BoundaryWarning) and "scale" in str(w.message) for w in caught)
+    assert res.kernel.scale <= 100.0 and res.kernel.scale == pytest.approx(100.0)
+    assert "scale" in res.at_bounds

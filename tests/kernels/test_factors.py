@@ -5,9 +5,10 @@ import pytest
 
 import ffid
 from ffid import LagWindow, ValidationError, fit_fir
-from ffid.kernels.factors import Diagonalised, UpperTriangular
+from ffid.kernels import OBF, Ridge
+from ffid.kernels.factors import Dense, Diagonalised, LowRank, UpperTriangular, eig_factor
 from tests.common import U, Y
-from tests.kernels.cases import KERNELS, ExplicitKernel, cases, has_upper, kernels
+from tests.kernels.cases import KERNELS, ExplicitKernel, case_params, cases, has_upper, kernels
 
 
 @pytest.mark.parametrize("n_ac, n_c", [(0, 0), (0, 4), (3, 0), (5, 7), (40, 30)])
@@ -60,3 +61,176 @@ def test_a_kernel_with_nan_entries_is_an_error():
     d[1, 2] = np.nan
     with pytest.raises(ValidationError, match="the kernel matrix must be finite"):
         fit_fir(U, Y, n_ac=1, n_c=3, kernel=ExplicitKernel(d), noise_variance=0.01)
+
+
+# ------------------------------------------------- UpperTriangular: generators against the formed factor
+
+
+def _by_definition(n, blocks):
+    """``L[i, l] = pre_i (rho_{i+1} ... rho_l) post_l`` for ``i <= l`` within each block, zero elsewhere."""
+    out = np.zeros((n, n))
+    for lo, hi, pre, rho, post in blocks:
+        for i in range(hi - lo):
+            for ell in range(i, hi - lo):
+                p = 1.0 if pre is None else pre[i]
+                out[lo + i, lo + ell] = p * np.prod(rho[i + 1: ell + 1]) * post[ell]
+    return out
+
+
+def _random_blocks(rng):
+    """Three blocks: general generators (rho of both signs, one zero), pre None with all-ones rho, a 1x1."""
+    rho = rng.uniform(-1.0, 1.0, 5)
+    rho[3] = 0.0
+    return [
+        (0, 5, rng.uniform(0.5, 2.0, 5), rho, rng.uniform(0.5, 2.0, 5)),
+        (5, 9, None, np.ones(4), rng.uniform(0.5, 2.0, 4)),
+        (9, 10, rng.uniform(0.5, 2.0, 1), rng.uniform(-1.0, 1.0, 1), rng.uniform(0.5, 2.0, 1)),
+    ]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_upper_triangular_matrix_and_products_against_the_definition(seed):
+    rng = np.random.default_rng(seed)
+    blocks = _random_blocks(rng)
+    upper = UpperTriangular(blocks)
+    assert upper.n == 10
+    want = _by_definition(10, blocks)
+    assert not np.any(np.tril(want, -1))
+    np.testing.assert_allclose(upper.matrix(), want, rtol=1e-14, atol=0)
+    for x in (rng.standard_normal(10), rng.standard_normal((10, 3))):
+        before = x.copy()
+        np.testing.assert_allclose(upper.left_multiply(x), want @ x, rtol=1e-13, atol=1e-14)
+        np.testing.assert_array_equal(x, before)  # not in place
+    a = np.asfortranarray(rng.standard_normal((4, 10)))
+    ref = a @ want
+    upper.right_multiply(a)  # in place
+    np.testing.assert_allclose(a, ref, rtol=1e-13, atol=1e-14)
+
+
+def test_upper_triangular_without_blocks_is_empty():
+    upper = UpperTriangular([])
+    assert upper.n == 0 and upper.matrix().shape == (0, 0)
+
+
+def _block_diag(*blocks):
+    n = sum(b.shape[0] for b in blocks)
+    out, at = np.zeros((n, n)), 0
+    for b in blocks:
+        out[at:at + b.shape[0], at:at + b.shape[0]] = b
+        at += b.shape[0]
+    return out
+
+
+ONES = [np.triu(np.ones((k, k))) for k in (3, 2, 1, 4)]
+
+
+@pytest.mark.parametrize("f, spans", [
+    (_block_diag(*ONES), [(0, 3), (3, 5), (5, 6), (6, 10)]),
+    (np.triu(np.ones((5, 5))), [(0, 5)]),
+    (np.eye(4), [(0, 1), (1, 2), (2, 3), (3, 4)]),
+], ids=["four blocks", "one block", "identity"])
+def test_all_ones_recognises_block_diagonal_all_ones_triangles(f, spans):
+    upper = UpperTriangular.all_ones(f)
+    assert upper is not None
+    assert [(lo, hi) for lo, hi, *_ in upper.blocks] == spans
+    assert all(pre is None and np.all(rho == 1.0) and np.all(post == 1.0) for _, _, pre, rho, post in upper.blocks)
+    np.testing.assert_array_equal(upper.matrix(), f)
+
+
+def _with(f, i, j, value):
+    f = f.copy()
+    f[i, j] = value
+    return f
+
+
+@pytest.mark.parametrize("f", [
+    np.tril(np.ones((4, 4))),                          # lower triangle
+    np.ones((3, 3)),                                   # full
+    _with(np.triu(np.ones((4, 4))), 0, 2, 2.0),        # an entry other than one
+    _with(np.triu(np.ones((4, 4))), 1, 3, 0.0),        # a hole in the triangle
+    _with(_block_diag(*ONES[:2]), 0, 4, 1.0),          # a one outside the blocks
+    _with(np.triu(np.ones((3, 3))), 2, 0, 1.0),        # below the diagonal
+    np.triu(np.ones((4, 4)))[[1, 0, 2, 3]],            # rows permuted
+    np.zeros((3, 3)),
+], ids=["lower", "full", "two", "hole", "outside blocks", "below diagonal", "permuted", "zero"])
+def test_all_ones_refuses_every_other_matrix(f):
+    assert UpperTriangular.all_ones(f) is None
+
+
+# ------------------------------------------------- Dense, LowRank
+
+
+class _OwnFactor(ExplicitKernel):
+    """A kernel with its own factor (a Cholesky factor), counting what is formed."""
+
+    def __init__(self, d):
+        super().__init__(d)
+        self.calls = {"matrix": 0, "factor": 0}
+
+    def matrix(self, window):
+        self.calls["matrix"] += 1
+        return self.d
+
+    def factor(self, window):
+        self.calls["factor"] += 1
+        return np.linalg.cholesky(self.d)
+
+
+def _spd(seed, n=5):
+    a = np.random.default_rng(seed).standard_normal((n, n))
+    return a @ a.T + n * np.eye(n)
+
+
+def test_dense_form_uses_the_kernels_factor_formed_on_request_once():
+    kernel = _OwnFactor(_spd(1))
+    w = LagWindow(2, 2)
+    form = kernel.factor_form(w)
+    assert isinstance(form, Dense)
+    assert kernel.calls == {"matrix": 0, "factor": 0}
+    np.testing.assert_array_equal(form.matrix(), np.linalg.cholesky(kernel.d))
+    assert form.matrix() is form.factor
+    assert kernel.calls == {"matrix": 0, "factor": 1}
+    np.testing.assert_array_equal(form.d, kernel.d)
+    assert form.d is form.d  # kept: formed once
+    assert kernel.calls == {"matrix": 1, "factor": 1}
+
+
+def test_dense_form_without_a_factor_takes_the_eigendecomposition():
+    v = np.random.default_rng(2).standard_normal((6, 2))
+    d = v @ v.T  # rank two
+    form = Dense(lambda: d)
+    np.testing.assert_array_equal(form.factor, eig_factor(d))
+    assert form.factor.shape == (6, 2)
+    np.testing.assert_allclose(form.factor @ form.factor.T, d, rtol=1e-12, atol=1e-14)
+    # the default of Kernel.factor_form is that form, with the kernel's factor
+    kernel = ExplicitKernel(d)
+    np.testing.assert_array_equal(kernel.factor_form(LagWindow(2, 3)).matrix(), eig_factor(d))
+
+
+def test_eig_factor_of_an_empty_matrix():
+    assert eig_factor(np.zeros((0, 0))).shape == (0, 0)
+
+
+@case_params(where=lambda c: c.form is LowRank)
+def test_low_rank_scale_of_and_unit(case):
+    """OBF and Ridge: D = scale B B^T with B the basis (the identity); sums and block factors: no scale."""
+    w = LagWindow(4, 6)
+    kernel = case.kernel
+    form = kernel.factor_form(w)
+    if isinstance(kernel, (OBF, Ridge)):
+        assert form.scale_of == "scale"
+        unit = kernel.basis(w) if isinstance(kernel, OBF) else np.eye(w.n_theta)
+        np.testing.assert_array_equal(form.unit, unit)
+        np.testing.assert_allclose(form.factor, np.sqrt(kernel.scale) * unit, rtol=1e-15, atol=0)
+    else:
+        assert form.scale_of is None and form.unit is None
+    assert form.matrix() is form.factor
+
+
+def test_low_rank_scale_of_and_unit_go_together():
+    f = np.eye(3)
+    with pytest.raises(ValueError, match="scale_of and unit go together"):
+        LowRank(f, scale_of="scale")
+    with pytest.raises(ValueError, match="scale_of and unit go together"):
+        LowRank(f, unit=f)
+    assert LowRank(f).scale_of is None
