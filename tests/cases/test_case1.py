@@ -40,7 +40,9 @@ def test_case1_dtft_of_two_sided_response_matches_inverse_system():
     assert np.max(np.abs(got - ref)) / np.max(np.abs(ref)) < 1e-9
 
 
+@pytest.mark.slow
 def test_runs_are_independent_of_run_count():
+    """Slow: 12.9 s on the 2-core machine (15.2 s with another test run beside it), measured."""
     small = Case1Setup(n_samples=300, n_ac=30, n_c=30)
     a = run_case1(runs=3, seed=5, setup=small)
     b = run_case1(runs=2, seed=5, setup=small)

@@ -7,6 +7,8 @@ from ffid.systems import two_sided_impulse_response
 
 
 def fir_signals(seed, n=150, n_ac=6, n_c=8, noise=0.1):
+    """White input, a random FIR on the window (decaying away from lag 0), white noise:
+    ``(u, y, window, theta0)``."""
     rng = np.random.default_rng(seed)
     u = rng.standard_normal(n)
     w = LagWindow(n_ac, n_c)
@@ -16,11 +18,8 @@ def fir_signals(seed, n=150, n_ac=6, n_c=8, noise=0.1):
 
 
 def fir_data(seed, n=120, n_ac=5, n_c=7):
-    rng = np.random.default_rng(seed)
-    u = rng.standard_normal(n)
-    w = LagWindow(n_ac, n_c)
-    theta0 = rng.standard_normal(w.n_theta) * 0.7 ** np.abs(w.lags)
-    y = regressor(u, w) @ theta0 + 0.3 * rng.standard_normal(n)
+    """:func:`fir_signals` with noise 0.3, as regression data: ``(data, u, y, window)``."""
+    u, y, w, _ = fir_signals(seed, n, n_ac, n_c, noise=0.3)
     return RegressionData.from_signals(u, y, w), u, y, w
 
 
@@ -36,6 +35,7 @@ def prior_data(seed, kernel, n=400, n_ac=10, n_c=25, noise=0.05):
 
 
 def rational_data(seed, num, den, n=600, n_ac=30, n_c=40, noise=0.01):
+    """White input through the two-sided impulse response of ``num/den`` on the window, white noise."""
     rng = np.random.default_rng(seed)
     w = LagWindow(n_ac, n_c)
     theta0 = two_sided_impulse_response(num, den, n_ac=n_ac, n_c=n_c)
@@ -49,26 +49,21 @@ SCALES = (1e-9, 1e9)
 
 
 def scaled_signals():
+    """A record of a FIR with one preview tap, for the scaling tests."""
     rng = np.random.default_rng(11)
     u = rng.standard_normal(300)
     y = np.convolve(u, [0.3, 1.0, 0.5, 0.25, 0.12, 0.06])[1:301] + 0.05 * rng.standard_normal(300)
     return u, y
 
 
-# A rational two-sided system: causal pair and real pole, anti-causal pair (by location) and real pole.
-
-
 #: A rational two-sided system: causal pair and real pole, anti-causal pair (by location) and real pole.
 CAUSAL = np.array([0.8 + 0.3j, 0.8 - 0.3j, 0.5])
-
-
 ANTICAUSAL = np.array([1.25 + 0.4j, 1.25 - 0.4j, -1.6])
-
-
 TRUE_POLES = np.concatenate([CAUSAL, ANTICAUSAL])
 
 
 def two_sided_system(numerator_degree: int = 4):
+    """``(num, den)`` with the poles :data:`TRUE_POLES` (improper for a numerator degree above 6)."""
     den = np.real(np.poly(TRUE_POLES))
     num = np.array([1.0, -0.4, 0.3, 0.2, -0.1, 0.05, 0.3, 0.2])[: numerator_degree + 1]
     return num, den
