@@ -1,0 +1,96 @@
+"""Figures (ffid.plotting): what is drawn is the data, on the axes the docstrings name."""
+
+import numpy as np
+import pytest
+
+from ffid import fit_fir
+from ffid.plotting import (
+    plot_bode,
+    plot_bode_band,
+    plot_coefficients,
+    plot_feedforward,
+    plot_impulse_response,
+    plot_model_summary,
+    plot_std,
+)
+from tests.common import U, Y
+from tests.kernels.cases import KERNELS
+
+
+def _band_limits(collection):
+    """Lowest and highest ordinate of a fill_between region."""
+    y = np.concatenate([p.vertices[:, 1] for p in collection.get_paths()])
+    return y.min(), y.max()
+
+
+@pytest.mark.parametrize("dt", [None, 0.01])
+def test_impulse_response_draws_the_coefficients_with_their_band(dt):
+    res = fit_fir(U, Y, n_ac=2, n_c=5, kernel=KERNELS["tc"], noise_variance=0.01)
+    truth = np.zeros(res.lags.size)
+    fig = plot_impulse_response(res, dt=dt, truth=truth, band=3.0)
+    ax = fig.axes[0]
+    estimate, true = ax.lines[0], ax.lines[1]
+    np.testing.assert_array_equal(estimate.get_xdata(), res.lags * (1.0 if dt is None else dt))
+    np.testing.assert_array_equal(estimate.get_ydata(), res.coef)
+    np.testing.assert_array_equal(true.get_ydata(), truth)
+    low, high = _band_limits(ax.collections[0])
+    assert low == pytest.approx(np.min(res.coef - 3.0 * res.std))
+    assert high == pytest.approx(np.max(res.coef + 3.0 * res.std))
+    assert ax.get_xlabel() == ("lag k" if dt is None else "time [s]")
+    # least squares has no band
+    ls = plot_impulse_response(fit_fir(U, Y, n_ac=2, n_c=5))
+    assert len(ls.axes[0].collections) == 0
+
+
+def test_bode_of_a_delay_is_zero_db_and_a_linear_phase():
+    f = np.linspace(0.5, 20.0, 40)
+    w = 2 * np.pi * f / 50.0
+    fig = plot_bode(f, {"delay 3": np.exp(-3j * w), "gain 10": np.full(f.size, 10.0 + 0j)})
+    ax_m, ax_p = fig.axes
+    np.testing.assert_allclose(ax_m.lines[0].get_ydata(), 0.0, atol=1e-12)
+    np.testing.assert_allclose(ax_m.lines[1].get_ydata(), 20.0, rtol=1e-14)
+    np.testing.assert_allclose(ax_p.lines[0].get_ydata(), np.degrees(-3 * w), rtol=1e-12)  # unwrapped
+    assert ax_p.get_xlabel() == "frequency [Hz]" and ax_m.get_ylabel() == "magnitude [dB]"
+    assert [t.get_text() for t in ax_m.get_legend().get_texts()] == ["delay 3", "gain 10"]
+
+
+def test_bode_band_clips_its_lower_edge_above_zero():
+    f = np.array([1.0, 2.0, 4.0])
+    h = np.array([1.0, 0.1, 0.01]) + 0j
+    fig = plot_bode_band(f, h, mag_std=np.array([0.1, 1.0, 0.0]), phase_std=np.full(3, 0.01), band=2.0)
+    ax_m, ax_p = fig.axes
+    low, high = _band_limits(ax_m.collections[0])
+    # |F| - 2 std is negative at 2 Hz: clipped at |F| 1e-3, i.e. 60 dB below it
+    assert low == pytest.approx(20 * np.log10(0.1 * 1e-3))
+    assert high == pytest.approx(20 * np.log10(0.1 + 2 * 1.0))
+    low, high = _band_limits(ax_p.collections[0])
+    assert high - low == pytest.approx(2 * np.degrees(0.02))  # a real response: zero phase
+
+
+def test_coefficients_shade_the_anticausal_lags_and_std_starts_at_zero():
+    lags = np.arange(-3, 5)
+    coef = 0.5 ** np.abs(lags)
+    ax = plot_coefficients(lags, coef, 0.1 * coef, dt=0.1).axes[0]
+    np.testing.assert_allclose(ax.lines[0].get_xdata(), 0.1 * lags)
+    assert ax.get_xlabel() == "time k*dt [s]"
+    assert "anti-causal (preview)" in [t.get_text() for t in ax.get_legend().get_texts()]
+    causal = plot_coefficients(np.arange(0, 5), coef[:5]).axes[0]
+    assert "anti-causal (preview)" not in [t.get_text() for t in causal.get_legend().get_texts()]
+    std_ax = plot_std(lags, 0.1 * coef).axes[0]
+    assert std_ax.get_ylim()[0] == 0.0
+    np.testing.assert_array_equal(std_ax.lines[0].get_ydata(), 0.1 * coef)
+
+
+def test_feedforward_shades_the_pre_actuation_and_draws_the_reference():
+    t = np.arange(-4, 12)
+    ff = np.sin(t / 3.0)
+    ax = plot_feedforward(t, ff, reference=np.ones(8)).axes[0]
+    np.testing.assert_array_equal(ax.lines[0].get_ydata(), ff)
+    np.testing.assert_array_equal(ax.lines[1].get_xdata(), np.arange(8))
+    assert "pre-actuation (t < 0)" in [t.get_text() for t in ax.get_legend().get_texts()]
+
+
+def test_model_summary_is_three_axes_with_a_title():
+    lags = np.arange(-2, 4)
+    fig = plot_model_summary(lags, np.ones(6), None, np.array([1.0, 2.0]), np.array([1.0, 0.5j]), title="model")
+    assert len(fig.axes) == 3 and fig.get_suptitle() == "model"
