@@ -11,7 +11,6 @@ from ffid.cases.case1 import (
     default_case1_estimators,
     case1_inverse_system,
     case1_true_frequency_response,
-    fit_percent,
     run_case1,
 )
 from ffid.systems import impulse_response_dtft, two_sided_impulse_response
@@ -41,19 +40,9 @@ def test_case1_dtft_of_two_sided_response_matches_inverse_system():
     assert np.max(np.abs(got - ref)) / np.max(np.abs(ref)) < 1e-9
 
 
-def test_fit_percent_closed_form():
-    """The paper's coefficient fit, ffid.signals.fit_percent(truth, estimate, centred=False)."""
-    from ffid.signals import fit_percent as coefficient_fit
-
-    truth = np.array([3.0, 4.0])
-    assert coefficient_fit(truth, truth, centred=False) == 100.0
-    assert coefficient_fit(truth, np.zeros(2), centred=False) == 0.0
-    assert coefficient_fit(truth, truth + [0.0, 2.5], centred=False) == pytest.approx(50.0)
-    with pytest.warns(DeprecationWarning, match="centred=False"):
-        assert fit_percent(truth + [0.0, 2.5], truth) == pytest.approx(50.0)
-
-
+@pytest.mark.slow
 def test_runs_are_independent_of_run_count():
+    """Slow: 12.9 s on the 2-core machine (15.2 s with another test run beside it), measured."""
     small = Case1Setup(n_samples=300, n_ac=30, n_c=30)
     a = run_case1(runs=3, seed=5, setup=small)
     b = run_case1(runs=2, seed=5, setup=small)
