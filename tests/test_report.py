@@ -12,7 +12,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import ffid
 from ffid.report import Section, anticausal_share, frequency_response_band, html_page
 
 _BESIDE = Path(sys.executable).with_name("ffid")

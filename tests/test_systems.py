@@ -455,8 +455,8 @@ def test_options_are_keyword_only():
 
 
 TF_BAD = [
-    pytest.param(dict(num="1 2", den=[1.0]), TypeError, "num must contain real numbers; got str", id="text num"),
-    pytest.param(dict(num=[1.0], den=b"12"), TypeError, "den must contain real numbers; got bytes", id="bytes den"),
+    pytest.param(dict(num="1 2", den=[1.0]), TypeError, "num must be a 1-D array of real numbers; got str", id="text num"),
+    pytest.param(dict(num=[1.0], den=b"12"), TypeError, "den must be a 1-D array of real numbers; got bytes", id="bytes den"),
     pytest.param(dict(num=[1.0, None], den=[1.0]), TypeError, "num must contain real numbers; got dtype object",
                  id="object num"),
     pytest.param(dict(num=[True, False], den=[1.0]), TypeError, "num must contain real numbers; got dtype bool",
@@ -465,7 +465,7 @@ TF_BAD = [
                  id="complex den"),
     pytest.param(dict(num=[[1.0, 2.0]], den=[1.0]), ValidationError, "num must be 1-D; got an array of shape (1, 2)",
                  id="2-D num"),
-    pytest.param(dict(num=[1.0, np.inf], den=[1.0]), ValidationError, "num must be finite; got a non-finite coefficient",
+    pytest.param(dict(num=[1.0, np.inf], den=[1.0]), ValidationError, "num must be finite; got inf at index 1",
                  id="inf num"),
     pytest.param(dict(num=[1.0], den=[0.0, 0.0, 0.0]), ValidationError,
                  "den must have at least one nonzero coefficient; got all zeros (length 3)", id="zero den"),
@@ -475,7 +475,7 @@ TF_BAD = [
                  "must be proper (deg num <= deg den) to be simulated causally; got deg num = 2 > deg den = 1",
                  id="improper"),
     pytest.param(dict(num=[1.0, np.nan], den=[1.0], name="plant"), ValidationError,
-                 "plant num must be finite; got a non-finite coefficient", id="named part"),
+                 "plant num must be finite; got nan at index 1", id="named part"),
     pytest.param(dict(num=[1.0, 0.0], den=[1.0], name="plant", proper=True), ValidationError,
                  "plant must be proper (deg num <= deg den)", id="named improper"),
 ]

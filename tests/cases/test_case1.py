@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from ffid import fit_fir
 from ffid.cases.case1 import (
     CASE1_ESTIMATORS,
     CASE1_KERNEL_POLES,

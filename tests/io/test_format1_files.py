@@ -16,7 +16,7 @@ import pytest
 
 from ffid import load_model
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).parent.parent / "data"
 FILES = sorted(DATA.glob("format1_*.json"))
 
 
