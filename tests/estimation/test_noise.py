@@ -118,14 +118,17 @@ def test_the_estimate_from_a_rank_deficient_regressor_warns():
     assert value > 0
 
 
-@pytest.mark.xfail(strict=True, reason="bug: rss_ls of a rank-deficient regressor comes from the unpivoted QR of "
-                   "[Phi y], whose round-off directions of R_phi absorb part of y: it is below the least-squares "
-                   "minimum (0.485 against 0.516 here), and so is noise_variance='estimate'")
 def test_the_estimate_from_a_rank_deficient_regressor_is_the_least_squares_residual():
+    """rss_ls = R[-1, -1]^2 of the unpivoted QR is below the least-squares minimum here (round-off
+    directions of R_phi absorb part of y: 0.485 against 0.516); ls_residual and the estimate are
+    the minimum (closed form: the centred sum of squares of y)."""
+    from ffid.estimation.least_squares import ls_residual
+
     data, rss = _constant_input_data()
     phi = regressor(np.full(50, 2.0), LagWindow(1, 1), edges="valid")
     assert np.linalg.matrix_rank(phi) == 1
     with pytest.warns(ffid.NumericalWarning):
         value = resolve_noise_variance(data, "estimate").value
-    assert data.rss_ls == pytest.approx(rss, rel=1e-8)
+    assert data.rss_ls < 0.99 * rss
+    assert ls_residual(data) == pytest.approx(rss, rel=1e-8)
     assert value == pytest.approx(rss / (48 - 3), rel=1e-8)

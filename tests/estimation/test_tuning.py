@@ -355,11 +355,9 @@ def test_tuned_rels_scales_with_the_signals(kernel, a):
     np.testing.assert_allclose(down.coef * a, base.coef, rtol=0, atol=tol)
 
 
-@pytest.mark.xfail(strict=True, raises=ffid.ValidationError,
-                   reason="bug: the tuner maps a scale at its upper bound back by exp(log(high)), which exceeds "
-                          "high by rounding (exp(log(100)) = 100.00000000000004), and the kernel then refuses "
-                          "its own bounds: 'scale_bounds (0.01, 100) must contain scale=100'")
 def test_a_scale_tuned_to_its_given_upper_bound_stays_inside_it():
+    """The tuner maps a coordinate on its bound back with rounding (exp(log(100)) =
+    100.00000000000004); the value is clipped into the given bounds, which the kernel then accepts."""
     rng = np.random.default_rng(0)
     u = rng.standard_normal(300)
     w = LagWindow(2, 6)

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from ffid.regression.compression import RegressionData
 from ffid.util.validation import NumericalWarning, ValidationError
 
-__all__ = ["rank_deficient", "ls_solution"]
+__all__ = ["rank_deficient", "ls_solution", "ls_residual"]
 
 
 def rank_deficient(r: NDArray[np.float64]) -> bool:
@@ -43,3 +43,20 @@ def ls_solution(data: RegressionData) -> NDArray[np.float64]:
         )
         return scipy.linalg.lstsq(r, data.r_proj, cond=None, check_finite=False)[0]
     return scipy.linalg.solve_triangular(r, data.r_proj, check_finite=False)
+
+
+def ls_residual(data: RegressionData) -> float:
+    """``min ||y - Phi theta||^2``, also for a rank-deficient regressor.
+
+    ``rss_LS = R[-1, -1]^2`` (:attr:`RegressionData.rss_ls`) when ``Phi`` has
+    full column rank. When it has not, the unpivoted QR leaves round-off
+    directions in ``R_phi`` that absorb part of ``y``, so ``R[-1, -1]^2`` is
+    below the minimum; then the residual of the minimum-norm solution is added,
+    ``R[-1, -1]^2 + ||Q^T y - R_phi theta_mn||^2`` (``theta_mn`` by SVD, round-off
+    directions treated as zero).
+    """
+    if not rank_deficient(data.R_phi):
+        return data.rss_ls
+    theta = scipy.linalg.lstsq(data.R_phi, data.r_proj, cond=None, check_finite=False)[0]
+    inside = data.r_proj - data.R_phi @ theta
+    return float(data.rss_ls + inside @ inside)

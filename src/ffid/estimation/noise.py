@@ -12,7 +12,7 @@ import warnings
 from dataclasses import dataclass
 from typing import Any
 
-from ffid.estimation.least_squares import rank_deficient
+from ffid.estimation.least_squares import ls_residual, rank_deficient
 from ffid.regression.compression import RegressionData
 from ffid.util.validation import NumericalWarning, ValidationError, as_choice, as_positive_float
 
@@ -55,7 +55,7 @@ def estimated_noise_variance(data: RegressionData) -> float:
             NumericalWarning,
             stacklevel=4,
         )
-    value = data.rss_ls / dof
+    value = ls_residual(data) / dof
     if not value > 0:
         raise ValidationError(
             "noise_variance='estimate' found zero least-squares residual (noise-free data?); "

@@ -141,6 +141,9 @@ class _Parametrisation:
         self.tune_noise = tune_noise
         self.coords: list[_Coord] = []
         self.pole_groups: dict[str, list[_PoleGroup]] = {}
+        # natural bounds of the scalar hyperparameters: a coordinate on its bound maps back
+        # through exp/expit/tanh with rounding (exp(log(100)) = 100.00000000000004)
+        self._scalar_bounds = {h.name: h.bounds for h in kernel.hyperparameters if h.kind != "poles"}
         x0: list[float] = []
         for h in kernel.hyperparameters:
             if h.fixed:
@@ -193,12 +196,10 @@ class _Parametrisation:
         for name in self.pole_groups:
             xis[name] = _start_xis(self.kernel.get_params()[name])
         for c, v in zip(self.coords, x):
-            if c.kind == "log":
-                params[c.hp] = float(np.exp(v))
-            elif c.kind == "logit":
-                params[c.hp] = _expit(v)
-            elif c.kind == "atanh":
-                params[c.hp] = float(np.tanh(v))
+            if c.kind in ("log", "logit", "atanh"):
+                value = float(np.exp(v)) if c.kind == "log" else (_expit(v) if c.kind == "logit" else float(np.tanh(v)))
+                lo, hi = self._scalar_bounds[c.hp]
+                params[c.hp] = min(max(value, lo), hi)
             elif c.kind == "noise":
                 noise = float(np.exp(v))
             elif c.kind == "radius":

@@ -266,7 +266,9 @@ class RegressionData:
 
     @property
     def rss_ls(self) -> float:
-        """Residual sum of squares of least squares, ``min ||y - Phi theta||^2``."""
+        """``R[-1, -1]^2``: the residual sum of squares of least squares, ``min ||y - Phi theta||^2``,
+        when ``Phi`` has full column rank (the part of ``y`` outside the span of ``R``'s columns;
+        for a rank-deficient ``Phi`` see :func:`ffid.estimation.least_squares.ls_residual`)."""
         return float(self.R[-1, -1] ** 2)
 
     @property
