@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ffid.regression.window import LagWindow
-from ffid.util.validation import ValidationError, as_signal
+from ffid.util.validation import ValidationError, as_signal, require_memory
 
 __all__ = ["Records", "as_records"]
 
@@ -27,6 +27,26 @@ def as_records(x: ArrayLike | Sequence[ArrayLike], name: str) -> list[NDArray[np
     if isinstance(x, (list, tuple)) and len(x) > 0 and all(np.ndim(r) >= 1 for r in x):
         return [as_signal(r, f"{name}[{i}]") for i, r in enumerate(x)]
     return [as_signal(x, name)]
+
+
+#: Largest sum of squares of a signal accepted: the Gram matrix, the cross terms and the
+#: residual sum of squares are sums of such products and must stay finite in double precision.
+_MAX_SUM_OF_SQUARES = float(np.finfo(np.float64).max) / 1e6
+
+
+def _check_magnitude(records: list[NDArray[np.float64]], name: str) -> None:
+    """Refuse signals whose sum of squares overflows double precision (the noise variance would be inf)."""
+    peak = max(float(np.max(np.abs(r))) for r in records)
+    if peak == 0.0:
+        return
+    # sum of squares computed scaled, so that the check itself cannot overflow
+    log_ss = 2 * np.log10(peak) + np.log10(sum(float(np.sum((r / peak) ** 2)) for r in records))
+    if log_ss > np.log10(_MAX_SUM_OF_SQUARES):
+        raise ValidationError(
+            f"{name} must have a sum of squares below {_MAX_SUM_OF_SQUARES:.3g} (products of the samples "
+            f"must not overflow double precision); got 10^{log_ss:.1f} (largest |{name}| = {peak:.3g}); "
+            f"rescale the data"
+        )
 
 
 @dataclass(frozen=True)
@@ -53,6 +73,8 @@ class Records:
                 raise ValidationError(
                     f"u{label} and y{label} must have equal lengths; got {ui.size} and {yi.size}"
                 )
+        _check_magnitude(us, "u")
+        _check_magnitude(ys, "y")
         return cls(tuple(us), tuple(ys))
 
     @property
@@ -68,7 +90,11 @@ class Records:
         return iter(zip(self.u, self.y))
 
     def check_window(self, window: LagWindow, edges: str) -> None:
-        """Every record long enough for at least one regression row of `window`."""
+        """Every record long enough for at least one regression row of `window`, and the
+        window small enough for the ``(n_theta + 1) x (n_theta + 1)`` factor of ``[Phi y]``
+        (the smallest matrix every estimate forms) to fit in memory."""
+        require_memory((window.n_theta + 1, window.n_theta + 1),
+                       f"the lag window (n_ac={window.n_ac}, n_c={window.n_c})", "the factor R of [Phi y]")
         minimum = window.min_length(edges)  # type: ignore[arg-type]
         for i, ui in enumerate(self.u):
             label = "" if self.n_records == 1 else f"[{i}]"

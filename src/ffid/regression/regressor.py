@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ffid.regression.window import EDGES, Edges, LagWindow, row_times
-from ffid.util.validation import as_choice, as_signal
+from ffid.regression.window import EDGES, Edges, LagWindow, n_rows, row_times
+from ffid.util.validation import as_choice, as_signal, require_memory
 
 __all__ = ["regressor", "regression_block"]
 
@@ -40,6 +40,8 @@ def regressor(u: ArrayLike, window: LagWindow, *, edges: Edges = "zero") -> NDAr
     edges = as_choice(edges, "edges", EDGES)  # type: ignore[assignment]
     u = as_signal(u, "u", min_length=window.min_length(edges))
     n = u.size
+    require_memory((n_rows(n, window, edges), window.n_theta),
+                   f"the lag window (n_ac={window.n_ac}, n_c={window.n_c}) with {n} samples", "the regressor Phi")
     padded = np.concatenate([np.zeros(window.n_c), u, np.zeros(window.n_ac)])
     # Row t holds u(t + n_ac), ..., u(t - n_c); padded index of u(s) is s + n_c.
     view = np.lib.stride_tricks.sliding_window_view(padded, window.n_theta)[:n, ::-1]
@@ -51,6 +53,9 @@ def regression_block(u: NDArray[np.float64], y: NDArray[np.float64], window: Lag
                      edges: str) -> NDArray[np.float64]:
     """``[Phi y]`` of one record, in Fortran order (as :func:`regressor`, for the QR)."""
     rows = row_times(u.size, window, edges)  # type: ignore[arg-type]
+    require_memory((rows.size, window.n_theta + 1),
+                   f"the lag window (n_ac={window.n_ac}, n_c={window.n_c}) with {u.size} samples",
+                   "the regressor [Phi y] (compression='qr')")
     block = np.empty((rows.size, window.n_theta + 1), order="F")
     padded = np.concatenate([np.zeros(window.n_c), u, np.zeros(window.n_ac)])
     # column j (lag k_j) holds u(t - k_j) = padded[t + n_c - k_j]

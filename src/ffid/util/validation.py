@@ -32,6 +32,8 @@ __all__ = [
     "as_rng",
     "readonly",
     "renamed_keyword",
+    "memory_limit",
+    "require_memory",
 ]
 
 #: Distance from the unit circle below which a pole is rejected.
@@ -54,6 +56,19 @@ def _short(value: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
+def _refuse_non_numeric(arr: NDArray[Any], name: str) -> None:
+    """TypeError unless `arr` holds numbers: not objects, text, booleans, dates or durations.
+
+    Booleans and ``timedelta64`` convert to float silently (True -> 1.0, a duration -> its
+    count of units), which is almost never what was meant by a signal.
+    """
+    kind = arr.dtype.kind
+    if arr.dtype == object or kind in "USVMmb":
+        what = {"b": "booleans", "m": "durations", "M": "dates"}.get(kind, "")
+        detail = f"{what} (dtype {arr.dtype})" if what else f"dtype {arr.dtype}"
+        raise TypeError(f"{name} must contain real numbers; got {detail}")
+
+
 def as_signal(x: ArrayLike, name: str, *, min_length: int = 1) -> NDArray[np.float64]:
     """Return `x` as a finite, real, 1-D float64 array of at least `min_length` samples."""
     if isinstance(x, (str, bytes)):
@@ -62,8 +77,7 @@ def as_signal(x: ArrayLike, name: str, *, min_length: int = 1) -> NDArray[np.flo
         arr = np.asarray(x)
     except Exception as exc:  # pragma: no cover - numpy rarely fails here
         raise TypeError(f"{name} must be array-like; got {type(x).__name__}") from exc
-    if arr.dtype == object or arr.dtype.kind in "USVM":
-        raise TypeError(f"{name} must contain real numbers; got dtype {arr.dtype}")
+    _refuse_non_numeric(arr, name)
     if np.iscomplexobj(arr):
         raise ValidationError(f"{name} must be real-valued; got complex dtype {arr.dtype}")
     if arr.ndim != 1:
@@ -86,8 +100,7 @@ def as_real_array(x: ArrayLike, name: str) -> NDArray[np.float64]:
     if isinstance(x, (str, bytes)):
         raise TypeError(f"{name} must be an array of real numbers; got {type(x).__name__}")
     arr = np.asarray(x)
-    if arr.dtype == object or arr.dtype.kind in "USVMb":
-        raise TypeError(f"{name} must contain real numbers; got dtype {arr.dtype}")
+    _refuse_non_numeric(arr, name)
     if np.iscomplexobj(arr):
         raise ValidationError(f"{name} must be real-valued; got complex dtype {arr.dtype}")
     arr = arr.astype(np.float64, copy=False)
@@ -160,7 +173,7 @@ def as_poles(poles: ArrayLike, name: str = "poles", *, conj_tol: float = 1e-9) -
     exact conjugate), and real poles have a zero imaginary part.
     """
     arr = np.atleast_1d(np.asarray(poles))
-    if arr.dtype == object or arr.dtype.kind in "USVM":
+    if arr.dtype == object or arr.dtype.kind in "USVMmb":
         raise TypeError(f"{name} must contain numbers; got dtype {arr.dtype}")
     if arr.ndim != 1:
         raise ValidationError(f"{name} must be 1-D; got an array of shape {arr.shape}")
@@ -252,3 +265,44 @@ def renamed_keyword(extra: dict[str, Any], old: str, new: str, value: Any, defau
     if value is not default and value != default:
         raise TypeError(f"{where}() got both {old!r} and {new!r}; give {new!r} only")
     return extra[old]
+
+
+def memory_limit() -> int:
+    """Bytes of physical memory of this machine: an upper bound for one array (no swap).
+
+    Falls back to the address space (``sys.maxsize``) where the size cannot be found.
+    """
+    import os
+    import sys
+
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, ValueError, OSError):  # pragma: no cover - not POSIX
+        return sys.maxsize
+
+
+def _bytes(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if n < 1024 or unit == "PiB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.3g} {unit}"
+        n /= 1024
+    return f"{n:.3g} EiB"  # pragma: no cover
+
+
+def require_memory(shape: tuple[int, ...], name: str, what: str, *, itemsize: int = 8) -> None:
+    """Refuse an array of `shape` (of `itemsize`-byte numbers) larger than this machine's memory.
+
+    Checked before allocating, so that an impossible size is a :class:`ValidationError` naming
+    the argument (`name`, e.g. ``"n_ac + n_c + 1"``) and the size needed, not a
+    :class:`MemoryError` deep inside numpy. `what` says which array it is.
+    """
+    need = float(itemsize)
+    for s in shape:
+        need *= float(s)
+    limit = memory_limit()
+    if need > limit:
+        dims = " x ".join(str(int(s)) for s in shape)
+        raise ValidationError(
+            f"{name} must be small enough for {what} ({dims} numbers) to fit in memory; "
+            f"it needs {_bytes(need)}, more than the {_bytes(limit)} of this machine"
+        )
