@@ -6,12 +6,18 @@ The format is chosen by the file's extension:
   tab separated; the separator is taken from the header line). Lines starting
   with ``#`` are comments. A column is chosen by its name or by its 0-based
   index. A file whose first row is all numbers has no header; its columns are
-  chosen by index only.
+  chosen by index only. A number is ``[+-]digits[.digits][e[+-]digits]`` (also
+  ``.5`` and ``5.``); Python's other literals (``1_000``, ``0x10``) are not
+  numbers, and ``nan``/``inf`` are refused as not finite.
 * ``.npz`` -- :func:`numpy.savez` archives; a column is an array name (or the
   0-based position of the array in the archive). Arrays must be 1-D.
 * ``.mat`` -- MATLAB files up to version 7 (:func:`scipy.io.loadmat`); a
   column is a variable name (or its 0-based position). Row and column vectors
-  are accepted (MATLAB has no 1-D arrays); MATLAB v7.3 (HDF5) files are not.
+  are accepted (MATLAB has no 1-D arrays); MATLAB v7.3 (HDF5) files and sparse
+  matrices are not.
+
+Arrays and variables must hold real numbers: booleans (MATLAB logical),
+durations and dates are refused, not converted.
 
 Every problem raises :class:`DataFileError` (a :class:`~ffid.ValidationError`)
 whose message names the file, the column and what was wrong.
@@ -24,6 +30,7 @@ import io
 import logging
 import math
 import os
+import re
 import zipfile
 from pathlib import Path
 from typing import Iterable, Mapping, Sequence
@@ -117,9 +124,13 @@ def _resolve(path: Path, spec: Column, names: Sequence[str], what: str) -> int:
 
 def _as_record(path: Path, label: str, value: ArrayLike, *, vectors: bool) -> NDArray[np.float64]:
     """Check that `value` is a real numeric signal; `vectors` also accepts MATLAB row/column vectors."""
-    arr = np.asarray(value)
     where = f"{str(path)!r}: {label}"
-    if arr.dtype == object or arr.dtype.kind not in "biufc":
+    if _is_sparse(value):
+        raise DataFileError(f"{where} is a sparse matrix; save it full")
+    arr = np.asarray(value)
+    if arr.dtype.kind == "b":
+        raise DataFileError(f"{where} must hold real numbers; got booleans (dtype bool)")
+    if arr.dtype == object or arr.dtype.kind not in "iufc":
         kind = "a MATLAB struct or cell array" if arr.dtype == object or arr.dtype.names else f"dtype {arr.dtype}"
         raise DataFileError(f"{where} must hold real numbers; got {kind}")
     if arr.dtype.kind == "c":
@@ -139,6 +150,14 @@ def _as_record(path: Path, label: str, value: ArrayLike, *, vectors: bool) -> ND
     return arr
 
 
+def _is_sparse(value: object) -> bool:
+    try:
+        import scipy.sparse
+    except ImportError:  # pragma: no cover - scipy is a dependency
+        return False
+    return bool(scipy.sparse.issparse(value))
+
+
 # --------------------------------------------------------------------- CSV
 
 
@@ -151,12 +170,14 @@ def _read_csv_text(path: Path) -> str:
         raise DataFileError(f"{str(path)!r}: cannot read: {_os_message(exc)}") from None
 
 
+#: A number in a CSV cell: ``[+-]digits[.digits][e[+-]digits]`` (also ``.5`` and ``5.``), or
+#: the words nan/inf/infinity (any case, signed), which are numbers but refused as not finite.
+#: Python's other literal forms (``1_000``, hexadecimal floats) are not numbers here.
+_NUMBER = re.compile(r"[+-]?(?:(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|nan|inf|infinity)", re.IGNORECASE)
+
+
 def _is_number(cell: str) -> bool:
-    try:
-        float(cell)
-    except ValueError:
-        return False
-    return True
+    return _NUMBER.fullmatch(cell) is not None
 
 
 class _CSV:
@@ -211,6 +232,8 @@ class _CSV:
         for i, (row, line) in enumerate(zip(self.rows, self.line_numbers)):
             cell = row[j]
             try:
+                if not _is_number(cell):
+                    raise ValueError(cell)
                 value = float(cell)
             except ValueError:
                 what = "an empty cell" if cell == "" else f"{cell!r}, which is not a number"
@@ -228,9 +251,13 @@ class _CSV:
 
 def _load_npz(path: Path) -> dict[str, NDArray]:
     try:
-        with np.load(path, allow_pickle=False) as archive:
-            if not isinstance(archive, np.lib.npyio.NpzFile):  # pragma: no cover - .npz named .npy
-                raise DataFileError(f"{str(path)!r}: is not an .npz archive")
+        archive = np.load(path, allow_pickle=False)
+        if not isinstance(archive, np.lib.npyio.NpzFile):  # a .npy file (one array) named .npz
+            raise DataFileError(
+                f"{str(path)!r}: is not an .npz archive (it holds a single .npy array); save the signals "
+                "with numpy.savez, or rename it to .npy and load it with numpy.load"
+            )
+        with archive:
             return {name: archive[name] for name in archive.files}
     except DataFileError:
         raise
@@ -252,6 +279,8 @@ def _load_mat(path: Path) -> dict[str, NDArray]:
             "save it in MATLAB with save(..., '-v7')"
         ) from None
     except OSError as exc:
+        if exc.errno is None:  # raised by scipy's reader on a short read, not by the OS
+            raise DataFileError(f"{str(path)!r}: is not a valid MAT file (truncated or corrupt)") from None
         raise DataFileError(f"{str(path)!r}: cannot read: {_os_message(exc)}") from None
     except (MatReadError, ValueError, TypeError, EOFError, zipfile.BadZipFile) as exc:
         raise DataFileError(f"{str(path)!r}: is not a readable MATLAB .mat file ({exc})") from None
