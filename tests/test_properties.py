@@ -52,6 +52,8 @@ def test_estimate_is_linear_in_the_output(k, w, seed, a, b, edges):
     opts = dict(n_ac=w.n_ac, n_c=w.n_c, kernel=k, noise_variance=0.3, edges=edges)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ffid.NumericalWarning)
+        # a drawn OBF kernel may have more poles at infinity than the drawn window holds
+        warnings.filterwarnings("ignore", "the OBF kernel has n_inf=", UserWarning)
         r1, r2 = fit_fir(u, y1, **opts), fit_fir(u, y2, **opts)
         both = fit_fir(u, a * y1 + b * y2, **opts)
     ref = a * r1.coef + b * r2.coef
@@ -127,6 +129,7 @@ def test_no_public_function_returns_nan_or_inf_for_finite_input(sig, w, k, edges
     u, y = _signal(seed, n, su), _signal(seed + 1, n, sy)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ffid.NumericalWarning)
+        warnings.filterwarnings("ignore", "the OBF kernel has n_inf=", UserWarning)  # as above
         res = fit_fir(u, y, n_ac=w.n_ac, n_c=w.n_c, kernel=k, noise_variance=nv, edges=edges)
         data = RegressionData.from_signals(u, y, w, edges=edges)
         outputs = [res.coef, res.predict(u), res.frequency_response(np.linspace(0, np.pi, 17)),

@@ -19,6 +19,7 @@ shapes and edges.
 
 from __future__ import annotations
 
+import warnings
 from typing import Any, Literal, Sequence
 
 import numpy as np
@@ -32,10 +33,12 @@ from ffid.estimation.results import FIRResult, PoleSearch, TuningResult
 from ffid.estimation.solvers import kernel_solve
 from ffid.estimation.tuning import tune_kernel
 from ffid.kernels.base import Kernel
+from ffid.kernels.obf import OBF
 from ffid.regression.compression import RegressionData
 from ffid.regression.records import Records
 from ffid.regression.window import LagWindow
-from ffid.util.validation import ValidationError, as_choice, readonly, renamed_keyword, require_excitation
+from ffid.util.validation import (ValidationError, as_choice, as_nonneg_int, readonly, renamed_keyword,
+                                  require_excitation)
 
 __all__ = [
     "AUTO_OBF",
@@ -110,6 +113,14 @@ def estimate(
     if not isinstance(data, RegressionData):
         raise TypeError(f"data must be a RegressionData; got {type(data).__name__}")
     kernel = _check_kernel(kernel)
+    n_restarts = as_nonneg_int(n_restarts, "n_restarts")
+    if n_restarts and tune is None and kernel != AUTO_OBF:
+        raise ValidationError(
+            f"n_restarts applies to tune='ml' or 'gcv' (or kernel={AUTO_OBF!r}); got n_restarts={n_restarts} "
+            "with tune=None"
+        )
+    if isinstance(kernel, OBF):
+        _check_obf_on_window(kernel, data.window)
     require_excitation(data.R_phi, "u")
     common = dict(
         lags=readonly(data.window.lags),
@@ -131,14 +142,54 @@ def estimate(
                              n_restarts=n_restarts, rng=rng)
         return _tuned_result(data, common, tuning)
     nv = resolve_noise_variance(data, noise_variance)
+    _require_finite(nv.value, "the noise variance estimate (least-squares residuals)")
     if kernel is None:
         coef = ls_solution(data)
+        _require_finite(coef, "the least-squares estimate")
         return FIRResult(coef=readonly(coef), noise_variance=nv.value, noise_variance_method=nv.method,
                          kernel=None, log_marginal_likelihood=None, **common)  # type: ignore[arg-type]
     sol = kernel_solve(data, kernel, nv.value)
     return FIRResult(coef=readonly(sol.coef), cov_source=sol.covariance_function(), noise_variance=nv.value,
                      noise_variance_method=nv.method, kernel=kernel,
                      log_marginal_likelihood=sol.log_ml, **common)  # type: ignore[arg-type]
+
+
+def _require_finite(value: Any, what: str) -> None:
+    """Refuse a derived quantity that overflowed (data of extreme magnitude), instead of returning it."""
+    arr = np.asarray(value, dtype=float)
+    if not np.all(np.isfinite(arr)):
+        bad = arr.ravel()[np.flatnonzero(~np.isfinite(arr.ravel()))[0]]
+        raise ValidationError(
+            f"{what} must be finite; got {bad} (the data's magnitude overflows double precision; rescale u and y)"
+        )
+
+
+def _check_obf_on_window(kernel: OBF, window: LagWindow) -> None:
+    """Refuse an OBF kernel that is zero on the lag window; warn of poles at infinity outside it.
+
+    On ``-n_ac..n_c`` causal poles (``|p| < 1``) span the lags ``k >= 1``, anti-causal
+    poles the lags ``k <= 0`` and the ``n_inf`` poles at infinity the lags
+    ``0, -1, ..., -(n_inf - 1)`` (:func:`ffid.kernels.basis.orthonormal_basis`).
+    """
+    mod = np.abs(np.asarray(kernel.poles, dtype=complex))
+    anticausal = bool(np.any(mod > 1)) or kernel.n_inf > 0
+    causal = bool(np.any(mod < 1)) and window.n_c > 0
+    if not (anticausal or causal):
+        raise ValidationError(
+            f"kernel must not be zero on the lag window: an OBF kernel with only causal poles and "
+            f"n_inf=0 spans the lags k >= 1, and n_c=0 has none (the estimate would be all zero); "
+            f"got poles {list(kernel.poles)}, n_inf=0, n_c=0 (give n_c >= 1, anti-causal poles or n_inf >= 1)"
+        )
+    if kernel.n_inf > window.n_ac + 1:
+        # Not an error: the prior is still the right one on the window, only of lower rank.
+        warnings.warn(
+            f"the OBF kernel has n_inf={kernel.n_inf} poles at infinity, more than n_ac + 1 = {window.n_ac + 1}: "
+            f"they span the lags {1 - kernel.n_inf}..0 and the window ends at lag {-window.n_ac}, so "
+            f"{kernel.n_inf - window.n_ac - 1} of them are zero on it (give n_ac >= n_inf - 1 = {kernel.n_inf - 1} "
+            "for the preview they describe)",
+            UserWarning,
+            stacklevel=3,
+        )
 
 
 def _estimate_auto_obf(data: RegressionData, common: dict[str, Any], *, noise_variance: Any, tune: Any,
