@@ -52,6 +52,9 @@ MODEL_FILE_FORMAT = "ffid-model"
 #: The model-file version this ffid writes and reads.
 MODEL_FILE_VERSION = 1
 
+#: Values of the field ``noise_variance_method``.
+NOISE_VARIANCE_METHODS = ("given", "ls-residuals", "tuned")
+
 #: Fields every model file has, in the order they are written.
 _FIELDS = (
     "format", "version", "ffid_version", "command", "dt",
@@ -122,6 +125,9 @@ def kernel_from_dict(data: Any, *, where: str = "kernel") -> Kernel:
         return _read_kernel(data, where=where)
     except KernelDictError as exc:
         raise ModelFileError(str(exc)) from None
+    except RecursionError:
+        raise ModelFileError(f"{where}: kernel objects must not be nested this deeply; got more levels "
+                             "than Python's recursion limit") from None
 
 
 # -------------------------------------------------------------------- files
@@ -154,6 +160,14 @@ def model_to_dict(
         raise TypeError(f"command must be a str or None; got {type(command).__name__}")
     std = result.std
     cov = result.cov if include_cov else None
+    for key, value in (("coef", result.coef), ("std", std), ("cov", cov), ("noise_variance", result.noise_variance),
+                       ("log_marginal_likelihood", result.log_marginal_likelihood)):
+        if value is not None and not np.all(np.isfinite(np.asarray(value, dtype=float))):
+            flat = np.asarray(value, dtype=float).ravel()
+            bad = flat[np.flatnonzero(~np.isfinite(flat))[0]]
+            raise ValidationError(
+                f"result.{key} must be finite to be saved (a model file holds no NaN or infinity); got {bad}"
+            )
     return {
         "format": MODEL_FILE_FORMAT,
         "version": MODEL_FILE_VERSION,
@@ -283,6 +297,8 @@ def model_from_dict(doc: Any, *, source: str = "model") -> SavedModel:
     nv, method, kernel, logml = _estimator(doc, where, coef.size, std, cov)
     edges = _checked(doc, "edges", where, lambda v: v in EDGES, f"one of {', '.join(map(repr, EDGES))}")
     dt, command, ffid_version, tuning = _provenance(doc, where)
+    n_records = _int(doc, "n_records", where, minimum=1)
+    n_samples = _int(doc, "n_samples", where, minimum=n_records)  # every record gives at least one row
     result = FIRResult(
         lags=readonly(np.arange(-n_ac, n_c + 1, dtype=np.int64)),  # type: ignore[arg-type]
         coef=readonly(coef),  # type: ignore[arg-type]
@@ -291,8 +307,8 @@ def model_from_dict(doc: Any, *, source: str = "model") -> SavedModel:
         noise_variance_method=method,
         kernel=kernel,
         log_marginal_likelihood=None if logml is None else float(logml),
-        n_samples=_int(doc, "n_samples", where, minimum=1),
-        n_records=_int(doc, "n_records", where, minimum=1),
+        n_samples=n_samples,
+        n_records=n_records,
         edges=edges,
     )
     return SavedModel(
@@ -311,9 +327,11 @@ def _header(doc: Any, where: str) -> dict[str, Any]:
     if not isinstance(doc, dict):
         raise ModelFileError(f"{where}: must be a JSON object; got {type(doc).__name__}")
     fmt = doc.get("format")
-    if fmt != MODEL_FILE_FORMAT:
+    if not isinstance(fmt, str) or fmt != MODEL_FILE_FORMAT:
         raise ModelFileError(f"{where}: is not an ffid model file (field 'format' must be {MODEL_FILE_FORMAT!r}; got {_short(fmt)})")
     version = _field(doc, "version", where)
+    if isinstance(version, bool) or not isinstance(version, int):
+        raise ModelFileError(f"{where}: field 'version' must be an integer; got {_short(version)}")
     if version != MODEL_FILE_VERSION:
         raise ModelFileError(
             f"{where}: has model-file version {_short(version)}; this ffid ({__version__}) reads version {MODEL_FILE_VERSION}"
@@ -330,7 +348,8 @@ def _coefficients(doc: dict[str, Any], where: str) -> tuple[
     n_c = _int(doc, "n_c", where)
     n = n_ac + n_c + 1
     lags = _field(doc, "lags", where)
-    if lags != list(range(-n_ac, n_c + 1)):
+    if (not isinstance(lags, list) or any(isinstance(k, bool) or not isinstance(k, int) for k in lags)
+            or lags != list(range(-n_ac, n_c + 1))):
         raise ModelFileError(f"{where}: field 'lags' must be the integers {-n_ac}..{n_c} in increasing order; got {_short(lags)}")
     coef = _vector(doc, "coef", where, n)
     std = _vector(doc, "std", where, n, optional=True)
@@ -343,20 +362,77 @@ def _coefficients(doc: dict[str, Any], where: str) -> tuple[
         if not ok:
             raise ModelFileError(f"{where}: field 'cov' must be null or a {n}x{n} list of lists of finite numbers")
         cov = np.asarray(cov_raw, dtype=np.float64)
+        _check_cov(cov, where)
+    if std is not None:
+        if np.any(std < 0):
+            i = int(np.flatnonzero(std < 0)[0])
+            raise ModelFileError(f"{where}: field 'std' must hold non-negative numbers; got {float(std[i])!r} at lag {i - n_ac}")
+        if cov is not None:
+            _check_std_of_cov(std, cov, where, n_ac)
     return n_ac, n_c, coef, std, cov  # type: ignore[return-value]
+
+
+#: Relative asymmetry of a covariance accepted from a file (round-off of its computation).
+COV_SYMMETRY_RTOL = 1e-12
+#: Smallest eigenvalue of a covariance accepted, relative to the largest (round-off).
+COV_PSD_RTOL = 1e-10
+#: Relative difference accepted between 'std' and sqrt(diag(cov)).
+STD_RTOL = 1e-8
+
+
+def _check_cov(cov: NDArray[np.float64], where: str) -> None:
+    """A covariance: symmetric and positive semi-definite, both to round-off."""
+    size = float(np.max(np.abs(cov))) if cov.size else 0.0
+    asym = float(np.max(np.abs(cov - cov.T))) if cov.size else 0.0
+    if asym > COV_SYMMETRY_RTOL * size:
+        i, j = np.unravel_index(int(np.argmax(np.abs(cov - cov.T))), cov.shape)
+        raise ModelFileError(
+            f"{where}: field 'cov' must be symmetric (to a relative {COV_SYMMETRY_RTOL:g}); got cov[{i}][{j}] = "
+            f"{float(cov[i, j])!r} but cov[{j}][{i}] = {float(cov[j, i])!r}"
+        )
+    if not np.all(np.diag(cov) >= 0):
+        i = int(np.flatnonzero(np.diag(cov) < 0)[0])
+        raise ModelFileError(f"{where}: field 'cov' must be positive semi-definite; got a negative variance "
+                             f"cov[{i}][{i}] = {float(cov[i, i])!r}")
+    eig = np.linalg.eigvalsh(0.5 * (cov + cov.T))
+    if eig.size and eig[0] < -COV_PSD_RTOL * max(float(eig[-1]), 0.0):
+        raise ModelFileError(
+            f"{where}: field 'cov' must be positive semi-definite (smallest eigenvalue >= -{COV_PSD_RTOL:g} "
+            f"times the largest); got eigenvalues from {eig[0]:.6g} to {eig[-1]:.6g}"
+        )
+
+
+def _check_std_of_cov(std: NDArray[np.float64], cov: NDArray[np.float64], where: str, n_ac: int) -> None:
+    """'std' equal to sqrt(diag(cov)) to round-off when both are given."""
+    expected = np.sqrt(np.diag(cov))
+    tol = STD_RTOL * max(float(np.max(expected)), float(np.max(std)))
+    off = np.abs(std - expected)
+    if np.any(off > tol + STD_RTOL * expected):
+        i = int(np.argmax(off))
+        raise ModelFileError(
+            f"{where}: field 'std' must equal the square roots of the diagonal of 'cov' (to a relative {STD_RTOL:g}); "
+            f"got std {float(std[i])!r} and sqrt(cov[{i}][{i}]) = {float(expected[i])!r} at lag {i - n_ac}"
+        )
 
 
 def _estimator(doc: dict[str, Any], where: str, n: int, std: NDArray[np.float64] | None,
                cov: NDArray[np.float64] | None) -> tuple[float, str, Kernel | None, float | None]:
     """Noise variance and its method, kernel and log marginal likelihood, consistent with `std` and `cov`."""
     nv = _checked(doc, "noise_variance", where, lambda v: _is_real(v) and v > 0, "a positive finite number")
-    method = _checked(doc, "noise_variance_method", where, _is_str, "a string")
+    method = _checked(doc, "noise_variance_method", where, lambda v: v in NOISE_VARIANCE_METHODS,
+                      f"one of {', '.join(map(repr, NOISE_VARIANCE_METHODS))}")
     kernel_raw = _field(doc, "kernel", where)
     kernel = None if kernel_raw is None else kernel_from_dict(kernel_raw, where=f"{where}: field 'kernel'")
     logml = _checked(doc, "log_marginal_likelihood", where, lambda v: v is None or _is_real(v),
                      "null or a finite number")
     if kernel is None and (std is not None or cov is not None):
         raise ModelFileError(f"{where}: a least-squares model (kernel null) has no 'std' or 'cov'")
+    if kernel is None and logml is not None:
+        raise ModelFileError(f"{where}: field 'log_marginal_likelihood' must be null for a least-squares model "
+                             f"(kernel null); got {_short(logml)}")
+    if kernel is None and method == "tuned":
+        raise ModelFileError(f"{where}: field 'noise_variance_method' cannot be 'tuned' for a least-squares model "
+                             "(kernel null); got 'tuned'")
     if kernel is not None and std is None:
         raise ModelFileError(f"{where}: field 'std' must be a list of {n} numbers for a model with a kernel; got null")
     return nv, method, kernel, logml
@@ -393,7 +469,25 @@ def load_model(path: str | os.PathLike[str]) -> SavedModel:
     except OSError as exc:
         raise ModelFileError(f"{where}: cannot read: {exc.strerror or type(exc).__name__}") from None
     try:
-        doc = json.loads(text)
+        doc = json.loads(text, object_pairs_hook=_unique_keys)
     except json.JSONDecodeError as exc:
         raise ModelFileError(f"{where}: is not valid JSON ({exc.msg} at line {exc.lineno}, column {exc.colno})") from None
+    except _DuplicateKey as exc:
+        raise ModelFileError(f"{where}: field {exc.args[0]!r} must appear once in its object; got it twice") from None
+    except RecursionError:
+        raise ModelFileError(f"{where}: JSON arrays and objects must not be nested this deeply; got more "
+                             "levels than Python's recursion limit") from None
     return model_from_dict(doc, source=where)
+
+
+class _DuplicateKey(Exception):
+    """A JSON object of the file has the same key twice (json keeps the last one silently)."""
+
+
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise _DuplicateKey(key)
+        out[key] = value
+    return out
