@@ -6,7 +6,8 @@ equivalent ``ffid`` command line (exit status 2, exactly one line on stderr,
 message pattern). Both are run for every row: the command line in-process
 through :func:`ffid.cli.main` (the same code as the console script, without
 the interpreter start-up), and a sample through the installed script.
-Bad inputs already covered by estimation/test_fit.py, test_cli_fit.py,
+Rows for issue 18 (internal errors and silent wrong answers on bad input) follow the marker
+"issue 18". Bad inputs already covered by estimation/test_fit.py, test_cli_fit.py,
 io/test_datafiles.py and io/test_modelfile.py are not repeated with the same values.
 The numerical edge cases of issue 7 are tested with their subjects: the basis
 (kernels/test_basis.py), the factor forms (kernels/test_factors.py), least
@@ -29,6 +30,7 @@ from typing import Any, Callable
 import numpy as np
 import pytest
 import scipy.io
+import scipy.sparse
 
 import ffid
 from ffid import LagWindow, RegressionData, ValidationError, estimate, fit_fir
@@ -87,6 +89,27 @@ def files(tmp_path_factory):
     (d / "bounds.json").write_text(json.dumps({**rdoc, "kernel": tc}))
     (d / "hp.json").write_text(json.dumps({**rdoc, "kernel": {**tc, "scale_bounds": None, "rate": 0.5}}))
     _csv(d / "nan_ref.csv", "r", [(0.0,), (1.0,), ("nan",), (0.5,)])
+    # issue 18
+    np.save(d / "one.npy", U)
+    (d / "one.npy").rename(d / "npy_named.npz")
+    (d / "deep.json").write_text("[" * 100_000 + "]" * 100_000)
+    np.savez(d / "huge.npz", u=U * 1e200, y=Y)
+    _csv(d / "underscore.csv", "u,y", rows[:3] + [("1_000", 1.0)] + rows[4:])
+    np.savez(d / "bool_u.npz", u=U > 0, y=Y)
+    np.savez(d / "timedelta_u.npz", u=np.arange(N).astype("timedelta64[s]"), y=Y)
+    scipy.io.savemat(d / "full.mat", {"u": U[:, None], "y": Y[:, None]})
+    data = (d / "full.mat").read_bytes()
+    (d / "truncated.mat").write_bytes(data[: len(data) // 2])
+    scipy.io.savemat(d / "sparse.mat", {"u": scipy.sparse.csc_matrix(U[:, None]), "y": Y[:, None]})
+    (d / "v_true.json").write_text(json.dumps({**doc, "version": True}))
+    (d / "method.json").write_text(json.dumps({**doc, "noise_variance_method": "guessed"}))
+    (d / "neg_std.json").write_text(json.dumps({**rdoc, "std": [-s for s in rdoc["std"]]}))
+    save_model(rels, d / "rels_cov.json", include_cov=True)
+    cdoc = json.loads((d / "rels_cov.json").read_text())
+    cov = np.asarray(cdoc["cov"])
+    cov[0, 1] = cov[1, 0] = 10 * np.sqrt(cov[0, 0] * cov[1, 1])  # |correlation| 10: not PSD
+    (d / "not_psd.json").write_text(json.dumps({**cdoc, "cov": cov.tolist()}))
+    (d / "dup.json").write_text(json.dumps(doc)[:-1] + ', "coef": [0, 0, 0, 0, 0]}')
     return d
 
 
@@ -233,6 +256,54 @@ BAD = [
     Bad(".mat file without the named variable", lambda d: read_columns(d / "ref_only.mat", ["u", "y"]), DataFileError,
         r"no variable 'y'; variables are 'u', 'ref'",
         ["fit", "ref_only.mat", *FIT], r"'ref_only.mat': no variable 'y'; variables are 'u', 'ref'"),
+    # --- issue 18: internal errors and silent wrong answers on bad input
+    Bad(".npy file named .npz", lambda d: read_columns(d / "npy_named.npz", ["u", "y"]), DataFileError,
+        r"is not an .npz archive \(it holds a single .npy array\)",
+        ["fit", "npy_named.npz", *FIT], r"'npy_named.npz': is not an .npz archive"),
+    Bad("model file nested 100000 deep", lambda d: load_model(d / "deep.json"), ModelFileError,
+        r"must not be nested this deeply", ["show", "deep.json"],
+        r"model file 'deep.json': JSON arrays and objects must not be nested this deeply"),
+    Bad("window too large for memory", _fit(n_ac=10_000_000), ValidationError,
+        r"the lag window \(n_ac=10000000, n_c=3\) must be small enough for the factor R of \[Phi y\] "
+        r"\(10000005 x 10000005 numbers\) to fit in memory; it needs 728 TiB",
+        ["fit", "good.csv", "--u", "u", "--y", "y", "--n-ac", "10000000", "--n-c", "3"],
+        r"cannot fit good.csv: the lag window \(n_ac=10000000, n_c=3\) must be small enough .* it needs 728 TiB"),
+    Bad("data of magnitude 1e200", _fit(u=U * 1e200), ValidationError,
+        r"u must have a sum of squares below 1.8e\+302 .*; rescale the data",
+        ["fit", "huge.npz", *FIT], r"cannot fit huge.npz: u must have a sum of squares below"),
+    Bad("csv cell with an underscore", lambda d: read_columns(d / "underscore.csv", ["u", "y"]), DataFileError,
+        r"line 5, column 'u': '1_000', which is not a number",
+        ["fit", "underscore.csv", *FIT], r"'underscore.csv': line 5, column 'u': '1_000', which is not a number"),
+    Bad("boolean u", _fit(u=U > 0), TypeError, r"u must contain real numbers; got booleans \(dtype bool\)",
+        ["fit", "bool_u.npz", *FIT], r"'bool_u.npz': array 'u' must hold real numbers; got booleans"),
+    Bad("timedelta u", _fit(u=np.arange(N).astype("timedelta64[s]")), TypeError,
+        r"u must contain real numbers; got durations \(dtype timedelta64\[s\]\)",
+        ["fit", "timedelta_u.npz", *FIT], r"array 'u' must hold real numbers; got dtype timedelta64\[s\]"),
+    Bad("OBF prior zero on the window", _fit(n_c=0, kernel=OBF([0.5]), noise_variance=0.1), ValidationError,
+        r"kernel must not be zero on the lag window: an OBF kernel with only causal poles and n_inf=0",
+        ["fit", "good.csv", "--u", "u", "--y", "y", "--n-ac", "1", "--n-c", "0", "--kernel", "obf", "--poles", "0.5"],
+        r"cannot fit good.csv: kernel must not be zero on the lag window"),
+    Bad("restarts without tuning", _fit(kernel=TC(), n_restarts=2), ValidationError,
+        r"n_restarts applies to tune='ml' or 'gcv' \(or kernel='obf-auto'\); got n_restarts=2 with tune=None",
+        ["fit", "good.csv", *FIT, "--kernel", "tc", "--restarts", "2"], r"--restarts applies to --tune ml/gcv"),
+    Bad("model file version true", lambda d: load_model(d / "v_true.json"), ModelFileError,
+        r"field 'version' must be an integer; got true", ["show", "v_true.json"], r"field 'version' must be an integer"),
+    Bad("model file with an unknown noise variance method", lambda d: load_model(d / "method.json"), ModelFileError,
+        r"field 'noise_variance_method' must be one of 'given', 'ls-residuals', 'tuned'; got 'guessed'",
+        ["show", "method.json"], r"model file 'method.json': field 'noise_variance_method' must be one of"),
+    Bad("model file with a negative std", lambda d: load_model(d / "neg_std.json"), ModelFileError,
+        r"field 'std' must hold non-negative numbers; got -", ["show", "neg_std.json"], r"field 'std' must hold non-negative"),
+    Bad("model file with a covariance that is not PSD", lambda d: load_model(d / "not_psd.json"), ModelFileError,
+        r"field 'cov' must be positive semi-definite", ["show", "not_psd.json"], r"field 'cov' must be positive semi-definite"),
+    Bad("model file with a duplicate key", lambda d: load_model(d / "dup.json"), ModelFileError,
+        r"field 'coef' must appear once in its object; got it twice", ["show", "dup.json"],
+        r"model file 'dup.json': field 'coef' must appear once"),
+    Bad("truncated .mat file", lambda d: read_columns(d / "truncated.mat", ["u", "y"]), DataFileError,
+        r"is not a valid MAT file \(truncated or corrupt\)", ["fit", "truncated.mat", *FIT],
+        r"'truncated.mat': is not a valid MAT file \(truncated or corrupt\)$"),
+    Bad("sparse .mat variable", lambda d: read_columns(d / "sparse.mat", ["u", "y"]), DataFileError,
+        r"variable 'u' is a sparse matrix; save it full", ["fit", "sparse.mat", *FIT],
+        r"'sparse.mat': variable 'u' is a sparse matrix; save it full$"),
     Bad("reference with a nan", lambda d: apply_fir(load_model(d / "good.json").result, [0.0, 1.0, np.nan]),
         ValidationError, r"r must be finite; got nan at index 2",
         ["apply", "good.json", "nan_ref.csv"], r"'nan_ref.csv': line 4, column 'r': must be finite; got 'nan'"),
@@ -279,7 +350,7 @@ def test_bad_input_through_the_cli(files, monkeypatch, capsys, bad):
 #: through the installed console script.
 SCRIPT_SAMPLE = ("nan in u", "all-zero u, ReLS", "non-integer n_c", "an infinite pole",
                  "scale bounds that exclude the start", "misspelt option", "model file of another version",
-                 ".mat file without the named variable")
+                 ".mat file without the named variable", "model file nested 100000 deep", "window too large for memory")
 
 
 def test_bad_input_through_the_console_script(files):
