@@ -146,3 +146,19 @@ def test_non_finite_results_are_refused_by_the_writer_naming_the_field():
     bad = type(res)(**{**{f: getattr(res, f) for f in res.__dataclass_fields__}, "noise_variance": float("inf")})
     with pytest.raises(ffid.ValidationError, match=r"^result.noise_variance must be finite to be saved .*; got inf$"):
         model_to_dict(bad)
+
+
+def test_a_round_off_negative_variance_written_by_ffid_loads(tmp_path, docs):
+    # a singular posterior can give a variance of -1e-30: FIRResult.std clips it to 0, and the file loads
+    doc = dict(docs["rels"])
+    cov = [list(row) for row in doc["cov"]]
+    big = max(max(abs(x) for x in row) for row in cov)
+    for j in range(len(cov)):
+        cov[0][j] = cov[j][0] = 0.0
+    cov[0][0] = -1e-14 * big
+    std = [0.0, *doc["std"][1:]]
+    m = load_model(_write(tmp_path, {**doc, "cov": cov, "std": std}))
+    assert m.std[0] == 0.0 and m.result.cov[0, 0] < 0
+    cov[0][0] = -1e-8 * big
+    with pytest.raises(ModelFileError, match=r"field 'cov' must be positive semi-definite; got a negative variance"):
+        load_model(_write(tmp_path, {**doc, "cov": cov, "std": std}))

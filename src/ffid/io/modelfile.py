@@ -390,8 +390,11 @@ def _check_cov(cov: NDArray[np.float64], where: str) -> None:
             f"{where}: field 'cov' must be symmetric (to a relative {COV_SYMMETRY_RTOL:g}); got cov[{i}][{j}] = "
             f"{float(cov[i, j])!r} but cov[{j}][{i}] = {float(cov[j, i])!r}"
         )
-    if not np.all(np.diag(cov) >= 0):
-        i = int(np.flatnonzero(np.diag(cov) < 0)[0])
+    diag = np.diag(cov)
+    # a variance of a singular posterior may come out slightly negative (ffid writes std = 0 for it)
+    low = -COV_PSD_RTOL * max(float(np.max(diag)), 0.0) if diag.size else 0.0
+    if not np.all(diag >= low):
+        i = int(np.flatnonzero(diag < low)[0])
         raise ModelFileError(f"{where}: field 'cov' must be positive semi-definite; got a negative variance "
                              f"cov[{i}][{i}] = {float(cov[i, i])!r}")
     eig = np.linalg.eigvalsh(0.5 * (cov + cov.T))
@@ -404,7 +407,7 @@ def _check_cov(cov: NDArray[np.float64], where: str) -> None:
 
 def _check_std_of_cov(std: NDArray[np.float64], cov: NDArray[np.float64], where: str, n_ac: int) -> None:
     """'std' equal to sqrt(diag(cov)) to round-off when both are given."""
-    expected = np.sqrt(np.diag(cov))
+    expected = np.sqrt(np.clip(np.diag(cov), 0.0, None))  # as FIRResult.std
     tol = STD_RTOL * max(float(np.max(expected)), float(np.max(std)))
     off = np.abs(std - expected)
     if np.any(off > tol + STD_RTOL * expected):
