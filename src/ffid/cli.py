@@ -1,7 +1,8 @@
 """The ``ffid`` command line: a thin layer over the public API.
 
 Results go to stdout as JSON; progress and logs go to stderr. Exit status 0 on
-success, 2 for bad input (a one-line message naming the problem), 1 for a
+success, 2 for bad input (a one-line message naming the problem, including an
+output that cannot be written: checked before the work starts), 1 for a
 failure inside ffid; ``-v`` adds tracebacks.
 
 Commands::
@@ -24,7 +25,9 @@ import argparse
 import json
 import logging
 import math
+import os
 import shlex
+import stat
 import sys
 import time
 import warnings
@@ -160,6 +163,12 @@ def _parse_poles(text: str) -> tuple[list[complex], str | None]:
 
 
 def _check_output(path: str | None, option: str, inputs: Sequence[str], suffixes: Sequence[str] | None = None) -> None:
+    """Refuse an unusable output of `option` before any work (one line naming the option).
+
+    Checks the suffix, that the output is no input and no directory, and that it
+    can be written (:func:`ffid.io.atomic.check_output_path`: its folder exists or
+    can be created, and may be written in).
+    """
     if path is None:
         return
     if suffixes is not None and Path(path).suffix.lower() not in suffixes:
@@ -172,15 +181,36 @@ def _check_output(path: str | None, option: str, inputs: Sequence[str], suffixes
         p = Path(item)
         if p.exists() and p.resolve() == target.resolve():
             raise _BadInput(f"{option}: output {path!r} is also an input file; refusing to overwrite it")
-    if target.exists() and target.is_dir():
+    if target.is_dir():
         raise _BadInput(f"{option}: output {path!r} is a directory")
+    from ffid.io.atomic import check_output_path
+    from ffid.util.validation import ValidationError
+
+    try:
+        check_output_path(target, inputs=inputs)
+    except (ValidationError, OSError) as exc:
+        raise _BadInput(f"{option}: {exc}") from None
+
+
+def _check_output_folder(folder: Path, names: Sequence[str]) -> None:
+    """Refuse an output folder of ``reproduce`` (or a file in it) that cannot be written, before the run."""
+    if os.path.lexists(folder) and not folder.is_dir():
+        raise _BadInput(f"--out: {str(folder)!r} is not a folder; reproduce writes {len(names)} files in it")
+    for name in names:
+        _check_output(str(folder / name), "--out", ())
 
 
 def _distinct_outputs(*pairs: tuple[str, str | None]) -> None:
+    """Refuse two outputs that are one file (two outputs to one character device, like /dev/null, are fine)."""
     seen: dict[Path, str] = {}
     for option, path in pairs:
         if path is None:
             continue
+        try:
+            if stat.S_ISCHR(os.stat(path).st_mode):
+                continue
+        except OSError:
+            pass
         key = Path(path).resolve()
         if key in seen:
             raise _BadInput(f"{option}: output {path!r} is the same file as {seen[key]}")
@@ -469,9 +499,11 @@ def _check_scheduler(args: argparse.Namespace) -> None:
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     # Imported here so that `ffid --version` stays fast.
-    from ffid.cases.case1 import default_case1_estimators, run_case1, write_case1
+    from ffid.cases.case1 import CASE1_FILES, default_case1_estimators, run_case1, write_case1
 
     if args.case == "case1":
+        out = Path(args.out or "results/case1")
+        _check_output_folder(out, (*CASE1_FILES, "report.html"))
         progress = _Progress("case1", not args.quiet)
         if args.scheduler is not None:
             _check_scheduler(args)
@@ -480,7 +512,6 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         estimators = default_case1_estimators(tuned=not args.quick)
         study = run_case1(runs=args.runs, seed=args.seed, progress=progress, jobs=args.jobs,
                           scheduler=args.scheduler, estimators=estimators)
-        out = Path(args.out or "results/case1")
         written = write_case1(study, out)
         written.append(_case1_report(study, out, written))
         for path in written:
@@ -488,12 +519,13 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         _emit({"case": "case1", "summary": study.summary(), "files": [str(p) for p in written]})
         return 0
     if args.case == "case2":
-        from ffid.cases.case2 import run_case2, write_case2
+        from ffid.cases.case2 import CASE2_FILES, run_case2, write_case2
 
+        out = Path(args.out or "results/case2")
+        _check_output_folder(out, CASE2_FILES)
         progress = _Progress("case2", not args.quiet)
         log.info("case2: seed %d (printer stand-in, docs/printer.md)", args.seed)
         study = run_case2(seed=args.seed, progress=progress)
-        out = Path(args.out or "results/case2")
         written = write_case2(study, out)
         for path in written:
             log.info("wrote %s", path)
@@ -659,8 +691,6 @@ def main(argv: Sequence[str] | None = None) -> int:
             warnings.showwarning = show_warning  # one line per warning, on stderr
             return func(args)
     except BrokenPipeError:  # stdout closed early (`ffid ... | head`): not an error of ffid
-        import os
-
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1
     except (_BadInput, ValidationError, OSError) as exc:  # bad input or an unusable path

@@ -58,7 +58,11 @@ __all__ = [
     "plot_case1_fit",
     "case1_markdown",
     "write_case1",
+    "CASE1_FILES",
 ]
+
+#: The files :func:`write_case1` writes in its folder, in order (the CLI checks them before a run).
+CASE1_FILES: tuple[str, ...] = ("fig4_impulse.png", "fig5_bode.png", "fit_boxplot.png", "results.md", "results.json")
 
 #: The paper's Case I kernel poles, by location: {0.895 +- 0.285i} x 2 causal and
 #: {1.054 +- 0.153i} x 2 anti-causal (paper notes 1-2).
@@ -424,18 +428,18 @@ def case1_markdown(study: Case1Study) -> str:
 def write_case1(study: Case1Study, out: str | os.PathLike[str]) -> list[Path]:
     """Write Figures 4 and 5 analogues, a fit box plot, and the results table.
 
-    Returns the paths written: ``fig4_impulse.png``, ``fig5_bode.png``,
-    ``fit_boxplot.png``, ``results.md``, ``results.json`` in `out`.
+    Returns the paths written in `out`, those of :data:`CASE1_FILES`:
+    ``fig4_impulse.png``, ``fig5_bode.png``, ``fit_boxplot.png``,
+    ``results.md``, ``results.json``. Each is written atomically
+    (:mod:`ffid.io.atomic`); :func:`ffid.io.atomic.check_output_path` on
+    ``out / name`` tells beforehand whether they can be.
     """
     out = Path(out)
-    written = [
-        atomic_savefig(plot_case1_impulse(study), out / "fig4_impulse.png"),
-        atomic_savefig(
-            plot_case1_bode(study),
-            out / "fig5_bode.png",
-        ),
-        atomic_savefig(plot_case1_fit(study), out / "fit_boxplot.png"),
-        atomic_write_text(out / "results.md", case1_markdown(study)),
-        atomic_write_json(out / "results.json", study.to_dict()),
+    impulse, bode, boxplot, markdown, results = (out / name for name in CASE1_FILES)
+    return [
+        atomic_savefig(plot_case1_impulse(study), impulse),
+        atomic_savefig(plot_case1_bode(study), bode),
+        atomic_savefig(plot_case1_fit(study), boxplot),
+        atomic_write_text(markdown, case1_markdown(study)),
+        atomic_write_json(results, study.to_dict()),
     ]
-    return written

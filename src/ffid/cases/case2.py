@@ -68,7 +68,12 @@ __all__ = [
     "plot_case2_feedforward",
     "case2_markdown",
     "write_case2",
+    "CASE2_FILES",
 ]
+
+#: The files :func:`write_case2` writes in its folder, in order (the CLI checks them before a run).
+CASE2_FILES: tuple[str, ...] = ("fig6_tracking.png", "fig7_feedforward.png", "fig7_feedforward_second_task.png",
+                                 "results.md", "results.json")
 
 
 # ------------------------------------------------------------ references
@@ -542,16 +547,19 @@ def case2_markdown(study: Case2Study) -> str:
 def write_case2(study: Case2Study, out: str | os.PathLike[str]) -> list[Path]:
     """Write the Figures 6 and 7 analogues and the results table.
 
-    Returns the paths written in `out`: ``fig6_tracking.png``,
-    ``fig7_feedforward.png``, ``fig7_feedforward_second_task.png``,
-    ``results.md``, ``results.json``.
+    Returns the paths written in `out`, those of :data:`CASE2_FILES`:
+    ``fig6_tracking.png``, ``fig7_feedforward.png``,
+    ``fig7_feedforward_second_task.png``, ``results.md``, ``results.json``.
+    Each is written atomically (:mod:`ffid.io.atomic`);
+    :func:`ffid.io.atomic.check_output_path` on ``out / name`` tells
+    beforehand whether they can be.
     """
     out = Path(out)
+    tracking, feedforward, second, markdown, results = (out / name for name in CASE2_FILES)
     return [
-        atomic_savefig(plot_case2_tracking(study), out / "fig6_tracking.png"),
-        atomic_savefig(plot_case2_feedforward(study), out / "fig7_feedforward.png"),
-        atomic_savefig(plot_case2_feedforward(study, task=study.setup.validation_task.name),
-                       out / "fig7_feedforward_second_task.png"),
-        atomic_write_text(out / "results.md", case2_markdown(study)),
-        atomic_write_json(out / "results.json", study.to_dict()),
+        atomic_savefig(plot_case2_tracking(study), tracking),
+        atomic_savefig(plot_case2_feedforward(study), feedforward),
+        atomic_savefig(plot_case2_feedforward(study, task=study.setup.validation_task.name), second),
+        atomic_write_text(markdown, case2_markdown(study)),
+        atomic_write_json(results, study.to_dict()),
     ]
