@@ -1,7 +1,9 @@
-"""The command line's outputs (issue 18, items 1 and 8).
+"""The command line's outputs (issue 18, items 1, 4 and 8).
 
 * ``--out`` to a device or a FIFO writes it directly (never renames over it);
   ``/dev/full`` is exit status 2 and one line;
+* SIGTERM and SIGHUP during a write leave no temporary file, and the target is
+  either as it was or complete (through the console script, in a subprocess);
 * an output that cannot be written is refused before the work starts, with a
   line naming the option, the output and the reason.
 """
@@ -11,18 +13,26 @@ from __future__ import annotations
 import errno
 import json
 import os
+import signal
 import socket
 import stat
+import subprocess
+import sys
 import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+import ffid
 from ffid import ValidationError, fit_fir
 from ffid.io.modelfile import load_model, save_model
 from tests.common import U, Y
 
 FIT = ["--u", "u", "--y", "y", "--n-ac", "1", "--n-c", "3"]
+SRC = str(Path(ffid.__file__).resolve().parents[1])  # the ffid under test, for the subprocesses
 
 
 def _main(args):
@@ -271,3 +281,170 @@ def test_a_write_refused_after_the_checks_still_says_why_in_one_line(work, capsy
     assert _main(["fit", "d.csv", *FIT, "--out", "m2.json", "-q"]) == 2
     assert _one_error_line(capsys) == "ffid: error: cannot write m2.json: permission denied in ."
     assert _temporaries(work) == [] and not Path("m2.json").exists()
+
+
+# --------------------------------------------------- item 4: SIGTERM and SIGHUP
+
+
+def _big_apply(folder: Path) -> list[str]:
+    """An `ffid apply` command line whose output (ff.npz, ~48 MB) takes a while to write."""
+    save_model(fit_fir(U, Y, n_ac=1, n_c=3), folder / "m.json")
+    np.savez(folder / "ref.npz", r=np.random.default_rng(18).standard_normal(3_000_000))
+    return [sys.executable, "-m", "ffid", "apply", "m.json", "ref.npz", "--out", "ff.npz", "-q"]
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([SRC, *filter(None, [env.get("PYTHONPATH")])])
+    return env
+
+
+OLD = b"an older ff.npz"
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
+def test_a_signal_during_the_write_removes_the_temporary_and_keeps_the_old_file(tmp_path, signum):
+    # The signal is sent as soon as the temporary file appears: in the middle of the write.
+    command = _big_apply(tmp_path)
+    for _attempt in range(3):
+        (tmp_path / "ff.npz").write_bytes(OLD)
+        proc = subprocess.Popen(command, cwd=tmp_path, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        deadline = time.monotonic() + 300
+        sent = False
+        try:
+            while proc.poll() is None and time.monotonic() < deadline:
+                if _temporaries(tmp_path):
+                    proc.send_signal(signum)
+                    sent = True
+                    break
+                time.sleep(0.0005)
+            out, err = proc.communicate(timeout=300)
+        finally:
+            proc.kill()
+        if sent:
+            break
+    assert sent, "the write never took long enough to be seen"
+    assert proc.returncode == 128 + signum, err
+    assert err.decode().splitlines() == [f"ffid: terminated by {signal.Signals(signum).name}"]
+    assert out == b""
+    assert _temporaries(tmp_path) == []
+    assert (tmp_path / "ff.npz").read_bytes() == OLD
+
+
+def test_signals_at_several_moments_leave_the_target_absent_or_complete(tmp_path):
+    # Whatever the moment (start-up, reading, computing, writing, done), no temporary is
+    # left and ff.npz is absent or complete.
+    command = _big_apply(tmp_path)
+    moments = [(signal.SIGTERM, 0.5), (signal.SIGHUP, 1.0), (signal.SIGTERM, 1.5), (signal.SIGHUP, 2.0),
+               (signal.SIGTERM, 3.0), (signal.SIGTERM, 4.5)]
+
+    def run(i):
+        signum, delay = moments[i]
+        d = tmp_path / f"run{i}"
+        d.mkdir()
+        for name in ("m.json", "ref.npz"):
+            os.link(tmp_path / name, d / name)
+        proc = subprocess.Popen(command, cwd=d, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        try:
+            try:
+                proc.wait(timeout=delay)
+            except subprocess.TimeoutExpired:
+                proc.send_signal(signum)
+            _, err = proc.communicate(timeout=300)
+        finally:
+            proc.kill()
+        return d, signum, proc.returncode, err.decode()
+
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        results = list(pool.map(run, range(len(moments))))
+    for d, signum, status, err in results:
+        assert status in (0, 128 + signum, -signum), (status, err)  # -signum: before ffid.cli.main started
+        if status == 128 + signum:
+            assert err.splitlines() == [f"ffid: terminated by {signal.Signals(signum).name}"]
+        assert _temporaries(d) == [], (status, err)
+        if (d / "ff.npz").exists():
+            with np.load(d / "ff.npz") as f:
+                assert f["ff"].shape == (3_000_000 + 4,)
+        else:
+            assert status != 0
+
+
+class _Unhandled(Exception):
+    pass
+
+
+@pytest.fixture
+def fallback_handlers():
+    """Handlers that fail the test (instead of killing pytest) if main did not install its own."""
+
+    def unhandled(signum, frame):
+        raise _Unhandled(f"{signal.Signals(signum).name} reached the test's handler")
+
+    old = {s: signal.signal(s, unhandled) for s in (signal.SIGTERM, signal.SIGHUP)}
+    yield
+    for s, handler in old.items():
+        signal.signal(s, handler)
+
+
+def test_sigterm_in_process_is_exit_143_with_one_line(work, capsys, monkeypatch, fallback_handlers):
+    # The handler raises in the main thread wherever the command is; here, inside the fit.
+    import ffid.estimation
+
+    real = ffid.estimation.fit_fir
+
+    def fit_then_signal(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(30)  # the handler interrupts this
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(ffid.estimation, "fit_fir", fit_then_signal)
+    assert _main(["fit", "d.csv", *FIT, "--out", "m2.json", "-q"]) == 128 + signal.SIGTERM
+    assert capsys.readouterr().err.splitlines() == ["ffid: terminated by SIGTERM"]
+    assert not Path("m2.json").exists()
+
+
+def test_sighup_during_a_write_in_process_removes_the_temporary(work, capsys, monkeypatch, fallback_handlers):
+    # Deterministic: the signal arrives while the temporary file is being flushed.
+    real_fsync = os.fsync
+
+    def fsync_then_signal(fd):
+        assert _temporaries(work), "the temporary file should exist while it is flushed"
+        os.kill(os.getpid(), signal.SIGHUP)
+        time.sleep(30)  # the handler interrupts this
+        real_fsync(fd)
+
+    Path("m2.json").write_text("old")
+    monkeypatch.setattr(os, "fsync", fsync_then_signal)
+    assert _main(["fit", "d.csv", *FIT, "--out", "m2.json", "-q"]) == 128 + signal.SIGHUP
+    assert capsys.readouterr().err.splitlines() == ["ffid: terminated by SIGHUP"]
+    assert Path("m2.json").read_text() == "old"
+    assert _temporaries(work) == []
+
+
+def test_main_restores_the_signal_handlers(work, capsys):
+    before = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT)}
+    assert _main(["show", "m.json", "-q"]) == 0
+    assert {s: signal.getsignal(s) for s in before} == before
+
+
+def test_an_ignored_sighup_stays_ignored(work, capsys, monkeypatch):
+    # Under nohup SIGHUP is ignored: main must not make it stop the command.
+    import ffid.report
+
+    seen = []
+    real = ffid.report.model_summary
+
+    def summary(*args, **kwargs):  # runs inside main, with main's handlers installed
+        seen.append((signal.getsignal(signal.SIGHUP), signal.getsignal(signal.SIGTERM)))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(ffid.report, "model_summary", summary)
+    old = signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    try:
+        assert _main(["show", "m.json", "-q"]) == 0
+        assert signal.getsignal(signal.SIGHUP) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGHUP, old)
+    assert len(seen) == 1
+    assert seen[0][0] is signal.SIG_IGN
+    assert seen[0][1] not in (signal.SIG_DFL, signal.SIG_IGN, None)  # SIGTERM is handled

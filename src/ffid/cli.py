@@ -3,7 +3,8 @@
 Results go to stdout as JSON; progress and logs go to stderr. Exit status 0 on
 success, 2 for bad input (a one-line message naming the problem, including an
 output that cannot be written: checked before the work starts), 1 for a
-failure inside ffid; ``-v`` adds tracebacks.
+failure inside ffid; ``-v`` adds tracebacks. Ctrl-C gives 130, SIGTERM and
+SIGHUP 128 + the signal number; none of them leaves a temporary file.
 
 Commands::
 
@@ -22,17 +23,20 @@ command imports what it needs.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import math
 import os
 import shlex
 import stat
+import signal
 import sys
+import threading
 import time
 import warnings
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Iterator, Sequence
 
 from ffid._version import __version__
 
@@ -670,8 +674,75 @@ def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
 
 
+class _Terminated(SystemExit):
+    """SIGTERM or SIGHUP, turned into an exception by :func:`main` (exit status 128 + signal number).
+
+    Raised in the main thread by the handler of :func:`_signals_as_exceptions`, it
+    unwinds the command like ``KeyboardInterrupt`` does, so that a write in
+    progress removes its temporary file (:mod:`ffid.io.atomic`).
+    """
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(128 + signum)
+        self.signum = signum
+
+
+#: The signals that :func:`main` turns into :class:`_Terminated` (SIGINT is KeyboardInterrupt already).
+_TERMINATING = tuple(getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name))
+
+
+@contextlib.contextmanager
+def _signals_as_exceptions() -> Iterator[None]:
+    """SIGTERM and SIGHUP raise :class:`_Terminated` in the main thread for the duration.
+
+    Installed only in the main thread (elsewhere Python refuses signal
+    handlers), and not over a signal that is ignored (``nohup`` ignores SIGHUP).
+    The previous handlers are restored on exit. A second signal while the first
+    unwinds takes the default action at once; so does a forked child process
+    that inherited the handler.
+    """
+    previous: dict[int, Any] = {}
+    if threading.current_thread() is threading.main_thread():
+        pid = os.getpid()
+        fired: list[int] = []
+
+        def handler(signum: int, frame: Any) -> None:
+            if os.getpid() != pid or fired:
+                signal.signal(signum, signal.SIG_DFL)
+                os.kill(os.getpid(), signum)
+                return
+            fired.append(signum)
+            raise _Terminated(signum)
+
+        for signum in _TERMINATING:
+            if signal.getsignal(signum) is not signal.SIG_IGN:
+                previous[signum] = signal.signal(signum, handler)
+    try:
+        yield
+    finally:
+        for signum, old in previous.items():
+            signal.signal(signum, signal.SIG_DFL if old is None else old)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``ffid`` console script; returns the exit status."""
+    """Entry point of the ``ffid`` console script; returns the exit status.
+
+    Bad input gives 2 and one line on stderr, a failure inside ffid 1, Ctrl-C
+    130. While it runs (in the main thread), SIGTERM and SIGHUP stop the command
+    the way Ctrl-C does -- a file being written is not left behind half-written
+    or as a temporary file -- and give ``128 + signal number`` (143 for SIGTERM,
+    129 for SIGHUP) with the line ``ffid: terminated by SIGTERM``; the previous
+    signal handlers are restored when it returns.
+    """
+    with _signals_as_exceptions():
+        try:
+            return _main(argv)
+        except _Terminated as exc:
+            sys.stderr.write(f"ffid: terminated by {signal.Signals(exc.signum).name}\n")
+            return 128 + exc.signum
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     args.command_line = _command_line(argv)
