@@ -1,8 +1,10 @@
 """The ``ffid`` command line: a thin layer over the public API.
 
 Results go to stdout as JSON; progress and logs go to stderr. Exit status 0 on
-success, 2 for bad input (a one-line message naming the problem), 1 for a
-failure inside ffid; ``-v`` adds tracebacks.
+success, 2 for bad input (a one-line message naming the problem, including an
+output that cannot be written: checked before the work starts), 1 for a
+failure inside ffid; ``-v`` adds tracebacks. Ctrl-C gives 130, SIGTERM and
+SIGHUP 128 + the signal number; none of them leaves a temporary file.
 
 Commands::
 
@@ -21,15 +23,20 @@ command imports what it needs.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import math
+import os
 import shlex
+import stat
+import signal
 import sys
+import threading
 import time
 import warnings
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Iterator, Sequence
 
 from ffid._version import __version__
 
@@ -160,6 +167,12 @@ def _parse_poles(text: str) -> tuple[list[complex], str | None]:
 
 
 def _check_output(path: str | None, option: str, inputs: Sequence[str], suffixes: Sequence[str] | None = None) -> None:
+    """Refuse an unusable output of `option` before any work (one line naming the option).
+
+    Checks the suffix, that the output is no input and no directory, and that it
+    can be written (:func:`ffid.io.atomic.check_output_path`: its folder exists or
+    can be created, and may be written in).
+    """
     if path is None:
         return
     if suffixes is not None and Path(path).suffix.lower() not in suffixes:
@@ -172,15 +185,36 @@ def _check_output(path: str | None, option: str, inputs: Sequence[str], suffixes
         p = Path(item)
         if p.exists() and p.resolve() == target.resolve():
             raise _BadInput(f"{option}: output {path!r} is also an input file; refusing to overwrite it")
-    if target.exists() and target.is_dir():
+    if target.is_dir():
         raise _BadInput(f"{option}: output {path!r} is a directory")
+    from ffid.io.atomic import check_output_path
+    from ffid.util.validation import ValidationError
+
+    try:
+        check_output_path(target, inputs=inputs)
+    except (ValidationError, OSError) as exc:
+        raise _BadInput(f"{option}: {exc}") from None
+
+
+def _check_output_folder(folder: Path, names: Sequence[str]) -> None:
+    """Refuse an output folder of ``reproduce`` (or a file in it) that cannot be written, before the run."""
+    if os.path.lexists(folder) and not folder.is_dir():
+        raise _BadInput(f"--out: {str(folder)!r} is not a folder; reproduce writes {len(names)} files in it")
+    for name in names:
+        _check_output(str(folder / name), "--out", ())
 
 
 def _distinct_outputs(*pairs: tuple[str, str | None]) -> None:
+    """Refuse two outputs that are one file (two outputs to one character device, like /dev/null, are fine)."""
     seen: dict[Path, str] = {}
     for option, path in pairs:
         if path is None:
             continue
+        try:
+            if stat.S_ISCHR(os.stat(path).st_mode):
+                continue
+        except OSError:
+            pass
         key = Path(path).resolve()
         if key in seen:
             raise _BadInput(f"{option}: output {path!r} is the same file as {seen[key]}")
@@ -469,9 +503,11 @@ def _check_scheduler(args: argparse.Namespace) -> None:
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     # Imported here so that `ffid --version` stays fast.
-    from ffid.cases.case1 import default_case1_estimators, run_case1, write_case1
+    from ffid.cases.case1 import CASE1_FILES, default_case1_estimators, run_case1, write_case1
 
     if args.case == "case1":
+        out = Path(args.out or "results/case1")
+        _check_output_folder(out, (*CASE1_FILES, "report.html"))
         progress = _Progress("case1", not args.quiet)
         if args.scheduler is not None:
             _check_scheduler(args)
@@ -480,7 +516,6 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         estimators = default_case1_estimators(tuned=not args.quick)
         study = run_case1(runs=args.runs, seed=args.seed, progress=progress, jobs=args.jobs,
                           scheduler=args.scheduler, estimators=estimators)
-        out = Path(args.out or "results/case1")
         written = write_case1(study, out)
         written.append(_case1_report(study, out, written))
         for path in written:
@@ -488,12 +523,13 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         _emit({"case": "case1", "summary": study.summary(), "files": [str(p) for p in written]})
         return 0
     if args.case == "case2":
-        from ffid.cases.case2 import run_case2, write_case2
+        from ffid.cases.case2 import CASE2_FILES, run_case2, write_case2
 
+        out = Path(args.out or "results/case2")
+        _check_output_folder(out, CASE2_FILES)
         progress = _Progress("case2", not args.quiet)
         log.info("case2: seed %d (printer stand-in, docs/printer.md)", args.seed)
         study = run_case2(seed=args.seed, progress=progress)
-        out = Path(args.out or "results/case2")
         written = write_case2(study, out)
         for path in written:
             log.info("wrote %s", path)
@@ -638,8 +674,75 @@ def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
 
 
+class _Terminated(SystemExit):
+    """SIGTERM or SIGHUP, turned into an exception by :func:`main` (exit status 128 + signal number).
+
+    Raised in the main thread by the handler of :func:`_signals_as_exceptions`, it
+    unwinds the command like ``KeyboardInterrupt`` does, so that a write in
+    progress removes its temporary file (:mod:`ffid.io.atomic`).
+    """
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(128 + signum)
+        self.signum = signum
+
+
+#: The signals that :func:`main` turns into :class:`_Terminated` (SIGINT is KeyboardInterrupt already).
+_TERMINATING = tuple(getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name))
+
+
+@contextlib.contextmanager
+def _signals_as_exceptions() -> Iterator[None]:
+    """SIGTERM and SIGHUP raise :class:`_Terminated` in the main thread for the duration.
+
+    Installed only in the main thread (elsewhere Python refuses signal
+    handlers), and not over a signal that is ignored (``nohup`` ignores SIGHUP).
+    The previous handlers are restored on exit. A second signal while the first
+    unwinds takes the default action at once; so does a forked child process
+    that inherited the handler.
+    """
+    previous: dict[int, Any] = {}
+    if threading.current_thread() is threading.main_thread():
+        pid = os.getpid()
+        fired: list[int] = []
+
+        def handler(signum: int, frame: Any) -> None:
+            if os.getpid() != pid or fired:
+                signal.signal(signum, signal.SIG_DFL)
+                os.kill(os.getpid(), signum)
+                return
+            fired.append(signum)
+            raise _Terminated(signum)
+
+        for signum in _TERMINATING:
+            if signal.getsignal(signum) is not signal.SIG_IGN:
+                previous[signum] = signal.signal(signum, handler)
+    try:
+        yield
+    finally:
+        for signum, old in previous.items():
+            signal.signal(signum, signal.SIG_DFL if old is None else old)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``ffid`` console script; returns the exit status."""
+    """Entry point of the ``ffid`` console script; returns the exit status.
+
+    Bad input gives 2 and one line on stderr, a failure inside ffid 1, Ctrl-C
+    130. While it runs (in the main thread), SIGTERM and SIGHUP stop the command
+    the way Ctrl-C does -- a file being written is not left behind half-written
+    or as a temporary file -- and give ``128 + signal number`` (143 for SIGTERM,
+    129 for SIGHUP) with the line ``ffid: terminated by SIGTERM``; the previous
+    signal handlers are restored when it returns.
+    """
+    with _signals_as_exceptions():
+        try:
+            return _main(argv)
+        except _Terminated as exc:
+            sys.stderr.write(f"ffid: terminated by {signal.Signals(exc.signum).name}\n")
+            return 128 + exc.signum
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     args.command_line = _command_line(argv)
@@ -659,8 +762,6 @@ def main(argv: Sequence[str] | None = None) -> int:
             warnings.showwarning = show_warning  # one line per warning, on stderr
             return func(args)
     except BrokenPipeError:  # stdout closed early (`ffid ... | head`): not an error of ffid
-        import os
-
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1
     except (_BadInput, ValidationError, OSError) as exc:  # bad input or an unusable path
