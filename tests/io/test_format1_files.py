@@ -47,9 +47,16 @@ def test_the_current_ffid_fits_the_same_models(path, tmp_path):
     for key in ("format", "version", "command", "dt", "n_ac", "n_c", "lags", "noise_variance_method", "edges",
                 "n_samples", "n_records"):
         assert new[key] == old[key], key
-    np.testing.assert_allclose(new["coef"], old["coef"], rtol=1e-8, atol=1e-12)
+    # A tuned model's optimum moves with the tuner's stopping rules where the log ML is flat
+    # (obf-auto: 4e-8 nats higher since the tuner stops on f - f(start), coefficients 4.5e-7
+    # off); its log ML is compared to 1e-10 below.
+    tuned = old["tuning"] is not None
+    rtol = 1e-5 if tuned else 1e-8
+    np.testing.assert_allclose(new["coef"], old["coef"], rtol=0 if tuned else rtol,
+                               atol=rtol * np.max(np.abs(old["coef"])) if tuned else 1e-12)
     if old["std"] is not None:
-        np.testing.assert_allclose(new["std"], old["std"], rtol=1e-8)
+        np.testing.assert_allclose(new["std"], old["std"], rtol=0 if tuned else rtol,
+                                   atol=rtol * np.max(old["std"]) if tuned else 0)
     if old["kernel"] is not None:
         assert new["kernel"].keys() == old["kernel"].keys()
         assert new["kernel"]["name"] == old["kernel"]["name"]

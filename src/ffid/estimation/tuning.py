@@ -22,6 +22,16 @@ so causal poles stay inside and anti-causal poles outside the unit circle
 hyperparameters (:mod:`ffid.estimation.evidence`) and by central differences of the
 kernel matrix for pole coordinates; GCV uses finite differences.
 
+Every tuning runs on normalised data (``_Units``: ``Phi`` divided by its RMS column norm
+``a``, ``y`` by its RMS ``b``; the prior-variance scales, their given bounds and the noise
+variance moved with them) and maps its result back, so that it is the same computation,
+up to rounding, whatever the units or magnitude of ``u`` and ``y``; the reported log
+marginal likelihoods (and GCV values) are those of the data as given. The optimisers
+minimise ``f(x) - f(x_start)``, so that their relative stopping rules do not depend on the
+size of ``|log ML|``; each start's record says what its optimiser stopped on. Tuning,
+set-up included, runs on one BLAS thread, so that it does not depend on the machine's
+thread count (nor does the QR compression of the data, :mod:`ffid.regression.compression`).
+
 Start 0 is the kernel as given (its free scales moved to the scale of the data
 when they are more than three decades off, see ``_matched_scale``); ``n_restarts`` more starts are drawn uniformly
 in the transformed box from a seeded generator, so results are reproducible
@@ -32,6 +42,7 @@ issued when an optimum sits on a bound.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
 import logging
 import warnings
@@ -43,7 +54,7 @@ import scipy.optimize
 from numpy.typing import NDArray
 
 from ffid.estimation.evidence import factor_gradient, gcv_value, kernel_gradient, noise_gradient
-from ffid.estimation.noise import resolve_noise_variance
+from ffid.estimation.noise import NoiseVariance, resolve_noise_variance
 from ffid.estimation.results import StartRecord, TuningResult
 from ffid.estimation.solvers import Route, TriangularData, choose_route, kernel_solve, solve
 from ffid.kernels.base import Kernel, check_bounds
@@ -498,6 +509,137 @@ def _general_objective(par: _Parametrisation, data: RegressionData, criterion: s
     return ml if criterion == "ml" else gcv
 
 
+# ------------------------------------------------------------------ units
+
+
+def _times(value: float, mantissa: float, exponent: int, clip: bool = True) -> float:
+    """``value * mantissa * 2**exponent`` without intermediate overflow; with `clip`, kept in
+    ``[1e-300, 1e300]`` (the normalised units of a start that is off by more than that, which
+    :func:`_matched_scale` moves to the data anyway)."""
+    out = float(np.ldexp(value * mantissa, exponent))
+    return min(max(out, 1e-300), 1e300) if clip else out
+
+
+def _rms(x: NDArray[np.float64], count: int) -> float:
+    """``sqrt(sum(x^2) / count)`` without overflow or underflow of the squares."""
+    big = float(np.max(np.abs(x))) if x.size else 0.0
+    if not big > 0 or count <= 0:
+        return 1.0
+    return big * float(np.sqrt(np.sum((x / big) ** 2) / count))
+
+
+@dataclass(frozen=True)
+class _Units:
+    """The normalisation under which every tuning runs, and the maps back to the user's units.
+
+    ``Phi`` is divided by ``a = sqrt(tr(Phi^T Phi) / n_theta)`` and ``y`` by
+    ``b = sqrt(y^T y / N)`` (columns of ``R``). Under ``Phi -> Phi / a``, ``y -> y / b`` the
+    kernel ``D a^2 / b^2`` and noise variance ``s / b^2`` give ``Sigma / b^2``, so the same
+    posterior, and a log marginal likelihood larger by ``N log b`` (GCV smaller by ``b^2``).
+    Every ``"positive"`` hyperparameter is a prior-variance scale (``D`` is linear in it:
+    TC, DC, SS, Ridge, OBF, and the parts of two-sided kernels and sums), so the kernel moves
+    by multiplying those and their given bounds by ``c = a^2 / b^2``. The tuning is then the
+    same computation, up to rounding, whatever the units of ``u`` and ``y`` (issue 18), and
+    |log ML| is of the order of ``N``, whatever the data's magnitude.
+
+    ``a / b = mantissa * 2**exponent`` is kept as a mantissa and a binary exponent, so that
+    ``c`` is applied without overflow for data between about 1e-150 and 1e150.
+    """
+
+    a: float
+    b: float
+    n_samples: int
+
+    @classmethod
+    def of(cls, data: RegressionData) -> "_Units":
+        a = _rms(data.R_phi, data.window.n_theta)
+        b = _rms(data.R[:, -1], data.n_samples)
+        return cls(a, b, data.n_samples)
+
+    def normalised(self, data: RegressionData) -> RegressionData:
+        r = np.array(data.R, dtype=float)
+        r[:, :-1] /= self.a
+        r[:, -1] /= self.b
+        return dataclasses.replace(data, R=r, jitter=data.jitter / self.a**2)
+
+    @functools.cached_property
+    def _c(self) -> tuple[float, int]:
+        """``c = a^2 / b^2`` as ``(mantissa, exponent)``."""
+        ma, ea = np.frexp(self.a)
+        mb, eb = np.frexp(self.b)
+        return float((ma / mb) ** 2), int(2 * (ea - eb))
+
+    @functools.cached_property
+    def _inv_c(self) -> tuple[float, int]:
+        mant, exp = self._c
+        return 1.0 / mant, -exp
+
+    def kernel_to(self, kernel: Kernel) -> Kernel:
+        """`kernel` in the normalised units: scales and their given bounds times ``c``."""
+        return _rescaled(kernel, *self._c)
+
+    def kernel_from(self, params: dict[str, Any], kernel: Kernel) -> Kernel:
+        """The user's `kernel` with the tuned (normalised) `params` moved back, each scale
+        clipped into its own bounds (it was tuned in bounds moved by rounding)."""
+        if not params:
+            return kernel
+        bounds = {h.name: h.bounds for h in kernel.hyperparameters if h.kind == "positive"}
+        values = {}
+        for name, value in params.items():
+            if name in bounds:
+                value = _times(float(value), *self._inv_c, clip=False)
+                given = kernel.get_params()[name]
+                lo, hi = bounds[name] if bounds[name] != check_bounds(given, None, name, "positive")[0] \
+                    else (0.0, np.inf)
+                value = min(max(value, lo), hi)
+            values[name] = value
+        return kernel.with_params(**values)
+
+    def noise_to(self, s: float) -> float:
+        m, e = np.frexp(self.b)
+        return _times(s, 1.0 / (m * m), -2 * int(e))
+
+    def noise_from(self, s: float) -> float:
+        m, e = np.frexp(self.b)
+        return _times(s, m * m, 2 * int(e), clip=False)
+
+    def value_from(self, value: float, criterion: str) -> float:
+        """log ML (``- N log b``) or GCV (``* b^2``) of the user's data."""
+        if criterion == "ml":
+            return float(value - self.n_samples * np.log(self.b))
+        return self.noise_from(value)
+
+    def named_from(self, named: dict[str, Any], kernel: Kernel) -> dict[str, Any]:
+        """A start record's hyperparameters in the user's units."""
+        params = {k: v for k, v in named.items() if k != "noise_variance"}
+        moved = self.kernel_from(params, kernel).get_params() if params else {}
+        out = {k: moved[k] for k in params}
+        if "noise_variance" in named:
+            out["noise_variance"] = self.noise_from(named["noise_variance"])
+        return out
+
+
+def _rescaled(kernel: Kernel, mantissa: float, exponent: int) -> Kernel:
+    """`kernel` with every ``"positive"`` hyperparameter (a prior-variance scale) and its
+    given bounds multiplied by ``mantissa * 2**exponent``; parts of composite kernels too."""
+    changes: dict[str, Any] = {}
+    for f in dataclasses.fields(kernel):  # type: ignore[arg-type]
+        part = getattr(kernel, f.name)
+        if isinstance(part, Kernel):
+            changes[f.name] = _rescaled(part, mantissa, exponent)
+    for h in kernel.hyperparameters:
+        if h.kind != "positive" or "__" in h.name:  # prefixed: a part's, moved with the part
+            continue
+        if not hasattr(kernel, f"{h.name}_bounds"):  # pragma: no cover - every kernel declares them
+            raise ValidationError(f"cannot move hyperparameter {h.name!r} of {kernel.name} to other units")
+        changes[h.name] = _times(float(h.value), mantissa, exponent)
+        given = getattr(kernel, f"{h.name}_bounds")
+        if given is not None and not isinstance(given, str):
+            lo, hi = _times(float(h.bounds[0]), mantissa, exponent), _times(float(h.bounds[1]), mantissa, exponent)
+            changes[f"{h.name}_bounds"] = (min(lo, changes[h.name]), max(hi, changes[h.name]))
+    return dataclasses.replace(kernel, **changes) if changes else kernel  # type: ignore[type-var]
+
+
 # ---------------------------------------------------------------------- tune
 
 
@@ -587,18 +729,37 @@ def tune_kernel(
     n_restarts = as_nonneg_int(n_restarts, "n_restarts")
     maxiter = as_nonneg_int(maxiter, "maxiter")
     gen = as_rng(rng)
-    nv = resolve_noise_variance(data, noise_variance, criterion=criterion)
+    units = _Units.of(data)
+    norm = units.normalised(data)
+    # the noise variance of the user's units where it is not tuned (a given one exactly as given;
+    # the least-squares estimate as a fit at fixed hyperparameters computes it), and its
+    # counterpart in the normalised data's
+    nv = resolve_noise_variance(norm, noise_variance, criterion=criterion) if isinstance(noise_variance, str) \
+        else None
+    fixed_noise = None
+    if nv is None or not nv.tuned:
+        given = resolve_noise_variance(data, noise_variance, criterion=criterion)
+        if np.isfinite(given.value) and given.value > 0:
+            fixed_noise = given.value
+            nv = NoiseVariance(units.noise_to(given.value), given.method)
+    assert nv is not None
     sign = -1.0 if criterion == "ml" else 1.0  # stored values: log ML (higher better), GCV (lower better)
-    with _tuning_problem(data, kernel, criterion, nv.value, nv.tuned) as (par, evaluations):
+    with _tuning_problem(norm, units.kernel_to(kernel), criterion, nv.value, nv.tuned) as (par, evaluations):
         start_value = sign * evaluations.value(par.x0)
-        if par.x0.size == 0:
-            return TuningResult(criterion, par.kernel, nv.value, nv.method, start_value, start_value, (), ())
-        starts = [par.x0] + [gen.uniform(par.lower, par.upper) for _ in range(n_restarts)]
-        best_x, best_f, records = _optimise_starts(evaluations, par, starts, gradient=criterion == "ml",
-                                                   sign=sign, maxiter=maxiter)
-    tuned, s = par.kernel_at(best_x)
-    on = _bound_report(par, best_x, criterion)
-    return TuningResult(criterion, tuned, s, nv.method, sign * best_f, start_value, records, on)
+        best_x, best_f, records = par.x0, sign * start_value, ()
+        if par.x0.size:
+            starts = [par.x0] + [gen.uniform(par.lower, par.upper) for _ in range(n_restarts)]
+            best_x, best_f, records = _optimise_starts(evaluations, par, starts, gradient=criterion == "ml",
+                                                       sign=sign, maxiter=maxiter)
+    on = _bound_report(par, best_x, criterion) if par.x0.size else ()
+    params, s = par.values(best_x)
+    records = tuple(dataclasses.replace(
+        r, start=units.named_from(r.start, kernel), end=units.named_from(r.end, kernel),
+        value=units.value_from(r.value, criterion)) for r in records)
+    s = units.noise_from(s) if fixed_noise is None else fixed_noise
+    return TuningResult(criterion, units.kernel_from(params, kernel), s, nv.method,
+                        units.value_from(sign * best_f, criterion), units.value_from(start_value, criterion),
+                        records, on)
 
 
 @contextlib.contextmanager
@@ -609,18 +770,16 @@ def _tuning_problem(data: RegressionData, kernel: Kernel, criterion: str, noise_
     The kernel's free scales are first moved to the data where they are far
     off (:func:`_matched_scale`).
     """
-    free = [c.hp for c in _Parametrisation(kernel, noise_start, tune_noise).coords]
-    route, form = tuning_route(data, kernel, criterion, free)
-    # The triangular route (TC kernels) and the low-rank OBF routes run many LAPACK calls on
-    # n_theta-sized blocks, for which BLAS threads cost more than they give (measured at Case II
-    # size: two-sided TC tuned in 1.16 s with 2 OpenBLAS threads, 0.36 s with one; an OBF
-    # evaluation with its pole gradient 22 ms and 10 ms), so they run on one, set-up included.
-    # The general dense route (DC, SS: eigendecompositions of D) keeps the threads.
-    with contextlib.ExitStack() as limit:
-        limit.enter_context(one_blas_thread())
+    # Every route runs on one BLAS thread, set-up included. Threaded BLAS sums in an order that
+    # depends on the thread count, and the optimisers' decisions (line-search acceptance,
+    # stopping) amplify that rounding: free-pole OBF and SS optima differed by 1e-5 in the
+    # coefficients with 1 and 2 threads (issue 18). One thread is also the faster here (the
+    # blocks are n_theta-sized: two-sided TC at Case II size tuned in 1.16 s with 2 OpenBLAS
+    # threads, 0.36 s with one; an OBF evaluation with its pole gradient 22 ms and 10 ms).
+    with one_blas_thread():
+        free = [c.hp for c in _Parametrisation(kernel, noise_start, tune_noise).coords]
+        route, form = tuning_route(data, kernel, criterion, free)
         tri = TriangularData(data, form.f) if route == "triangular" and criterion == "ml" else None  # type: ignore[attr-defined]
-        if tri is None and not isinstance(kernel, OBF):
-            limit.close()
         kernel = _matched_scale(data, kernel, tri)
         par = _Parametrisation(kernel, noise_start, tune_noise)
         yield par, _StartEvaluations(_objective(par, data, criterion, tri))
@@ -683,20 +842,39 @@ def _optimise_starts(evaluations: _StartEvaluations, par: _Parametrisation, star
 def _minimise(evaluations: _StartEvaluations, x_start: NDArray[np.float64], par: _Parametrisation, *,
               gradient: bool, maxiter: int) -> scipy.optimize.OptimizeResult:
     """One start: :func:`_newton` where there is an exact Hessian; L-BFGS-B from the start,
-    or to finish what Newton could not."""
+    or to finish what Newton could not.
+
+    Both minimise ``f(x) - f(x_start)``: their stopping rules on the decrease are relative
+    to ``max(|f|, 1)``, which for ``f`` itself (``|log ML|`` grows with ``N`` and, in other
+    units of ``y``, with ``N |log b|``) let a start 30 nats from the optimum pass as
+    converged (issue 18). Shifted, ``|f| <= 1`` near the start, and the rule is absolute
+    (``1e7 eps`` nats) until the gain exceeds one nat, relative to the gain after. The
+    returned ``fun`` is ``f`` again.
+    """
+    f0 = evaluations.value(x_start)
     res = None
     if evaluations.exact_hessian:
-        res = _newton(evaluations.newton, x_start, par.lower, par.upper, maxiter)
+        def newton(x: NDArray[np.float64]) -> Any:
+            f, derivatives = evaluations.newton(x)
+            return f - f0, derivatives
+
+        res = _newton(newton, x_start, par.lower, par.upper, maxiter)
     if res is None or not res.success:
         begin = x_start if res is None else res.x
+
+        def shifted(x: NDArray[np.float64]) -> Any:
+            out = evaluations.fun(x)
+            return (out[0] - f0, out[1]) if isinstance(out, tuple) else out - f0
+
         more = scipy.optimize.minimize(
-            evaluations.fun, begin, jac=gradient, method="L-BFGS-B", bounds=list(zip(par.lower, par.upper)),
+            shifted, begin, jac=gradient, method="L-BFGS-B", bounds=list(zip(par.lower, par.upper)),
             options={"maxiter": maxiter},
         )
         if res is not None:
             more.nfev += res.nfev
             more.message = f"{res.message}; then L-BFGS-B: {more.message}"
         res = more
+    res.fun = float(res.fun) + f0
     return res
 
 

@@ -24,6 +24,7 @@ from ffid.regression.gram import records_statistics
 from ffid.regression.records import Records
 from ffid.regression.regressor import regression_block
 from ffid.regression.window import EDGES, Edges, LagWindow, n_rows
+from ffid.util.blas import one_blas_thread
 from ffid.util.validation import NumericalWarning, as_choice, renamed_keyword
 
 __all__ = ["RegressionData", "COMPRESSIONS", "QR_MEMORY_BUDGET", "GRAM_MAX_CONDITION"]
@@ -40,7 +41,19 @@ GRAM_MAX_CONDITION: float = 1e12
 
 
 def _triangular_factor(blocks: Iterable[NDArray[np.float64]], width: int) -> NDArray[np.float64]:
-    """Square upper-triangular R with R^T R = sum of B^T B over the blocks (QR, no Gram)."""
+    """Square upper-triangular R with R^T R = sum of B^T B over the blocks (QR, no Gram).
+
+    On one BLAS thread (:func:`ffid.util.blas.one_blas_thread`): with two, LAPACK's blocked
+    Householder QR sums in another order and ``R`` differs in its last digits (2.6e-16
+    relative, 3000 x 1002), which the tuners' decisions can amplify (issue 18); and it is
+    not slower (measured, 2 cores, 3000 x 1002: 0.15-0.16 s on one thread, 0.15-0.18 s on
+    two when idle, and 0.7-6 s on two against 0.15 s on one under a competing load).
+    """
+    with one_blas_thread():
+        return _triangular_factor_here(blocks, width)
+
+
+def _triangular_factor_here(blocks: Iterable[NDArray[np.float64]], width: int) -> NDArray[np.float64]:
     r = np.zeros((0, width))
     for block in blocks:
         if r.shape[0] == 0 and block.flags.f_contiguous:
