@@ -159,3 +159,44 @@ def test_tuned_estimates_are_finite(seed, k, tune):
         res = fit_fir(u, y, n_ac=2, n_c=5, kernel=k, tune=tune)
     assert np.all(np.isfinite(res.coef)) and np.all(np.isfinite(res.cov))
     assert np.isfinite(res.tuning.value)
+
+
+#: Kernels of every kind for the tuning properties (not the numerically singular cases).
+_TUNED = registered("tc", "two-sided-tc", "dc-negative-corr", "ss", "ridge", "obf-real", "obf-free-poles")
+
+
+@settings(max_examples=25, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 1000), k=st.sampled_from(_TUNED), tune=st.sampled_from(["ml", "gcv"]),
+       log_a=st.floats(-120, 120), log_b=st.floats(-120, 120))
+def test_tuning_never_ends_below_its_start_and_does_not_move_with_the_units(seed, k, tune, log_a, log_b):
+    """Issue 18: the tuned value is never worse than the start's, and under u -> a u, y -> b y
+    (with the start moved alike) the ML optimum is the same: decays, correlations and
+    poles equal, scales times b^2 / a^2, the log ML of the data as given minus N log b."""
+    from ffid.estimation.tuning import tune_kernel
+    from tests.estimation.common import scaled_start
+
+    assume(abs(log_b - log_a) < 140)  # the scales, times (b/a)^2, stay representable
+    a, b = 10.0**log_a, 10.0**log_b
+    u = _signal(seed, 150)
+    y = np.convolve(u, [0.4, 1.0, 0.6, 0.3, 0.1])[1:151] + 0.1 * _signal(seed + 1, 150)
+    w = LagWindow(2, 6)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BoundaryWarning)
+        base = tune_kernel(RegressionData.from_signals(u, y, w), k, criterion=tune)
+        moved = tune_kernel(RegressionData.from_signals(a * u, b * y, w), scaled_start(k, (b / a) ** 2),
+                            criterion=tune)
+    for res in (base, moved):
+        assert res.value >= res.start_value if tune == "ml" else res.value <= res.start_value
+    assert moved.noise_variance == pytest.approx(base.noise_variance * b * b, rel=1e-12)
+    if tune == "gcv":
+        # Not compared: GCV tuning (L-BFGS-B on difference gradients) is flat in directions
+        # such as a two-sided TC's pair of scales, and rounding-level differences of the data
+        # lead it to other points (measured: GCV 1.3% apart, scale 609 against 471).
+        return
+    positive = {h.name for h in k.hyperparameters if h.kind == "positive"}
+    for name, value in base.kernel.get_params().items():
+        got = np.asarray(moved.kernel.get_params()[name])
+        want = np.asarray(value) * ((b / a) ** 2 if name in positive else 1.0)
+        # 1e-11 where the optimum is well determined; free poles on a flat log ML 1e-6
+        np.testing.assert_allclose(got, want, rtol=1e-4, atol=0, err_msg=name)
+    assert moved.value == pytest.approx(base.value - 150 * np.log(b), rel=1e-9, abs=1e-9 * 150 * abs(np.log(b)))

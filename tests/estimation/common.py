@@ -1,8 +1,11 @@
 """Data of the estimation tests: seeded records of known FIR and rational systems."""
 
+import dataclasses
+
 import numpy as np
 
 from ffid import LagWindow, RegressionData, regressor
+from ffid.kernels import Kernel
 from ffid.systems import two_sided_impulse_response
 
 
@@ -95,3 +98,16 @@ def noisy_data(seed: int, n: int = 600, window: LagWindow = LagWindow(40, 40), s
     y = np.convolve(u, h)[200 : 200 + n] + sigma * rng.standard_normal(n)
     truth = h[200 - window.n_ac : 201 + window.n_c]
     return u, y, RegressionData.from_signals(u, y, window), truth
+
+
+def scaled_start(kernel, factor):
+    """`kernel` with every prior-variance scale multiplied by `factor` (the start in other units)."""
+    changes = {}
+    for f in dataclasses.fields(kernel):
+        part = getattr(kernel, f.name)
+        if isinstance(part, Kernel):
+            changes[f.name] = scaled_start(part, factor)
+    for h in kernel.hyperparameters:
+        if h.kind == "positive" and "__" not in h.name:
+            changes[h.name] = h.value * factor
+    return dataclasses.replace(kernel, **changes)

@@ -7,7 +7,6 @@ the tuned decays, correlations and poles must not move, the scales and the noise
 must scale so, the log ML must shift by ``-N log b`` and the estimate scale by ``b / a``.
 """
 
-import dataclasses
 import warnings
 
 import numpy as np
@@ -16,8 +15,9 @@ import pytest
 import ffid
 from ffid import OBF, SS, TC, LagWindow, RegressionData, Ridge, TwoSided, regressor
 from ffid.estimation.tuning import BoundaryWarning, tune_kernel
-from ffid.kernels import DC, Kernel
-from tests.kernels.cases import KERNELS, pair
+from ffid.kernels import DC
+from tests.estimation.common import scaled_start
+from tests.kernels.cases import pair
 
 #: The kernels of the sweeps: every kind, scale-only and free-pole OBF.
 SWEPT = {
@@ -47,19 +47,6 @@ def signals(seed=5, n=300):
 
 def positive_names(kernel):
     return [h.name for h in kernel.hyperparameters if h.kind == "positive"]
-
-
-def scaled_start(kernel, factor):
-    """`kernel` with every prior-variance scale multiplied by `factor` (the start in other units)."""
-    changes = {}
-    for f in dataclasses.fields(kernel):
-        part = getattr(kernel, f.name)
-        if isinstance(part, Kernel):
-            changes[f.name] = scaled_start(part, factor)
-    for h in kernel.hyperparameters:
-        if h.kind == "positive" and "__" not in h.name:
-            changes[h.name] = h.value * factor
-    return dataclasses.replace(kernel, **changes)
 
 
 def tuned(data, kernel, **kw):

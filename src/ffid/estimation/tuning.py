@@ -76,6 +76,7 @@ _ANGLE_MARGIN = 1e-4
 #: Smallest basis-parameter radius a tuner (and a repeated pole's start) uses.
 RADIUS_FLOOR = 1e-4
 _FD_STEP = 1e-6
+_TINY = np.finfo(float).tiny
 #: A start kernel whose prior output power differs from ``y^T y`` by more than this
 #: factor has its free scale hyperparameters moved to the data first (see tune_kernel).
 _SCALE_MISMATCH = 1e3
@@ -848,8 +849,8 @@ def _minimise(evaluations: _StartEvaluations, x_start: NDArray[np.float64], par:
     to ``max(|f|, 1)``, which for ``f`` itself (``|log ML|`` grows with ``N`` and, in other
     units of ``y``, with ``N |log b|``) let a start 30 nats from the optimum pass as
     converged (issue 18). Shifted, ``|f| <= 1`` near the start, and the rule is absolute
-    (``1e7 eps`` nats) until the gain exceeds one nat, relative to the gain after. The
-    returned ``fun`` is ``f`` again.
+    (``1e7 eps`` nats) until the gain exceeds one nat, relative to the gain after. GCV is
+    minimised as ``log GCV(x) - log GCV(x_start)``. The returned ``fun`` is ``f`` again.
     """
     f0 = evaluations.value(x_start)
     res = None
@@ -864,7 +865,12 @@ def _minimise(evaluations: _StartEvaluations, x_start: NDArray[np.float64], par:
 
         def shifted(x: NDArray[np.float64]) -> Any:
             out = evaluations.fun(x)
-            return (out[0] - f0, out[1]) if isinstance(out, tuple) else out - f0
+            if isinstance(out, tuple):
+                return out[0] - f0, out[1]
+            # GCV (> 0; its gradient by differences): log GCV - log GCV(start), so that the
+            # rules are relative to GCV, which is of the order of the noise fraction of y^T y / N
+            # (against its absolute gradient rule, 1e-5, SS scales moved by 7% in other units)
+            return float(np.log(max(out, _TINY)) - np.log(max(f0, _TINY)))
 
         more = scipy.optimize.minimize(
             shifted, begin, jac=gradient, method="L-BFGS-B", bounds=list(zip(par.lower, par.upper)),
@@ -874,7 +880,7 @@ def _minimise(evaluations: _StartEvaluations, x_start: NDArray[np.float64], par:
             more.nfev += res.nfev
             more.message = f"{res.message}; then L-BFGS-B: {more.message}"
         res = more
-    res.fun = float(res.fun) + f0
+    res.fun = float(res.fun) + f0 if gradient else float(evaluations.fun(res.x))
     return res
 
 
