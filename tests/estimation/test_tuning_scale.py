@@ -83,7 +83,6 @@ def base_results(base_signals):
     return data, out
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("noise", ["estimate", "tune"])
 @pytest.mark.parametrize("name", list(SWEPT))
 def test_tuning_is_equivariant_under_the_units_of_u_and_y(base_signals, base_results, name, noise):
