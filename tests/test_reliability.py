@@ -269,7 +269,7 @@ BAD = [
         ["fit", "good.csv", "--u", "u", "--y", "y", "--n-ac", "10000000", "--n-c", "3"],
         r"cannot fit good.csv: the lag window \(n_ac=10000000, n_c=3\) must be small enough .* it needs 728 TiB"),
     Bad("data of magnitude 1e200", _fit(u=U * 1e200), ValidationError,
-        r"u must have a sum of squares below 1.8e\+302 .*; rescale the data",
+        r"u must have a sum of squares below 1.8e\+305 .*; rescale the data",
         ["fit", "huge.npz", *FIT], r"cannot fit huge.npz: u must have a sum of squares below"),
     Bad("csv cell with an underscore", lambda d: read_columns(d / "underscore.csv", ["u", "y"]), DataFileError,
         r"line 5, column 'u': '1_000', which is not a number",

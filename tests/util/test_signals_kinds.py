@@ -53,7 +53,7 @@ def test_a_window_too_large_for_memory_is_refused_before_allocating(call):
 
 
 def test_data_of_extreme_magnitude_are_refused_not_inf():
-    with pytest.raises(ValidationError, match=r"^u must have a sum of squares below 1.8e\+302 .*; got 10\^401.6 "
+    with pytest.raises(ValidationError, match=r"^u must have a sum of squares below 1.8e\+305 .*; got 10\^401.6 "
                                               r"\(largest \|u\| = 3.32e\+200\); rescale the data$"):
         ffid.fit_fir(U * 1e200, U, n_ac=1, n_c=1)
     with pytest.raises(ValidationError, match=r"^y must have a sum of squares below"):

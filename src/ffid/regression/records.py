@@ -31,7 +31,7 @@ def as_records(x: ArrayLike | Sequence[ArrayLike], name: str) -> list[NDArray[np
 
 #: Largest sum of squares of a signal accepted: the Gram matrix, the cross terms and the
 #: residual sum of squares are sums of such products and must stay finite in double precision.
-_MAX_SUM_OF_SQUARES = float(np.finfo(np.float64).max) / 1e6
+_MAX_SUM_OF_SQUARES = float(np.finfo(np.float64).max) / 1e3
 
 
 def _check_magnitude(records: list[NDArray[np.float64]], name: str) -> None:
