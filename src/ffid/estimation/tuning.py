@@ -732,18 +732,7 @@ def tune_kernel(
     gen = as_rng(rng)
     units = _Units.of(data)
     norm = units.normalised(data)
-    # the noise variance of the user's units where it is not tuned (a given one exactly as given;
-    # the least-squares estimate as a fit at fixed hyperparameters computes it), and its
-    # counterpart in the normalised data's
-    nv = resolve_noise_variance(norm, noise_variance, criterion=criterion) if isinstance(noise_variance, str) \
-        else None
-    fixed_noise = None
-    if nv is None or not nv.tuned:
-        given = resolve_noise_variance(data, noise_variance, criterion=criterion)
-        if np.isfinite(given.value) and given.value > 0:
-            fixed_noise = given.value
-            nv = NoiseVariance(units.noise_to(given.value), given.method)
-    assert nv is not None
+    nv, fixed_noise = _noise_in_units(data, norm, units, noise_variance, criterion)
     sign = -1.0 if criterion == "ml" else 1.0  # stored values: log ML (higher better), GCV (lower better)
     with _tuning_problem(norm, units.kernel_to(kernel), criterion, nv.value, nv.tuned) as (par, evaluations):
         start_value = sign * evaluations.value(par.x0)
@@ -761,6 +750,23 @@ def tune_kernel(
     return TuningResult(criterion, units.kernel_from(params, kernel), s, nv.method,
                         units.value_from(sign * best_f, criterion), units.value_from(start_value, criterion),
                         records, on)
+
+
+def _noise_in_units(data: RegressionData, norm: RegressionData, units: "_Units", noise_variance: Any,
+                    criterion: str) -> tuple[NoiseVariance, float | None]:
+    """The noise-variance option in the normalised data's units, and the value in the user's units
+    where it is not tuned (a given one exactly as given; the least-squares estimate as a fit at
+    fixed hyperparameters computes it), else None."""
+    nv = resolve_noise_variance(norm, noise_variance, criterion=criterion) if isinstance(noise_variance, str) \
+        else None
+    fixed_noise = None
+    if nv is None or not nv.tuned:
+        given = resolve_noise_variance(data, noise_variance, criterion=criterion)
+        if np.isfinite(given.value) and given.value > 0:
+            fixed_noise = given.value
+            nv = NoiseVariance(units.noise_to(given.value), given.method)
+    assert nv is not None
+    return nv, fixed_noise
 
 
 @contextlib.contextmanager
