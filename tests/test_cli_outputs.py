@@ -293,6 +293,14 @@ def _big_apply(folder: Path) -> list[str]:
     return [sys.executable, "-m", "ffid", "apply", "m.json", "ref.npz", "--out", "ff.npz", "-q"]
 
 
+def _default_signals() -> None:
+    """In the child: SIGTERM and SIGHUP at their default disposition, as in a terminal. A test
+    run under nohup (or anything that ignores SIGHUP) passes the ignored SIGHUP on to its
+    children, and ffid keeps an ignored signal ignored, by design."""
+    signal.signal(signal.SIGHUP, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def _env() -> dict[str, str]:
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([SRC, *filter(None, [env.get("PYTHONPATH")])])
@@ -308,7 +316,8 @@ def test_a_signal_during_the_write_removes_the_temporary_and_keeps_the_old_file(
     command = _big_apply(tmp_path)
     for _attempt in range(3):
         (tmp_path / "ff.npz").write_bytes(OLD)
-        proc = subprocess.Popen(command, cwd=tmp_path, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        proc = subprocess.Popen(command, cwd=tmp_path, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                preexec_fn=_default_signals)
         deadline = time.monotonic() + 300
         sent = False
         try:
@@ -344,7 +353,8 @@ def test_signals_at_several_moments_leave_the_target_absent_or_complete(tmp_path
         d.mkdir()
         for name in ("m.json", "ref.npz"):
             os.link(tmp_path / name, d / name)
-        proc = subprocess.Popen(command, cwd=d, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        proc = subprocess.Popen(command, cwd=d, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                preexec_fn=_default_signals)
         try:
             try:
                 proc.wait(timeout=delay)
