@@ -371,3 +371,15 @@ def test_a_scale_tuned_to_its_given_upper_bound_stays_inside_it():
     assert any(issubclass(w.category, BoundaryWarning) and "scale" in str(w.message) for w in caught)
     assert res.kernel.scale <= 100.0 and res.kernel.scale == pytest.approx(100.0)
     assert "scale" in res.at_bounds
+
+
+def test_the_noise_estimate_is_resolved_once_per_tuning():
+    """noise_variance="estimate": one least-squares estimate, so one rank-deficiency warning
+    (it was computed on the data and again on the normalised data)."""
+    u = np.full(50, 2.0)
+    y = 3.0 + 0.1 * np.random.default_rng(4).standard_normal(50)
+    data = RegressionData.from_signals(u, y, LagWindow(1, 1), edges="valid")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        tune_kernel(data, TC())
+    assert sum("rank deficient" in str(w.message) for w in caught) == 1

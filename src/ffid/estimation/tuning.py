@@ -756,17 +756,12 @@ def _noise_in_units(data: RegressionData, norm: RegressionData, units: "_Units",
                     criterion: str) -> tuple[NoiseVariance, float | None]:
     """The noise-variance option in the normalised data's units, and the value in the user's units
     where it is not tuned (a given one exactly as given; the least-squares estimate as a fit at
-    fixed hyperparameters computes it), else None."""
-    nv = resolve_noise_variance(norm, noise_variance, criterion=criterion) if isinstance(noise_variance, str) \
-        else None
-    fixed_noise = None
-    if nv is None or not nv.tuned:
-        given = resolve_noise_variance(data, noise_variance, criterion=criterion)
-        if np.isfinite(given.value) and given.value > 0:
-            fixed_noise = given.value
-            nv = NoiseVariance(units.noise_to(given.value), given.method)
-    assert nv is not None
-    return nv, fixed_noise
+    fixed hyperparameters computes it), else None. Resolved once: the least-squares estimate
+    (and its rank-deficiency warning) is not computed on both data."""
+    if isinstance(noise_variance, str) and noise_variance == "tune":
+        return resolve_noise_variance(norm, noise_variance, criterion=criterion), None
+    given = resolve_noise_variance(data, noise_variance, criterion=criterion)
+    return NoiseVariance(units.noise_to(given.value), given.method), given.value
 
 
 @contextlib.contextmanager
