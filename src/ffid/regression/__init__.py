@@ -5,12 +5,15 @@
 * :mod:`~ffid.regression.regressor` -- the regression matrix Phi (paper eq. 2);
 * :mod:`~ffid.regression.gram` -- ``Phi^T Phi``, ``Phi^T y`` by FFT without forming Phi;
 * :mod:`~ffid.regression.compression` -- :class:`RegressionData`, the triangular factor of
-  ``[Phi y]`` that every estimator works from.
+  ``[Phi y]`` that every estimator works from;
+* :mod:`~ffid.regression.folds` -- :class:`Folds`, cross-validation folds of the rows, each
+  compressed the same way.
 
 May import :mod:`ffid.util` and :mod:`ffid.systems`.
 """
 
 from ffid.regression.compression import COMPRESSIONS, RegressionData
+from ffid.regression.folds import Folds
 from ffid.regression.gram import regression_statistics
 from ffid.regression.records import Records, as_records
 from ffid.regression.regressor import regressor
@@ -27,4 +30,5 @@ __all__ = [
     "regression_statistics",
     "RegressionData",
     "COMPRESSIONS",
+    "Folds",
 ]

@@ -40,7 +40,7 @@ QR_MEMORY_BUDGET: int = 256 * 2**20
 GRAM_MAX_CONDITION: float = 1e12
 
 
-def _triangular_factor(blocks: Iterable[NDArray[np.float64]], width: int) -> NDArray[np.float64]:
+def triangular_factor(blocks: Iterable[NDArray[np.float64]], width: int) -> NDArray[np.float64]:
     """Square upper-triangular R with R^T R = sum of B^T B over the blocks (QR, no Gram).
 
     On one BLAS thread (:func:`ffid.util.blas.one_blas_thread`): with two, LAPACK's blocked
@@ -75,7 +75,7 @@ def _triangular_factor_here(blocks: Iterable[NDArray[np.float64]], width: int) -
 def _qr_factor(records: Records, window: LagWindow, edges: str) -> NDArray[np.float64]:
     """``R`` by Householder QR of the formed regressors, one record at a time."""
     blocks = (regression_block(ui, yi, window, edges) for ui, yi in records)
-    return _triangular_factor(blocks, window.n_theta + 1)
+    return triangular_factor(blocks, window.n_theta + 1)
 
 
 def _gram_factor(g: NDArray[np.float64], c: NDArray[np.float64], yty: float,
