@@ -1,6 +1,7 @@
 """`ffid report`: one self-contained HTML page, checked as text and in headless Chromium."""
 
 import base64
+import html
 import json
 import re
 import shutil
@@ -64,7 +65,18 @@ def test_report_is_one_self_contained_page(report):
     for heading in ("Data", "Fitted model", "Uncertainty", "Frequency response", "Feedforward on the reference"):
         assert f"<h2>{heading}</h2>" in page
     assert "a.csv" in page and "b.csv" in page and "anti-causal share" in page
+    assert "column 'r' of a.csv (chosen with --reference)" in html.unescape(page)
     assert not list(d.glob(".*.tmp"))
+
+
+def test_report_says_which_column_the_feedforward_panel_uses_by_default(report):
+    d, _ = report
+    proc = subprocess.run([FFID, "report", "a.csv", "--u", "u", "--y", "y", "--n-ac", "3", "--n-c", "3",
+                           "--out", "default.html"], capture_output=True, text=True, cwd=d, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    page = html.unescape((d / "default.html").read_text())
+    assert "column 'y' of a.csv (the --y column: for an inverse model the reference r" in page
+    assert "choose another column with --reference" in page
 
 
 def _chromium(args, tmp):

@@ -462,13 +462,23 @@ def _cmd_report(args: argparse.Namespace) -> int:
     ref_col = args.y if args.reference is None else args.reference
     reference = ys[0] if ref_col == args.y else read_columns(args.data[0], [ref_col])[0]
     page = fit_report(result, u=us, y=ys, reference=reference, dt=args.dt, sources=args.data,
-                      columns=(args.u, args.y), reference_label=f"column {ref_col!r} of {args.data[0]}",
+                      columns=(args.u, args.y), reference_label=_reference_label(args, ref_col),
                       command=args.command_line)
     write_report(args.out, page, inputs=inputs)
     log.info("wrote %s", args.out)
     _emit({"command": "report", "out": args.out, "figures": page.count("<img "),
            "summary": model_summary(result, dt=args.dt)})
     return 0
+
+
+def _reference_label(args: argparse.Namespace, column: str) -> str:
+    """What the report's feedforward panel applies F to, and why that column."""
+    where = f"column {column!r} of {args.data[0]}"
+    if args.reference is None:
+        return (f"{where} (the --y column: for an inverse model the reference r the machine tracked, so the "
+                "panel shows the feedforward that would have been sent on the identification task; choose "
+                "another column with --reference)")
+    return f"{where} (chosen with --reference)"
 
 
 def _case1_report(study: Any, out: Path, written: Sequence[Path]) -> Path:
