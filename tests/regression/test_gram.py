@@ -85,7 +85,7 @@ def test_statistics_docstring_sizes():
          "same number of records; got 1 and 2"),
         (np.ones(2), np.ones(2), LagWindow(1, 1), {"edges": "valid"}, ValidationError,
          "at least 3 samples"),
-        (np.ones(5), np.ones(5), LagWindow(1, 1), {"edges": "periodic"}, ValidationError, "edges"),
+        (np.ones(5), np.ones(5), LagWindow(1, 1), {"edges": "circular"}, ValidationError, "edges"),
         (np.ones(5), np.ones(5), (1, 1), {}, TypeError, "window must be a ffid.regression.LagWindow"),
         (np.array([1.0, np.nan]), np.ones(2), LagWindow(0, 0), {}, ValidationError, "u"),
     ],

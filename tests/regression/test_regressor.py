@@ -56,5 +56,5 @@ def test_valid_rows_count():
 
 
 def test_unknown_edges_named():
-    with pytest.raises(ValidationError, match="edges must be one of 'zero', 'valid'; got 'same'"):
+    with pytest.raises(ValidationError, match="edges must be one of 'zero', 'valid', 'periodic'; got 'same'"):
         regressor(np.ones(5), LagWindow(1, 1), edges="same")

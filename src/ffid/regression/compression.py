@@ -119,7 +119,7 @@ class RegressionData:
     Attributes
     ----------
     window : LagWindow
-    edges : {"zero", "valid"}
+    edges : {"zero", "valid", "periodic"}
     n_samples : int
         Number of regression rows, all records.
     n_records : int
@@ -171,8 +171,9 @@ class RegressionData:
             Input and output of each record; a list means several experiments,
             stacked into one regression.
         window : LagWindow
-        edges : {"zero", "valid"}
-            See :func:`regressor`.
+        edges : {"zero", "valid", "periodic"}
+            See :func:`regressor`; ``"periodic"``: each record holds whole periods and its
+            regressor is circular (both compressions are exact for it).
         compression : {"auto", "qr", "gram"}
             (Formerly ``method``, which still works with a DeprecationWarning.) ``"qr"``: form each record's regressor and compress it by
             Householder QR (accurate however badly conditioned ``Phi`` is;

@@ -57,7 +57,7 @@ class Folds:
     Attributes
     ----------
     window : LagWindow
-    edges : {"zero", "valid"}
+    edges : {"zero", "valid", "periodic"}
     split : {"blocked", "records"}
     factors : tuple of ndarray, shape (n_theta + 1, n_theta + 1)
         Upper-triangular ``R_k`` with ``R_k^T R_k = [Phi_k y_k]^T [Phi_k y_k]``.
@@ -89,7 +89,9 @@ class Folds:
         ----------
         records : Records
         window : LagWindow
-        edges : {"zero", "valid"}
+        edges : {"zero", "valid", "periodic"}
+            The rows of a ``"periodic"`` record are those of its circular regressor, so a
+            blocked fold is a stretch of the period whose regressors wrap around it.
         split : {"auto", "blocked", "records"}
             ``"auto"``: leave one record out when there are several records and
             `n_folds` is not given, blocked folds otherwise.

@@ -37,6 +37,15 @@ The result is exact up to floating-point rounding of the FFT, which is about
 ``Phi^T Phi`` to about 1e-13 relative to its largest entry). The recursion
 keeps ``G`` exactly symmetric.
 
+For ``edges="periodic"`` (the record holds whole periods; ``U(s) = u(s mod N)``) there are
+no edge terms: with the circular autocorrelation ``r(m) = sum_s u(s) u((s + m) mod N)``,
+
+.. math:: G_{ij} = r(k_i - k_j), \\qquad c_j = \\sum_t y(t)\\, u((t - k_j) \\bmod N),
+
+so ``G`` is the symmetric Toeplitz matrix of ``r(0), ..., r(n_theta - 1)`` (``r(-m) = r(m)``)
+and ``c`` one circular cross-correlation, both by real FFTs of length ``N`` (no padding:
+the circular correlation is the exact one). The result is exact up to the rounding of the FFT.
+
 Several records (experiments) stack their rows, so their statistics add.
 """
 
@@ -46,6 +55,7 @@ from typing import Sequence
 
 import numpy as np
 import scipy.fft
+import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from ffid.regression.records import Records
@@ -71,8 +81,22 @@ def _correlate(fa: NDArray[np.complex128], na: int, fb: NDArray[np.complex128], 
     return out
 
 
+def _one_periodic_record(u: NDArray[np.float64], y: NDArray[np.float64],
+                         window: LagWindow) -> tuple[NDArray[np.float64], NDArray[np.float64], float, int]:
+    """Circular statistics of one record (``edges="periodic"``, module docstring)."""
+    n = u.size
+    fu = scipy.fft.rfft(u)
+    r = scipy.fft.irfft(np.conj(fu) * fu, n)             # r(m) = sum_s u(s) u(s + m mod n)
+    x = scipy.fft.irfft(np.conj(scipy.fft.rfft(y)) * fu, n)  # x(m) = sum_t y(t) u(t + m mod n)
+    g = scipy.linalg.toeplitz(r[: window.n_theta])       # G[i, j] = r(i - j); exactly symmetric
+    c = x[(-window.lags) % n]                            # c_j = x(-k_j)
+    return g, np.ascontiguousarray(c), float(y @ y), n
+
+
 def _one_record(u: NDArray[np.float64], y: NDArray[np.float64], window: LagWindow,
                 edges: str) -> tuple[NDArray[np.float64], NDArray[np.float64], float, int]:
+    if edges == "periodic":
+        return _one_periodic_record(u, y, window)
     n = u.size
     n_ac, n_theta = window.n_ac, window.n_theta
     t0, t1 = (0, n) if edges == "zero" else (window.n_c, n - n_ac)
@@ -125,9 +149,10 @@ def regression_statistics(
         equal lengths pairwise; the statistics of several records are summed.
     window : LagWindow
         Lags ``-n_ac, ..., n_c`` (``docs/conventions.md``).
-    edges : {"zero", "valid"}
+    edges : {"zero", "valid", "periodic"}
         ``"zero"``: all ``N`` rows, zeros outside the record. ``"valid"``: rows
-        ``t = n_c, ..., N-1-n_ac`` (paper note 9).
+        ``t = n_c, ..., N-1-n_ac`` (paper note 9). ``"periodic"``: all ``N``
+        rows of the circular regressor (the record holds whole periods).
 
     Returns
     -------

@@ -99,7 +99,8 @@ class Records:
         for i, ui in enumerate(self.u):
             label = "" if self.n_records == 1 else f"[{i}]"
             if ui.size < minimum:
+                why = " (a period at least as long as the lag window)" if edges == "periodic" else ""
                 raise ValidationError(
-                    f"u{label} must have at least {minimum} samples for edges={edges!r} with "
+                    f"u{label} must have at least {minimum} samples for edges={edges!r}{why} with "
                     f"n_ac={window.n_ac}, n_c={window.n_c}; got {ui.size}"
                 )

@@ -21,8 +21,8 @@ from ffid.util.validation import as_nonneg_int
 
 __all__ = ["LagWindow", "NonCausalFIR", "EDGES", "Edges", "row_times", "n_rows"]
 
-Edges = Literal["zero", "valid"]
-EDGES: tuple[str, ...] = ("zero", "valid")
+Edges = Literal["zero", "valid", "periodic"]
+EDGES: tuple[str, ...] = ("zero", "valid", "periodic")
 
 
 @dataclass(frozen=True)
@@ -71,21 +71,24 @@ class LagWindow:
         return self.lags <= 0
 
     def min_length(self, edges: Edges) -> int:
-        """Shortest record that gives at least one regression row."""
+        """Shortest record for the edge convention: one sample for ``"zero"``; ``n_theta`` for
+        ``"valid"`` (one row) and for ``"periodic"`` (a period at least as long as the window, so
+        that no two lags fall on the same sample modulo the period)."""
         return 1 if edges == "zero" else self.n_ac + self.n_c + 1
 
 
 
 def row_times(n: int, window: LagWindow, edges: Edges) -> NDArray[np.int64]:
-    """Sample times of the regression rows of a record of length `n` (paper note 9)."""
-    if edges == "zero":
+    """Sample times of the regression rows of a record of length `n` (paper note 9); every
+    sample for ``"zero"`` and ``"periodic"``, ``n_c .. n-1-n_ac`` for ``"valid"``."""
+    if edges in ("zero", "periodic"):
         return np.arange(n, dtype=np.int64)
     return np.arange(window.n_c, n - window.n_ac, dtype=np.int64)
 
 
 def n_rows(n: int, window: LagWindow, edges: str) -> int:
     """Number of regression rows of a record of length `n`."""
-    return n if edges == "zero" else n - window.n_ac - window.n_c
+    return n if edges in ("zero", "periodic") else n - window.n_ac - window.n_c
 
 
 @dataclass(frozen=True)
