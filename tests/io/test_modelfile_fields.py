@@ -39,7 +39,7 @@ CHANGES = [
     ("ls", "version", 1.0, r"field 'version' must be an integer; got 1.0"),
     ("ls", "format", ["ffid-model"], r"is not an ffid model file"),
     ("ls", "noise_variance_method", "guessed", r"field 'noise_variance_method' must be one of 'given', 'ls-residuals', "
-                                               r"'tuned'; got 'guessed'"),
+                                               r"'tuned', 'periods'; got 'guessed'"),
     ("ls", "noise_variance_method", "tuned", r"field 'noise_variance_method' cannot be 'tuned' for a least-squares model"),
     ("ls", "log_marginal_likelihood", 3.5, r"field 'log_marginal_likelihood' must be null for a least-squares model"),
     ("ls", "lags", [-1, 0, True, 2], r"field 'lags' must be the integers -1..2"),

@@ -19,6 +19,7 @@ shapes and edges.
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from typing import Any, Literal, Sequence
 
@@ -34,6 +35,7 @@ from ffid.estimation.solvers import kernel_solve
 from ffid.estimation.tuning import tune_kernel
 from ffid.kernels.base import Kernel
 from ffid.kernels.obf import OBF
+from ffid.periodic import PeriodAverage, detect_period, period_average
 from ffid.regression.compression import RegressionData
 from ffid.regression.records import Records
 from ffid.regression.window import LagWindow
@@ -218,13 +220,14 @@ def fit_fir(
     n_ac: int,
     n_c: int,
     kernel: Kernel | Literal["obf-auto"] | None = None,
-    noise_variance: float | Literal["estimate", "tune"] = "estimate",
-    edges: Literal["zero", "valid"] = "zero",
+    noise_variance: float | Literal["estimate", "tune", "periods"] = "estimate",
+    edges: Literal["zero", "valid", "periodic"] = "zero",
     tune: Literal["ml", "gcv"] | None = None,
     n_restarts: int = 0,
     rng: np.random.Generator | int | None = None,
     compression: Literal["auto", "qr", "gram"] = "auto",
     pole_route: Literal["impulse", "frf"] = "impulse",
+    period: int | Literal["auto"] | None = None,
     **deprecated: Any,
 ) -> FIRResult:
     """Estimate a non-causal FIR model ``y = F(q) u + v`` on lags ``-n_ac..n_c``.
@@ -243,12 +246,16 @@ def fit_fir(
         ReLS with the OBF kernel whose poles and order are found from the data
         (:func:`ffid.estimation.polesearch.find_obf_kernel`, tuned by marginal likelihood);
         the result's ``pole_search`` records the route, poles and order.
-    noise_variance : float, "estimate" or "tune"
+    noise_variance : float, "estimate", "tune" or "periods"
         ``sigma^2``; ``"estimate"`` uses the least-squares residuals;
-        ``"tune"`` tunes it with the kernel (``tune="ml"``).
-    edges : {"zero", "valid"}
+        ``"tune"`` tunes it with the kernel (``tune="ml"``); ``"periods"``
+        (with `period`): the sample variance of ``y`` across periods divided
+        by the number of periods, the noise variance of the averaged period
+        (:func:`ffid.periodic.period_average`; independent of the model).
+    edges : {"zero", "valid", "periodic"}
         Samples outside a record are zero, or the rows that need them are
-        dropped (paper note 9).
+        dropped (paper note 9), or each record holds whole periods and its
+        regressor is circular (``docs/conventions.md``, Edges).
     tune : {"ml", "gcv"} or None
         Tune the kernel's free hyperparameters by marginal likelihood or GCV
         (see :func:`ffid.estimation.tuning.tune_kernel`); the result's ``kernel`` is the
@@ -266,6 +273,14 @@ def fit_fir(
         With ``kernel="obf-auto"``: extract the poles from a pilot two-sided
         TC estimate (``"impulse"``) or from a Welch frequency response of
         `u` and `y` (``"frf"``, :func:`ffid.estimation.frf.frf_estimate`).
+    period : int, "auto" or None
+        With ``edges="periodic"``: each record holds several whole periods of
+        this many samples (``"auto"``: found in `u` by
+        :func:`ffid.periodic.detect_period`); the records are averaged over
+        their periods and the model is fitted on the averaged period (whose
+        noise variance is ``sigma^2 / M`` for ``M`` periods). Every record
+        must hold the same number of periods. The result's ``period`` and
+        ``n_periods`` record it.
 
     Returns
     -------
@@ -288,10 +303,79 @@ def fit_fir(
     if route != "impulse" and kernel != AUTO_OBF:
         raise ValidationError(f"pole_route applies to kernel={AUTO_OBF!r}; got kernel={kernel!r}")
     records = Records.from_signals(u, y)
+    averaged = None
+    if period is not None:
+        averaged = _average_periods(records, period, edges)
+        records = Records.from_signals(list(averaged.u), list(averaged.y))
+    from_periods = isinstance(noise_variance, str) and noise_variance == PERIODS
+    if from_periods:
+        noise_variance = _noise_of_average(averaged)
     data = RegressionData.from_records(records, window, edges=edges, compression=compression)
     frf = welch_frf(records) if route == "frf" else None
-    return estimate(data, kernel=kernel, noise_variance=noise_variance, tune=tune,
-                    n_restarts=n_restarts, rng=rng, frf=frf)
+    result = estimate(data, kernel=kernel, noise_variance=noise_variance, tune=tune,
+                      n_restarts=n_restarts, rng=rng, frf=frf)
+    if averaged is None:
+        return result
+    return _with_periods(result, averaged, from_periods=from_periods)
+
+
+#: The ``noise_variance`` option of :func:`fit_fir` that takes it from the period-to-period variation.
+PERIODS = "periods"
+
+
+def _average_periods(records: Records, period: Any, edges: str) -> PeriodAverage:
+    """The records averaged over their periods (``fit_fir(..., period=)``)."""
+    if edges != "periodic":
+        raise ValidationError(f"period applies to edges='periodic' (records of whole periods); got edges={edges!r}")
+    if isinstance(period, str):
+        if period != "auto":
+            raise ValidationError(f"period must be a positive integer, 'auto' or None; got {period!r}")
+        found = [detect_period(ui) for ui in records.u]
+        for i, f in enumerate(found):
+            if f is None:
+                label = "" if records.n_records == 1 else f"[{i}]"
+                raise ValidationError(
+                    f"period='auto' found no period in u{label} (ffid.periodic.detect_period: no lag up to half "
+                    "the record where u repeats); give period as a number of samples"
+                )
+        periods = sorted({f.period for f in found if f is not None})
+        if len(periods) > 1:
+            raise ValidationError(f"period='auto' found different periods in the records of u: {periods}; give period")
+        period = periods[0]
+    averaged = period_average(list(records.u), list(records.y), period)
+    if len(set(averaged.n_periods)) > 1:
+        raise ValidationError(
+            f"the records must hold the same number of periods of {averaged.period} samples (the averaged "
+            f"periods then have the same noise variance); got {list(averaged.n_periods)}"
+        )
+    return averaged
+
+
+def _noise_of_average(averaged: PeriodAverage | None) -> float:
+    if averaged is None:
+        raise ValidationError("noise_variance='periods' needs period= (records of several whole periods); got period=None")
+    value = averaged.noise_variance_of_mean
+    if value is None:
+        raise ValidationError(
+            f"noise_variance='periods' needs at least 2 periods in each record; got 1 period of {averaged.period} samples"
+        )
+    power = max(float(np.mean(np.square(y))) for y in averaged.y)
+    if not value > (16 * np.finfo(float).eps) ** 2 * power:  # zero up to the rounding of the average
+        raise ValidationError(
+            "noise_variance='periods' found no variation of y between the periods (noise-free data?); "
+            "give noise_variance as a positive number"
+        )
+    return value
+
+
+def _with_periods(result: FIRResult, averaged: PeriodAverage, *, from_periods: bool) -> FIRResult:
+    """`result` with the period it was averaged over (and the noise variance's origin)."""
+    changes: dict[str, Any] = dict(period=averaged.period, n_periods=averaged.n_periods[0])
+    if from_periods:
+        changes["noise_variance_method"] = PERIODS
+        if result.tuning is not None:
+            changes["tuning"] = dataclasses.replace(result.tuning, noise_variance_method=PERIODS)
+    return dataclasses.replace(result, **changes)
 
 
 class KernelFIR:
@@ -309,13 +393,15 @@ class KernelFIR:
     ----------
     n_ac, n_c : int
     kernel : Kernel, "obf-auto" or None
-    noise_variance : float, "estimate" or "tune"
-    edges : {"zero", "valid"}
+    noise_variance : float, "estimate", "tune" or "periods"
+    edges : {"zero", "valid", "periodic"}
     tune : {"ml", "gcv"} or None
     n_restarts : int
     rng : numpy.random.Generator, int or None
     compression : {"auto", "qr", "gram"}
     pole_route : {"impulse", "frf"}
+    period : int, "auto" or None
+        As in :func:`fit_fir` (average over periods, ``edges="periodic"``).
 
     Attributes
     ----------
@@ -326,7 +412,7 @@ class KernelFIR:
     """
 
     _param_names = ("n_ac", "n_c", "kernel", "noise_variance", "edges", "tune", "n_restarts", "rng", "compression",
-                    "pole_route")
+                    "pole_route", "period")
 
     def __init__(
         self,
@@ -334,13 +420,14 @@ class KernelFIR:
         n_ac: int,
         n_c: int,
         kernel: Kernel | Literal["obf-auto"] | None = None,
-        noise_variance: float | Literal["estimate", "tune"] = "estimate",
-        edges: Literal["zero", "valid"] = "zero",
+        noise_variance: float | Literal["estimate", "tune", "periods"] = "estimate",
+        edges: Literal["zero", "valid", "periodic"] = "zero",
         tune: Literal["ml", "gcv"] | None = None,
         n_restarts: int = 0,
         rng: np.random.Generator | int | None = None,
         compression: Literal["auto", "qr", "gram"] = "auto",
         pole_route: Literal["impulse", "frf"] = "impulse",
+        period: int | Literal["auto"] | None = None,
         **deprecated: Any,
     ) -> None:
         self.n_ac = n_ac
@@ -354,6 +441,7 @@ class KernelFIR:
         self.compression = renamed_keyword(deprecated, "method", "compression", compression, "auto",
                                            where="KernelFIR")
         self.pole_route = pole_route
+        self.period = period
 
     def get_params(self, deep: bool = True) -> dict[str, Any]:
         """The constructor arguments by name; with `deep`, also ``kernel__<name>`` for each
@@ -444,6 +532,6 @@ class KernelFIR:
 
 def _rows_of(y: NDArray[np.float64], result: FIRResult) -> NDArray[np.float64]:
     """`y` on the regression rows of `result`'s edge convention."""
-    if result.edges == "zero" or y.ndim != 1:
+    if result.edges in ("zero", "periodic") or y.ndim != 1:
         return y
     return y[result.n_c: y.size - result.n_ac]

@@ -55,7 +55,9 @@ class FIRResult(NonCausalFIR):
         kept, read-only.
     noise_variance : float
         The noise variance used (given or estimated).
-    noise_variance_method : {"given", "ls-residuals", "tuned"}
+    noise_variance_method : {"given", "ls-residuals", "tuned", "periods"}
+        ``"periods"``: from the period-to-period variation of ``y``
+        (``fit_fir(..., period=P, noise_variance="periods")``).
     kernel : Kernel or None
         The kernel used; None for least squares.
     log_marginal_likelihood : float or None
@@ -63,7 +65,7 @@ class FIRResult(NonCausalFIR):
     n_samples : int
         Number of regression rows (all records).
     n_records : int
-    edges : {"zero", "valid"}
+    edges : {"zero", "valid", "periodic"}
     tuning : TuningResult or None
         How the hyperparameters were tuned (``tune="ml"`` or ``"gcv"``).
     pole_search : PoleSearch or None
@@ -73,6 +75,12 @@ class FIRResult(NonCausalFIR):
         What :attr:`cov` comes from: the covariance itself, or a function of
         no arguments that forms it (holding only the triangular factor it
         needs, about the size of the covariance).
+    period : int or None
+        The period in samples when the records were averaged over their periods
+        (``fit_fir(..., edges="periodic", period=...)``); then ``n_samples`` counts
+        the rows of the averaged periods.
+    n_periods : int or None
+        Whole periods averaged in each record.
     """
 
     noise_variance: float
@@ -85,6 +93,8 @@ class FIRResult(NonCausalFIR):
     tuning: "TuningResult | None" = None
     pole_search: "PoleSearch | None" = None
     cov_source: Any = field(default=None, repr=False, compare=False)
+    period: int | None = None
+    n_periods: int | None = None
 
     @functools.cached_property
     def cov(self) -> NDArray[np.float64] | None:
@@ -122,8 +132,9 @@ class FIRResult(NonCausalFIR):
         Parameters
         ----------
         u : array_like, shape (N,)
-        edges : {"zero", "valid"}, optional
-            Defaults to the edge convention of the fit.
+        edges : {"zero", "valid", "periodic"}, optional
+            Defaults to the edge convention of the fit; ``"periodic"`` gives the
+            steady-state output of a `u` that holds whole periods.
         """
         e = self.edges if edges is None else as_choice(edges, "edges", EDGES)
         return regressor(u, self.window, edges=e) @ self.coef  # type: ignore[arg-type]
@@ -152,6 +163,8 @@ class FIRResult(NonCausalFIR):
             "edges": self.edges,
             "tuning": None if self.tuning is None else self.tuning.to_dict(),
             "pole_search": None if self.pole_search is None else self.pole_search.to_dict(),
+            "period": self.period,
+            "n_periods": self.n_periods,
         }
 
 

@@ -53,7 +53,7 @@ MODEL_FILE_FORMAT = "ffid-model"
 MODEL_FILE_VERSION = 1
 
 #: Values of the field ``noise_variance_method``.
-NOISE_VARIANCE_METHODS = ("given", "ls-residuals", "tuned")
+NOISE_VARIANCE_METHODS = ("given", "ls-residuals", "tuned", "periods")
 
 #: Fields every model file has, in the order they are written.
 _FIELDS = (
