@@ -200,7 +200,7 @@ BAD_INPUTS = [
     (["fit", "d.csv", *FIT, "--kernel", "gauss"], "argument --kernel: invalid choice: 'gauss'"),
     (["fit", "missing.csv", *FIT], "'missing.csv': no such file"),
     (["fit", "binary.csv", *FIT], "'binary.csv': is not a UTF-8 text file"),
-    (["fit", "data.xlsx", *FIT], "'data.xlsx': unknown file extension '.xlsx'; expected one of .csv, .npz, .mat"),
+    (["fit", "data.xlsx", *FIT], "'data.xlsx': unknown file extension '.xlsx'; expected one of .csv, .tsv, .dat, .txt, .npz, .mat"),
     (["fit", "d.csv", *FIT, "--kernel", "obf", "--poles", "0.6+0.3j,1.5"],
      "--poles must come in complex-conjugate pairs; (0.6+0.3j) has no conjugate partner"),
     (["fit", "d.csv", *FIT, "--kernel", "obf", "--poles", "0.6,1.0"], "--poles must lie off the unit circle"),

@@ -94,7 +94,7 @@ def _make(tmp_path, name, content):
 
 BAD = [
     ("missing.csv", None, ["u"], r"'.*missing\.csv': no such file"),
-    ("d.xlsx", "u\n1\n", ["u"], r"unknown file extension '\.xlsx'; expected one of \.csv, \.npz, \.mat"),
+    ("d.xlsx", "u\n1\n", ["u"], r"unknown file extension '\.xlsx'; expected one of \.csv, \.tsv, \.dat, \.txt, \.npz, \.mat"),
     ("d.csv", "", ["u"], "is empty"),
     ("d.csv", "u,y\n", ["u"], "has a header but no data rows"),
     ("d.csv", "u,y\n1,2\n", ["v"], r"no column 'v'; columns are 'u', 'y'"),

@@ -1,4 +1,5 @@
-"""Reading measured signals from data files: CSV, NumPy ``.npz`` and MATLAB ``.mat``.
+"""Reading measured signals from data files: CSV/TSV, whitespace-separated text (DaISy), NumPy
+``.npz`` and MATLAB ``.mat``.
 
 The format is chosen by the file's extension:
 
@@ -9,6 +10,14 @@ The format is chosen by the file's extension:
   chosen by index only. A number is ``[+-]digits[.digits][e[+-]digits]`` (also
   ``.5`` and ``5.``); Python's other literals (``1_000``, ``0x10``) are not
   numbers, and ``nan``/``inf`` are refused as not finite.
+* ``.tsv`` -- as ``.csv``, always tab separated.
+* ``.dat``, ``.txt`` -- numbers separated by spaces and/or tabs, one row per line, **no
+  header** (the format of the DaISy database and of MATLAB's ``save -ascii``). Numbers as in
+  CSV (scientific notation such as ``5.31e-02`` included). Lines starting with ``#`` or ``%``
+  are comments; blank lines are skipped. Every row must hold the same number of values. The
+  columns are named ``col1``, ``col2``, ... (1-based, as DaISy's descriptions count them); a
+  bare index is refused for these files, so that ``3`` cannot mean the third column to one
+  reader and the fourth to another.
 * ``.npz`` -- :func:`numpy.savez` archives; a column is an array name (or the
   0-based position of the array in the archive). Arrays must be 1-D.
 * ``.mat`` -- MATLAB files up to version 7 (:func:`scipy.io.loadmat`); a
@@ -53,7 +62,9 @@ __all__ = [
 log = logging.getLogger("ffid")
 
 #: File extensions understood by :func:`read_columns`, lower case.
-SUPPORTED_EXTENSIONS: tuple[str, ...] = (".csv", ".npz", ".mat")
+SUPPORTED_EXTENSIONS: tuple[str, ...] = (".csv", ".tsv", ".dat", ".txt", ".npz", ".mat")
+#: Extensions of whitespace-separated text without a header (DaISy).
+WHITESPACE_EXTENSIONS: tuple[str, ...] = (".dat", ".txt")
 
 Column = str | int
 
@@ -181,9 +192,12 @@ def _is_number(cell: str) -> bool:
 
 
 class _CSV:
-    """A parsed CSV file: column names and rows of text cells, with their line numbers."""
+    """A parsed CSV file: column names and rows of text cells, with their line numbers.
 
-    def __init__(self, path: Path) -> None:
+    `delimiter` None: taken from the header line (comma, semicolon or tab).
+    """
+
+    def __init__(self, path: Path, delimiter: str | None = None) -> None:
         self.path = path
         text = _read_csv_text(path)
         lines = [(n, line) for n, line in enumerate(text.splitlines(), start=1)
@@ -191,8 +205,9 @@ class _CSV:
         if not lines:
             raise DataFileError(f"{str(path)!r}: is empty (no header, no data)")
         first = lines[0][1]
-        counts = {d: first.count(d) for d in (",", ";", "\t")}
-        delimiter = max(counts, key=lambda d: counts[d]) if any(counts.values()) else ","
+        if delimiter is None:
+            counts = {d: first.count(d) for d in (",", ";", "\t")}
+            delimiter = max(counts, key=lambda d: counts[d]) if any(counts.values()) else ","
         reader = csv.reader(io.StringIO("\n".join(line for _, line in lines)), delimiter=delimiter)
         rows = [[cell.strip() for cell in row] for row in reader]
         self.line_numbers = [n for n, _ in lines]
@@ -246,6 +261,60 @@ class _CSV:
         return out
 
 
+# ------------------------------------------------- whitespace-separated (DaISy)
+
+
+class _Whitespace:
+    """A parsed whitespace-separated file without header: a matrix of numbers, columns col1..colN."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        text = _read_csv_text(path)
+        rows: list[list[float]] = []
+        width = first_line = 0
+        for n, line in enumerate(text.splitlines(), start=1):
+            tokens = line.split()
+            if not tokens or tokens[0].startswith(("#", "%")):
+                continue
+            if not rows:
+                width, first_line = len(tokens), n
+            elif len(tokens) != width:
+                raise DataFileError(
+                    f"{str(path)!r}: line {n} has {len(tokens)} values; line {first_line} (the first row) has {width}"
+                )
+            values = []
+            for j, token in enumerate(tokens, start=1):
+                if not _is_number(token):
+                    hint = " (.dat/.txt files have no header; use .csv or .tsv for named columns)" if not rows else ""
+                    raise DataFileError(f"{str(path)!r}: line {n}, col{j}: {token!r}, which is not a number{hint}")
+                value = float(token)
+                if not math.isfinite(value):
+                    raise DataFileError(f"{str(path)!r}: line {n}, col{j}: must be finite; got {token!r}")
+                values.append(value)
+            rows.append(values)
+        if not rows:
+            raise DataFileError(f"{str(path)!r}: is empty (no rows of numbers)")
+        self.data = np.array(rows, dtype=np.float64)
+        self.names = [f"col{j}" for j in range(1, width + 1)]
+
+    def column(self, spec: Column) -> NDArray[np.float64]:
+        text = spec.strip() if isinstance(spec, str) else None
+        if text is not None and text.lower() in self.names:
+            return self.data[:, self.names.index(text.lower())].copy()
+        width = len(self.names)
+        index = _parse_index(spec)
+        hint = ""
+        if index is not None:
+            hint = (f" (write col{index} for column {index})" if 1 <= index <= width
+                    else f"; the file has {width} columns")
+        elif text is not None and text.lower().startswith("col"):
+            hint = f"; the file has {width} columns"
+        raise DataFileError(
+            f"{str(self.path)!r}: columns of a .dat/.txt file (no header) are named col1..col{width} "
+            f"(1-based); got {spec!r}{hint}"
+        )
+
+
 # -------------------------------------------------------------- NPZ and MAT
 
 
@@ -291,14 +360,16 @@ def _load_mat(path: Path) -> dict[str, NDArray]:
 
 
 def list_columns(path: str | os.PathLike[str]) -> list[str]:
-    """Names of the columns (CSV) or arrays (``.npz``, ``.mat``) in a data file.
+    """Names of the columns (CSV, TSV, ``.dat``/``.txt``) or arrays (``.npz``, ``.mat``) in a data file.
 
-    A CSV file without a header gives ``"0", "1", ...``.
+    A CSV file without a header gives ``"0", "1", ...``; a ``.dat``/``.txt`` file ``"col1", "col2", ...``.
     """
     path = Path(path)
     ext = _format_of(path)
-    if ext == ".csv":
-        return list(_CSV(path).names)
+    if ext in (".csv", ".tsv"):
+        return list(_CSV(path, "\t" if ext == ".tsv" else None).names)
+    if ext in WHITESPACE_EXTENSIONS:
+        return list(_Whitespace(path).names)
     return list((_load_npz if ext == ".npz" else _load_mat)(path))
 
 
@@ -308,15 +379,17 @@ def read_columns(path: str | os.PathLike[str], columns: Sequence[Column]) -> lis
     Parameters
     ----------
     path : path-like
-        A ``.csv``, ``.npz`` or ``.mat`` file (format by extension; see the module docstring).
+        A ``.csv``, ``.tsv``, ``.dat``, ``.txt``, ``.npz`` or ``.mat`` file (format by
+        extension; see the module docstring).
     columns : sequence of str or int
-        Column names (CSV header names, array or variable names), or 0-based indices.
+        Column names (CSV/TSV header names, array or variable names), or 0-based indices;
+        for ``.dat``/``.txt`` files ``"col1"``, ``"col2"``, ... (1-based, no bare indices).
 
     Returns
     -------
     list of ndarray
         One finite, real, 1-D float64 array per requested column. Columns of a
-        CSV file have equal lengths; arrays of ``.npz``/``.mat`` files need not.
+        text file have equal lengths; arrays of ``.npz``/``.mat`` files need not.
 
     Raises
     ------
@@ -326,8 +399,8 @@ def read_columns(path: str | os.PathLike[str], columns: Sequence[Column]) -> lis
     """
     path = Path(path)
     ext = _format_of(path)
-    if ext == ".csv":
-        table = _CSV(path)
+    if ext in (".csv", ".tsv") or ext in WHITESPACE_EXTENSIONS:
+        table = _Whitespace(path) if ext in WHITESPACE_EXTENSIONS else _CSV(path, "\t" if ext == ".tsv" else None)
         return [table.column(c) for c in columns]
     arrays = _load_npz(path) if ext == ".npz" else _load_mat(path)
     what = "array" if ext == ".npz" else "variable"
@@ -348,7 +421,7 @@ def read_column(path: str | os.PathLike[str], column: Column | None = None) -> N
             raise DataFileError(
                 f"{str(path)!r}: has {len(names)} columns ({_fmt_columns(names)}); choose one"
             )
-        column = 0 if Path(path).suffix.lower() == ".csv" else names[0]
+        column = 0 if Path(path).suffix.lower() in (".csv", ".tsv") else names[0]
     return read_columns(path, [column])[0]
 
 
