@@ -116,14 +116,26 @@ _positive_float = _float_in(0.0, math.inf, "a positive finite number")
 
 
 def _noise_variance(text: str) -> float | str:
-    if text in ("estimate", "tune"):
+    if text in ("estimate", "tune", "periods"):
         return text
     try:
         value = float(text)
     except ValueError:
         value = math.nan
     if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be 'estimate', 'tune' or a positive number; got {text!r}")
+        raise argparse.ArgumentTypeError(f"must be 'estimate', 'tune', 'periods' or a positive number; got {text!r}")
+    return value
+
+
+def _period(text: str) -> int | str:
+    if text == "auto":
+        return text
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer (samples) or 'auto'; got {text!r}")
     return value
 
 
@@ -280,10 +292,10 @@ def _read_records(args: argparse.Namespace) -> tuple[list[Any], list[Any]]:
                 f"{path!r}: --u {args.u!r} has {u.size} samples but --y {args.y!r} has {y.size}; "
                 "they must have equal lengths"
             )
-        minimum = args.n_ac + args.n_c + 1 if args.edges == "valid" else 1
+        minimum = args.n_ac + args.n_c + 1 if args.edges in ("valid", "periodic") else 1
         if u.size < minimum:
             raise _BadInput(
-                f"{path!r}: has {u.size} samples; --edges valid with --n-ac {args.n_ac} --n-c {args.n_c} "
+                f"{path!r}: has {u.size} samples; --edges {args.edges} with --n-ac {args.n_ac} --n-c {args.n_c} "
                 f"needs at least {minimum}"
             )
         log.debug("read %s: %d samples of --u %r and --y %r", path, u.size, args.u, args.y)
@@ -306,6 +318,12 @@ def _fit(args: argparse.Namespace) -> tuple[Any, list[Any], list[Any]]:
     us, ys = _read_records(args)
     kwargs: dict[str, Any] = dict(n_ac=args.n_ac, n_c=args.n_c, kernel=kernel,
                                   noise_variance=args.noise_variance, edges=args.edges)
+    if args.period is not None:
+        if args.edges != "periodic":
+            raise _BadInput(f"--period applies to --edges periodic; got --edges {args.edges}")
+        kwargs["period"] = args.period
+    elif args.noise_variance == "periods":
+        raise _BadInput("--noise-variance periods needs --period (records of several whole periods)")
     if auto:
         kwargs.update(n_restarts=args.restarts, rng=args.seed, pole_route=args.pole_route or "impulse")
     elif args.tune != "none":
@@ -317,6 +335,9 @@ def _fit(args: argparse.Namespace) -> tuple[Any, list[Any], list[Any]]:
         result = fit_fir(us if many else us[0], ys if many else ys[0], **kwargs)
     except ValidationError as exc:
         raise _BadInput(f"cannot fit {', '.join(args.data)}: {exc}") from None
+    if result.period is not None:
+        log.info("averaged over %d periods of %d samples%s", result.n_periods, result.period,
+                 " (period found in --u)" if args.period == "auto" else "")
     if result.pole_search is not None:  # logged after the fit, so that bad input still gives one line on stderr
         log.info("found OBF poles from the data: %s", result.pole_search)
     elif args.tune != "none":
@@ -554,12 +575,14 @@ def _common(p: argparse.ArgumentParser) -> None:
 
 def _fit_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("data", nargs="+", metavar="DATA",
-                   help="data files (.csv with a header, .npz, .mat); several files are several experiments")
+                   help="data files (.csv or .tsv with a header, .dat or .txt: whitespace-separated numbers without "
+                        "header as in DaISy, .npz, .mat); several files are several experiments")
     g = p.add_argument_group("data columns")
     g.add_argument("--u", required=True, metavar="COLUMN",
-                   help="input of the model (for an inverse model: the measured output); name or 0-based index")
+                   help="input of the model (for an inverse model: the measured output); name or 0-based index; "
+                        "in a .dat/.txt file col1, col2, ... (1-based, e.g. --u col3 --y col1)")
     g.add_argument("--y", required=True, metavar="COLUMN",
-                   help="output of the model (for an inverse model: the reference); name or 0-based index")
+                   help="output of the model (for an inverse model: the reference); as --u")
     g.add_argument("--dt", type=_positive_float, default=None, metavar="SECONDS",
                    help="sampling time (stored in the model file; axes in s and Hz)")
     m = p.add_argument_group("model")
@@ -581,15 +604,21 @@ def _fit_options(p: argparse.ArgumentParser) -> None:
                    help="TC/DC/SS decay rate (default 0.9)")
     m.add_argument("--corr", type=_float_in(-1.0, 1.0, "a number in (-1, 1)"), default=None, metavar="X",
                    help="DC correlation (default 0.5)")
-    m.add_argument("--noise-variance", type=_noise_variance, default="estimate", metavar="VALUE|estimate|tune",
+    m.add_argument("--noise-variance", type=_noise_variance, default="estimate",
+                   metavar="VALUE|estimate|tune|periods",
                    help="noise variance: a number, 'estimate' from least-squares residuals (default), "
-                        "or 'tune' (with --tune ml)")
+                        "'tune' (with --tune ml), or 'periods': from the variation of --y between the periods, "
+                        "divided by their number (with --period)")
     m.add_argument("--tune", choices=("none", "ml", "gcv"), default="none",
                    help="tune the kernel's hyperparameters by marginal likelihood or GCV (default none)")
     m.add_argument("--restarts", type=_nonneg_int, default=0, metavar="R", help="extra random starts for --tune")
     m.add_argument("--seed", type=_nonneg_int, default=0, metavar="S", help="seed of the restarts (default 0)")
-    m.add_argument("--edges", choices=("zero", "valid"), default="zero",
-                   help="signals are zero outside the record (default), or only rows inside it are used")
+    m.add_argument("--edges", choices=("zero", "valid", "periodic"), default="zero",
+                   help="signals are zero outside the record (default), or only rows inside it are used, "
+                        "or each record holds whole periods (circular regressor, no edge transient)")
+    m.add_argument("--period", type=_period, default=None, metavar="SAMPLES|auto",
+                   help="with --edges periodic: each record holds several periods of this many samples "
+                        "('auto': found in --u); they are averaged and the model is fitted on the average")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -615,7 +644,8 @@ def build_parser() -> argparse.ArgumentParser:
                          description="The feedforward signal on the extended time axis t = -n_ac..N-1+n_c "
                                      "(pre-actuation at t < 0). Without --out it is printed as JSON.")
     app.add_argument("model", metavar="MODEL.json")
-    app.add_argument("reference", metavar="REFERENCE", help="data file with the reference (.csv, .npz, .mat)")
+    app.add_argument("reference", metavar="REFERENCE",
+                     help="data file with the reference (.csv, .tsv, .dat, .txt, .npz, .mat)")
     app.add_argument("--column", default=None, metavar="C", help="column of the reference (needed if the file has several)")
     app.add_argument("--out", default=None, metavar="FF.csv", help="write t[, time], ff here (.csv or .npz)")
     _common(app)

@@ -159,6 +159,8 @@ def model_summary(
         "n_samples": result.n_samples,
         "n_records": result.n_records,
         "edges": result.edges,
+        "period": result.period,
+        "n_periods": result.n_periods,
         "anticausal_share": anticausal_share(result.lags, coef),
         "peak": {"lag": int(result.lags[peak]), "coef": float(coef[peak]),
                  "std": None if std is None else float(std[peak])},
@@ -358,7 +360,8 @@ def _model_rows(result: FIRResult, fits: list[float], dt: float | None) -> list[
         ("kernel", summary["kernel"]),
         ("noise variance", f"{result.noise_variance:.6g} ({result.noise_variance_method})"),
         ("log marginal likelihood", _fmt(result.log_marginal_likelihood, ".10g")),
-        ("regression rows", f"{result.n_samples} in {result.n_records} record(s), edges={result.edges!r}"),
+        ("regression rows", f"{result.n_samples} in {result.n_records} record(s), edges={result.edges!r}"
+         + ("" if result.period is None else f", averaged over {result.n_periods} periods of {result.period} samples")),
         ("anti-causal share", _fmt(summary["anticausal_share"], ".4f") + "  (energy at lags k <= -1 over total)"),
         ("fit on the data", ", ".join(f"{_fmt(f, '.2f')} %" for f in fits)),
         ("DC gain F(1)", f"{summary['dc_gain']:.6g}" + (
