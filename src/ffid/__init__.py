@@ -9,8 +9,8 @@ The packages are the layers of the architecture, data flowing one way
 (``docs/architecture.md``):
 
 * :mod:`ffid.util` -- validation, BLAS threads;
-* :mod:`ffid.systems`, :mod:`ffid.signals` -- LTI systems; applying a
-  non-causal FIR to a signal, fit measures;
+* :mod:`ffid.systems`, :mod:`ffid.signals`, :mod:`ffid.periodic` -- LTI systems; applying a
+  non-causal FIR to a signal, fit measures; periods of periodic excitation;
 * :mod:`ffid.regression` -- :class:`LagWindow`, :class:`RegressionData`, :func:`regressor`;
 * :mod:`ffid.kernels` -- :class:`OBF` (the paper's kernel), :class:`TC`,
   :class:`DC`, :class:`SS`, :class:`Ridge`, :class:`TwoSided`, their factor forms;
@@ -39,6 +39,7 @@ from ffid.estimation import (
 from ffid.feedforward import ClosedLoopNoiseWarning, closed_loop, simulate, stable_inverse, zpetc
 from ffid.io import SavedModel, load_model, save_model
 from ffid.kernels import DC, OBF, SS, TC, Kernel, Ridge, Sum, TwoSided
+from ffid.periodic import detect_period, period_average
 from ffid.regression import LagWindow, RegressionData, regressor
 from ffid.signals import FeedforwardSignal, apply_fir
 from ffid.util.validation import NumericalWarning, ValidationError
@@ -79,6 +80,8 @@ __all__ = [
     "LagWindow",
     "RegressionData",
     "regressor",
+    "detect_period",
+    "period_average",
 ]
 
 

@@ -1,7 +1,7 @@
-"""Files: measured data in (CSV, NPZ, MAT), model files in and out, all writes atomic.
+"""Files: measured data in (CSV, TSV, DaISy .dat/.txt, NPZ, MAT), model files in and out, all writes atomic.
 
 * :mod:`~ffid.io.atomic` -- atomic writes that never overwrite an input;
-* :mod:`~ffid.io.datafiles` -- reading columns of CSV / NPZ / MAT files;
+* :mod:`~ffid.io.datafiles` -- reading columns of CSV / TSV / .dat / NPZ / MAT files;
 * :mod:`~ffid.io.modelfile` -- the versioned model JSON file (``docs/model-file.md``).
 
 May import everything below it (:mod:`ffid.util` to :mod:`ffid.estimation`).
