@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 import ffid
-from ffid.regression import LagWindow
 from ffid.util.validation import ValidationError
 
 N_AC, N_C, P, M = 3, 4, 48, 5
@@ -114,6 +113,8 @@ def test_noise_free_periods_refuse_the_period_noise_variance():
 
 def test_window_longer_than_the_period_is_refused():
     _, u, _, y = _periodic_data(9)
-    with pytest.raises(ValidationError, match="at least 50 samples for edges='periodic'"):
+    with pytest.raises(ValidationError, match=r"period must be at least n_ac \+ n_c \+ 1 = 50 samples \(a period at "
+                                              r"least as long as the lag window\); got period=48"):
         ffid.fit_fir(u, y, n_ac=25, n_c=24, edges="periodic", period=P)
-    assert LagWindow(25, 24).n_theta == 50
+    with pytest.raises(ValidationError, match="u must have at least 241 samples for edges='periodic'"):
+        ffid.fit_fir(u, y, n_ac=120, n_c=120, edges="periodic")

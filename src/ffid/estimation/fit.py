@@ -306,6 +306,11 @@ def fit_fir(
     averaged = None
     if period is not None:
         averaged = _average_periods(records, period, edges)
+        if averaged.period < window.n_theta:
+            raise ValidationError(
+                f"period must be at least n_ac + n_c + 1 = {window.n_theta} samples (a period at least as long as "
+                f"the lag window); got period={averaged.period}"
+            )
         records = Records.from_signals(list(averaged.u), list(averaged.y))
     from_periods = isinstance(noise_variance, str) and noise_variance == PERIODS
     if from_periods:
