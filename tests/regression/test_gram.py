@@ -33,7 +33,7 @@ def _dense(us, ys, window, edges):
 def _problem(draw):
     n_ac = draw(st.integers(0, 15))
     n_c = draw(st.integers(0, 15))
-    edges = draw(st.sampled_from(["zero", "valid"]))
+    edges = draw(st.sampled_from(["zero", "valid", "periodic"]))
     window = LagWindow(n_ac, n_c)
     # edges="zero" includes records shorter than the window.
     low = 1 if edges == "zero" else window.n_theta

@@ -15,7 +15,7 @@ RECORDS = dict(
     n=st.integers(1, 40),
     n_ac=st.integers(0, 6),
     n_c=st.integers(0, 6),
-    edges=st.sampled_from(["zero", "valid"]),
+    edges=st.sampled_from(["zero", "valid", "periodic"]),
     seed=st.integers(0, 2**32 - 1),
 )
 
@@ -24,7 +24,7 @@ RECORDS = dict(
 @given(**RECORDS)
 def test_regressor_matches_definition(n, n_ac, n_c, edges, seed):
     u = np.random.default_rng(seed).standard_normal(n)
-    if edges == "valid" and n < n_ac + n_c + 1:
+    if edges in ("valid", "periodic") and n < n_ac + n_c + 1:
         with pytest.raises(ValidationError, match="at least"):
             regressor(u, LagWindow(n_ac, n_c), edges=edges)
         return
@@ -39,7 +39,7 @@ def test_qr_block_is_the_regressor_with_y(n, n_ac, n_c, edges, seed):
     from ffid.regression import row_times
     from ffid.regression.regressor import regression_block
 
-    if edges == "valid" and n < n_ac + n_c + 1:
+    if edges in ("valid", "periodic") and n < n_ac + n_c + 1:
         return
     rng = np.random.default_rng(seed)
     u, y = rng.standard_normal(n), rng.standard_normal(n)
