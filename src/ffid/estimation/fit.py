@@ -54,6 +54,8 @@ __all__ = [
 #: (:func:`ffid.estimation.polesearch.find_obf_kernel`).
 AUTO_OBF = "obf-auto"
 POLE_ROUTES = ("impulse", "frf")
+#: The ``noise_variance`` option of :func:`fit_fir` that takes it from the period-to-period variation.
+PERIODS = "periods"
 
 
 class NotFittedError(ValueError, AttributeError, RuntimeError):
@@ -322,10 +324,6 @@ def fit_fir(
     if averaged is None:
         return result
     return _with_periods(result, averaged, from_periods=from_periods)
-
-
-#: The ``noise_variance`` option of :func:`fit_fir` that takes it from the period-to-period variation.
-PERIODS = "periods"
 
 
 def _average_periods(records: Records, period: Any, edges: str) -> PeriodAverage:
