@@ -204,7 +204,7 @@ BAD = [
     # --- noise variance
     Bad("zero noise variance", _fit(noise_variance=0.0), ValidationError,
         r"noise_variance must be a positive finite number; got 0.0",
-        ["fit", "good.csv", *FIT, "--noise-variance", "0"], r"--noise-variance: must be 'estimate', 'tune' or a positive number; got '0'"),
+        ["fit", "good.csv", *FIT, "--noise-variance", "0"], r"--noise-variance: must be 'estimate', 'tune', 'periods' or a positive number; got '0'"),
     Bad("infinite noise variance",
         lambda d: estimate(RegressionData.from_signals(U, Y, LagWindow(1, 3)), kernel=TC(), noise_variance=np.inf),
         ValidationError, r"noise_variance must be a positive finite number; got inf",
