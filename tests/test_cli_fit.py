@@ -200,7 +200,7 @@ BAD_INPUTS = [
     (["fit", "d.csv", *FIT, "--kernel", "gauss"], "argument --kernel: invalid choice: 'gauss'"),
     (["fit", "missing.csv", *FIT], "'missing.csv': no such file"),
     (["fit", "binary.csv", *FIT], "'binary.csv': is not a UTF-8 text file"),
-    (["fit", "data.xlsx", *FIT], "'data.xlsx': unknown file extension '.xlsx'; expected one of .csv, .npz, .mat"),
+    (["fit", "data.xlsx", *FIT], "'data.xlsx': unknown file extension '.xlsx'; expected one of .csv, .tsv, .dat, .txt, .npz, .mat"),
     (["fit", "d.csv", *FIT, "--kernel", "obf", "--poles", "0.6+0.3j,1.5"],
      "--poles must come in complex-conjugate pairs; (0.6+0.3j) has no conjugate partner"),
     (["fit", "d.csv", *FIT, "--kernel", "obf", "--poles", "0.6,1.0"], "--poles must lie off the unit circle"),
@@ -252,7 +252,7 @@ def test_every_bad_input_through_the_script(work):
 
 # More bad inputs (with BAD_INPUTS they run in-process through ffid.cli.main: the same code path, fast).
 MORE_BAD = [
-    (["fit", "d.csv", *FIT, "--noise-variance", "-1"], "--noise-variance: must be 'estimate', 'tune' or a positive number; got '-1'"),
+    (["fit", "d.csv", *FIT, "--noise-variance", "-1"], "--noise-variance: must be 'estimate', 'tune', 'periods' or a positive number; got '-1'"),
     (["apply", "a.json", "ref.csv", "--out", "ref.csv"], "--out: output 'ref.csv' is also an input file"),
     (["fit", "d.csv", *FIT, "--plot", "d.csv"], "--plot: unsupported file type '.csv'"),
     (["fit", "d.csv", *FIT, "--kernel", "obf", "--poles", "@poles.txt", "--out", "poles.txt"],

@@ -33,7 +33,7 @@ def _dense(us, ys, window, edges):
 def _problem(draw):
     n_ac = draw(st.integers(0, 15))
     n_c = draw(st.integers(0, 15))
-    edges = draw(st.sampled_from(["zero", "valid"]))
+    edges = draw(st.sampled_from(["zero", "valid", "periodic"]))
     window = LagWindow(n_ac, n_c)
     # edges="zero" includes records shorter than the window.
     low = 1 if edges == "zero" else window.n_theta
@@ -85,7 +85,7 @@ def test_statistics_docstring_sizes():
          "same number of records; got 1 and 2"),
         (np.ones(2), np.ones(2), LagWindow(1, 1), {"edges": "valid"}, ValidationError,
          "at least 3 samples"),
-        (np.ones(5), np.ones(5), LagWindow(1, 1), {"edges": "periodic"}, ValidationError, "edges"),
+        (np.ones(5), np.ones(5), LagWindow(1, 1), {"edges": "circular"}, ValidationError, "edges"),
         (np.ones(5), np.ones(5), (1, 1), {}, TypeError, "window must be a ffid.regression.LagWindow"),
         (np.array([1.0, np.nan]), np.ones(2), LagWindow(0, 0), {}, ValidationError, "u"),
     ],
