@@ -26,9 +26,12 @@ The packages are the layers of the architecture, data flowing one way
 from ffid import _compat
 from ffid._version import __version__
 from ffid.estimation import (
+    Comparison,
     FIRResult,
     KernelFIR,
     PoleSearch,
+    WindowWarning,
+    compare,
     estimate,
     find_obf_kernel,
     fit_fir,
@@ -57,6 +60,9 @@ __all__ = [
     "frf_estimate",
     "PoleSearch",
     "FIRResult",
+    "compare",
+    "Comparison",
+    "WindowWarning",
     "SavedModel",
     "load_model",
     "save_model",

@@ -10,7 +10,9 @@
 * :mod:`~ffid.estimation.tuning` -- empirical Bayes / GCV tuning of hyperparameters;
 * :mod:`~ffid.estimation.realization`, :mod:`~ffid.estimation.frf`,
   :mod:`~ffid.estimation.polesearch` -- OBF poles and order from data;
-* :mod:`~ffid.estimation.fit` -- :func:`fit_fir`, :func:`estimate`, :class:`KernelFIR`.
+* :mod:`~ffid.estimation.fit` -- :func:`fit_fir`, :func:`estimate`, :class:`KernelFIR`;
+* :mod:`~ffid.estimation.validation` -- scores on held-out data, comparisons, residual
+  analysis, the window check.
 
 May import :mod:`ffid.util`, :mod:`ffid.systems`, :mod:`ffid.signals`,
 :mod:`ffid.regression` and :mod:`ffid.kernels`.
@@ -31,6 +33,8 @@ from ffid.estimation.results import (
     TuningResult,
 )
 from ffid.estimation.tuning import BoundaryWarning, tune_kernel
+from ffid.estimation.validation import (Comparison, ResidualAnalysis, Score, WindowCheck, WindowWarning, compare,
+                                        residual_analysis, score, window_check)
 from ffid.util.validation import NumericalWarning
 
 __all__ = [
@@ -58,4 +62,13 @@ __all__ = [
     "era_poles",
     "hankel_singular_values",
     "impulse_response_poles",
+    "Score",
+    "score",
+    "Comparison",
+    "compare",
+    "ResidualAnalysis",
+    "residual_analysis",
+    "WindowCheck",
+    "WindowWarning",
+    "window_check",
 ]

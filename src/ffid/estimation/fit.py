@@ -32,6 +32,7 @@ from ffid.estimation.polesearch import find_obf_kernel
 from ffid.estimation.results import FIRResult, PoleSearch, TuningResult
 from ffid.estimation.solvers import kernel_solve
 from ffid.estimation.tuning import tune_kernel
+from ffid.estimation.validation import score
 from ffid.kernels.base import Kernel
 from ffid.kernels.obf import OBF
 from ffid.regression.compression import RegressionData
@@ -415,16 +416,10 @@ class KernelFIR:
         `y` is compared on the regression rows of the fit's edge convention
         (all samples for ``edges="zero"``).
         """
-        fitted = self._fitted()
-        y_hat = fitted.predict(u)
-        y_rows = _rows_of(np.asarray(y, dtype=float), fitted)
-        if y_rows.shape != y_hat.shape:
-            raise ValidationError(f"y must have one sample per sample of u; got {np.size(y)} and {np.size(u)}")
-        e, d = y_rows - y_hat, y_rows - y_rows.mean()
-        den = float(d @ d)
-        if den == 0.0:
+        result = score(self._fitted(), u, y)
+        if result.r2 is None:
             raise ValidationError("score needs a y that is not constant on the regression rows")
-        return float(1.0 - float(e @ e) / den)
+        return result.r2
 
     def frequency_response(self, w: ArrayLike, *, fs: float | None = None) -> NDArray[np.complex128]:
         return self._fitted().frequency_response(w, fs=fs)
@@ -441,9 +436,3 @@ class KernelFIR:
         return Tags(estimator_type="regressor", target_tags=TargetTags(required=True, one_d_labels=True),
                     regressor_tags=RegressorTags(), input_tags=InputTags(one_d_array=True, two_d_array=False))
 
-
-def _rows_of(y: NDArray[np.float64], result: FIRResult) -> NDArray[np.float64]:
-    """`y` on the regression rows of `result`'s edge convention."""
-    if result.edges == "zero" or y.ndim != 1:
-        return y
-    return y[result.n_c: y.size - result.n_ac]

@@ -15,11 +15,13 @@ from __future__ import annotations
 import functools
 import warnings
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ffid.estimation.validation import (ResidualAnalysis, Score, WindowCheck, residual_analysis, score,
+                                        window_check)
 from ffid.kernels.base import Kernel
 from ffid.kernels.obf import OBF
 from ffid.regression.regressor import regressor
@@ -127,6 +129,23 @@ class FIRResult(NonCausalFIR):
         """
         e = self.edges if edges is None else as_choice(edges, "edges", EDGES)
         return regressor(u, self.window, edges=e) @ self.coef  # type: ignore[arg-type]
+
+    def score(self, u: ArrayLike | Sequence[ArrayLike], y: ArrayLike | Sequence[ArrayLike], *,
+              edges: str | None = None) -> Score:
+        """Fit %, R^2 and RMSE of :meth:`predict` against `y` on (held-out) records
+        (:func:`ffid.estimation.validation.score`)."""
+        return score(self, u, y, edges=edges)
+
+    def residual_analysis(self, u: ArrayLike | Sequence[ArrayLike], y: ArrayLike | Sequence[ArrayLike], *,
+                          max_lag: int = 25, level: float = 0.01, edges: str | None = None) -> ResidualAnalysis:
+        """Whiteness of the residuals and their independence of `u`
+        (:func:`ffid.estimation.validation.residual_analysis`)."""
+        return residual_analysis(self, u, y, max_lag=max_lag, level=level, edges=edges)
+
+    def window_check(self, *, fraction: float = 0.1, n_std: float = 2.0, threshold: float = 0.01) -> WindowCheck:
+        """Energy of the estimate in the outer lags of each side of the window
+        (:func:`ffid.estimation.validation.window_check`)."""
+        return window_check(self, fraction=fraction, n_std=n_std, threshold=threshold)
 
     def feedforward(self, r: ArrayLike, *, clip: bool = False) -> Any:
         """The feedforward signal ``F(q) r`` with its pre-actuation.
