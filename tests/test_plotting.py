@@ -94,3 +94,41 @@ def test_model_summary_is_three_axes_with_a_title():
     lags = np.arange(-2, 4)
     fig = plot_model_summary(lags, np.ones(6), None, np.array([1.0, 2.0]), np.array([1.0, 0.5j]), title="model")
     assert len(fig.axes) == 3 and fig.get_suptitle() == "model"
+
+
+def test_plot_compare_draws_the_measured_output_and_each_prediction():
+    from ffid import compare
+    from ffid.plotting import plot_compare
+
+    ls = fit_fir(U, Y, n_ac=2, n_c=5)
+    valid = fit_fir(U, Y, n_ac=2, n_c=5, kernel=KERNELS["tc"], noise_variance=0.01, edges="valid")
+    table = compare({"ls": ls, "tc valid": valid}, U, Y)
+    fig = plot_compare(table, dt=0.01)
+    ax = fig.axes[0]
+    measured, *models = ax.lines
+    np.testing.assert_array_equal(measured.get_ydata(), Y)
+    np.testing.assert_allclose(measured.get_xdata(), np.arange(Y.size) * 0.01)
+    by_label = {line.get_label().split(":")[0]: line for line in models}
+    np.testing.assert_array_equal(by_label["ls"].get_ydata(), ls.predict(U))
+    np.testing.assert_array_equal(by_label["tc valid"].get_ydata(), valid.predict(U))
+    np.testing.assert_allclose(by_label["tc valid"].get_xdata(), np.arange(5, Y.size - 2) * 0.01)
+    assert f"{table['ls'].score.fit_percent:.1f} %" in by_label["ls"].get_label()
+    with pytest.raises(ValueError, match="record must be"):
+        plot_compare(table, record=1)
+
+
+def test_plot_residual_analysis_draws_both_correlations_with_the_bound():
+    from ffid.plotting import plot_residual_analysis
+
+    res = fit_fir(U, Y, n_ac=2, n_c=5)
+    ra = res.residual_analysis(U, Y, max_lag=8)
+    fig = plot_residual_analysis(ra, title="resid")
+    ax_a, ax_c = fig.axes
+    np.testing.assert_array_equal(ax_a.lines[0].get_ydata(), ra.autocorrelation)
+    np.testing.assert_array_equal(ax_c.lines[0].get_xdata(), np.arange(-8, 9))
+    np.testing.assert_array_equal(ax_c.lines[0].get_ydata(), ra.cross_correlation)
+    for ax in (ax_a, ax_c):
+        band = ax.patches[0]  # axhspan: a rectangle from -bound to +bound in data ordinates
+        assert band.get_y() == pytest.approx(-ra.bound)
+        assert band.get_y() + band.get_height() == pytest.approx(ra.bound)
+    assert "Ljung-Box" in ax_a.get_title()

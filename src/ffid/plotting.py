@@ -1,4 +1,4 @@
-"""Figures: impulse responses with credible bands, Bode diagrams.
+"""Figures: impulse responses with credible bands, Bode diagrams, validation.
 
 Compute and plot are separate: these functions take results that were already
 computed and draw them. They use :class:`matplotlib.figure.Figure` directly
@@ -16,6 +16,7 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from ffid.estimation.results import FIRResult
+from ffid.estimation.validation import Comparison, ResidualAnalysis
 
 __all__ = [
     "plot_impulse_response",
@@ -26,6 +27,8 @@ __all__ = [
     "plot_signals",
     "plot_feedforward",
     "plot_model_summary",
+    "plot_compare",
+    "plot_residual_analysis",
 ]
 
 #: Colours of the paper's figures: truth black, LS red, ReLS blue; more estimators after.
@@ -281,6 +284,74 @@ def plot_model_summary(
     plot_coefficients(lags, coef, std, ax=ax_i, dt=dt)
     ax_p.sharex(ax_m)
     plot_bode_band(freq, h, mag_std=mag_std, phase_std=phase_std, axes=(ax_m, ax_p), unit=unit)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return fig
+
+
+def plot_compare(
+    comparison: Comparison,
+    *,
+    record: int = 0,
+    dt: float | None = None,
+    ax: Axes | None = None,
+    max_models: int = 6,
+) -> Figure:
+    """Measured output and each model's prediction on one record (MATLAB's ``compare``).
+
+    Parameters
+    ----------
+    comparison : Comparison
+        From :func:`ffid.compare`; the models are drawn best first, each labelled with
+        its fit in percent on all the records compared.
+    record : int
+        Which record to draw (default the first).
+    dt : float, optional
+        Sampling time; the axis is then time in s.
+    ax : Axes, optional
+    max_models : int
+        Draw at most this many models (the best ones).
+    """
+    if not (isinstance(record, (int, np.integer)) and 0 <= record < len(comparison.y)):
+        raise ValueError(f"record must be an integer in 0..{len(comparison.y) - 1}; got {record!r}")
+    fig, ax = new_axes(ax, figsize=(8.0, 3.5))
+    x, unit = _xaxis(comparison.times[record], dt)
+    ax.plot(x, comparison.y[record], color="black", lw=0.9, label="measured y")
+    for i, row in enumerate(comparison.rows[:max_models]):
+        pred = comparison.predictions[row.name][record]
+        x_i, _ = _xaxis(comparison.prediction_times[row.name][record], dt)  # its edge convention's rows
+        fit = "n/a" if row.score.fit_percent is None else f"{row.score.fit_percent:.1f} %"
+        ax.plot(x_i, pred, color=COLOURS[i % len(COLOURS)], lw=0.8, alpha=0.85, label=f"{row.name}: fit {fit}")
+    ax.set_xlabel(("sample t" if dt is None else "time") + unit)
+    ax.set_ylabel("y")
+    ax.grid(True, lw=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+    return fig
+
+
+def plot_residual_analysis(analysis: ResidualAnalysis, *, title: str | None = None) -> Figure:
+    """Two panels (MATLAB's ``resid``): the residuals' autocorrelation at lags ``0..M`` and their
+    cross-correlation with the input at ``-M..M``, each with the confidence bound
+    ``+-analysis.bound`` shaded; the titles give the tests' p-values."""
+    fig = Figure(figsize=(7.5, 5.5), layout="constrained")
+    ax_a, ax_c = fig.subplots(2, 1)
+    pct = f"{100 * (1 - analysis.level):g} %"
+    for ax, lags, r in ((ax_a, analysis.lags, analysis.autocorrelation),
+                        (ax_c, analysis.cross_lags, analysis.cross_correlation)):
+        ax.axhspan(-analysis.bound, analysis.bound, color="tab:blue", alpha=0.15, lw=0, label=f"{pct} bound")
+        ax.vlines(lags, 0.0, r, color="black", lw=1.0)
+        ax.plot(lags, r, "o", color="black", ms=3)
+        ax.axhline(0.0, color="0.5", lw=0.6)
+        ax.grid(True, lw=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    ax_a.set_xlabel("lag k")
+    ax_a.set_ylabel("r_ee(k)")
+    ax_a.set_title(f"autocorrelation of the residuals: Ljung-Box p = {analysis.ljung_box_p:.3g} "
+                   f"({'white' if analysis.white else 'not white'})", fontsize=9)
+    ax_c.set_xlabel("lag k (e(t) with u(t - k))")
+    ax_c.set_ylabel("r_eu(k)")
+    ax_c.set_title(f"cross-correlation with the input: p = {analysis.independence_p:.3g} "
+                   f"({'independent' if analysis.independent else 'not independent'})", fontsize=9)
     if title:
         fig.suptitle(title, fontsize=10)
     return fig

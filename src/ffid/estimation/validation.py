@@ -219,7 +219,9 @@ class Comparison:
     predictions : dict of str to tuple of ndarray
         Each model's prediction on the same rows, by name.
     times : tuple of ndarray of int
-        The sample times of the rows of each record.
+        The sample times of `y` in each record (the rows of the model with the most rows).
+    prediction_times : dict of str to tuple of ndarray of int
+        The sample times of each model's prediction (its edge convention's rows).
 
     Notes
     -----
@@ -232,6 +234,7 @@ class Comparison:
     y: tuple[NDArray[np.float64], ...] = field(repr=False)
     predictions: Mapping[str, tuple[NDArray[np.float64], ...]] = field(repr=False)
     times: tuple[NDArray[np.int64], ...] = field(repr=False)
+    prediction_times: Mapping[str, tuple[NDArray[np.int64], ...]] = field(repr=False, default_factory=dict)
 
     @property
     def best(self) -> ComparisonRow:
@@ -335,7 +338,7 @@ def compare(models: Mapping[str, Any] | Sequence[Any], u: ArrayLike | Sequence[A
         raise ValidationError("models must hold at least one model; got none")
     if len(set(labels)) != len(labels):
         raise ValidationError(f"names must be distinct; got {labels!r}")
-    rows, predictions = [], {}
+    rows, predictions, prediction_times = [], {}, {}
     measured: tuple[NDArray[np.float64], ...] = ()
     times: tuple[NDArray[np.int64], ...] = ()
     for label, model in zip(labels, items):
@@ -344,12 +347,13 @@ def compare(models: Mapping[str, Any] | Sequence[Any], u: ArrayLike | Sequence[A
         if not measured or len(pred.y[0]) > len(measured[0]):  # the widest rows for the figure
             measured, times = pred.y, pred.times
         predictions[label] = tuple(readonly(p) for p in pred.y_hat)
+        prediction_times[label] = tuple(readonly(t) for t in pred.times)
         lml = getattr(model, "log_marginal_likelihood", None)
         rows.append(ComparisonRow(label, _score_rows(pred, e), None if lml is None else float(lml),
                                   _description(model)))
     rows.sort(key=lambda r: (r.score.fit_percent is None, -(r.score.fit_percent or 0.0)))
     return Comparison(tuple(rows), tuple(readonly(m) for m in measured), predictions,
-                      tuple(readonly(t) for t in times))
+                      tuple(readonly(t) for t in times), prediction_times)
 
 
 # ----------------------------------------------------------- residual analysis
