@@ -51,18 +51,21 @@ def test_report_is_one_self_contained_page(report):
     d, proc = report
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
-    assert out["out"] == "report.html" and out["figures"] == 6
+    assert out["out"] == "report.html" and out["figures"] == 7
     page = (d / "report.html").read_text()
     assert page.startswith("<!DOCTYPE html>")
     for external in ("<script", "<link", 'src="http', "url(", "<iframe"):
         assert external not in page
     images = IMG.findall(page)
-    assert len(images) == 6 == page.count("<img ")
+    assert len(images) == 7 == page.count("<img ")
     for b64 in images:
         w, h = _png_size(base64.b64decode(b64))
         assert w >= 400 and h >= 200
-    for heading in ("Data", "Fitted model", "Uncertainty", "Frequency response", "Feedforward on the reference"):
+    for heading in ("Data", "Fitted model", "Uncertainty", "Residual analysis", "Frequency response",
+                    "Feedforward on the reference"):
         assert f"<h2>{heading}</h2>" in page
+    assert "<h2>Validation</h2>" not in page and "window check" in page
+    assert out["validation"] is None and out["window_check"]["ok"] in (True, False)
     assert "a.csv" in page and "b.csv" in page and "anti-causal share" in page
     assert not list(d.glob(".*.tmp"))
 
@@ -89,9 +92,9 @@ def test_report_renders_in_headless_chromium_with_its_figures(report, tmp_path):
         shoot, dump = shoot.result(), dump.result()
     assert shoot.returncode == 0 and shot.exists(), shoot.stderr[-2000:]
     assert dump.returncode == 0, dump.stderr[-2000:]
-    # the DOM the browser built holds the six figures, each a valid PNG
+    # the DOM the browser built holds the seven figures, each a valid PNG
     images = IMG.findall(dump.stdout)
-    assert len(images) == 6
+    assert len(images) == 7
     assert all(_png_size(base64.b64decode(b)) for b in images)
     # the screenshot is not blank and shows the figures' blue curves and bands
     from matplotlib.image import imread
@@ -102,6 +105,31 @@ def test_report_renders_in_headless_chromium_with_its_figures(report, tmp_path):
     blue = np.all(np.abs(pixels - np.array([31, 119, 180]) / 255) < 0.08, axis=-1).sum()
     assert not_white > 0.05, f"screenshot looks blank ({not_white:.1%} non-white pixels)"
     assert blue > 500, f"no figure curves in the screenshot ({blue} blue pixels)"
+
+
+def test_report_with_validation_data_scores_the_model_and_analyses_its_residuals_there():
+    import html as html_mod
+
+    from ffid import fit_fir
+    from ffid.report import fit_report
+
+    rng = np.random.default_rng(6)
+    taps = np.array([0.3, 0.8, 1.0, 0.4, -0.1])  # lags -2..2
+    u, uv = rng.standard_normal(300), rng.standard_normal(200)
+    y = np.convolve(u, taps)[2:302] + 0.05 * rng.standard_normal(300)
+    yv = np.convolve(uv, taps)[2:202] + 0.05 * rng.standard_normal(200)
+    res = fit_fir(u, y, n_ac=4, n_c=4)
+    page = fit_report(res, u=[u], y=[y], reference=y, validation=([uv], [yv], ["val.csv"]), max_lag=10)
+    assert len(IMG.findall(page)) == 7  # least squares: no standard-deviation figure
+    headings = re.findall(r"<h2>(.*?)</h2>", page)
+    assert headings.index("Validation") + 1 == headings.index("Residual analysis")
+    rows = dict(re.findall(r"<tr><td>(.*?)</td><td>(.*?)</td></tr>", page))
+    score = res.score(uv, yv)
+    assert rows["fit"].startswith(f"{score.fit_percent:.2f} %") and rows["R^2"] == f"{score.r2:.4f}"
+    ra = res.residual_analysis(uv, yv, max_lag=10)  # on the validation data
+    assert f"p = {ra.ljung_box_p:.3g}" in rows["whiteness (Ljung-Box)"]
+    assert html_mod.unescape(rows["window check"]) == str(res.window_check())
+    assert "the validation data (val.csv)" in page
 
 
 def test_html_page_escapes_text_and_embeds_figures():

@@ -9,9 +9,10 @@ SIGHUP 128 + the signal number; none of them leaves a temporary file.
 Commands::
 
     ffid fit DATA... --u COL --y COL --n-ac N --n-c N [kernel options] [--out MODEL.json] [--plot FIG]
+             [--validate FILE [--validate-plot FIG]]
     ffid apply MODEL.json REFERENCE [--column C] [--out FF.csv]
     ffid show MODEL.json [--plot FIG]
-    ffid report DATA... --u COL --y COL --n-ac N --n-c N [kernel options] --out REPORT.html
+    ffid report DATA... --u COL --y COL --n-ac N --n-c N [kernel options] [--validate FILE] --out REPORT.html
     ffid reproduce case1 [--runs R] [--seed S] [--out DIR] [--jobs J | --scheduler ADDRESS] [--quick]
     ffid reproduce case2 [--seed S] [--out DIR]
 
@@ -269,11 +270,12 @@ def _build_kernel(args: argparse.Namespace) -> Any:
     return (TC if kind == "tc" else SS)(scale=scale, decay=decay)
 
 
-def _read_records(args: argparse.Namespace) -> tuple[list[Any], list[Any]]:
+def _read_records(args: argparse.Namespace, paths: Sequence[str] | None = None) -> tuple[list[Any], list[Any]]:
+    """The --u and --y columns of each DATA file (or of `paths`, e.g. the --validate files)."""
     from ffid.io.datafiles import read_columns
 
     us, ys = [], []
-    for path in args.data:
+    for path in args.data if paths is None else paths:
         u, y = read_columns(path, [args.u, args.y])
         if u.size != y.size:
             raise _BadInput(
@@ -326,6 +328,36 @@ def _fit(args: argparse.Namespace) -> tuple[Any, list[Any], list[Any]]:
     return result, us, ys
 
 
+def _window_check(result: Any) -> Any:
+    """The window check of the fit, as one log line (``-q`` hides it; the JSON summary and the
+    report carry it too). Not a warning: a fit on a short window is often what was asked for
+    (docs/validation.md)."""
+    check = result.window_check()
+    log.info("%s", check)
+    return check
+
+
+def _validate(args: argparse.Namespace, result: Any) -> tuple[Any, list[Any], list[Any]] | None:
+    """Score the model on the --validate files (same columns as DATA): (score, us, ys), or None."""
+    if not args.validate:
+        return None
+    from ffid.util.validation import ValidationError
+
+    us, ys = _read_records(args, args.validate)
+    try:
+        score = result.score(us, ys)
+    except ValidationError as exc:
+        raise _BadInput(f"--validate: cannot score the model on {', '.join(args.validate)}: {exc}") from None
+    log.info("validation on %s: %s", ", ".join(args.validate), score)
+    return score, us, ys
+
+
+def _validation_summary(args: argparse.Namespace, validation: tuple[Any, list[Any], list[Any]] | None) -> Any:
+    if validation is None:
+        return None
+    return {"files": list(args.validate), **validation[0].to_dict()}
+
+
 def _summary_figure(result: Any, std: Any, dt: float | None, title: str) -> Any:
     from ffid.plotting import plot_model_summary
     from ffid.report import frequency_grid, frequency_response_band
@@ -344,12 +376,23 @@ def _command_line(argv: Sequence[str] | None) -> str:
 # ------------------------------------------------------------------- commands
 
 
+def _inputs(args: argparse.Namespace) -> list[str]:
+    """Every input file of a fit: DATA, --validate files and a pole file."""
+    return (list(args.data) + list(args.validate or [])
+            + ([args.poles[1:]] if args.poles and args.poles.startswith("@") else []))
+
+
 def _cmd_fit(args: argparse.Namespace) -> int:
-    inputs = list(args.data) + ([args.poles[1:]] if args.poles and args.poles.startswith("@") else [])
+    inputs = _inputs(args)
     _check_output(args.out, "--out", inputs)
     _check_output(args.plot, "--plot", inputs, _FIGURE_SUFFIXES)
-    _distinct_outputs(("--out", args.out), ("--plot", args.plot))
+    _check_output(args.validate_plot, "--validate-plot", inputs, _FIGURE_SUFFIXES)
+    if args.validate_plot and not args.validate:
+        raise _BadInput("--validate-plot needs --validate FILE (the data the model is compared on)")
+    _distinct_outputs(("--out", args.out), ("--plot", args.plot), ("--validate-plot", args.validate_plot))
     result, _, _ = _fit(args)
+    check = _window_check(result)
+    validation = _validate(args, result)
 
     from ffid.io.atomic import atomic_savefig
     from ffid.io.modelfile import model_to_dict, save_model
@@ -359,13 +402,23 @@ def _cmd_fit(args: argparse.Namespace) -> int:
         fig = _summary_figure(result, result.std, args.dt, f"ffid fit: {', '.join(args.data)}")
         atomic_savefig(fig, args.plot, inputs=inputs)
         log.info("wrote %s", args.plot)
+    if args.validate_plot and validation is not None:
+        from ffid.estimation.validation import compare
+        from ffid.plotting import plot_compare
+
+        _, vus, vys = validation
+        fig = plot_compare(compare({"model": result}, vus, vys), dt=args.dt)
+        fig.axes[0].set_title(f"validation on {args.validate[0]}", fontsize=9)
+        atomic_savefig(fig, args.validate_plot, inputs=inputs)
+        log.info("wrote %s", args.validate_plot)
     if args.out is None:
         _emit(model_to_dict(result, dt=args.dt, command=args.command_line, include_cov=args.save_cov))
         return 0
     save_model(result, args.out, dt=args.dt, command=args.command_line, include_cov=args.save_cov, inputs=inputs)
     log.info("wrote %s", args.out)
     _emit({"command": "fit", "model": args.out, "plot": args.plot,
-           "summary": model_summary(result, dt=args.dt)})
+           "summary": model_summary(result, dt=args.dt),
+           "window_check": check.to_dict(), "validation": _validation_summary(args, validation)})
     return 0
 
 
@@ -453,9 +506,11 @@ def _cmd_show(args: argparse.Namespace) -> int:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    inputs = list(args.data) + ([args.poles[1:]] if args.poles and args.poles.startswith("@") else [])
+    inputs = _inputs(args)
     _check_output(args.out, "--out", inputs, (".html", ".htm"))
     result, us, ys = _fit(args)
+    check = _window_check(result)
+    validation = _validate(args, result)
     from ffid.io.datafiles import read_columns
     from ffid.report import fit_report, model_summary, write_report
 
@@ -463,11 +518,13 @@ def _cmd_report(args: argparse.Namespace) -> int:
     reference = ys[0] if ref_col == args.y else read_columns(args.data[0], [ref_col])[0]
     page = fit_report(result, u=us, y=ys, reference=reference, dt=args.dt, sources=args.data,
                       columns=(args.u, args.y), reference_label=f"column {ref_col!r} of {args.data[0]}",
-                      command=args.command_line)
+                      command=args.command_line,
+                      validation=None if validation is None else (validation[1], validation[2], args.validate))
     write_report(args.out, page, inputs=inputs)
     log.info("wrote %s", args.out)
     _emit({"command": "report", "out": args.out, "figures": page.count("<img "),
-           "summary": model_summary(result, dt=args.dt)})
+           "summary": model_summary(result, dt=args.dt),
+           "window_check": check.to_dict(), "validation": _validation_summary(args, validation)})
     return 0
 
 
@@ -590,6 +647,10 @@ def _fit_options(p: argparse.ArgumentParser) -> None:
     m.add_argument("--seed", type=_nonneg_int, default=0, metavar="S", help="seed of the restarts (default 0)")
     m.add_argument("--edges", choices=("zero", "valid"), default="zero",
                    help="signals are zero outside the record (default), or only rows inside it are used")
+    v = p.add_argument_group("validation")
+    v.add_argument("--validate", action="append", default=None, metavar="FILE",
+                   help="score the model (fit %%, R^2, RMSE) on this data file, read with the same --u and --y "
+                        "columns; repeat for several records (docs/validation.md)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -608,6 +669,8 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--out", default=None, metavar="MODEL.json", help="write the model file here")
     o.add_argument("--save-cov", action="store_true", help="also store the full posterior covariance")
     o.add_argument("--plot", default=None, metavar="FIGURE.png", help="impulse response and Bode diagram (.png/.pdf/.svg)")
+    o.add_argument("--validate-plot", default=None, metavar="FIGURE.png",
+                   help="measured and predicted output on the first --validate file (.png/.pdf/.svg)")
     _common(fit)
     fit.set_defaults(func=_cmd_fit)
 

@@ -5,8 +5,9 @@
 * :func:`html_page` assembles one HTML page from :class:`Section` objects with
   figures embedded as base64 PNG (no external files, scripts or styles);
 * :func:`fit_report` is the page of ``ffid report``: the data, the fitted
-  model, its uncertainty, its frequency response and the feedforward it gives
-  on the data's reference.
+  model, its uncertainty, a residual analysis (and, with held-out data, the
+  validation scores), its frequency response and the feedforward it gives on
+  the data's reference.
 
 Compute and draw stay separate: the figures come from :mod:`ffid.plotting`.
 """
@@ -26,6 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ffid._version import __version__
 from ffid.estimation.results import FIRResult
+from ffid.estimation.validation import compare
 from ffid.io.atomic import atomic_write_text
 from ffid.regression.window import row_times
 from ffid.signals import apply_fir, fit_percent
@@ -270,6 +272,8 @@ def fit_report(
     reference_label: str = "reference",
     command: str | None = None,
     band: float = 2.0,
+    validation: tuple[Sequence[ArrayLike], Sequence[ArrayLike], Sequence[str]] | None = None,
+    max_lag: int = 25,
 ) -> str:
     """The HTML page of ``ffid report``.
 
@@ -291,6 +295,12 @@ def fit_report(
         The command line, shown at the top.
     band : float
         Width of the credible bands in posterior standard deviations.
+    validation : (u records, y records, names), optional
+        Held-out records: the page gets a validation section (fit %, R^2, measured
+        against predicted), and the residual analysis is done on them instead of on the
+        estimation records.
+    max_lag : int
+        Largest lag of the residual analysis.
     """
     u = [np.asarray(r, dtype=float) for r in u]
     y = [np.asarray(r, dtype=float) for r in y]
@@ -301,6 +311,15 @@ def fit_report(
         _data_section(u, y, names, columns, dt),
         _model_section(result, std, fits, dt, band),
         _uncertainty_section(result, std, u[0], y[0], f"{names[0]} (fit {_fmt(fits[0], '.2f')} %)", dt),
+    ]
+    if validation is not None:
+        vu, vy, vnames = ([np.asarray(r, dtype=float) for r in validation[0]],
+                          [np.asarray(r, dtype=float) for r in validation[1]], list(validation[2]))
+        sections.append(_validation_section(result, vu, vy, vnames, dt))
+        sections.append(_residual_section(result, vu, vy, f"the validation data ({', '.join(vnames)})", max_lag))
+    else:
+        sections.append(_residual_section(result, u, y, "the estimation data", max_lag))
+    sections += [
         _frequency_section(result, dt, band),
         _feedforward_section(result, reference, reference_label, dt),
     ]
@@ -363,6 +382,7 @@ def _model_rows(result: FIRResult, fits: list[float], dt: float | None) -> list[
         ("fit on the data", ", ".join(f"{_fmt(f, '.2f')} %" for f in fits)),
         ("DC gain F(1)", f"{summary['dc_gain']:.6g}" + (
             f" +- {summary['dc_gain_std']:.3g}" if summary["dc_gain_std"] is not None else "")),
+        ("window check", str(result.window_check())),
     ]
     if dt is not None:
         rows.insert(1, ("sampling time", f"{dt:g} s"))
@@ -393,6 +413,50 @@ def _uncertainty_section(result: FIRResult, std: NDArray[np.float64] | None, u: 
                     figure_png(plotting.plot_signals(tr, {"residual": resid}, xlabel=_time_label(dt)))))
     return Section("Uncertainty", paragraphs=[] if std is not None else
                    ["Least squares: no posterior covariance."], figures=figures)
+
+
+def _validation_section(result: FIRResult, u: list[NDArray[np.float64]], y: list[NDArray[np.float64]],
+                        names: list[str], dt: float | None) -> Section:
+    """Scores on held-out records and the measured output against the predicted one."""
+    from ffid import plotting
+
+    table = compare({"model": result}, u, y)
+    s = table.best.score
+    rows = [("fit", f"{_fmt(s.fit_percent, '.2f')} %  (100 (1 - ||y - y_hat|| / ||y - mean y||))"),
+            ("R^2", _fmt(s.r2, ".4f")), ("RMSE", f"{s.rmse:.4g}"),
+            ("rows", f"{s.n_rows} in {s.n_records} record(s), edges={s.edges!r}")]
+    fig = plotting.plot_compare(table, dt=dt)
+    return Section("Validation", paragraphs=[f"The model scored on data it was not fitted on: {', '.join(names)} "
+                                             "(docs/validation.md)."],
+                   table=rows, figures=[(f"Measured y and the prediction F(q) u on {names[0]}.", figure_png(fig))])
+
+
+def _residual_section(result: FIRResult, u: list[NDArray[np.float64]], y: list[NDArray[np.float64]],
+                      where: str, max_lag: int) -> Section:
+    """Whiteness of the residuals and their independence of u, with the two-panel figure."""
+    from ffid import plotting
+
+    ra = result.residual_analysis(u, y, max_lag=max_lag)
+    pct = f"{100 * ra.level:g} %"
+    rows = [("whiteness (Ljung-Box)", f"Q = {ra.ljung_box:.4g} over lags 1..{ra.max_lag}, p = {ra.ljung_box_p:.3g}: "
+                                      f"{'white' if ra.white else 'not white'} at {pct}"),
+            ("independence of u", f"S = {ra.independence:.4g} over lags -{ra.max_lag}..{ra.max_lag}, "
+                                  f"p = {ra.independence_p:.3g}: "
+                                  f"{'independent' if ra.independent else 'not independent'} at {pct}"),
+            ("bound", f"+-{ra.bound:.3g} = {_z_text(ra.level)} / sqrt({ra.n_samples})")]
+    fig = plotting.plot_residual_analysis(ra)
+    return Section("Residual analysis",
+                   paragraphs=[f"Residuals e = y - F(q) u on {where}. White residuals that are independent of the "
+                               "input u (for an inverse model: the measured output of the loop) mean the model "
+                               "has left nothing in the data that u explains (docs/validation.md)."],
+                   table=rows, figures=[("Autocorrelation of the residuals and their cross-correlation with u, "
+                                         f"with the {100 * (1 - ra.level):g} % bound.", figure_png(fig))])
+
+
+def _z_text(level: float) -> str:
+    from scipy import stats
+
+    return f"{stats.norm.ppf(1 - level / 2):.3f}"
 
 
 def _frequency_section(result: FIRResult, dt: float | None, band: float) -> Section:
