@@ -82,6 +82,24 @@ def test_kernelfir_score_is_the_r2_of_the_shared_score():
     assert est.score(u2, y2) == est.result_.score(u2, y2).r2
 
 
+def test_a_fitted_kernelfir_is_scored_and_compared_as_its_result():
+    u, y = _data(0)
+    est = KernelFIR(n_ac=1, n_c=3, kernel=TC(1.0, 0.7), noise_variance=0.01).fit(u, y)
+    assert score(est, u, y) == est.result_.score(u, y)
+    assert compare([est], u, y).names == ("TC",)
+    with pytest.raises(TypeError, match="fitted KernelFIR"):
+        score(KernelFIR(n_ac=1, n_c=3), u, y)
+
+
+def test_residual_analysis_of_an_exact_fit_is_refused_by_name():
+    u = np.random.default_rng(4).standard_normal(100)
+    res = fit_fir(u, 0.0 * u, n_ac=1, n_c=1, noise_variance=1.0)
+    with pytest.raises(ValidationError, match="residuals y - F.q. u are constant"):
+        res.residual_analysis(u, 0.0 * u, max_lag=5)
+    with pytest.raises(ValidationError, match="u must not be constant"):
+        res.residual_analysis(np.ones(100), u, max_lag=5)
+
+
 def test_score_of_a_constant_output_has_no_fit():
     u, y = _data(0)
     res = fit_fir(u, y, n_ac=1, n_c=3)

@@ -75,9 +75,18 @@ class _Rows:
         return tuple(a - b for a, b in zip(self.y, self.y_hat))
 
 
+def _as_model(model: Any) -> Any:
+    """A FIRResult, or the result of a fitted KernelFIR."""
+    if hasattr(model, "result_"):  # a fitted KernelFIR
+        model = model.result_
+    if not (hasattr(model, "lags") and hasattr(model, "coef") and hasattr(model, "predict")
+            and hasattr(model, "edges")):
+        raise TypeError(f"model must be a FIRResult (lags, coef, edges, predict) or a fitted KernelFIR; "
+                        f"got {type(model).__name__}")
+    return model
+
+
 def _edges(model: Any, edges: str | None) -> str:
-    if not (hasattr(model, "lags") and hasattr(model, "coef") and hasattr(model, "predict")):
-        raise TypeError(f"model must be a FIRResult (lags, coef, predict); got {type(model).__name__}")
     return model.edges if edges is None else as_choice(edges, "edges", EDGES)
 
 
@@ -161,7 +170,7 @@ def score(model: Any, u: ArrayLike | Sequence[ArrayLike], y: ArrayLike | Sequenc
 
     Parameters
     ----------
-    model : FIRResult
+    model : FIRResult or fitted KernelFIR
         The estimated model.
     u, y : array_like or list of array_like
         One record, or a list of records of pairwise equal lengths (``docs/conventions.md``).
@@ -184,6 +193,7 @@ def score(model: Any, u: ArrayLike | Sequence[ArrayLike], y: ArrayLike | Sequenc
     >>> bool(s.r2 > 0.9), s.n_rows
     (True, 200)
     """
+    model = _as_model(model)
     e = _edges(model, edges)
     return _score_rows(_predict_rows(model, u, y, e), e)
 
@@ -303,7 +313,7 @@ def compare(models: Mapping[str, Any] | Sequence[Any], u: ArrayLike | Sequence[A
 
     Parameters
     ----------
-    models : dict of name to FIRResult, or list of FIRResult
+    models : dict of name to FIRResult, or list of FIRResult (or fitted KernelFIR)
     u, y : array_like or list of array_like
         The (validation) records, as for :func:`score`.
     names : sequence of str, optional
@@ -341,6 +351,7 @@ def compare(models: Mapping[str, Any] | Sequence[Any], u: ArrayLike | Sequence[A
     rows, predictions, prediction_times = [], {}, {}
     measured: tuple[NDArray[np.float64], ...] = ()
     times: tuple[NDArray[np.int64], ...] = ()
+    items = [_as_model(m) for m in items]
     for label, model in zip(labels, items):
         e = _edges(model, edges)
         pred = _predict_rows(model, u, y, e)
@@ -603,12 +614,18 @@ def residual_analysis(model: Any, u: ArrayLike | Sequence[ArrayLike], y: ArrayLi
     level = as_positive_float(level, "level")
     if not level < 1.0:
         raise ValidationError(f"level must be in (0, 1); got {level!r}")
+    model = _as_model(model)
     e_ = _edges(model, edges)
     rows = _predict_rows(model, u, y, e_)
     res = rows.residuals
     n = sum(r.size for r in res)
     if n <= 2 * max_lag:
         raise ValidationError(f"max_lag must be below half the number of residuals ({n}); got {max_lag}")
+    if all(np.ptp(r) == 0.0 for r in res):
+        raise ValidationError("the residuals y - F(q) u are constant on these records (an exact fit): "
+                              "their correlations are undefined")
+    if all(np.ptp(r) == 0.0 for r in rows.u):
+        raise ValidationError("u must not be constant on these records: its correlations are undefined")
     r_ee = autocorrelation(list(res), max_lag)
     r_eu = _cross(res, rows.times, rows.u, max_lag)
     r_uu = autocorrelation(list(rows.u), 2 * max_lag)
