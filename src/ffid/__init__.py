@@ -15,7 +15,8 @@ The packages are the layers of the architecture, data flowing one way
 * :mod:`ffid.kernels` -- :class:`OBF` (the paper's kernel), :class:`TC`,
   :class:`DC`, :class:`SS`, :class:`Ridge`, :class:`TwoSided`, their factor forms;
 * :mod:`ffid.estimation` -- :func:`fit_fir`, :class:`KernelFIR`,
-  :class:`FIRResult`, tuning, OBF poles and order from data;
+  :class:`FIRResult`, tuning, OBF poles and order from data, the prior chosen by
+  cross-validation (``kernel="auto"``);
 * :mod:`ffid.feedforward` -- applying a filter, exact stable inversion, ZPETC,
   closed-loop simulation;
 * :mod:`ffid.io` -- data files and model files; :mod:`ffid.plotting`,
@@ -28,6 +29,7 @@ from ffid._version import __version__
 from ffid.estimation import (
     FIRResult,
     KernelFIR,
+    KernelSelection,
     PoleSearch,
     estimate,
     find_obf_kernel,
@@ -56,6 +58,7 @@ __all__ = [
     "find_obf_kernel",
     "frf_estimate",
     "PoleSearch",
+    "KernelSelection",
     "FIRResult",
     "SavedModel",
     "load_model",

@@ -10,6 +10,8 @@
 * :mod:`~ffid.estimation.tuning` -- empirical Bayes / GCV tuning of hyperparameters;
 * :mod:`~ffid.estimation.realization`, :mod:`~ffid.estimation.frf`,
   :mod:`~ffid.estimation.polesearch` -- OBF poles and order from data;
+* :mod:`~ffid.estimation.selection` -- the prior chosen by cross-validated prediction
+  error (``kernel="auto"``);
 * :mod:`~ffid.estimation.fit` -- :func:`fit_fir`, :func:`estimate`, :class:`KernelFIR`.
 
 May import :mod:`ffid.util`, :mod:`ffid.systems`, :mod:`ffid.signals`,
@@ -17,7 +19,7 @@ May import :mod:`ffid.util`, :mod:`ffid.systems`, :mod:`ffid.signals`,
 """
 
 from ffid.estimation.evidence import gcv, log_marginal_likelihood
-from ffid.estimation.fit import AUTO_OBF, KernelFIR, estimate, fit_fir
+from ffid.estimation.fit import AUTO, AUTO_OBF, KernelFIR, estimate, fit_fir
 from ffid.estimation.frf import FRFEstimate, fit_rational_frf, frf_estimate
 from ffid.estimation.polesearch import find_obf_kernel, select_obf_structure
 from ffid.estimation.realization import era_poles, hankel_singular_values, impulse_response_poles
@@ -30,11 +32,17 @@ from ffid.estimation.results import (
     StructureSelection,
     TuningResult,
 )
+from ffid.estimation.selection import CANDIDATES, CandidateScore, KernelSelection, select_kernel
 from ffid.estimation.tuning import BoundaryWarning, tune_kernel
 from ffid.util.validation import NumericalWarning
 
 __all__ = [
+    "AUTO",
     "AUTO_OBF",
+    "CANDIDATES",
+    "CandidateScore",
+    "KernelSelection",
+    "select_kernel",
     "FIRResult",
     "KernelFIR",
     "NumericalWarning",

@@ -30,17 +30,20 @@ from ffid.estimation.least_squares import ls_solution
 from ffid.estimation.noise import resolve_noise_variance
 from ffid.estimation.polesearch import find_obf_kernel
 from ffid.estimation.results import FIRResult, PoleSearch, TuningResult
+from ffid.estimation.selection import AUTO, DEFAULT_CANDIDATES, select_kernel
 from ffid.estimation.solvers import kernel_solve
 from ffid.estimation.tuning import tune_kernel
 from ffid.kernels.base import Kernel
 from ffid.kernels.obf import OBF
 from ffid.regression.compression import RegressionData
+from ffid.regression.folds import Folds
 from ffid.regression.records import Records
 from ffid.regression.window import LagWindow
 from ffid.util.validation import (ValidationError, as_choice, as_nonneg_int, readonly, renamed_keyword,
                                   require_excitation)
 
 __all__ = [
+    "AUTO",
     "AUTO_OBF",
     "KernelFIR",
     "NotFittedError",
@@ -64,32 +67,41 @@ def _check_kernel(kernel: Any) -> Kernel | str | None:
     if kernel is None or isinstance(kernel, Kernel):
         return kernel
     if isinstance(kernel, str):
-        if kernel == AUTO_OBF:
+        if kernel in (AUTO_OBF, AUTO):
             return kernel
-        raise ValidationError(f"kernel must be a ffid.kernels.Kernel, None or {AUTO_OBF!r}; got {kernel!r}")
-    raise TypeError(f"kernel must be a ffid.kernels.Kernel, None or {AUTO_OBF!r}; got {type(kernel).__name__}")
+        raise ValidationError(
+            f"kernel must be a ffid.kernels.Kernel, None, {AUTO_OBF!r} or {AUTO!r}; got {kernel!r}")
+    raise TypeError(
+        f"kernel must be a ffid.kernels.Kernel, None, {AUTO_OBF!r} or {AUTO!r}; got {type(kernel).__name__}")
 
 
 def estimate(
     data: RegressionData,
     *,
-    kernel: Kernel | Literal["obf-auto"] | None = None,
+    kernel: Kernel | Literal["obf-auto", "auto"] | None = None,
     noise_variance: float | Literal["estimate", "tune"] = "estimate",
     tune: Literal["ml", "gcv"] | None = None,
     n_restarts: int = 0,
     rng: np.random.Generator | int | None = None,
     frf: FRFEstimate | None = None,
+    folds: Folds | None = None,
+    candidates: Sequence[str] | str | None = None,
 ) -> FIRResult:
     """Estimate the coefficients from regression data.
 
     Parameters
     ----------
     data : RegressionData
-    kernel : Kernel, "obf-auto" or None
+    kernel : Kernel, "obf-auto", "auto" or None
         None gives least squares (eq. 3); a kernel gives ReLS (eq. 4-5), the
         posterior mean under ``theta ~ N(0, D)``. ``"obf-auto"``: the OBF
         kernel with poles and order found from the data and tuned by marginal
         likelihood (:func:`ffid.estimation.polesearch.find_obf_kernel`; implies ``tune="ml"``).
+        ``"auto"``: the prior among `candidates` with the smallest
+        cross-validated prediction error on `folds`
+        (:func:`ffid.estimation.selection.select_kernel`; each candidate is
+        tuned by its own criterion, so `tune` does not apply); the result's
+        ``selection`` holds the table.
     noise_variance : float, "estimate" or "tune"
         ``sigma^2`` of eq. (4). ``"estimate"``: ``rss_LS / (N - n_theta)``
         from the least-squares residuals (the field's default). ``"tune"``:
@@ -105,6 +117,13 @@ def estimate(
         With ``kernel="obf-auto"``: find the poles from this frequency
         response (:func:`ffid.estimation.frf.frf_estimate`) instead of a pilot
         impulse response.
+    folds : Folds, optional
+        With ``kernel="auto"`` (required there): the rows of `data` split
+        into cross-validation folds (:class:`ffid.regression.folds.Folds`).
+    candidates : sequence of str or comma-separated str
+        With ``kernel="auto"``: the candidate names
+        (:data:`ffid.estimation.selection.CANDIDATES`; None: all,
+        :data:`ffid.estimation.selection.DEFAULT_CANDIDATES`).
 
     Returns
     -------
@@ -114,9 +133,9 @@ def estimate(
         raise TypeError(f"data must be a RegressionData; got {type(data).__name__}")
     kernel = _check_kernel(kernel)
     n_restarts = as_nonneg_int(n_restarts, "n_restarts")
-    if n_restarts and tune is None and kernel != AUTO_OBF:
+    if n_restarts and tune is None and kernel not in (AUTO_OBF, AUTO):
         raise ValidationError(
-            f"n_restarts applies to tune='ml' or 'gcv' (or kernel={AUTO_OBF!r}); got n_restarts={n_restarts} "
+            f"n_restarts applies to tune='ml' or 'gcv' (or kernel={AUTO_OBF!r} or {AUTO!r}); got n_restarts={n_restarts} "
             "with tune=None"
         )
     if isinstance(kernel, OBF):
@@ -128,6 +147,20 @@ def estimate(
         n_records=data.n_records,
         edges=data.edges,
     )
+    if kernel == AUTO:
+        if tune is not None or frf is not None:
+            raise ValidationError(
+                f"kernel={AUTO!r} tunes each candidate by its own criterion; got "
+                + (f"tune={tune!r}" if tune is not None else "frf") + " (leave it out)")
+        if folds is None:
+            raise ValidationError(
+                f"kernel={AUTO!r} needs folds (a ffid.regression.folds.Folds of the same rows); got folds=None "
+                "(fit_fir builds them from the signals)")
+        return _estimate_auto(data, common, folds=folds, candidates=candidates, noise_variance=noise_variance,
+                              n_restarts=n_restarts, rng=rng)
+    if folds is not None or candidates is not None:
+        raise ValidationError(
+            f"{'folds' if folds is not None else 'candidates'} applies to kernel={AUTO!r}; got kernel={kernel!r}")
     if kernel == AUTO_OBF:
         return _estimate_auto_obf(data, common, noise_variance=noise_variance, tune=tune,
                                   n_restarts=n_restarts, rng=rng, frf=frf)
@@ -202,13 +235,30 @@ def _estimate_auto_obf(data: RegressionData, common: dict[str, Any], *, noise_va
 
 
 def _tuned_result(data: RegressionData, common: dict[str, Any], tuning: TuningResult,
-                  pole_search: PoleSearch | None = None) -> FIRResult:
+                  pole_search: PoleSearch | None = None, selection: Any = None) -> FIRResult:
     """ReLS at the tuned kernel and noise variance, with the tuning (and pole search) on the result."""
     sol = kernel_solve(data, tuning.kernel, tuning.noise_variance)
     return FIRResult(coef=readonly(sol.coef), cov_source=sol.covariance_function(), noise_variance=tuning.noise_variance,
                      noise_variance_method=tuning.noise_variance_method, kernel=tuning.kernel,
                      log_marginal_likelihood=sol.log_ml, tuning=tuning, pole_search=pole_search,
-                     **common)  # type: ignore[arg-type]
+                     selection=selection, **common)  # type: ignore[arg-type]
+
+
+def _estimate_auto(data: RegressionData, common: dict[str, Any], *, folds: Folds, candidates: Any,
+                   noise_variance: Any, n_restarts: int, rng: Any) -> FIRResult:
+    """The prior chosen by cross-validation (``kernel="auto"``), refitted on all rows."""
+    chosen = select_kernel(data, folds, candidates=DEFAULT_CANDIDATES if candidates is None else candidates,
+                           noise_variance=noise_variance, n_restarts=n_restarts, rng=rng)
+    if chosen.tuning is not None:
+        for w in chosen.warnings:  # the chosen candidate's warnings concern the returned model
+            warnings.warn(w.message, w.category, stacklevel=4)
+        return _tuned_result(data, common, chosen.tuning, pole_search=chosen.pole_search,
+                             selection=chosen.selection)
+    coef = ls_solution(data)
+    _require_finite(coef, "the least-squares estimate")
+    return FIRResult(coef=readonly(coef), noise_variance=chosen.noise_variance,
+                     noise_variance_method=chosen.noise_variance_method, kernel=None,
+                     log_marginal_likelihood=None, selection=chosen.selection, **common)  # type: ignore[arg-type]
 
 
 def fit_fir(
@@ -217,7 +267,7 @@ def fit_fir(
     *,
     n_ac: int,
     n_c: int,
-    kernel: Kernel | Literal["obf-auto"] | None = None,
+    kernel: Kernel | Literal["obf-auto", "auto"] | None = None,
     noise_variance: float | Literal["estimate", "tune"] = "estimate",
     edges: Literal["zero", "valid"] = "zero",
     tune: Literal["ml", "gcv"] | None = None,
@@ -225,6 +275,8 @@ def fit_fir(
     rng: np.random.Generator | int | None = None,
     compression: Literal["auto", "qr", "gram"] = "auto",
     pole_route: Literal["impulse", "frf"] = "impulse",
+    candidates: Sequence[str] | str | None = None,
+    n_folds: int | None = None,
     **deprecated: Any,
 ) -> FIRResult:
     """Estimate a non-causal FIR model ``y = F(q) u + v`` on lags ``-n_ac..n_c``.
@@ -238,11 +290,15 @@ def fit_fir(
         One record, or a list of records (experiments) of equal lengths pairwise.
     n_ac, n_c : int
         Anti-causal (preview) and strictly causal lags.
-    kernel : Kernel, "obf-auto" or None
+    kernel : Kernel, "obf-auto", "auto" or None
         None: least squares (eq. 3). A kernel: ReLS (eq. 4-5). ``"obf-auto"``:
         ReLS with the OBF kernel whose poles and order are found from the data
         (:func:`ffid.estimation.polesearch.find_obf_kernel`, tuned by marginal likelihood);
         the result's ``pole_search`` records the route, poles and order.
+        ``"auto"``: the prior among `candidates` with the smallest
+        cross-validated prediction error, refitted on all rows
+        (:func:`ffid.estimation.selection.select_kernel`, ``docs/selection.md``);
+        the result's ``selection`` holds the table.
     noise_variance : float, "estimate" or "tune"
         ``sigma^2``; ``"estimate"`` uses the least-squares residuals;
         ``"tune"`` tunes it with the kernel (``tune="ml"``).
@@ -266,6 +322,13 @@ def fit_fir(
         With ``kernel="obf-auto"``: extract the poles from a pilot two-sided
         TC estimate (``"impulse"``) or from a Welch frequency response of
         `u` and `y` (``"frf"``, :func:`ffid.estimation.frf.frf_estimate`).
+    candidates : sequence of str or comma-separated str
+        With ``kernel="auto"``: the candidate priors
+        (:data:`ffid.estimation.selection.CANDIDATES`; None: all,
+        :data:`ffid.estimation.selection.DEFAULT_CANDIDATES`).
+    n_folds : int, optional
+        With ``kernel="auto"``: blocked folds of the rows (default 5; with
+        several records and no `n_folds`, leave one record out).
 
     Returns
     -------
@@ -287,11 +350,17 @@ def fit_fir(
     route = as_choice(pole_route, "pole_route", POLE_ROUTES)
     if route != "impulse" and kernel != AUTO_OBF:
         raise ValidationError(f"pole_route applies to kernel={AUTO_OBF!r}; got kernel={kernel!r}")
+    auto = isinstance(kernel, str) and kernel == AUTO
+    if not auto and (n_folds is not None or candidates is not None):
+        raise ValidationError(
+            f"{'n_folds' if n_folds is not None else 'candidates'} applies to kernel={AUTO!r}; got kernel={kernel!r}")
     records = Records.from_signals(u, y)
     data = RegressionData.from_records(records, window, edges=edges, compression=compression)
     frf = welch_frf(records) if route == "frf" else None
+    folds = Folds.from_records(records, window, edges=edges, n_folds=n_folds) if auto else None
+    extra: dict[str, Any] = dict(folds=folds, candidates=candidates) if auto else {}
     return estimate(data, kernel=kernel, noise_variance=noise_variance, tune=tune,
-                    n_restarts=n_restarts, rng=rng, frf=frf)
+                    n_restarts=n_restarts, rng=rng, frf=frf, **extra)
 
 
 class KernelFIR:
@@ -308,7 +377,7 @@ class KernelFIR:
     Parameters
     ----------
     n_ac, n_c : int
-    kernel : Kernel, "obf-auto" or None
+    kernel : Kernel, "obf-auto", "auto" or None
     noise_variance : float, "estimate" or "tune"
     edges : {"zero", "valid"}
     tune : {"ml", "gcv"} or None
@@ -316,6 +385,9 @@ class KernelFIR:
     rng : numpy.random.Generator, int or None
     compression : {"auto", "qr", "gram"}
     pole_route : {"impulse", "frf"}
+    candidates : sequence of str, optional
+    n_folds : int, optional
+        With ``kernel="auto"`` (see :func:`fit_fir`).
 
     Attributes
     ----------
@@ -326,14 +398,14 @@ class KernelFIR:
     """
 
     _param_names = ("n_ac", "n_c", "kernel", "noise_variance", "edges", "tune", "n_restarts", "rng", "compression",
-                    "pole_route")
+                    "pole_route", "candidates", "n_folds")
 
     def __init__(
         self,
         *,
         n_ac: int,
         n_c: int,
-        kernel: Kernel | Literal["obf-auto"] | None = None,
+        kernel: Kernel | Literal["obf-auto", "auto"] | None = None,
         noise_variance: float | Literal["estimate", "tune"] = "estimate",
         edges: Literal["zero", "valid"] = "zero",
         tune: Literal["ml", "gcv"] | None = None,
@@ -341,6 +413,8 @@ class KernelFIR:
         rng: np.random.Generator | int | None = None,
         compression: Literal["auto", "qr", "gram"] = "auto",
         pole_route: Literal["impulse", "frf"] = "impulse",
+        candidates: Sequence[str] | str | None = None,
+        n_folds: int | None = None,
         **deprecated: Any,
     ) -> None:
         self.n_ac = n_ac
@@ -354,6 +428,8 @@ class KernelFIR:
         self.compression = renamed_keyword(deprecated, "method", "compression", compression, "auto",
                                            where="KernelFIR")
         self.pole_route = pole_route
+        self.candidates = candidates
+        self.n_folds = n_folds
 
     def get_params(self, deep: bool = True) -> dict[str, Any]:
         """The constructor arguments by name; with `deep`, also ``kernel__<name>`` for each

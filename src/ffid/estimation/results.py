@@ -69,6 +69,9 @@ class FIRResult(NonCausalFIR):
     pole_search : PoleSearch or None
         For ``kernel="obf-auto"``: the route, the poles found, the order
         chosen and every candidate with its likelihood.
+    selection : KernelSelection or None
+        For ``kernel="auto"``: every candidate prior with its cross-validation
+        score, and which was chosen (:mod:`ffid.estimation.selection`).
     cov_source : ndarray, callable or None
         What :attr:`cov` comes from: the covariance itself, or a function of
         no arguments that forms it (holding only the triangular factor it
@@ -84,6 +87,7 @@ class FIRResult(NonCausalFIR):
     edges: str
     tuning: "TuningResult | None" = None
     pole_search: "PoleSearch | None" = None
+    selection: Any = None
     cov_source: Any = field(default=None, repr=False, compare=False)
 
     @functools.cached_property
@@ -152,6 +156,7 @@ class FIRResult(NonCausalFIR):
             "edges": self.edges,
             "tuning": None if self.tuning is None else self.tuning.to_dict(),
             "pole_search": None if self.pole_search is None else self.pole_search.to_dict(),
+            **({} if self.selection is None else {"selection": self.selection.to_dict()}),
         }
 
 
