@@ -59,6 +59,19 @@ def test_tuned_model_records_its_tuning(tmp_path, data):
     assert m.tuning["value"] == res.tuning.value
 
 
+def test_auto_model_records_its_selection_and_others_have_no_key(tmp_path, data):
+    u, y = data
+    res = ffid.fit_fir(u, y, n_ac=6, n_c=8, kernel="auto", candidates=("ls", "ridge-ml"))
+    path = save_model(res, tmp_path / "m.json")
+    m = load_model(path)
+    assert m.selection == json.loads(json.dumps(res.selection.to_dict()))
+    assert m.selection["chosen"] == res.selection.chosen.name
+    assert m.result.kernel == res.kernel and np.array_equal(m.result.coef, res.coef)
+    assert m.save(tmp_path / "again.json").read_text() == path.read_text()
+    plain = save_model(ffid.fit_fir(u, y, n_ac=6, n_c=8, kernel=TC()), tmp_path / "plain.json")
+    assert "selection" not in json.loads(plain.read_text()) and load_model(plain).selection is None
+
+
 def test_kernel_dict_is_plain_json_with_pole_pairs():
     k = OBF(POLES, n_inf=1)
     d = kernel_to_dict(k)

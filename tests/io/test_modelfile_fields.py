@@ -49,6 +49,7 @@ CHANGES = [
     ("ls", "edges", ["zero"], r"field 'edges' must be one of 'zero', 'valid'"),
     ("ls", "dt", -1.0, r"field 'dt' must be null or a positive number"),
     ("ls", "tuning", [1], r"field 'tuning' must be null or an object"),
+    ("ls", "selection", "tc-ml", r"field 'selection' must be null or an object"),
 ]
 
 

@@ -152,11 +152,11 @@ class CandidateScore:
             "name": self.name,
             "kernel": None if self.kernel is None else self.kernel.to_dict(),
             "criterion": self.criterion,
-            "criterion_value": self.criterion_value,
-            "noise_variance": self.noise_variance,
-            "cv_mse": self.cv_mse,
-            "cv_fit": self.cv_fit,
-            "seconds": self.seconds,
+            "criterion_value": _finite(self.criterion_value),
+            "noise_variance": _finite(self.noise_variance),
+            "cv_mse": _finite(self.cv_mse),
+            "cv_fit": _finite(self.cv_fit),
+            "seconds": float(self.seconds),
             "chosen": self.chosen,
             "error": self.error,
             "notes": list(self.notes),
@@ -485,6 +485,11 @@ def select_kernel(
     fit, caught = fits[rows[best].name]
     return SelectedFit(selection, fit.kernel, fit.noise_variance, fit.noise_variance_method, fit.tuning,
                        fit.pole_search, caught)
+
+
+def _finite(value: float | None) -> float | None:
+    """A float for JSON: None for None or a non-finite value (JSON has no NaN)."""
+    return None if value is None or not math.isfinite(value) else float(value)
 
 
 def _chosen(row: CandidateScore) -> CandidateScore:

@@ -91,6 +91,9 @@ class SavedModel:
     tuning : dict or None
         How the hyperparameters were tuned, as saved (method, criterion
         value, number of starts, hyperparameters on a bound).
+    selection : dict or None
+        For a model fitted with ``kernel="auto"``: the selection table as saved
+        (:meth:`ffid.estimation.selection.KernelSelection.to_dict`); informational.
     """
 
     result: FIRResult
@@ -100,6 +103,7 @@ class SavedModel:
     ffid_version: str
     version: int = MODEL_FILE_VERSION
     tuning: dict[str, Any] | None = None
+    selection: dict[str, Any] | None = None
 
     @property
     def has_cov(self) -> bool:
@@ -113,6 +117,8 @@ class SavedModel:
         doc["ffid_version"] = self.ffid_version
         if self.tuning is not None:
             doc["tuning"] = self.tuning
+        if self.selection is not None:
+            doc["selection"] = self.selection
         return atomic_write_text(path, _dumps(doc), inputs=inputs)
 
 
@@ -149,7 +155,8 @@ def model_to_dict(
     command: str | None = None,
     include_cov: bool = False,
 ) -> dict[str, Any]:
-    """The model-file document of `result` (see ``docs/model-file.md``)."""
+    """The model-file document of `result` (see ``docs/model-file.md``); with the optional
+    ``selection`` key only for a model fitted with ``kernel="auto"``."""
     if not isinstance(result, FIRResult):
         raise TypeError(f"result must be a FIRResult; got {type(result).__name__}")
     if dt is not None:
@@ -168,7 +175,7 @@ def model_to_dict(
             raise ValidationError(
                 f"result.{key} must be finite to be saved (a model file holds no NaN or infinity); got {bad}"
             )
-    return {
+    doc = {
         "format": MODEL_FILE_FORMAT,
         "version": MODEL_FILE_VERSION,
         "ffid_version": __version__,
@@ -191,6 +198,9 @@ def model_to_dict(
         "edges": result.edges,
         "tuning": _tuning_summary(result),
     }
+    if result.selection is not None:
+        doc["selection"] = result.selection.to_dict()
+    return doc
 
 
 def _tuning_summary(result: FIRResult) -> dict[str, Any] | None:
@@ -297,6 +307,9 @@ def model_from_dict(doc: Any, *, source: str = "model") -> SavedModel:
     nv, method, kernel, logml = _estimator(doc, where, coef.size, std, cov)
     edges = _checked(doc, "edges", where, lambda v: v in EDGES, f"one of {', '.join(map(repr, EDGES))}")
     dt, command, ffid_version, tuning = _provenance(doc, where)
+    selection = doc.get("selection")
+    if selection is not None and not isinstance(selection, dict):
+        raise ModelFileError(f"{where}: field 'selection' must be null or an object; got {_short(selection)}")
     n_records = _int(doc, "n_records", where, minimum=1)
     n_samples = _int(doc, "n_samples", where, minimum=n_records)  # every record gives at least one row
     result = FIRResult(
@@ -319,6 +332,7 @@ def model_from_dict(doc: Any, *, source: str = "model") -> SavedModel:
         ffid_version=ffid_version,
         version=MODEL_FILE_VERSION,
         tuning=tuning,
+        selection=selection,
     )
 
 
