@@ -44,7 +44,7 @@ log = logging.getLogger("ffid")
 
 #: Figure formats accepted by --plot (matplotlib renders them without extra packages).
 _FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
-_KERNELS = ("none", "obf", "tc", "dc", "ss")
+_KERNELS = ("none", "obf", "tc", "dc", "ss", "auto")
 
 
 class _BadInput(ValueError):
@@ -234,8 +234,20 @@ def _build_kernel(args: argparse.Namespace) -> Any:
         if getattr(args, opt[2:].replace("-", "_")) is not None and kind not in kernels:
             raise _BadInput(f"{opt} applies to --kernel {'/'.join(kernels)}; got --kernel {kind}")
     scale = 1.0 if args.scale is None else args.scale
+    for opt in ("--candidates", "--folds"):
+        if getattr(args, opt[2:]) is not None and kind != "auto":
+            raise _BadInput(f"{opt} applies to --kernel auto; got --kernel {kind}")
     if kind == "none":
         return None
+    if kind == "auto":
+        if args.tune != "none":
+            raise _BadInput(f"--kernel auto tunes each candidate by its own criterion; got --tune {args.tune} "
+                            "(leave it out)")
+        if args.pole_route is not None:
+            raise _BadInput("--pole-route applies to --kernel obf --poles auto")
+        from ffid.estimation import AUTO
+
+        return AUTO
     if args.pole_route is not None and args.poles != "auto":
         raise _BadInput("--pole-route applies to --kernel obf --poles auto")
     if kind == "obf" and args.poles == "auto":
@@ -298,15 +310,18 @@ def _fit(args: argparse.Namespace) -> tuple[Any, list[Any], list[Any]]:
     from ffid.util.validation import ValidationError
 
     kernel = _build_kernel(args)
-    auto = isinstance(kernel, str)  # --poles auto: tuned by marginal likelihood whatever --tune says
+    select = kernel == "auto"  # --kernel auto: the prior chosen by cross-validation
+    auto = isinstance(kernel, str) and not select  # --poles auto: tuned by marginal likelihood whatever --tune says
     if args.tune != "none" and kernel is None:
         raise _BadInput(f"--tune {args.tune} needs a kernel (--kernel obf, tc, dc or ss); least squares has no hyperparameters")
-    if args.noise_variance == "tune" and args.tune != "ml" and not auto:
+    if args.noise_variance == "tune" and args.tune != "ml" and not (auto or select):
         raise _BadInput(f"--noise-variance tune needs --tune ml; got --tune {args.tune}")
     us, ys = _read_records(args)
     kwargs: dict[str, Any] = dict(n_ac=args.n_ac, n_c=args.n_c, kernel=kernel,
                                   noise_variance=args.noise_variance, edges=args.edges)
-    if auto:
+    if select:
+        kwargs.update(n_restarts=args.restarts, rng=args.seed, candidates=args.candidates, n_folds=args.folds)
+    elif auto:
         kwargs.update(n_restarts=args.restarts, rng=args.seed, pole_route=args.pole_route or "impulse")
     elif args.tune != "none":
         kwargs.update(tune=args.tune, n_restarts=args.restarts, rng=args.seed)
@@ -317,12 +332,15 @@ def _fit(args: argparse.Namespace) -> tuple[Any, list[Any], list[Any]]:
         result = fit_fir(us if many else us[0], ys if many else ys[0], **kwargs)
     except ValidationError as exc:
         raise _BadInput(f"cannot fit {', '.join(args.data)}: {exc}") from None
-    if result.pole_search is not None:  # logged after the fit, so that bad input still gives one line on stderr
+    if result.selection is not None:  # logged after the fit, so that bad input still gives one line on stderr
+        for line in str(result.selection).splitlines():
+            log.info("%s", line)
+    if result.pole_search is not None:
         log.info("found OBF poles from the data: %s", result.pole_search)
     elif args.tune != "none":
         log.info("tuned the kernel by %s (%d start(s), seed %d)", args.tune, args.restarts + 1, args.seed)
     log.info("fitted %d coefficients on %d rows (%s)", result.coef.size, result.n_samples,
-             "least squares" if kernel is None else result.kernel.name)
+             "least squares" if result.kernel is None else result.kernel.name)
     return result, us, ys
 
 
@@ -566,7 +584,15 @@ def _fit_options(p: argparse.ArgumentParser) -> None:
     m.add_argument("--n-ac", type=_nonneg_int, required=True, metavar="N", help="anti-causal (preview) lags")
     m.add_argument("--n-c", type=_nonneg_int, required=True, metavar="N", help="strictly causal lags")
     m.add_argument("--kernel", choices=_KERNELS, default="none",
-                   help="prior: none (least squares, default), obf (the paper's kernel), tc, dc, ss")
+                   help="prior: none (least squares, default), obf (the paper's kernel), tc, dc, ss; "
+                        "auto: the candidate prior with the smallest cross-validated prediction error "
+                        "(docs/selection.md)")
+    m.add_argument("--candidates", default=None, metavar="LIST",
+                   help="with --kernel auto: comma-separated candidate names (default all: "
+                        "ls,ridge-ml,ridge-gcv,tc-ml,tc-gcv,dc-ml,dc-gcv,obf-auto,obf+ridge-ml,obf+tc-ml)")
+    m.add_argument("--folds", type=_nonneg_int, default=None, metavar="K",
+                   help="with --kernel auto: blocked cross-validation folds (default 5; several DATA files "
+                        "without --folds: leave one file out)")
     m.add_argument("--poles", default=None, metavar="LIST|@FILE|auto",
                    help="OBF poles by location, comma-separated Python complex numbers with their conjugates "
                         "(0.895+0.285j,0.895-0.285j,1.054+0.153j,1.054-0.153j), or @FILE; "

@@ -171,6 +171,8 @@ def model_summary(
         out["tuning"] = result.tuning.to_dict(brief=True)
     search = result.pole_search
     out["pole_search"] = None if search is None else {**search.to_dict(brief=True), "text": str(search)}
+    if result.selection is not None:
+        out["selection"] = {**result.selection.to_dict(), "text": str(result.selection)}
     return out
 
 
@@ -202,6 +204,8 @@ class Section:
     figures : sequence of (caption, png bytes)
     preformatted : str, optional
         Shown verbatim in a monospace block (escaped).
+    grid : sequence of sequence of str, optional
+        A table with a header: the first row gives the column names (escaped).
     """
 
     heading: str
@@ -209,6 +213,7 @@ class Section:
     table: Sequence[tuple[str, str]] = ()
     figures: Sequence[tuple[str, bytes]] = field(default=(), repr=False)
     preformatted: str | None = None
+    grid: Sequence[Sequence[str]] = ()
 
 
 _CSS = """
@@ -240,6 +245,12 @@ def html_page(title: str, sections: Iterable[Section], *, subtitle: str | None =
         if sec.table:
             parts.append("<table>")
             parts.extend(f"<tr><td>{esc(k)}</td><td>{esc(v)}</td></tr>" for k, v in sec.table)
+            parts.append("</table>")
+        if sec.grid:
+            head, *body = sec.grid
+            parts.append('<table class="grid">')
+            parts.append("<tr>" + "".join(f"<th>{esc(v)}</th>" for v in head) + "</tr>")
+            parts.extend("<tr>" + "".join(f"<td>{esc(v)}</td>" for v in row) + "</tr>" for row in body)
             parts.append("</table>")
         if sec.preformatted:
             parts.append(f"<pre>{esc(sec.preformatted)}</pre>")
@@ -300,6 +311,7 @@ def fit_report(
     sections = [
         _data_section(u, y, names, columns, dt),
         _model_section(result, std, fits, dt, band),
+        *([] if result.selection is None else [_selection_section(result)]),
         _uncertainty_section(result, std, u[0], y[0], f"{names[0]} (fit {_fmt(fits[0], '.2f')} %)", dt),
         _frequency_section(result, dt, band),
         _feedforward_section(result, reference, reference_label, dt),
@@ -375,6 +387,18 @@ def _model_rows(result: FIRResult, fits: list[float], dt: float | None) -> list[
     if summary["pole_search"] is not None:
         rows.insert(3, ("poles from data", summary["pole_search"]["text"]))
     return rows
+
+
+def _selection_section(result: FIRResult) -> Section:
+    """The table of ``kernel="auto"``: every candidate prior with its cross-validation score."""
+    sel = result.selection
+    how = "tuned on all rows" if sel.cv_tuning == "once" else "re-tuned on each training fold"
+    text = (f"The prior was chosen by {sel.n_folds}-fold cross-validation ({sel.split} folds of the "
+            f"{sel.n_samples} regression rows; hyperparameters {how}): {sel.chosen.name}, marked *. "
+            "CV MSE is the mean squared prediction error on the held-out folds, CV fit % the same relative "
+            "to the power of y (not centred). Criterion values (log marginal likelihood or GCV) compare "
+            "tunings of one candidate only, never candidates.")
+    return Section("Kernel selection (cross-validation)", paragraphs=[text], grid=sel.rows())
 
 
 def _uncertainty_section(result: FIRResult, std: NDArray[np.float64] | None, u: NDArray[np.float64],
