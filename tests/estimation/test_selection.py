@@ -275,3 +275,51 @@ def test_cd_player_arm_validates_as_well_as_bayesian_ridge_without_the_pole_sear
 @pytest.mark.parametrize("n_ac, n_c", [(20, 40), (100, 100)])
 def test_cd_player_arm_validates_as_well_as_bayesian_ridge(n_ac, n_c):
     _check_cd_player(n_ac, n_c, CANDIDATES)
+
+
+# ---------------------------------------------------- simulated systems: held-out data of the same system
+
+
+def _check_against_the_best_single_kernel(u_est, y_est, u_val, y_val, n_ac, n_c):
+    """kernel="auto" validates at least as well as the best single candidate, less one fit-% point."""
+    window = LagWindow(n_ac, n_c)
+    res = ffid.fit_fir(u_est, y_est, n_ac=n_ac, n_c=n_c, kernel="auto", rng=0)
+    data = RegressionData.from_signals(u_est, y_est, window)
+    singles = {}
+    for c in res.selection.candidates:
+        if c.failed:
+            continue
+        coef = (ffid.estimate(data).coef if c.kernel is None
+                else ffid.estimate(data, kernel=c.kernel, noise_variance=c.noise_variance).coef)
+        singles[c.name] = _validation_fit(u_val, y_val, window, coef)
+    auto = _validation_fit(u_val, y_val, window, res.coef)
+    assert auto >= max(singles.values()) - 1.0, (auto, singles)
+
+
+@pytest.mark.slow
+def test_case1_auto_is_within_a_point_of_the_best_single_kernel():
+    from ffid.cases.case1 import Case1Setup, simulate_case1
+    from ffid.systems import two_sided_impulse_response
+    from ffid.cases.case1 import case1_inverse_system
+
+    setup = Case1Setup()
+    num, den = case1_inverse_system(dt=setup.dt)
+    h = two_sided_impulse_response(num, den, n_ac=setup.sim_half_length, n_c=setup.sim_half_length)
+    y_e, r_e = simulate_case1(np.random.default_rng([0, 0]), setup, h)
+    y_v, r_v = simulate_case1(np.random.default_rng([0, 1]), setup, h)
+    _check_against_the_best_single_kernel(y_e, r_e, y_v, r_v, setup.n_ac, setup.n_c)
+
+
+@pytest.mark.slow
+def test_printer_auto_is_within_a_point_of_the_best_single_kernel():
+    from ffid.cases.case2 import Case2Setup
+    from ffid.cases.printer import printer_loop
+    from ffid.feedforward import closed_loop_experiment
+
+    setup = Case2Setup()
+    loop = printer_loop(setup.printer)
+    exps = [closed_loop_experiment(loop, task.reference(setup.dt), noise="reference",
+                                   noise_variance=setup.noise_variance, rng=np.random.default_rng([0, i]))
+            for i, task in enumerate(setup.tasks)]
+    _check_against_the_best_single_kernel(exps[0].y, exps[0].r_measured, exps[1].y, exps[1].r_measured,
+                                          setup.n_ac, setup.n_c)

@@ -62,6 +62,7 @@ from ffid.kernels.standard import DC, TC, Ridge
 from ffid.kernels.twosided import TwoSided
 from ffid.regression.compression import RegressionData
 from ffid.regression.folds import Folds
+from ffid.util.blas import one_blas_thread
 from ffid.util.validation import ValidationError, as_choice, as_nonneg_int, as_rng
 
 __all__ = [
@@ -455,7 +456,8 @@ def select_kernel(
     fits: dict[str, tuple[_Fit, tuple[Any, ...]]] = {}
     for name in names:
         start = time.perf_counter()
-        with warnings.catch_warnings(record=True) as caught:
+        # one BLAS thread, as tuning runs: the fold solves then do not depend on the thread count
+        with warnings.catch_warnings(record=True) as caught, one_blas_thread():
             warnings.simplefilter("always")
             try:
                 fit = _FITTERS[name](ctx)
