@@ -80,7 +80,7 @@ def run(name, u_est, y_est, u_val, y_val, n_ac, n_c, cv_tuning):
         data = RegressionData.from_signals(u_est, y_est, window)
         print(f"\n== {name}: window -{n_ac}..{n_c}, {data.n_samples} rows; kernel='auto' {t_auto:.1f} s, "
               f"one TC-ML fit {t_tc:.2f} s (ratio {t_auto / t_tc:.0f}); cv_tuning={cv_tuning}")
-        print(f"{'candidate':14s} {'CV fit %':>9s} {'val fit %':>9s} {'time s':>7s}")
+        print(f"{'candidate':14s} {'CV fit %':>9s} {'val fit %':>9s} {'time s':>7s} {'of it CV':>8s}")
         for c in sel.candidates:
             if c.failed:
                 print(f"{c.name:14s} failed: {c.error}")
@@ -88,7 +88,8 @@ def run(name, u_est, y_est, u_val, y_val, n_ac, n_c, cv_tuning):
             coef = (fit_fir(u_est, y_est, n_ac=n_ac, n_c=n_c).coef if c.kernel is None else
                     estimate(data, kernel=c.kernel, noise_variance=c.noise_variance).coef)
             mark = " *" if c.chosen else ""
-            print(f"{c.name:14s} {c.cv_fit:9.2f} {_fit(u_val, y_val, window, coef):9.2f} {c.seconds:7.2f}{mark}")
+            print(f"{c.name:14s} {c.cv_fit:9.2f} {_fit(u_val, y_val, window, coef):9.2f} {c.seconds:7.2f} "
+                  f"{c.cv_seconds:8.2f}{mark}")
         auto = _fit(u_val, y_val, window, res.coef)
         print(f"{'chosen':14s} {'':9s} {auto:9.2f}   ({sel.chosen.name})")
         print(f"{'BayesianRidge':14s} {'':9s} {br:9.2f}   auto - BayesianRidge = {auto - br:+.2f} points")

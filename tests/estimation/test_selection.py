@@ -172,6 +172,7 @@ def test_table_text_and_json():
     assert d["chosen"] == res.selection.chosen.name
     assert [c["name"] for c in d["candidates"]] == ["ls", "ridge-ml", "tc-gcv"]
     assert d["n_folds"] == 5 and d["split"] == "blocked" and d["cv_tuning"] == "once"
+    assert all(0 <= c["cv_seconds"] <= c["seconds"] for c in d["candidates"])
 
 
 def test_several_records_leave_one_out_by_default():

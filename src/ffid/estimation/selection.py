@@ -124,6 +124,8 @@ class CandidateScore:
         (relative to ``||y||``, not centred: folds keep only their triangular factor).
     seconds : float
         Wall time of the candidate: all-rows fit and cross-validation.
+    cv_seconds : float
+        The part of `seconds` spent on the fold estimates (the cost of cross-validation).
     chosen : bool
     error : str or None
         Why the candidate failed (then the scores are None).
@@ -139,6 +141,7 @@ class CandidateScore:
     cv_mse: float | None
     cv_fit: float | None
     seconds: float
+    cv_seconds: float = 0.0
     chosen: bool = False
     error: str | None = None
     notes: tuple[str, ...] = ()
@@ -158,6 +161,7 @@ class CandidateScore:
             "cv_mse": _finite(self.cv_mse),
             "cv_fit": _finite(self.cv_fit),
             "seconds": float(self.seconds),
+            "cv_seconds": float(self.cv_seconds),
             "chosen": self.chosen,
             "error": self.error,
             "notes": list(self.notes),
@@ -201,15 +205,17 @@ class KernelSelection:
 
     def rows(self) -> list[list[str]]:
         """The table as strings: one header row, then one row per candidate."""
-        out = [["", "candidate", "kernel", "tuned by", "criterion value", "CV MSE", "CV fit %", "time s"]]
+        out = [["", "candidate", "kernel", "tuned by", "criterion value", "CV MSE", "CV fit %", "time s",
+                "of it CV s"]]
         for c in self.candidates:
             kernel = "least squares" if c.name == "ls" else ("-" if c.kernel is None else c.kernel.name)
             if c.failed:
-                out.append([" ", c.name, kernel, c.criterion or "-", f"failed: {c.error}", "", "", f"{c.seconds:.2f}"])
+                out.append([" ", c.name, kernel, c.criterion or "-", f"failed: {c.error}", "", "", f"{c.seconds:.2f}",
+                            ""])
                 continue
             value = "-" if c.criterion_value is None else f"{c.criterion_value:.6g}"
             out.append(["*" if c.chosen else " ", c.name, kernel, c.criterion or "-", value,
-                        f"{c.cv_mse:.6g}", f"{c.cv_fit:.2f}", f"{c.seconds:.2f}"])
+                        f"{c.cv_mse:.6g}", f"{c.cv_fit:.2f}", f"{c.seconds:.2f}", f"{c.cv_seconds:.2f}"])
         return out
 
     def __str__(self) -> str:
@@ -459,23 +465,26 @@ def select_kernel(
         # one BLAS thread, as tuning runs: the fold solves then do not depend on the thread count
         with warnings.catch_warnings(record=True) as caught, one_blas_thread():
             warnings.simplefilter("always")
+            fitted = start
             try:
                 fit = _FITTERS[name](ctx)
+                fitted = time.perf_counter()
                 sse = _cross_validate(ctx, folds, fit, cv_tuning, seeds[name])
                 error = None
             except (ValidationError, ValueError, ArithmeticError, np.linalg.LinAlgError, RuntimeError) as exc:
                 fit, sse, error = None, math.nan, f"{type(exc).__name__}: {exc}"
-        seconds = time.perf_counter() - start
+        end = time.perf_counter()
+        seconds, cv_seconds = end - start, (end - fitted if fitted > start else 0.0)
         notes = tuple(dict.fromkeys(f"{w.category.__name__}: {w.message}" for w in caught))
         if fit is None:
             rows.append(CandidateScore(name, None, _criterion_of(name), None, None, None, None, seconds,
-                                       error=error, notes=notes))
+                                       cv_seconds, error=error, notes=notes))
             continue
         fits[name] = (fit, tuple(caught))
         value = None if fit.tuning is None else float(fit.tuning.value)
         fit_pct = 100.0 * (1.0 - math.sqrt(sse / y_power)) if y_power > 0 else math.nan
         rows.append(CandidateScore(name, fit.kernel, fit.criterion, value, fit.noise_variance,
-                                   sse / folds.n_samples, fit_pct, seconds, notes=notes))
+                                   sse / folds.n_samples, fit_pct, seconds, cv_seconds, notes=notes))
     scored = [i for i, r in enumerate(rows) if not r.failed and np.isfinite(r.cv_mse)]  # type: ignore[arg-type]
     if not scored:
         reasons = "; ".join(f"{r.name}: {r.error}" for r in rows)
