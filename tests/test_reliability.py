@@ -284,7 +284,7 @@ BAD = [
         ["fit", "good.csv", "--u", "u", "--y", "y", "--n-ac", "1", "--n-c", "0", "--kernel", "obf", "--poles", "0.5"],
         r"cannot fit good.csv: kernel must not be zero on the lag window"),
     Bad("restarts without tuning", _fit(kernel=TC(), n_restarts=2), ValidationError,
-        r"n_restarts applies to tune='ml' or 'gcv' \(or kernel='obf-auto'\); got n_restarts=2 with tune=None",
+        r"n_restarts applies to tune='ml' or 'gcv' \(or kernel='obf-auto' or 'auto'\); got n_restarts=2 with tune=None",
         ["fit", "good.csv", *FIT, "--kernel", "tc", "--restarts", "2"], r"--restarts applies to --tune ml/gcv"),
     Bad("model file version true", lambda d: load_model(d / "v_true.json"), ModelFileError,
         r"field 'version' must be an integer; got true", ["show", "v_true.json"], r"field 'version' must be an integer"),

@@ -38,7 +38,7 @@ def test_more_poles_at_infinity_than_the_window_holds_warns():
 
 @pytest.mark.parametrize("kernel", [None, TC()], ids=["LS", "TC"])
 def test_restarts_without_tuning_is_an_error(kernel):
-    with pytest.raises(ValidationError, match=r"^n_restarts applies to tune='ml' or 'gcv' \(or kernel='obf-auto'\); "
+    with pytest.raises(ValidationError, match=r"^n_restarts applies to tune='ml' or 'gcv' \(or kernel='obf-auto' or 'auto'\); "
                                               r"got n_restarts=3 with tune=None$"):
         ffid.fit_fir(U, Y, n_ac=1, n_c=1, kernel=kernel, n_restarts=3)
     data = RegressionData.from_signals(U, Y, LagWindow(1, 1))
