@@ -28,10 +28,9 @@ Two ways to get ``theta_c^{(-k)}`` (``cv_tuning``):
   kernel's poles and scale re-tuned, its order kept). Honest, and about
   ``n_folds`` tunings more per candidate.
 
-On the CD-player arm and Case I the two orders of the candidates agree on the
-winner or differ by less than the spread between the leading candidates
-(``docs/selection.md``, ``benchmarks/selection.py``), so the cheap one is the
-default.
+On the CD-player arm (four estimation/validation splits, ``docs/selection.md``,
+``benchmarks/selection.py``) both chose models with the same validation fit, the
+per-fold one at 0.9-2.2 times the time, so the cheap one is the default.
 
 Candidates that fail (no poles found, a tuning or solve error, too few rows
 in a training fold) are recorded with the reason and left out of the ranking.
