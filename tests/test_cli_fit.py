@@ -252,7 +252,7 @@ def test_every_bad_input_through_the_script(work):
 
 # More bad inputs (with BAD_INPUTS they run in-process through ffid.cli.main: the same code path, fast).
 MORE_BAD = [
-    (["fit", "d.csv", *FIT, "--noise-variance", "-1"], "--noise-variance: must be 'estimate', 'tune' or a positive number; got '-1'"),
+    (["fit", "d.csv", *FIT, "--noise-variance", "-1"], "--noise-variance: must be 'auto', 'estimate', 'tune' or a positive number; got '-1'"),
     (["apply", "a.json", "ref.csv", "--out", "ref.csv"], "--out: output 'ref.csv' is also an input file"),
     (["fit", "d.csv", *FIT, "--plot", "d.csv"], "--plot: unsupported file type '.csv'"),
     (["fit", "d.csv", *FIT, "--kernel", "obf", "--poles", "@poles.txt", "--out", "poles.txt"],

@@ -204,7 +204,7 @@ BAD = [
     # --- noise variance
     Bad("zero noise variance", _fit(noise_variance=0.0), ValidationError,
         r"noise_variance must be a positive finite number; got 0.0",
-        ["fit", "good.csv", *FIT, "--noise-variance", "0"], r"--noise-variance: must be 'estimate', 'tune' or a positive number; got '0'"),
+        ["fit", "good.csv", *FIT, "--noise-variance", "0"], r"--noise-variance: must be 'auto', 'estimate', 'tune' or a positive number; got '0'"),
     Bad("infinite noise variance",
         lambda d: estimate(RegressionData.from_signals(U, Y, LagWindow(1, 3)), kernel=TC(), noise_variance=np.inf),
         ValidationError, r"noise_variance must be a positive finite number; got inf",
@@ -232,7 +232,7 @@ BAD = [
     Bad("unknown edges", _fit(edges="circular"), ValidationError, r"edges must be one of 'zero', 'valid'; got 'circular'",
         ["fit", "good.csv", *FIT, "--edges", "circular"], r"argument --edges: invalid choice: 'circular'"),
     Bad("unknown tuning method", _fit(kernel=TC(), tune="mle"), ValidationError,
-        r"tune must be one of 'ml', 'gcv'; got 'mle'",
+        r"tune must be one of 'ml', 'gcv', 'cv'; got 'mle'",
         ["fit", "good.csv", *FIT, "--kernel", "tc", "--tune", "mle"], r"argument --tune: invalid choice: 'mle'"),
     Bad("negative restarts", _fit(kernel=TC(), tune="ml", n_restarts=-2), ValidationError,
         r"n_restarts must be a non-negative integer; got -2",

@@ -26,9 +26,12 @@ The packages are the layers of the architecture, data flowing one way
 from ffid import _compat
 from ffid._version import __version__
 from ffid.estimation import (
+    ConvergenceWarning,
     FIRResult,
     KernelFIR,
     PoleSearch,
+    SpareRowsWarning,
+    cross_validation,
     estimate,
     find_obf_kernel,
     fit_fir,
@@ -49,10 +52,13 @@ __all__ = [
     "__version__",
     "ValidationError",
     "NumericalWarning",
+    "ConvergenceWarning",
+    "SpareRowsWarning",
     "fit_fir",
     "estimate",
     "log_marginal_likelihood",
     "gcv",
+    "cross_validation",
     "find_obf_kernel",
     "frf_estimate",
     "PoleSearch",

@@ -115,15 +115,25 @@ def _float_in(low: float, high: float, what: str) -> Callable[[str], float]:
 _positive_float = _float_in(0.0, math.inf, "a positive finite number")
 
 
+def _folds(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 2:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 2; got {text!r}")
+    return value
+
+
 def _noise_variance(text: str) -> float | str:
-    if text in ("estimate", "tune"):
+    if text in ("auto", "estimate", "tune"):
         return text
     try:
         value = float(text)
     except ValueError:
         value = math.nan
     if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be 'estimate', 'tune' or a positive number; got {text!r}")
+        raise argparse.ArgumentTypeError(f"must be 'auto', 'estimate', 'tune' or a positive number; got {text!r}")
     return value
 
 
@@ -243,8 +253,9 @@ def _build_kernel(args: argparse.Namespace) -> Any:
             if getattr(args, opt[2:].replace("-", "_")) is not None:
                 raise _BadInput(f"{opt} does not apply to --poles auto: the search chooses it "
                                 "(poles, order, n_inf and scale) by marginal likelihood")
-        if args.tune == "gcv":
-            raise _BadInput("--poles auto tunes by marginal likelihood; got --tune gcv (give --tune ml or leave it out)")
+        if args.tune in ("gcv", "cv"):
+            raise _BadInput(f"--poles auto tunes by marginal likelihood; got --tune {args.tune} "
+                            "(give --tune ml or leave it out)")
         from ffid.estimation import AUTO_OBF
 
         return AUTO_OBF
@@ -310,8 +321,12 @@ def _fit(args: argparse.Namespace) -> tuple[Any, list[Any], list[Any]]:
         kwargs.update(n_restarts=args.restarts, rng=args.seed, pole_route=args.pole_route or "impulse")
     elif args.tune != "none":
         kwargs.update(tune=args.tune, n_restarts=args.restarts, rng=args.seed)
-    elif args.restarts:
-        raise _BadInput("--restarts applies to --tune ml/gcv; got --tune none")
+    if args.cv_folds is not None:
+        if args.tune != "cv" or auto:
+            raise _BadInput(f"--cv-folds applies to --tune cv; got --tune {args.tune}")
+        kwargs.update(cv_folds=args.cv_folds)
+    if not auto and args.tune == "none" and args.restarts:
+        raise _BadInput("--restarts applies to --tune ml/gcv/cv; got --tune none")
     many = len(us) > 1
     try:
         result = fit_fir(us if many else us[0], ys if many else ys[0], **kwargs)
@@ -581,11 +596,16 @@ def _fit_options(p: argparse.ArgumentParser) -> None:
                    help="TC/DC/SS decay rate (default 0.9)")
     m.add_argument("--corr", type=_float_in(-1.0, 1.0, "a number in (-1, 1)"), default=None, metavar="X",
                    help="DC correlation (default 0.5)")
-    m.add_argument("--noise-variance", type=_noise_variance, default="estimate", metavar="VALUE|estimate|tune",
-                   help="noise variance: a number, 'estimate' from least-squares residuals (default), "
-                        "or 'tune' (with --tune ml)")
-    m.add_argument("--tune", choices=("none", "ml", "gcv"), default="none",
-                   help="tune the kernel's hyperparameters by marginal likelihood or GCV (default none)")
+    m.add_argument("--noise-variance", type=_noise_variance, default="auto", metavar="VALUE|auto|estimate|tune",
+                   help="noise variance: a number, 'estimate' from least-squares residuals, 'tune' (with "
+                        "--tune ml), or 'auto' (default): 'estimate' when there are enough spare rows "
+                        "(N - n_theta >= max(20, n_theta/2)), else 'tune' with --tune ml")
+    m.add_argument("--tune", choices=("none", "ml", "gcv", "cv"), default="none",
+                   help="tune the kernel's hyperparameters by marginal likelihood, GCV or cross-validation "
+                        "(default none)")
+    m.add_argument("--cv-folds", type=_folds, default=None, metavar="K",
+                   help="with --tune cv: K blocked folds (default 5; with several DATA files, leave one "
+                        "file out)")
     m.add_argument("--restarts", type=_nonneg_int, default=0, metavar="R", help="extra random starts for --tune")
     m.add_argument("--seed", type=_nonneg_int, default=0, metavar="S", help="seed of the restarts (default 0)")
     m.add_argument("--edges", choices=("zero", "valid"), default="zero",

@@ -80,22 +80,29 @@ def test_tune_starts_from_the_output_power_without_residual_degrees_of_freedom()
     (np.nan, "gcv", {}, ValidationError, "noise_variance must be a positive finite number; got nan"),
     (True, None, {}, ValidationError, "noise_variance must be a positive finite number; got True"),
     (None, None, {}, ValidationError, "noise_variance must be a positive finite number; got None"),
-    ("mle", None, {}, ValidationError, "noise_variance must be one of 'estimate', 'tune'; got 'mle'"),
-    ("tune", None, {}, ValidationError, "noise_variance='tune' needs tune='ml'; got tune=None"),
+    ("mle", None, {}, ValidationError, "noise_variance must be one of 'estimate', 'tune', 'auto'; got 'mle'"),
+    ("tune", None, {}, ValidationError,
+     "noise_variance='tune' needs tune='ml' (CLI: --noise-variance tune --tune ml); got tune=None"),
     ("tune", "gcv", {}, ValidationError,
-     "noise_variance='tune' is for tune='ml'; GCV depends only on the ratio of kernel scale and noise variance, "
-     "so give noise_variance as a number or 'estimate'"),
+     "noise_variance='tune' is for tune='ml'; got tune='gcv': GCV and cross-validation depend only on the ratio "
+     "of kernel scale and noise variance, so give noise_variance as a number, 'estimate' or 'auto' "
+     "(CLI: --noise-variance VALUE|estimate|auto)"),
+    ("tune", "cv", {}, ValidationError,
+     "noise_variance='tune' is for tune='ml'; got tune='cv': GCV and cross-validation depend only on the ratio "
+     "of kernel scale and noise variance, so give noise_variance as a number, 'estimate' or 'auto' "
+     "(CLI: --noise-variance VALUE|estimate|auto)"),
     ("tune", "ml", {"y": np.zeros(80)}, ValidationError,
      "noise_variance='tune' needs a y that is not identically zero on the regression rows; got an all-zero y "
      "(give noise_variance as a number)"),
     ("estimate", None, {"n": 10, "n_ac": 5, "n_c": 5}, ValidationError,
      "noise_variance='estimate' needs more regression rows than coefficients (N > n_theta=11); got N=10. "
-     "Give noise_variance as a number"),
+     "Give noise_variance as a number, or tune it (Python: noise_variance=\"tune\" with tune=\"ml\"; "
+     "CLI: --noise-variance tune --tune ml)"),
     ("estimate", "ml", {"y": np.zeros(80)}, ValidationError,
      "noise_variance='estimate' found zero least-squares residual (noise-free data?); give noise_variance as a "
      "positive number"),
 ], ids=["zero", "negative", "inf", "nan", "bool", "None", "unknown word", "tune without tuning", "tune with gcv",
-        "tune zero y", "estimate too few rows", "estimate zero residual"])
+        "tune with cv", "tune zero y", "estimate too few rows", "estimate zero residual"])
 def test_bad_options_are_refused_with_their_message(option, criterion, data_kw, exc, message):
     data, *_ = _regression(**data_kw)
     with pytest.raises(exc, match="^" + re.escape(message) + "$"):

@@ -6,8 +6,9 @@
   (eq. 3) and the noise-variance option;
 * :mod:`~ffid.estimation.solvers` -- the factored ReLS solve (eq. 4-5) and the one
   dispatcher that picks its route from the kernel's factor form;
-* :mod:`~ffid.estimation.evidence` -- marginal likelihood with its gradient, GCV;
-* :mod:`~ffid.estimation.tuning` -- empirical Bayes / GCV tuning of hyperparameters;
+* :mod:`~ffid.estimation.evidence` -- marginal likelihood with its gradient, GCV,
+  cross-validation;
+* :mod:`~ffid.estimation.tuning` -- empirical Bayes / GCV / CV tuning of hyperparameters;
 * :mod:`~ffid.estimation.realization`, :mod:`~ffid.estimation.frf`,
   :mod:`~ffid.estimation.polesearch` -- OBF poles and order from data;
 * :mod:`~ffid.estimation.fit` -- :func:`fit_fir`, :func:`estimate`, :class:`KernelFIR`.
@@ -16,7 +17,7 @@ May import :mod:`ffid.util`, :mod:`ffid.systems`, :mod:`ffid.signals`,
 :mod:`ffid.regression` and :mod:`ffid.kernels`.
 """
 
-from ffid.estimation.evidence import gcv, log_marginal_likelihood
+from ffid.estimation.evidence import cross_validation, gcv, log_marginal_likelihood
 from ffid.estimation.fit import AUTO_OBF, KernelFIR, estimate, fit_fir
 from ffid.estimation.frf import FRFEstimate, fit_rational_frf, frf_estimate
 from ffid.estimation.polesearch import find_obf_kernel, select_obf_structure
@@ -30,7 +31,8 @@ from ffid.estimation.results import (
     StructureSelection,
     TuningResult,
 )
-from ffid.estimation.tuning import BoundaryWarning, tune_kernel
+from ffid.estimation.noise import SpareRowsWarning
+from ffid.estimation.tuning import BoundaryWarning, ConvergenceWarning, tune_kernel
 from ffid.util.validation import NumericalWarning
 
 __all__ = [
@@ -39,10 +41,13 @@ __all__ = [
     "KernelFIR",
     "NumericalWarning",
     "BoundaryWarning",
+    "ConvergenceWarning",
+    "SpareRowsWarning",
     "estimate",
     "fit_fir",
     "log_marginal_likelihood",
     "gcv",
+    "cross_validation",
     "tune_kernel",
     "TuningResult",
     "StartRecord",

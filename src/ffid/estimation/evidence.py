@@ -23,6 +23,11 @@ variance it is ``1/2 (||e||^2 / s^2 - (N - r) / s - tr(P^{-1}))``
 (Rasmussen & Williams 2006, eq. 5.9, in compressed form).
 
 GCV is ``N ||e||^2 / (N - df)^2`` with ``df = tr(hat matrix) = r - s tr(P^{-1})``.
+
+Cross-validation (:func:`cross_validation`) is computed from the folds of the rows
+(:class:`ffid.regression.folds.Folds`), each compressed to its own triangular factor
+``R_k``: ``CV = sum_k ||R_k [theta_{-k}; -1]||^2 / N``, ``theta_{-k}`` the ReLS
+estimate on the other folds, so its cost is that of ``K`` solves, whatever ``N``.
 """
 
 from __future__ import annotations
@@ -34,12 +39,15 @@ from numpy.typing import NDArray
 from ffid.estimation.solvers import FactoredSolve, kernel_solve
 from ffid.kernels.base import Kernel
 from ffid.regression.compression import RegressionData
+from ffid.regression.folds import Folds
 from ffid.util.validation import as_positive_float
 
 __all__ = [
     "log_marginal_likelihood",
     "gcv",
     "gcv_value",
+    "cross_validation",
+    "cv_value",
     "kernel_gradient",
     "factor_gradient",
     "noise_gradient",
@@ -140,3 +148,43 @@ def gcv_value(sol: FactoredSolve) -> float:
     n_rows = sol.data.n_samples
     denom = (n_rows - sol.dof()) ** 2
     return float(n_rows * sol.rss / denom) if denom > 0 else float(np.inf)
+
+
+def cross_validation(folds: Folds, kernel: Kernel, noise_variance: float) -> float:
+    """Cross-validation ``sum_k ||y_k - Phi_k theta_{-k}||^2 / N`` (smaller is better).
+
+    ``theta_{-k}`` is the ReLS estimate with `kernel` and `noise_variance` on every fold
+    but ``k`` (:meth:`ffid.regression.folds.Folds.training`), scored on fold ``k``; ``N`` is
+    the number of regression rows of all folds. Like GCV it depends on the kernel and the
+    noise variance only through their ratio.
+
+    Parameters
+    ----------
+    folds : Folds
+    kernel : Kernel
+    noise_variance : float
+
+    Returns
+    -------
+    float
+    """
+    if not isinstance(folds, Folds):
+        raise TypeError(f"folds must be a ffid.regression.Folds; got {type(folds).__name__}")
+    if not isinstance(kernel, Kernel):
+        raise TypeError(f"kernel must be a ffid.kernels.Kernel; got {type(kernel).__name__}")
+    s = as_positive_float(noise_variance, "noise_variance")
+    trainings = [folds.training(k) for k in range(folds.n_folds)]
+    return cv_value(trainings, folds.factors, kernel, s, folds.n_samples)
+
+
+def cv_value(trainings: list[RegressionData], validations: tuple[NDArray[np.float64], ...] | list[NDArray[np.float64]],
+             kernel: Kernel, noise_variance: float, n_rows: int) -> float:
+    """``sum_k ||V_k [theta_k; -1]||^2 / n_rows`` with ``theta_k`` the ReLS estimate on
+    ``trainings[k]`` and ``V_k = validations[k]`` the triangular factor of the held-out
+    ``[Phi_k y_k]``: the value of :func:`cross_validation`, from prepared folds."""
+    total = 0.0
+    for train, held_out in zip(trainings, validations):
+        theta = kernel_solve(train, kernel, noise_variance).coef
+        e = held_out[:, :-1] @ theta - held_out[:, -1]
+        total += float(e @ e)
+    return total / n_rows if n_rows > 0 else float(np.inf)

@@ -31,10 +31,11 @@ from ffid.estimation.noise import resolve_noise_variance
 from ffid.estimation.polesearch import find_obf_kernel
 from ffid.estimation.results import FIRResult, PoleSearch, TuningResult
 from ffid.estimation.solvers import kernel_solve
-from ffid.estimation.tuning import tune_kernel
+from ffid.estimation.tuning import CRITERIA, tune_kernel
 from ffid.kernels.base import Kernel
 from ffid.kernels.obf import OBF
 from ffid.regression.compression import RegressionData
+from ffid.regression.folds import Folds
 from ffid.regression.records import Records
 from ffid.regression.window import LagWindow
 from ffid.util.validation import (ValidationError, as_choice, as_nonneg_int, readonly, renamed_keyword,
@@ -74,11 +75,12 @@ def estimate(
     data: RegressionData,
     *,
     kernel: Kernel | Literal["obf-auto"] | None = None,
-    noise_variance: float | Literal["estimate", "tune"] = "estimate",
-    tune: Literal["ml", "gcv"] | None = None,
+    noise_variance: float | Literal["auto", "estimate", "tune"] = "auto",
+    tune: Literal["ml", "gcv", "cv"] | None = None,
     n_restarts: int = 0,
     rng: np.random.Generator | int | None = None,
     frf: FRFEstimate | None = None,
+    folds: Folds | None = None,
 ) -> FIRResult:
     """Estimate the coefficients from regression data.
 
@@ -90,13 +92,16 @@ def estimate(
         posterior mean under ``theta ~ N(0, D)``. ``"obf-auto"``: the OBF
         kernel with poles and order found from the data and tuned by marginal
         likelihood (:func:`ffid.estimation.polesearch.find_obf_kernel`; implies ``tune="ml"``).
-    noise_variance : float, "estimate" or "tune"
+    noise_variance : float, "auto", "estimate" or "tune"
         ``sigma^2`` of eq. (4). ``"estimate"``: ``rss_LS / (N - n_theta)``
-        from the least-squares residuals (the field's default). ``"tune"``:
-        tuned jointly with the kernel (``tune="ml"`` only).
-    tune : {"ml", "gcv"} or None
+        from the least-squares residuals (warns with few spare rows). ``"tune"``:
+        tuned jointly with the kernel (``tune="ml"`` only). ``"auto"`` (default):
+        ``"estimate"`` when ``N - n_theta >= max(50, n_theta / 2)``, else ``"tune"``
+        with ``tune="ml"`` (:func:`ffid.estimation.noise.resolve_noise_variance`).
+    tune : {"ml", "gcv", "cv"} or None
         Tune the kernel's free hyperparameters first, by marginal likelihood
-        (empirical Bayes) or GCV (:func:`ffid.estimation.tuning.tune_kernel`).
+        (empirical Bayes), GCV or cross-validation over `folds`
+        (:func:`ffid.estimation.tuning.tune_kernel`).
     n_restarts : int
         Extra random starts for tuning.
     rng : numpy.random.Generator, int or None
@@ -105,6 +110,9 @@ def estimate(
         With ``kernel="obf-auto"``: find the poles from this frequency
         response (:func:`ffid.estimation.frf.frf_estimate`) instead of a pilot
         impulse response.
+    folds : Folds, optional
+        With ``tune="cv"`` (needed there): the folds of the rows of `data`
+        (:meth:`ffid.regression.folds.Folds.from_records`; ``folds.data`` is `data`).
 
     Returns
     -------
@@ -129,18 +137,22 @@ def estimate(
         edges=data.edges,
     )
     if kernel == AUTO_OBF:
+        if folds is not None:
+            raise ValidationError(f"folds applies to tune='cv'; got kernel={AUTO_OBF!r}")
         return _estimate_auto_obf(data, common, noise_variance=noise_variance, tune=tune,
                                   n_restarts=n_restarts, rng=rng, frf=frf)
     if frf is not None:
         raise ValidationError(f"frf applies to kernel={AUTO_OBF!r}; got kernel={kernel!r}")
     assert not isinstance(kernel, str)
     if tune is not None:
-        tune = as_choice(tune, "tune", ("ml", "gcv"))  # type: ignore[assignment]
+        tune = as_choice(tune, "tune", CRITERIA)  # type: ignore[assignment]
         if kernel is None:
             raise ValidationError(f"tune={tune!r} needs a kernel; got kernel=None (least squares has no hyperparameters)")
         tuning = tune_kernel(data, kernel, criterion=tune, noise_variance=noise_variance,  # type: ignore[arg-type]
-                             n_restarts=n_restarts, rng=rng)
+                             n_restarts=n_restarts, rng=rng, folds=folds)
         return _tuned_result(data, common, tuning)
+    if folds is not None:
+        raise ValidationError("folds applies to tune='cv'; got tune=None")
     nv = resolve_noise_variance(data, noise_variance)
     _require_finite(nv.value, "the noise variance estimate (least-squares residuals)")
     if kernel is None:
@@ -218,13 +230,15 @@ def fit_fir(
     n_ac: int,
     n_c: int,
     kernel: Kernel | Literal["obf-auto"] | None = None,
-    noise_variance: float | Literal["estimate", "tune"] = "estimate",
+    noise_variance: float | Literal["auto", "estimate", "tune"] = "auto",
     edges: Literal["zero", "valid"] = "zero",
-    tune: Literal["ml", "gcv"] | None = None,
+    tune: Literal["ml", "gcv", "cv"] | None = None,
     n_restarts: int = 0,
     rng: np.random.Generator | int | None = None,
     compression: Literal["auto", "qr", "gram"] = "auto",
     pole_route: Literal["impulse", "frf"] = "impulse",
+    cv_folds: int | None = None,
+    cv_split: Literal["auto", "blocked", "records"] = "auto",
     **deprecated: Any,
 ) -> FIRResult:
     """Estimate a non-causal FIR model ``y = F(q) u + v`` on lags ``-n_ac..n_c``.
@@ -243,16 +257,19 @@ def fit_fir(
         ReLS with the OBF kernel whose poles and order are found from the data
         (:func:`ffid.estimation.polesearch.find_obf_kernel`, tuned by marginal likelihood);
         the result's ``pole_search`` records the route, poles and order.
-    noise_variance : float, "estimate" or "tune"
+    noise_variance : float, "auto", "estimate" or "tune"
         ``sigma^2``; ``"estimate"`` uses the least-squares residuals;
-        ``"tune"`` tunes it with the kernel (``tune="ml"``).
+        ``"tune"`` tunes it with the kernel (``tune="ml"``); ``"auto"`` (default)
+        is ``"estimate"`` with enough spare rows (``N - n_theta >= max(50,
+        n_theta / 2)``) and ``"tune"`` with ``tune="ml"`` otherwise (see
+        :func:`estimate`).
     edges : {"zero", "valid"}
         Samples outside a record are zero, or the rows that need them are
         dropped (paper note 9).
-    tune : {"ml", "gcv"} or None
-        Tune the kernel's free hyperparameters by marginal likelihood or GCV
-        (see :func:`ffid.estimation.tuning.tune_kernel`); the result's ``kernel`` is the
-        tuned one and ``tuning`` records every start.
+    tune : {"ml", "gcv", "cv"} or None
+        Tune the kernel's free hyperparameters by marginal likelihood, GCV or
+        cross-validation (see :func:`ffid.estimation.tuning.tune_kernel`); the result's
+        ``kernel`` is the tuned one and ``tuning`` records every start.
     n_restarts : int
         Extra random starts for tuning.
     rng : numpy.random.Generator, int or None
@@ -266,6 +283,14 @@ def fit_fir(
         With ``kernel="obf-auto"``: extract the poles from a pilot two-sided
         TC estimate (``"impulse"``) or from a Welch frequency response of
         `u` and `y` (``"frf"``, :func:`ffid.estimation.frf.frf_estimate`).
+    cv_folds : int, optional
+        With ``tune="cv"``: the number of blocked folds (default 5; each fold a
+        contiguous block of the rows of every record).
+    cv_split : {"auto", "blocked", "records"}
+        With ``tune="cv"``: blocked folds, or leave one record out; ``"auto"`` leaves
+        one record out when there are several records and `cv_folds` is not given
+        (:class:`ffid.regression.folds.Folds`). The folds are compressed by QR, whatever
+        `compression` says.
 
     Returns
     -------
@@ -288,10 +313,30 @@ def fit_fir(
     if route != "impulse" and kernel != AUTO_OBF:
         raise ValidationError(f"pole_route applies to kernel={AUTO_OBF!r}; got kernel={kernel!r}")
     records = Records.from_signals(u, y)
-    data = RegressionData.from_records(records, window, edges=edges, compression=compression)
+    folds = _cv_folds(records, window, edges, tune, cv_folds, cv_split)
+    if folds is not None:  # one pass over the rows: the data are the folds' factors together
+        data = folds.data
+    else:
+        data = RegressionData.from_records(records, window, edges=edges, compression=compression)
     frf = welch_frf(records) if route == "frf" else None
     return estimate(data, kernel=kernel, noise_variance=noise_variance, tune=tune,
-                    n_restarts=n_restarts, rng=rng, frf=frf)
+                    n_restarts=n_restarts, rng=rng, frf=frf, folds=folds)
+
+
+def _cv_folds(records: Records, window: LagWindow, edges: Any, tune: Any, cv_folds: Any,
+              cv_split: Any) -> Folds | None:
+    """The cross-validation folds for ``tune="cv"``; None otherwise (refusing fold options there)."""
+    if tune != "cv":
+        if cv_folds is not None or cv_split != "auto":
+            raise ValidationError(
+                f"cv_folds and cv_split apply to tune='cv'; got tune={tune!r} with cv_folds={cv_folds!r}, "
+                f"cv_split={cv_split!r}"
+            )
+        return None
+    if cv_folds is not None and (isinstance(cv_folds, bool) or not isinstance(cv_folds, (int, np.integer))
+                                 or cv_folds < 2):
+        raise ValidationError(f"cv_folds must be an integer >= 2; got {cv_folds!r}")
+    return Folds.from_records(records, window, edges=edges, split=cv_split, n_folds=cv_folds)
 
 
 class KernelFIR:
@@ -309,13 +354,15 @@ class KernelFIR:
     ----------
     n_ac, n_c : int
     kernel : Kernel, "obf-auto" or None
-    noise_variance : float, "estimate" or "tune"
+    noise_variance : float, "auto", "estimate" or "tune"
     edges : {"zero", "valid"}
-    tune : {"ml", "gcv"} or None
+    tune : {"ml", "gcv", "cv"} or None
     n_restarts : int
     rng : numpy.random.Generator, int or None
     compression : {"auto", "qr", "gram"}
     pole_route : {"impulse", "frf"}
+    cv_folds : int or None
+    cv_split : {"auto", "blocked", "records"}
 
     Attributes
     ----------
@@ -326,7 +373,7 @@ class KernelFIR:
     """
 
     _param_names = ("n_ac", "n_c", "kernel", "noise_variance", "edges", "tune", "n_restarts", "rng", "compression",
-                    "pole_route")
+                    "pole_route", "cv_folds", "cv_split")
 
     def __init__(
         self,
@@ -334,13 +381,15 @@ class KernelFIR:
         n_ac: int,
         n_c: int,
         kernel: Kernel | Literal["obf-auto"] | None = None,
-        noise_variance: float | Literal["estimate", "tune"] = "estimate",
+        noise_variance: float | Literal["auto", "estimate", "tune"] = "auto",
         edges: Literal["zero", "valid"] = "zero",
-        tune: Literal["ml", "gcv"] | None = None,
+        tune: Literal["ml", "gcv", "cv"] | None = None,
         n_restarts: int = 0,
         rng: np.random.Generator | int | None = None,
         compression: Literal["auto", "qr", "gram"] = "auto",
         pole_route: Literal["impulse", "frf"] = "impulse",
+        cv_folds: int | None = None,
+        cv_split: Literal["auto", "blocked", "records"] = "auto",
         **deprecated: Any,
     ) -> None:
         self.n_ac = n_ac
@@ -354,6 +403,8 @@ class KernelFIR:
         self.compression = renamed_keyword(deprecated, "method", "compression", compression, "auto",
                                            where="KernelFIR")
         self.pole_route = pole_route
+        self.cv_folds = cv_folds
+        self.cv_split = cv_split
 
     def get_params(self, deep: bool = True) -> dict[str, Any]:
         """The constructor arguments by name; with `deep`, also ``kernel__<name>`` for each

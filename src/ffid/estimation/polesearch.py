@@ -77,7 +77,7 @@ from ffid.estimation.realization import (
 )
 from ffid.estimation.results import PoleCandidate, PoleSearch, StructureCandidate, StructureSelection, TuningResult
 from ffid.estimation.solvers import kernel_solve
-from ffid.estimation.tuning import RADIUS_FLOOR, BoundaryWarning, tune_kernel
+from ffid.estimation.tuning import RADIUS_FLOOR, BoundaryWarning, ConvergenceWarning, tune_kernel
 from ffid.kernels.base import Kernel
 from ffid.kernels.obf import OBF
 from ffid.kernels.standard import TC
@@ -125,7 +125,7 @@ def find_obf_kernel(
     criterion: Literal["bic", "ml"] = "bic",
     start: Sequence[int] | None = None,
     pilot: Kernel | None = None,
-    noise_variance: float | Literal["estimate", "tune"] = "estimate",
+    noise_variance: float | Literal["auto", "estimate", "tune"] = "auto",
     max_radius: float = MAX_RADIUS,
     hankel_length: int | None = HANKEL_LENGTH,
     n_restarts: int = 0,
@@ -159,7 +159,7 @@ def find_obf_kernel(
         Kernel of the pilot estimate (impulse route), tuned by marginal
         likelihood; default ``TwoSided(causal=TC(), anticausal=TC())`` (each side its
         own scale and decay).
-    noise_variance : float, "estimate" or "tune"
+    noise_variance : float, "auto", "estimate" or "tune"
         As in :func:`ffid.estimation.tuning.tune_kernel` (used for the pilot and every candidate).
     max_radius : float
         Largest basis-parameter radius of an extracted pole, < 1.
@@ -205,7 +205,7 @@ class _SearchSettings:
     criterion: Literal["bic", "ml"]
     max_order: int
     max_n_inf: int
-    noise_variance: float | Literal["estimate", "tune"]
+    noise_variance: float | Literal["auto", "estimate", "tune"]
     max_radius: float
     hankel_length: int | None
     n_restarts: int
@@ -213,7 +213,7 @@ class _SearchSettings:
 
     @classmethod
     def checked(cls, *, max_order: int, max_n_inf: int, criterion: str,
-                noise_variance: float | Literal["estimate", "tune"], max_radius: float,
+                noise_variance: float | Literal["auto", "estimate", "tune"], max_radius: float,
                 hankel_length: int | None, n_restarts: int,
                 rng: np.random.Generator | int | None) -> _SearchSettings:
         max_order = as_nonneg_int(max_order, "max_order")
@@ -227,7 +227,7 @@ class _SearchSettings:
                    max_radius, hankel_length, n_restarts, as_rng(rng))
 
 
-def _tuned_quietly(data: RegressionData, kernel: Kernel, noise_variance: float | Literal["estimate", "tune"],
+def _tuned_quietly(data: RegressionData, kernel: Kernel, noise_variance: float | Literal["auto", "estimate", "tune"],
                    n_restarts: int, gen: np.random.Generator) -> TuningResult:
     """:func:`tune_kernel` by marginal likelihood, its :class:`BoundaryWarning` silenced.
 
@@ -236,6 +236,7 @@ def _tuned_quietly(data: RegressionData, kernel: Kernel, noise_variance: float |
     """
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", BoundaryWarning)
+        warnings.simplefilter("ignore", ConvergenceWarning)  # candidates explore; their records keep it
         return tune_kernel(data, kernel, criterion="ml", noise_variance=noise_variance,
                            n_restarts=n_restarts, rng=gen)
 
@@ -391,7 +392,7 @@ class _Candidates:
         kernel = OBF(poles, n_inf=n_inf, poles_bounds=None if poles else "fixed")
         t0 = time.perf_counter()
         res = _tuned_quietly(self.data, kernel, settings.noise_variance, settings.n_restarts, settings.gen)
-        n_hyper = _n_free(kernel) + (settings.noise_variance == "tune")
+        n_hyper = _n_free(kernel) + (res.noise_variance_method == "tuned")  # "tune", or "auto" that tuned it
         cand = PoleCandidate(tuple(order), n_inf, poles, res.kernel,  # type: ignore[arg-type]
                              res.noise_variance, res.value, n_hyper, self.data.n_samples, res)
         log.debug("pole search (%s): order %s, n_inf %d: log ML %.6g, BIC %.6g (%.2f s)", name,
@@ -445,7 +446,7 @@ def select_obf_structure(
     scale: float = 1.0,
     tune_poles: bool = True,
     separate_repeats: float = 0.0,
-    noise_variance: float | Literal["estimate", "tune"] = "estimate",
+    noise_variance: float | Literal["auto", "estimate", "tune"] = "auto",
     n_restarts: int = 0,
     rng: np.random.Generator | int | None = None,
 ) -> StructureSelection:

@@ -157,7 +157,16 @@ class FIRResult(NonCausalFIR):
 
 @dataclass(frozen=True)
 class StartRecord:
-    """One optimiser start: where it began and ended, and how."""
+    """One optimiser start: where it began and ended, and how.
+
+    ``converged`` is true only when the end is a stationary point: its projected gradient
+    in the optimiser's coordinates (``projected_gradient``; by central differences for GCV
+    and CV, of the log criterion) is below the tuner's tolerance
+    (:mod:`ffid.estimation.tuning`). ``origin`` says where the start came from:
+    ``"given"`` (the kernel as given), ``"random"`` (a restart) or ``"ray"`` (the best
+    point along the common scale of the kernel and the noise variance through the best
+    optimum found, a data-driven restart).
+    """
 
     start: dict[str, Any]
     end: dict[str, Any]
@@ -165,6 +174,8 @@ class StartRecord:
     converged: bool
     message: str
     n_evaluations: int
+    origin: str = "given"
+    projected_gradient: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -173,7 +184,7 @@ class TuningResult:
 
     Attributes
     ----------
-    criterion : {"ml", "gcv"}
+    criterion : {"ml", "gcv", "cv"}
         What was optimised (formerly ``method``, which still works with a
         ``DeprecationWarning``).
     kernel : Kernel
@@ -181,7 +192,8 @@ class TuningResult:
     noise_variance : float
     noise_variance_method : {"given", "ls-residuals", "tuned"}
     value : float
-        Log marginal likelihood (``"ml"``) or GCV (``"gcv"``) at the optimum.
+        Log marginal likelihood (``"ml"``), GCV (``"gcv"``) or cross-validation
+        (``"cv"``, mean squared validation error) at the optimum.
     start_value : float
         The same criterion at the starting kernel.
     starts : tuple of StartRecord
@@ -198,6 +210,17 @@ class TuningResult:
     start_value: float
     starts: tuple[StartRecord, ...]
     at_bounds: tuple[str, ...]
+
+    #: Index in :attr:`starts` of the start that gave the optimum (None: no record).
+    best_start: int | None = None
+
+    @property
+    def converged(self) -> bool:
+        """Whether the start that gave the optimum ended on a stationary point (true when
+        nothing was tuned)."""
+        if not self.starts:
+            return True
+        return bool(self.starts[self.best_start or 0].converged)
 
     @property
     def method(self) -> str:
@@ -227,9 +250,12 @@ class TuningResult:
             "value": self.value,
             "start_value": self.start_value,
             "at_bounds": list(self.at_bounds),
+            "converged": self.converged,
             "starts": [
                 {"start": _jsonable(r.start), "end": _jsonable(r.end), "value": r.value,
-                 "converged": r.converged, "message": r.message, "n_evaluations": r.n_evaluations}
+                 "converged": r.converged, "message": r.message, "n_evaluations": r.n_evaluations,
+                 "origin": r.origin,
+                 "projected_gradient": r.projected_gradient if np.isfinite(r.projected_gradient) else None}
                 for r in self.starts
             ],
         }

@@ -53,24 +53,29 @@ import numpy as np
 import scipy.optimize
 from numpy.typing import NDArray
 
-from ffid.estimation.evidence import factor_gradient, gcv_value, kernel_gradient, noise_gradient
-from ffid.estimation.noise import NoiseVariance, resolve_noise_variance
+from ffid.estimation.evidence import cv_value, factor_gradient, gcv_value, kernel_gradient, noise_gradient
+from ffid.estimation.noise import NoiseVariance, enough_spare_rows, resolve_noise_variance
 from ffid.estimation.results import StartRecord, TuningResult
 from ffid.estimation.solvers import Route, TriangularData, choose_route, kernel_solve, solve
 from ffid.kernels.base import Kernel, check_bounds
 from ffid.kernels.factors import Diagonalised, FactorForm, LowRank
 from ffid.kernels.obf import OBF
 from ffid.regression.compression import RegressionData
+from ffid.regression.folds import Folds
 from ffid.util.blas import one_blas_thread
 from ffid.util.validation import ValidationError, as_choice, as_nonneg_int, as_rng, renamed_keyword, require_excitation
 
 __all__ = [
     "BoundaryWarning",
+    "ConvergenceWarning",
+    "CRITERIA",
     "RADIUS_FLOOR",
     "tune_kernel",
 ]
 
-Criterion = Literal["ml", "gcv"]
+Criterion = Literal["ml", "gcv", "cv"]
+#: The tuning criteria: marginal likelihood (maximised), GCV and cross-validation (minimised).
+CRITERIA: tuple[str, ...] = ("ml", "gcv", "cv")
 
 _ANGLE_MARGIN = 1e-4
 #: Smallest basis-parameter radius a tuner (and a repeated pole's start) uses.
@@ -86,6 +91,12 @@ log = logging.getLogger("ffid")
 
 class BoundaryWarning(UserWarning):
     """A tuned hyperparameter ended on (or within a hair of) one of its bounds."""
+
+
+class ConvergenceWarning(UserWarning):
+    """Tuning found no stationary point, or its starts ended at optima that disagree by more
+    than one nat (of the log marginal likelihood; for GCV and CV, ``N/2`` times the log of
+    the criterion)."""
 
 
 # ------------------------------------------------------------ parametrisation
@@ -440,8 +451,44 @@ def tuning_route(data: RegressionData, kernel: Kernel, criterion: str, free: Seq
     return choose_route(form, criterion=criterion, free=free), form
 
 
+@dataclass(frozen=True)
+class _CVData:
+    """The folds of a cross-validation in the normalised units: the training data of each
+    fold (every other fold) and the held-out fold's triangular factor."""
+
+    trainings: list[RegressionData]
+    validations: list[NDArray[np.float64]]
+    n_rows: int
+
+    @classmethod
+    def of(cls, folds: Folds, units: "_Units") -> "_CVData":
+        trainings = [units.normalised(folds.training(k)) for k in range(folds.n_folds)]
+        validations = []
+        for r_k in folds.factors:
+            v = np.array(r_k, dtype=float)
+            v[:, :-1] /= units.a
+            v[:, -1] /= units.b
+            validations.append(v)
+        return cls(trainings, validations, folds.n_samples)
+
+
+def _cv_objective(par: _Parametrisation, cv: _CVData) -> Callable[[NDArray[np.float64]], float]:
+    """Cross-validation (:func:`ffid.estimation.evidence.cv_value`): ``K`` ReLS solves per
+    evaluation, one per fold; its gradient by differences, as for GCV."""
+
+    def value(x: NDArray[np.float64]) -> float:
+        kernel, s = par.kernel_at(x)
+        out = cv_value(cv.trainings, cv.validations, kernel, s, cv.n_rows)
+        return out if np.isfinite(out) else 1e300
+
+    return value
+
+
 def _objective(par: _Parametrisation, data: RegressionData, criterion: str,
-               tri: TriangularData | None = None) -> Callable[[NDArray[np.float64]], Any]:
+               tri: TriangularData | None = None, cv: _CVData | None = None) -> Callable[[NDArray[np.float64]], Any]:
+    if criterion == "cv":
+        assert cv is not None
+        return _cv_objective(par, cv)
     route, form = tuning_route(data, par.kernel, criterion, [c.hp for c in par.coords])
     if route == "low-rank-scale":
         return _scale_objective(par, data, form)  # type: ignore[arg-type]
@@ -687,10 +734,11 @@ def tune_kernel(
     kernel: Kernel,
     *,
     criterion: Criterion = "ml",
-    noise_variance: float | Literal["estimate", "tune"] = "estimate",
+    noise_variance: float | Literal["auto", "estimate", "tune"] = "auto",
     n_restarts: int = 0,
     rng: np.random.Generator | int | None = None,
     maxiter: int = 200,
+    folds: Folds | None = None,
     **deprecated: Any,
 ) -> TuningResult:
     """Tune the free hyperparameters of `kernel` on `data`.
@@ -700,14 +748,16 @@ def tune_kernel(
     data : RegressionData
     kernel : Kernel
         Start values, bounds and fixed flags come from its hyperparameters.
-    criterion : {"ml", "gcv"}
+    criterion : {"ml", "gcv", "cv"}
         Maximise the log marginal likelihood (empirical Bayes), or minimise
-        generalised cross-validation. (Formerly ``method``, which still works
-        with a DeprecationWarning.)
-    noise_variance : float, "estimate" or "tune"
-        Fixed at a given value; fixed at the least-squares residual estimate
-        (the field's default); or tuned jointly (``"ml"`` only; it starts from
-        the least-squares estimate where there is one);
+        generalised cross-validation or cross-validation over `folds`
+        (:func:`ffid.estimation.evidence.cross_validation`). (Formerly ``method``,
+        which still works with a DeprecationWarning.)
+    noise_variance : float, "auto", "estimate" or "tune"
+        Fixed at a given value; fixed at the least-squares residual estimate;
+        tuned jointly (``"ml"`` only; it starts from the least-squares estimate
+        where there is one); or ``"auto"`` (default): the estimate where the
+        regression has enough spare rows, tuned (``"ml"``) where it has not;
         :func:`ffid.estimation.noise.resolve_noise_variance`.
     n_restarts : int
         Extra starts drawn uniformly in the transformed bounds.
@@ -715,17 +765,38 @@ def tune_kernel(
         Seed for the restarts.
     maxiter : int
         Iteration limit per start.
+    folds : Folds, optional
+        The cross-validation folds of the rows of `data` (``criterion="cv"`` only, and
+        needed there): :meth:`ffid.regression.folds.Folds.from_records`, whose
+        :attr:`~ffid.regression.folds.Folds.data` is `data`.
 
     Returns
     -------
     TuningResult
+
+    Notes
+    -----
+    A start has converged (``StartRecord.converged``) only when it ends on a stationary
+    point: its projected gradient in the optimiser's coordinates is below
+    ``1e-2`` nats per unit (ML), or ``0.2 / N`` per unit for ``log GCV`` and ``log CV``
+    (the same tenth of a nat with ``N/2 log`` of the criterion as the log likelihood; by
+    central differences). A start that stopped on a rule of relative reduction short of
+    that is continued (L-BFGS-B, twice at most). After the starts, the best point is
+    moved along the common scale of its kernel (every ``"positive"`` hyperparameter
+    times ``g``) and, where it is tuned, the noise variance, on a grid of the
+    criterion's closed form along that ray (one SVD of ``R_phi L``; GCV's for CV);
+    where that gives a point better by more than one nat, tuning restarts there
+    (``origin="ray"``). A :class:`ConvergenceWarning` says when no start is stationary,
+    or when the start from the kernel as given ended more than one nat worse than the
+    best one (the best is kept).
     """
     criterion = renamed_keyword(deprecated, "method", "criterion", criterion, "ml", where="tune_kernel")
     if not isinstance(data, RegressionData):
         raise TypeError(f"data must be a RegressionData; got {type(data).__name__}")
     if not isinstance(kernel, Kernel):
         raise TypeError(f"kernel must be a ffid.kernels.Kernel to tune; got {type(kernel).__name__}")
-    criterion = as_choice(criterion, "tune", ("ml", "gcv"))  # type: ignore[assignment]
+    criterion = as_choice(criterion, "tune", CRITERIA)  # type: ignore[assignment]
+    _check_folds(folds, data, criterion)
     require_excitation(data.R_phi, "u")
     n_restarts = as_nonneg_int(n_restarts, "n_restarts")
     maxiter = as_nonneg_int(maxiter, "maxiter")
@@ -733,14 +804,16 @@ def tune_kernel(
     units = _Units.of(data)
     norm = units.normalised(data)
     nv, fixed_noise = _noise_in_units(data, norm, units, noise_variance, criterion)
-    sign = -1.0 if criterion == "ml" else 1.0  # stored values: log ML (higher better), GCV (lower better)
-    with _tuning_problem(norm, units.kernel_to(kernel), criterion, nv.value, nv.tuned) as (par, evaluations):
+    sign = -1.0 if criterion == "ml" else 1.0  # stored values: log ML (higher better), GCV, CV (lower better)
+    with one_blas_thread():  # the training sets of the folds: one QR each, as the tuning runs
+        cv = _CVData.of(folds, units) if criterion == "cv" else None  # type: ignore[arg-type]
+    with _tuning_problem(norm, units.kernel_to(kernel), criterion, nv.value, nv.tuned, cv) as (par, evaluations):
         start_value = sign * evaluations.value(par.x0)
-        best_x, best_f, records = par.x0, sign * start_value, ()
+        best_x, best_f, records, best_i = par.x0, sign * start_value, (), None
         if par.x0.size:
             starts = [par.x0] + [gen.uniform(par.lower, par.upper) for _ in range(n_restarts)]
-            best_x, best_f, records = _optimise_starts(evaluations, par, starts, gradient=criterion == "ml",
-                                                       sign=sign, maxiter=maxiter)
+            best_x, best_f, records, best_i = _optimise_starts(evaluations, par, starts, norm, criterion=criterion,
+                                                               sign=sign, maxiter=maxiter)
     on = _bound_report(par, best_x, criterion) if par.x0.size else ()
     params, s = par.values(best_x)
     records = tuple(dataclasses.replace(
@@ -749,7 +822,28 @@ def tune_kernel(
     s = units.noise_from(s) if fixed_noise is None else fixed_noise
     return TuningResult(criterion, units.kernel_from(params, kernel), s, nv.method,
                         units.value_from(sign * best_f, criterion), units.value_from(start_value, criterion),
-                        records, on)
+                        records, on, best_i)
+
+
+def _check_folds(folds: Any, data: RegressionData, criterion: str) -> None:
+    """`folds` must be given with ``criterion="cv"`` (and only then), for the rows of `data`."""
+    if criterion != "cv":
+        if folds is not None:
+            raise ValidationError(f"folds applies to criterion='cv'; got folds with criterion={criterion!r}")
+        return
+    if folds is None:
+        raise ValidationError(
+            "criterion='cv' needs folds (a ffid.regression.Folds of the rows of data, e.g. "
+            "Folds.from_records(records, window), whose .data is data; fit_fir(tune='cv') builds them)"
+        )
+    if not isinstance(folds, Folds):
+        raise TypeError(f"folds must be a ffid.regression.Folds; got {type(folds).__name__}")
+    if folds.window != data.window or folds.n_samples != data.n_samples or folds.edges != data.edges:
+        raise ValidationError(
+            f"folds must split the rows of data: got folds on window {folds.window} with {folds.n_samples} rows "
+            f"(edges={folds.edges!r}) and data on window {data.window} with {data.n_samples} rows "
+            f"(edges={data.edges!r})"
+        )
 
 
 def _noise_in_units(data: RegressionData, norm: RegressionData, units: "_Units", noise_variance: Any,
@@ -758,6 +852,9 @@ def _noise_in_units(data: RegressionData, norm: RegressionData, units: "_Units",
     where it is not tuned (a given one exactly as given; the least-squares estimate as a fit at
     fixed hyperparameters computes it), else None. Resolved once: the least-squares estimate
     (and its rank-deficiency warning) is not computed on both data."""
+    if isinstance(noise_variance, str) and noise_variance == "auto" and criterion == "ml" \
+            and not enough_spare_rows(data):
+        noise_variance = "tune"  # what "auto" resolves to; tuned from the start in the normalised units
     if isinstance(noise_variance, str) and noise_variance == "tune":
         return resolve_noise_variance(norm, noise_variance, criterion=criterion), None
     given = resolve_noise_variance(data, noise_variance, criterion=criterion)
@@ -766,7 +863,7 @@ def _noise_in_units(data: RegressionData, norm: RegressionData, units: "_Units",
 
 @contextlib.contextmanager
 def _tuning_problem(data: RegressionData, kernel: Kernel, criterion: str, noise_start: float,
-                    tune_noise: bool) -> Iterator[tuple[_Parametrisation, _StartEvaluations]]:
+                    tune_noise: bool, cv: _CVData | None = None) -> Iterator[tuple[_Parametrisation, _StartEvaluations]]:
     """The parametrisation and objective of a tuning, and the BLAS threads it runs on.
 
     The kernel's free scales are first moved to the data where they are far
@@ -784,7 +881,7 @@ def _tuning_problem(data: RegressionData, kernel: Kernel, criterion: str, noise_
         tri = TriangularData(data, form.f) if route == "triangular" and criterion == "ml" else None  # type: ignore[attr-defined]
         kernel = _matched_scale(data, kernel, tri)
         par = _Parametrisation(kernel, noise_start, tune_noise)
-        yield par, _StartEvaluations(_objective(par, data, criterion, tri))
+        yield par, _StartEvaluations(_objective(par, data, criterion, tri, cv))
 
 
 class _StartEvaluations:
@@ -819,30 +916,220 @@ class _StartEvaluations:
         return self._kept[key] if key in self._kept else self.fun.newton(x)  # type: ignore[attr-defined]
 
 
-def _optimise_starts(evaluations: _StartEvaluations, par: _Parametrisation, starts: list[NDArray[np.float64]],
-                     *, gradient: bool, sign: float,
-                     maxiter: int) -> tuple[NDArray[np.float64], float, tuple[StartRecord, ...]]:
-    """Minimise from every start; the best point, its objective value and a record per start.
+#: Stationarity: largest projected gradient of ``-log ML`` (nats per unit of a coordinate).
+_STATIONARY_ML = 1e-2
+#: Stationarity for GCV and CV: largest projected gradient of ``(N / 2) log criterion``.
+_STATIONARY_LOG = 0.1
+#: Starts whose optima differ by more than this (nats) disagree (ConvergenceWarning).
+_DISAGREE_NATS = 1.0
+#: Central-difference step (optimiser coordinates) for the stationarity check of GCV and CV.
+_FD_STEP_STATIONARY = 1e-4
+#: A continuation that gains no more than this (nats) finds the end stationary to the
+#: precision of the criterion.
+_NEGLIGIBLE_NATS = 1e-6
+#: Continuations of a start that stopped short of stationarity.
+_CONTINUATIONS = 2
+#: The ray check (one SVD of R_phi L, n_theta x r) is skipped above this many flops.
+_RAY_MAX_WORK = 2.5e8
 
-    A start whose optimiser ends above its own value keeps the start.
+
+def _nats(f: float, criterion: str, n_rows: int) -> float:
+    """The objective `f` (``-log ML``, or GCV / CV) on the scale of nats: ``f`` itself for ML,
+    ``(N / 2) log f`` for GCV and CV (a Gaussian log likelihood of ``N`` rows with the noise
+    variance at its maximum is ``-N/2 log(rss / N)`` plus a constant)."""
+    if criterion == "ml":
+        return float(f)
+    return 0.5 * n_rows * float(np.log(max(f, _TINY)))
+
+
+def _projected_gradient(evaluations: _StartEvaluations, par: _Parametrisation, x: NDArray[np.float64],
+                        criterion: str, n_rows: int) -> float:
+    """Largest component of the projected gradient of the objective on the scale of nats
+    (:func:`_nats`) at `x`: analytic for ML, by central differences for GCV and CV; a
+    component held at a bound by a gradient pointing out of the box counts zero."""
+    lower, upper = par.lower, par.upper
+    if criterion == "ml":
+        out = evaluations.fun(x)
+        g = np.asarray(out[1], dtype=float)
+    else:
+        g = np.empty(x.size)
+        for i in range(x.size):
+            up, dn = x.copy(), x.copy()
+            up[i] = min(x[i] + _FD_STEP_STATIONARY, upper[i])
+            dn[i] = max(x[i] - _FD_STEP_STATIONARY, lower[i])
+            g[i] = (_nats(evaluations.fun(up), criterion, n_rows) - _nats(evaluations.fun(dn), criterion, n_rows)) \
+                / (up[i] - dn[i])
+    span = np.maximum(upper - lower, 1.0)
+    at_lower = (x - lower <= 1e-9 * span) & (g > 0)
+    at_upper = (upper - x <= 1e-9 * span) & (g < 0)
+    pg = np.where(at_lower | at_upper, 0.0, g)
+    return float(np.max(np.abs(pg))) if pg.size and np.all(np.isfinite(pg)) else (0.0 if not pg.size else np.inf)
+
+
+def _stationary(pg: float, criterion: str) -> bool:
+    return pg <= (_STATIONARY_ML if criterion == "ml" else _STATIONARY_LOG)
+
+
+def _optimise_starts(evaluations: _StartEvaluations, par: _Parametrisation, starts: list[NDArray[np.float64]],
+                     data: RegressionData, *, criterion: str, sign: float,
+                     maxiter: int) -> tuple[NDArray[np.float64], float, tuple[StartRecord, ...], int]:
+    """Minimise from every start; the best point, its objective value, a record per start and
+    the index of the best record.
+
+    A start whose optimiser ends above its own value keeps the start. A start that ends
+    short of stationarity is continued; the best point is then checked along its scale ray
+    (:func:`_ray_start`) and tuning restarts there if that is better by more than one nat.
     """
-    records = []
-    best_x, best_f = par.x0, evaluations.value(par.x0)
-    for x_start in starts:
+    records: list[StartRecord] = []
+    best = {"x": par.x0, "f": evaluations.value(par.x0), "i": -1}
+    n_rows = data.n_samples
+
+    def run(x_start: NDArray[np.float64], origin: str) -> None:
         f_start = evaluations.value(x_start)
-        res = _minimise(evaluations, x_start, par, gradient=gradient, maxiter=maxiter)
+        res = _minimise(evaluations, x_start, par, gradient=criterion == "ml", maxiter=maxiter)
         x_end, f_end = (res.x, float(res.fun)) if res.fun <= f_start else (x_start, f_start)
+        message, nfev = str(res.message), int(res.nfev)
+        pg = _projected_gradient(evaluations, par, x_end, criterion, n_rows)
+        stationary = _stationary(pg, criterion)
+        for _ in range(_CONTINUATIONS):
+            if stationary:
+                break
+            more = _minimise(evaluations, x_end, par, gradient=criterion == "ml", maxiter=maxiter,
+                             newton=False, ftol=0.0)
+            nfev += int(more.nfev)
+            gain = _nats(f_end, criterion, n_rows) - _nats(float(more.fun), criterion, n_rows)
+            message += (f"; not stationary (projected gradient {pg:.3g}), continued by L-BFGS-B "
+                        f"(gain {gain:.3g} nats): {more.message}")
+            if gain <= _NEGLIGIBLE_NATS:
+                # no decrease beyond the rounding of the objective: stationary to its precision
+                # (the end is kept: a continuation in a flat direction wanders by rounding)
+                stationary = True
+                message += "; stationary to the precision of the criterion"
+                break
+            x_end, f_end = more.x, float(more.fun)
+            pg = _projected_gradient(evaluations, par, x_end, criterion, n_rows)
+            stationary = _stationary(pg, criterion)
         records.append(StartRecord(
             start=_named(par, x_start), end=_named(par, x_end), value=sign * f_end,
-            converged=bool(res.success), message=str(res.message), n_evaluations=int(res.nfev),
+            converged=stationary, message=message, n_evaluations=nfev, origin=origin,
+            projected_gradient=pg,
         ))
-        if f_end < best_f:
-            best_x, best_f = x_end, f_end
-    return best_x, best_f, tuple(records)
+        if best["i"] < 0 or f_end < best["f"]:
+            best.update(x=x_end, f=f_end, i=len(records) - 1)
+
+    for k, x_start in enumerate(starts):
+        run(x_start, "given" if k == 0 else "random")
+    for _ in range(2):
+        x_ray = _ray_start(par, data, best["x"], criterion, evaluations, best["f"])
+        if x_ray is None:
+            break
+        run(x_ray, "ray")
+    _warn_convergence(records, int(best["i"]), criterion, n_rows, sign)
+    return best["x"], float(best["f"]), tuple(records), int(best["i"])
+
+
+def _warn_convergence(records: list[StartRecord], best: int, criterion: str, n_rows: int, sign: float) -> None:
+    """A :class:`ConvergenceWarning` when no start is stationary, or when the start from the
+    kernel as given ended more than one nat worse than the best start."""
+    if not any(r.converged for r in records):
+        warnings.warn(
+            f"tuning ({criterion}) ended on no stationary point in {len(records)} start(s) (largest projected "
+            f"gradient at the best end {records[best].projected_gradient:.3g}); the result is the best point "
+            "found: raise maxiter, give other start values or fix some hyperparameters",
+            ConvergenceWarning, stacklevel=4,
+        )
+    given, top = records[0], records[best]
+    gap = _nats(sign * given.value, criterion, n_rows) - _nats(sign * top.value, criterion, n_rows)
+    if gap > _DISAGREE_NATS:
+        warnings.warn(
+            f"tuning ({criterion}): the start from the kernel as given stopped at a local optimum {gap:.3g} nats "
+            f"worse than the best start (start {best}, {top.origin}); the best is kept. The criterion has "
+            "several optima: more restarts (n_restarts, CLI --restarts) may find a better one",
+            ConvergenceWarning, stacklevel=4,
+        )
+
+
+def _ray_start(par: _Parametrisation, data: RegressionData, x: NDArray[np.float64], criterion: str,
+               evaluations: _StartEvaluations, f_x: float) -> NDArray[np.float64] | None:
+    """A data-driven restart: the best point on the ray through `x` that multiplies every
+    scale of the kernel by a common ``g`` (and sets the noise variance, where it is tuned),
+    if it is better than `x` by more than one nat; else None.
+
+    With ``A = R_phi L = V diag(sigma) W^T`` for the kernel ``D = L L^T`` at `x`,
+    ``c = V^T Q^T y`` and ``rest = ||Q^T y - V c||^2 + rss_LS``, the kernel ``g D`` with
+    noise variance ``s`` gives in closed form (as in :func:`_scale_objective`)
+    ``-2 log ML = rest / s + sum c_i^2 / (s + g sigma_i^2) + (N - r) log s
+    + sum log(s + g sigma_i^2) + N log 2 pi``, and the ReLS residual
+    ``||e||^2 = rest + sum (s c_i / (s + g sigma_i^2))^2`` with
+    ``df = sum g sigma_i^2 / (s + g sigma_i^2)`` for GCV (used for CV too). The criterion is
+    evaluated on a grid of ``log g`` (12 decades) and ``log s`` (9 decades) within the
+    bounds; the best grid point is checked with the objective itself. The ray exists when
+    every ``"positive"`` hyperparameter is free (``D`` is then linear in ``g``) or the noise
+    variance is tuned; it is skipped when the SVD costs more than :data:`_RAY_MAX_WORK`.
+    """
+    kernel = par.kernel
+    scales = [i for i, c in enumerate(par.coords) if c.kind == "log"]
+    if any(h.kind == "positive" and h.fixed for h in kernel.hyperparameters):
+        scales = []
+    noise = [i for i, c in enumerate(par.coords) if c.kind == "noise"]
+    if not scales and not noise:
+        return None
+    k_x, s_x = par.kernel_at(x)
+    factor = k_x.factor(data.window)
+    n, r = factor.shape
+    if r == 0 or n * r * min(n, r) > _RAY_MAX_WORK:
+        return None
+    v, sig, _ = np.linalg.svd(data.R_phi @ factor, full_matrices=False)
+    sig2 = np.zeros(r)
+    sig2[: sig.size] = sig**2
+    c2 = np.zeros(r)
+    c = v.T @ data.r_proj
+    c2[: c.size] = c**2
+    rest = data.rss_ls + float(np.sum((data.r_proj - v @ c) ** 2))
+    n_rows = data.n_samples
+    lower, upper = par.lower, par.upper
+
+    def shifts(idx: list[int], decades: tuple[float, float], count: int) -> NDArray[np.float64]:
+        if not idx:
+            return np.zeros(1)
+        lo = max(max(lower[i] - x[i] for i in idx), decades[0] * np.log(10))
+        hi = min(min(upper[i] - x[i] for i in idx), decades[1] * np.log(10))
+        return np.linspace(lo, hi, count) if hi > lo else np.zeros(1)
+
+    dg = shifts(scales, (-6.0, 6.0), 97)[:, None, None]
+    ds = shifts(noise, (-6.0, 3.0), 73)[None, :, None]
+    g, s = np.exp(dg), s_x * np.exp(ds)
+    den = s + g * sig2
+    if criterion == "ml":
+        crit = 0.5 * (rest / s[..., 0] + np.sum(c2 / den, axis=-1) + (n_rows - r) * np.log(s[..., 0])
+                      + np.sum(np.log(den), axis=-1))
+    else:
+        rss = rest + np.sum((s * np.sqrt(c2) / den) ** 2, axis=-1)
+        df = np.sum(g * sig2 / den, axis=-1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            crit = 0.5 * n_rows * np.log(np.where(n_rows - df > 0, rss / (n_rows - df) ** 2, np.inf))
+    if not np.any(np.isfinite(crit)):
+        return None
+    i, j = np.unravel_index(int(np.nanargmin(np.where(np.isfinite(crit), crit, np.nan))), crit.shape)
+    x_new = x.copy()
+    for k in scales:
+        x_new[k] = x[k] + float(dg[i, 0, 0])
+    for k in noise:
+        x_new[k] = x[k] + float(ds[0, j, 0])
+    x_new = np.clip(x_new, lower, upper)
+    if np.array_equal(x_new, x):
+        return None
+    f_new = evaluations.value(x_new)
+    if _nats(f_x, criterion, n_rows) - _nats(f_new, criterion, n_rows) > _DISAGREE_NATS:
+        log.debug("tuning: the scale ray through the best optimum has a point better by more than one nat; "
+                  "restarting there")
+        return x_new
+    return None
 
 
 def _minimise(evaluations: _StartEvaluations, x_start: NDArray[np.float64], par: _Parametrisation, *,
-              gradient: bool, maxiter: int) -> scipy.optimize.OptimizeResult:
+              gradient: bool, maxiter: int, newton: bool = True,
+              ftol: float | None = None) -> scipy.optimize.OptimizeResult:
     """One start: :func:`_newton` where there is an exact Hessian; L-BFGS-B from the start,
     or to finish what Newton could not.
 
@@ -855,12 +1142,12 @@ def _minimise(evaluations: _StartEvaluations, x_start: NDArray[np.float64], par:
     """
     f0 = evaluations.value(x_start)
     res = None
-    if evaluations.exact_hessian:
-        def newton(x: NDArray[np.float64]) -> Any:
+    if evaluations.exact_hessian and newton:
+        def shifted_newton(x: NDArray[np.float64]) -> Any:
             f, derivatives = evaluations.newton(x)
             return f - f0, derivatives
 
-        res = _newton(newton, x_start, par.lower, par.upper, maxiter)
+        res = _newton(shifted_newton, x_start, par.lower, par.upper, maxiter)
     if res is None or not res.success:
         begin = x_start if res is None else res.x
 
@@ -875,7 +1162,7 @@ def _minimise(evaluations: _StartEvaluations, x_start: NDArray[np.float64], par:
 
         more = scipy.optimize.minimize(
             shifted, begin, jac=gradient, method="L-BFGS-B", bounds=list(zip(par.lower, par.upper)),
-            options={"maxiter": maxiter},
+            options={"maxiter": maxiter} if ftol is None else {"maxiter": maxiter, "ftol": ftol},
         )
         if res is not None:
             more.nfev += res.nfev
