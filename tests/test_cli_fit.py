@@ -268,6 +268,12 @@ MORE_BAD = [
     (["fit", "d.csv", *FIT, "--tune", "ml"], "--tune ml needs a kernel"),
     (["fit", "d.csv", *FIT, "--kernel", "tc", "--noise-variance", "tune"], "--noise-variance tune needs --tune ml"),
     (["fit", "d.csv", *FIT, "--restarts", "3"], "--restarts applies to --tune ml/gcv"),
+    (["fit", "d.csv", *FIT, "--kernel", "tc", "--cv-folds", "3"], "--cv-folds applies to --tune cv; got --tune none"),
+    (["fit", "d.csv", *FIT, "--kernel", "tc", "--tune", "cv", "--cv-folds", "1"],
+     "--cv-folds: must be an integer >= 2; got '1'"),
+    (["fit", "d.csv", *FIT, "--kernel", "tc", "--tune", "cv", "--noise-variance", "tune"],
+     "--noise-variance tune needs --tune ml; got --tune cv"),
+    (["fit", "d.csv", *FIT, "--kernel", "obf", "--poles", "auto", "--tune", "cv"], "--poles auto tunes by marginal likelihood"),
     (["fit", "d.csv", *FIT, "--kernel", "obf", "--poles", "auto", "--n-inf", "1"], "--n-inf does not apply to --poles auto"),
     (["fit", "d.csv", *FIT, "--kernel", "obf", "--poles", "auto", "--tune", "gcv"], "--poles auto tunes by marginal likelihood"),
     (["fit", "d.csv", *FIT, "--kernel", "obf", "--poles", "0.5", "--pole-route", "frf"], "--pole-route applies to --kernel obf --poles auto"),
@@ -352,3 +358,23 @@ def test_progress_bar_only_on_a_terminal(capsys):
     bar(1, 2)
     bar(2, 2)
     assert capsys.readouterr().err == ""  # pytest's stderr is not a TTY
+
+
+def test_fit_tuned_by_cross_validation_equals_fit_fir(work, monkeypatch, capsys):
+    """--tune cv --cv-folds K is fit_fir(tune="cv", cv_folds=K); the model file says "cv"."""
+    from ffid.cli import main
+
+    d, rec, _, _ = work
+    monkeypatch.chdir(d)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BoundaryWarning)
+        status = main(["fit", "d.npz", "--u", "u", "--y", "y", "--n-ac", str(N_AC), "--n-c", str(N_C),
+                       "--kernel", "tc", "--tune", "cv", "--cv-folds", "4", "--noise-variance", "auto",
+                       "--out", "cv.json", "-q"])
+        res = ffid.fit_fir(*rec["npz"], n_ac=N_AC, n_c=N_C, kernel=TC(), tune="cv", cv_folds=4)
+    capsys.readouterr()
+    assert status == 0
+    doc = json.loads((d / "cv.json").read_text())
+    _close(doc["coef"], res.coef)
+    assert doc["tuning"]["method"] == "cv" and doc["noise_variance_method"] == "ls-residuals"
+    _close(load_model(d / "cv.json").result.coef, res.coef)

@@ -368,7 +368,8 @@ def _model_rows(result: FIRResult, fits: list[float], dt: float | None) -> list[
         rows.insert(1, ("sampling time", f"{dt:g} s"))
     if summary["tuning"] is not None:
         tu = summary["tuning"]
-        criterion = "log marginal likelihood" if tu["criterion"] == "ml" else "GCV"
+        criterion = {"ml": "log marginal likelihood", "gcv": "GCV", "cv": "cross-validation"}.get(
+            tu["criterion"], tu["criterion"])
         rows.insert(3, ("tuning", f"{tu['criterion']}: {criterion} {tu['start_value']:.6g} -> {tu['value']:.6g} "
                                   f"over {tu['n_starts']} start(s)"
                                   + (f"; on a bound: {', '.join(tu['at_bounds'])}" if tu["at_bounds"] else "")))

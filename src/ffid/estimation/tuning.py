@@ -1,4 +1,4 @@
-"""Hyperparameter tuning by empirical Bayes (marginal likelihood) or GCV.
+"""Hyperparameter tuning by empirical Bayes (marginal likelihood), GCV or cross-validation.
 
 The paper (section V-C) notes that the kernel's poles "can be treated as
 hyperparameters"; here every free hyperparameter of every kernel is tuned,
@@ -37,6 +37,15 @@ when they are more than three decades off, see ``_matched_scale``); ``n_restarts
 in the transformed box from a seeded generator, so results are reproducible
 and more restarts never give a worse optimum. A :class:`BoundaryWarning` is
 issued when an optimum sits on a bound.
+
+A start's record says ``converged`` only at a stationary point (projected gradient in
+the optimiser's coordinates; a start that stopped short of it is continued), the best
+optimum is checked along the common scale of its kernel and the noise variance (a
+data-driven restart where that is better by more than one nat), and a
+:class:`ConvergenceWarning` says when no start is stationary or the starts disagree
+(:func:`tune_kernel`, Notes; ``docs/tuning.md``). Cross-validation (``criterion="cv"``)
+evaluates ``K`` ReLS solves on the folds' training data, its gradient by differences as
+for GCV.
 """
 
 from __future__ import annotations
