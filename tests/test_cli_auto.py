@@ -27,7 +27,7 @@ FIT = ["fit", "d.csv", "--u", "u", "--y", "y", "--n-ac", "3", "--n-c", "5", "--k
 
 
 def test_fit_auto_logs_the_table_and_saves_it(work, capsys):
-    assert main([*FIT, "--candidates", CANDIDATES, "--folds", "4", "--out", "m.json"]) == 0
+    assert main([*FIT, "--candidates", CANDIDATES, "--cv-folds", "4", "--out", "m.json"]) == 0
     captured = capsys.readouterr()
     assert "kernel chosen by 4-fold cross-validation" in captured.err
     for name in CANDIDATES.split(","):
@@ -54,7 +54,7 @@ def test_report_auto_has_the_selection_table(work, capsys):
 @pytest.mark.parametrize("extra, pattern", [
     (["--tune", "ml"], "--kernel auto tunes each candidate by its own criterion"),
     (["--candidates", "ls,tc"], "candidates must be names from"),
-    (["--folds", "1"], "n_folds must be an integer >= 2"),
+    (["--cv-folds", "1"], "--cv-folds: must be an integer >= 2"),
     (["--scale", "2"], "--scale applies to --kernel obf/tc/dc/ss; got --kernel auto"),
     (["--pole-route", "frf"], "--pole-route applies to --kernel obf --poles auto"),
 ])
@@ -66,7 +66,7 @@ def test_bad_auto_options_exit_2_naming_them(work, capsys, extra, pattern):
 
 def test_candidates_and_folds_need_kernel_auto(work, capsys):
     args = [a for a in FIT if a not in ("--kernel", "auto")]
-    assert main([*args, "--folds", "3"]) == 2
-    assert "--folds applies to --kernel auto" in capsys.readouterr().err
+    assert main([*args, "--cv-folds", "3"]) == 2
+    assert "--cv-folds applies to --tune cv or --kernel auto" in capsys.readouterr().err
     assert main([*args, "--kernel", "tc", "--candidates", "ls"]) == 2
     assert "--candidates applies to --kernel auto" in capsys.readouterr().err

@@ -180,13 +180,13 @@ def test_several_records_leave_one_out_by_default():
     u2, y2 = _record(seed=2)
     res = ffid.fit_fir([u, u2], [y, y2], n_ac=6, n_c=10, kernel="auto", candidates=("ls", "tc-ml"))
     assert res.selection.split == "records" and res.selection.n_folds == 2
-    res = ffid.fit_fir([u, u2], [y, y2], n_ac=6, n_c=10, kernel="auto", candidates=("ls",), n_folds=3)
+    res = ffid.fit_fir([u, u2], [y, y2], n_ac=6, n_c=10, kernel="auto", candidates=("ls",), cv_folds=3)
     assert res.selection.split == "blocked" and res.selection.n_folds == 3
 
 
 def test_kernel_fir_takes_the_options():
     u, y = _record()
-    est = ffid.KernelFIR(n_ac=6, n_c=10, kernel="auto", candidates=("ls", "ridge-ml"), n_folds=4).fit(u, y)
+    est = ffid.KernelFIR(n_ac=6, n_c=10, kernel="auto", candidates=("ls", "ridge-ml"), cv_folds=4).fit(u, y)
     assert est.result_.selection.n_folds == 4
     assert est.get_params()["candidates"] == ("ls", "ridge-ml")
 
@@ -196,9 +196,9 @@ def test_kernel_fir_takes_the_options():
     (dict(candidates=()), ValidationError, "at least one"),
     (dict(candidates=("ls", "ls")), ValidationError, "must not repeat.*'ls'"),
     (dict(candidates=3), TypeError, "candidates must be a sequence"),
-    (dict(n_folds=1), ValidationError, "n_folds must be an integer >= 2"),
+    (dict(cv_folds=1), ValidationError, "cv_folds must be an integer >= 2"),
     (dict(tune="ml"), ValidationError, "tunes each candidate by its own criterion"),
-    (dict(kernel=None, n_folds=3), ValidationError, "n_folds applies to kernel='auto'"),
+    (dict(kernel=None, cv_folds=3), ValidationError, "cv_folds and cv_split apply to tune='cv' or kernel='auto'"),
     (dict(kernel=Ridge(), candidates=("ls",)), ValidationError, "candidates applies to kernel='auto'"),
     (dict(kernel="Auto"), ValidationError, "kernel must be .*'auto'"),
 ])

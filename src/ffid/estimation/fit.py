@@ -33,7 +33,7 @@ from ffid.estimation.polesearch import find_obf_kernel
 from ffid.estimation.results import FIRResult, PoleSearch, TuningResult
 from ffid.estimation.selection import AUTO, DEFAULT_CANDIDATES, select_kernel
 from ffid.estimation.solvers import kernel_solve
-from ffid.estimation.tuning import tune_kernel
+from ffid.estimation.tuning import CRITERIA, tune_kernel
 from ffid.estimation.validation import score
 from ffid.kernels.base import Kernel
 from ffid.kernels.obf import OBF
@@ -84,8 +84,8 @@ def estimate(
     data: RegressionData,
     *,
     kernel: Kernel | Literal["obf-auto", "auto"] | None = None,
-    noise_variance: float | Literal["estimate", "tune"] = "estimate",
-    tune: Literal["ml", "gcv"] | None = None,
+    noise_variance: float | Literal["auto", "estimate", "tune"] = "auto",
+    tune: Literal["ml", "gcv", "cv"] | None = None,
     n_restarts: int = 0,
     rng: np.random.Generator | int | None = None,
     frf: FRFEstimate | None = None,
@@ -107,13 +107,16 @@ def estimate(
         (:func:`ffid.estimation.selection.select_kernel`; each candidate is
         tuned by its own criterion, so `tune` does not apply); the result's
         ``selection`` holds the table.
-    noise_variance : float, "estimate" or "tune"
+    noise_variance : float, "auto", "estimate" or "tune"
         ``sigma^2`` of eq. (4). ``"estimate"``: ``rss_LS / (N - n_theta)``
-        from the least-squares residuals (the field's default). ``"tune"``:
-        tuned jointly with the kernel (``tune="ml"`` only).
-    tune : {"ml", "gcv"} or None
+        from the least-squares residuals (warns with few spare rows). ``"tune"``:
+        tuned jointly with the kernel (``tune="ml"`` only). ``"auto"`` (default):
+        ``"estimate"`` when ``N - n_theta >= max(20, n_theta / 2)``, else ``"tune"``
+        with ``tune="ml"`` (:func:`ffid.estimation.noise.resolve_noise_variance`).
+    tune : {"ml", "gcv", "cv"} or None
         Tune the kernel's free hyperparameters first, by marginal likelihood
-        (empirical Bayes) or GCV (:func:`ffid.estimation.tuning.tune_kernel`).
+        (empirical Bayes), GCV or cross-validation over `folds`
+        (:func:`ffid.estimation.tuning.tune_kernel`).
     n_restarts : int
         Extra random starts for tuning.
     rng : numpy.random.Generator, int or None
@@ -123,8 +126,8 @@ def estimate(
         response (:func:`ffid.estimation.frf.frf_estimate`) instead of a pilot
         impulse response.
     folds : Folds, optional
-        With ``kernel="auto"`` (required there): the rows of `data` split
-        into cross-validation folds (:class:`ffid.regression.folds.Folds`).
+        With ``tune="cv"`` or ``kernel="auto"`` (needed there): the folds of the rows of `data`
+        (:meth:`ffid.regression.folds.Folds.from_records`; ``folds.data`` is `data`).
     candidates : sequence of str or comma-separated str
         With ``kernel="auto"``: the candidate names
         (:data:`ffid.estimation.selection.CANDIDATES`; None: all,
@@ -163,22 +166,25 @@ def estimate(
                 "(fit_fir builds them from the signals)")
         return _estimate_auto(data, common, folds=folds, candidates=candidates, noise_variance=noise_variance,
                               n_restarts=n_restarts, rng=rng)
-    if folds is not None or candidates is not None:
-        raise ValidationError(
-            f"{'folds' if folds is not None else 'candidates'} applies to kernel={AUTO!r}; got kernel={kernel!r}")
+    if candidates is not None:
+        raise ValidationError(f"candidates applies to kernel={AUTO!r}; got kernel={kernel!r}")
     if kernel == AUTO_OBF:
+        if folds is not None:
+            raise ValidationError(f"folds applies to tune='cv' or kernel={AUTO!r}; got kernel={AUTO_OBF!r}")
         return _estimate_auto_obf(data, common, noise_variance=noise_variance, tune=tune,
                                   n_restarts=n_restarts, rng=rng, frf=frf)
     if frf is not None:
         raise ValidationError(f"frf applies to kernel={AUTO_OBF!r}; got kernel={kernel!r}")
     assert not isinstance(kernel, str)
     if tune is not None:
-        tune = as_choice(tune, "tune", ("ml", "gcv"))  # type: ignore[assignment]
+        tune = as_choice(tune, "tune", CRITERIA)  # type: ignore[assignment]
         if kernel is None:
             raise ValidationError(f"tune={tune!r} needs a kernel; got kernel=None (least squares has no hyperparameters)")
         tuning = tune_kernel(data, kernel, criterion=tune, noise_variance=noise_variance,  # type: ignore[arg-type]
-                             n_restarts=n_restarts, rng=rng)
+                             n_restarts=n_restarts, rng=rng, folds=folds)
         return _tuned_result(data, common, tuning)
+    if folds is not None:
+        raise ValidationError(f"folds applies to tune='cv' or kernel={AUTO!r}; got tune=None")
     nv = resolve_noise_variance(data, noise_variance)
     _require_finite(nv.value, "the noise variance estimate (least-squares residuals)")
     if kernel is None:
@@ -273,16 +279,17 @@ def fit_fir(
     n_ac: int,
     n_c: int,
     kernel: Kernel | Literal["obf-auto", "auto"] | None = None,
-    noise_variance: float | Literal["estimate", "tune", "periods"] = "estimate",
+    noise_variance: float | Literal["auto", "estimate", "tune", "periods"] = "auto",
     edges: Literal["zero", "valid", "periodic"] = "zero",
-    tune: Literal["ml", "gcv"] | None = None,
+    tune: Literal["ml", "gcv", "cv"] | None = None,
     n_restarts: int = 0,
     rng: np.random.Generator | int | None = None,
     compression: Literal["auto", "qr", "gram"] = "auto",
     pole_route: Literal["impulse", "frf"] = "impulse",
     period: int | Literal["auto"] | None = None,
     candidates: Sequence[str] | str | None = None,
-    n_folds: int | None = None,
+    cv_folds: int | None = None,
+    cv_split: Literal["auto", "blocked", "records"] = "auto",
     **deprecated: Any,
 ) -> FIRResult:
     """Estimate a non-causal FIR model ``y = F(q) u + v`` on lags ``-n_ac..n_c``.
@@ -305,9 +312,12 @@ def fit_fir(
         cross-validated prediction error, refitted on all rows
         (:func:`ffid.estimation.selection.select_kernel`, ``docs/selection.md``);
         the result's ``selection`` holds the table.
-    noise_variance : float, "estimate", "tune" or "periods"
+    noise_variance : float, "auto", "estimate", "tune" or "periods"
         ``sigma^2``; ``"estimate"`` uses the least-squares residuals;
-        ``"tune"`` tunes it with the kernel (``tune="ml"``); ``"periods"``
+        ``"tune"`` tunes it with the kernel (``tune="ml"``); ``"auto"`` (default)
+        is ``"estimate"`` with enough spare rows (``N - n_theta >= max(20,
+        n_theta / 2)``) and ``"tune"`` with ``tune="ml"`` otherwise (see
+        :func:`estimate`); ``"periods"``
         (with `period`): the sample variance of ``y`` across periods divided
         by the number of periods, the noise variance of the averaged period
         (:func:`ffid.periodic.period_average`; independent of the model).
@@ -315,10 +325,10 @@ def fit_fir(
         Samples outside a record are zero, or the rows that need them are
         dropped (paper note 9), or each record holds whole periods and its
         regressor is circular (``docs/conventions.md``, Edges).
-    tune : {"ml", "gcv"} or None
-        Tune the kernel's free hyperparameters by marginal likelihood or GCV
-        (see :func:`ffid.estimation.tuning.tune_kernel`); the result's ``kernel`` is the
-        tuned one and ``tuning`` records every start.
+    tune : {"ml", "gcv", "cv"} or None
+        Tune the kernel's free hyperparameters by marginal likelihood, GCV or
+        cross-validation (see :func:`ffid.estimation.tuning.tune_kernel`); the result's
+        ``kernel`` is the tuned one and ``tuning`` records every start.
     n_restarts : int
         Extra random starts for tuning.
     rng : numpy.random.Generator, int or None
@@ -344,9 +354,14 @@ def fit_fir(
         With ``kernel="auto"``: the candidate priors
         (:data:`ffid.estimation.selection.CANDIDATES`; None: all,
         :data:`ffid.estimation.selection.DEFAULT_CANDIDATES`).
-    n_folds : int, optional
-        With ``kernel="auto"``: blocked folds of the rows (default 5; with
-        several records and no `n_folds`, leave one record out).
+    cv_folds : int, optional
+        With ``tune="cv"`` or ``kernel="auto"``: the number of blocked folds (default 5; each
+        fold a contiguous block of the rows of every record).
+    cv_split : {"auto", "blocked", "records"}
+        With ``tune="cv"`` or ``kernel="auto"``: blocked folds, or leave one record out;
+        ``"auto"`` leaves one record out when there are several records and `cv_folds` is
+        not given (:class:`ffid.regression.folds.Folds`). The folds are compressed by QR,
+        whatever `compression` says.
 
     Returns
     -------
@@ -369,9 +384,8 @@ def fit_fir(
     if route != "impulse" and kernel != AUTO_OBF:
         raise ValidationError(f"pole_route applies to kernel={AUTO_OBF!r}; got kernel={kernel!r}")
     auto = isinstance(kernel, str) and kernel == AUTO
-    if not auto and (n_folds is not None or candidates is not None):
-        raise ValidationError(
-            f"{'n_folds' if n_folds is not None else 'candidates'} applies to kernel={AUTO!r}; got kernel={kernel!r}")
+    if not auto and candidates is not None:
+        raise ValidationError(f"candidates applies to kernel={AUTO!r}; got kernel={kernel!r}")
     records = Records.from_signals(u, y)
     averaged = None
     if period is not None:
@@ -385,12 +399,15 @@ def fit_fir(
     from_periods = isinstance(noise_variance, str) and noise_variance == PERIODS
     if from_periods:
         noise_variance = _noise_of_average(averaged)
-    data = RegressionData.from_records(records, window, edges=edges, compression=compression)
+    folds = _cv_folds(records, window, edges, "cv" if auto else tune, cv_folds, cv_split)
+    if folds is not None:  # one pass over the rows: the data are the folds' factors together
+        data = folds.data
+    else:
+        data = RegressionData.from_records(records, window, edges=edges, compression=compression)
     frf = welch_frf(records) if route == "frf" else None
-    folds = Folds.from_records(records, window, edges=edges, n_folds=n_folds) if auto else None
-    extra: dict[str, Any] = dict(folds=folds, candidates=candidates) if auto else {}
+    extra: dict[str, Any] = dict(candidates=candidates) if auto else {}
     result = estimate(data, kernel=kernel, noise_variance=noise_variance, tune=tune,
-                      n_restarts=n_restarts, rng=rng, frf=frf, **extra)
+                      n_restarts=n_restarts, rng=rng, frf=frf, folds=folds, **extra)
     if averaged is None:
         return result
     return _with_periods(result, averaged, from_periods=from_periods)
@@ -451,6 +468,23 @@ def _with_periods(result: FIRResult, averaged: PeriodAverage, *, from_periods: b
     return dataclasses.replace(result, **changes)
 
 
+def _cv_folds(records: Records, window: LagWindow, edges: Any, tune: Any, cv_folds: Any,
+              cv_split: Any) -> Folds | None:
+    """The cross-validation folds for ``tune="cv"`` (and ``kernel="auto"``, which passes "cv"); None
+    otherwise (refusing fold options there)."""
+    if tune != "cv":
+        if cv_folds is not None or cv_split != "auto":
+            raise ValidationError(
+                f"cv_folds and cv_split apply to tune='cv' or kernel='auto'; got tune={tune!r} with cv_folds={cv_folds!r}, "
+                f"cv_split={cv_split!r}"
+            )
+        return None
+    if cv_folds is not None and (isinstance(cv_folds, bool) or not isinstance(cv_folds, (int, np.integer))
+                                 or cv_folds < 2):
+        raise ValidationError(f"cv_folds must be an integer >= 2; got {cv_folds!r}")
+    return Folds.from_records(records, window, edges=edges, split=cv_split, n_folds=cv_folds)
+
+
 class KernelFIR:
     """Non-causal FIR estimator in the scikit-learn style.
 
@@ -466,9 +500,9 @@ class KernelFIR:
     ----------
     n_ac, n_c : int
     kernel : Kernel, "obf-auto", "auto" or None
-    noise_variance : float, "estimate", "tune" or "periods"
+    noise_variance : float, "auto", "estimate", "tune" or "periods"
     edges : {"zero", "valid", "periodic"}
-    tune : {"ml", "gcv"} or None
+    tune : {"ml", "gcv", "cv"} or None
     n_restarts : int
     rng : numpy.random.Generator, int or None
     compression : {"auto", "qr", "gram"}
@@ -476,8 +510,9 @@ class KernelFIR:
     period : int, "auto" or None
         As in :func:`fit_fir` (average over periods, ``edges="periodic"``).
     candidates : sequence of str, optional
-    n_folds : int, optional
         With ``kernel="auto"`` (see :func:`fit_fir`).
+    cv_folds : int or None
+    cv_split : {"auto", "blocked", "records"}
 
     Attributes
     ----------
@@ -488,7 +523,7 @@ class KernelFIR:
     """
 
     _param_names = ("n_ac", "n_c", "kernel", "noise_variance", "edges", "tune", "n_restarts", "rng", "compression",
-                    "pole_route", "period", "candidates", "n_folds")
+                    "pole_route", "period", "candidates", "cv_folds", "cv_split")
 
     def __init__(
         self,
@@ -496,16 +531,17 @@ class KernelFIR:
         n_ac: int,
         n_c: int,
         kernel: Kernel | Literal["obf-auto", "auto"] | None = None,
-        noise_variance: float | Literal["estimate", "tune", "periods"] = "estimate",
+        noise_variance: float | Literal["auto", "estimate", "tune", "periods"] = "auto",
         edges: Literal["zero", "valid", "periodic"] = "zero",
-        tune: Literal["ml", "gcv"] | None = None,
+        tune: Literal["ml", "gcv", "cv"] | None = None,
         n_restarts: int = 0,
         rng: np.random.Generator | int | None = None,
         compression: Literal["auto", "qr", "gram"] = "auto",
         pole_route: Literal["impulse", "frf"] = "impulse",
         period: int | Literal["auto"] | None = None,
         candidates: Sequence[str] | str | None = None,
-        n_folds: int | None = None,
+        cv_folds: int | None = None,
+        cv_split: Literal["auto", "blocked", "records"] = "auto",
         **deprecated: Any,
     ) -> None:
         self.n_ac = n_ac
@@ -521,7 +557,8 @@ class KernelFIR:
         self.pole_route = pole_route
         self.period = period
         self.candidates = candidates
-        self.n_folds = n_folds
+        self.cv_folds = cv_folds
+        self.cv_split = cv_split
 
     def get_params(self, deep: bool = True) -> dict[str, Any]:
         """The constructor arguments by name; with `deep`, also ``kernel__<name>`` for each
