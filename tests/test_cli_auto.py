@@ -54,7 +54,6 @@ def test_report_auto_has_the_selection_table(work, capsys):
 @pytest.mark.parametrize("extra, pattern", [
     (["--tune", "ml"], "--kernel auto tunes each candidate by its own criterion"),
     (["--candidates", "ls,tc"], "candidates must be names from"),
-    (["--cv-folds", "1"], "--cv-folds: must be an integer >= 2"),
     (["--scale", "2"], "--scale applies to --kernel obf/tc/dc/ss; got --kernel auto"),
     (["--pole-route", "frf"], "--pole-route applies to --kernel obf --poles auto"),
 ])

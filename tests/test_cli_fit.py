@@ -268,7 +268,7 @@ MORE_BAD = [
     (["fit", "d.csv", *FIT, "--tune", "ml"], "--tune ml needs a kernel"),
     (["fit", "d.csv", *FIT, "--kernel", "tc", "--noise-variance", "tune"], "--noise-variance tune needs --tune ml"),
     (["fit", "d.csv", *FIT, "--restarts", "3"], "--restarts applies to --tune ml/gcv"),
-    (["fit", "d.csv", *FIT, "--kernel", "tc", "--cv-folds", "3"], "--cv-folds applies to --tune cv; got --tune none"),
+    (["fit", "d.csv", *FIT, "--kernel", "tc", "--cv-folds", "3"], "--cv-folds applies to --tune cv or --kernel auto; got --tune none"),
     (["fit", "d.csv", *FIT, "--kernel", "tc", "--tune", "cv", "--cv-folds", "1"],
      "--cv-folds: must be an integer >= 2; got '1'"),
     (["fit", "d.csv", *FIT, "--kernel", "tc", "--tune", "cv", "--noise-variance", "tune"],

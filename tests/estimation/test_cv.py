@@ -133,7 +133,7 @@ def test_cv_refuses_a_tuned_noise_variance_and_missing_folds():
     other = Folds.from_signals(u, y, LagWindow(1, 1))
     with pytest.raises(ValidationError, match=r"^folds must split the rows of data"):
         tune_kernel(folds.data, TC(), criterion="cv", folds=other)
-    with pytest.raises(ValidationError, match=r"^cv_folds and cv_split apply to tune='cv'; got tune='ml'"):
+    with pytest.raises(ValidationError, match=r"^cv_folds and cv_split apply to tune='cv' or kernel='auto'; got tune='ml'"):
         ffid.fit_fir(u, y, n_ac=2, n_c=3, kernel=TC(), tune="ml", cv_folds=3)
     with pytest.raises(ValidationError, match=r"^cv_folds must be an integer >= 2; got 1"):
         ffid.fit_fir(u, y, n_ac=2, n_c=3, kernel=TC(), tune="cv", cv_folds=1)

@@ -215,7 +215,7 @@ def test_estimate_needs_folds_of_the_same_window():
     data = RegressionData.from_signals(u, y, LagWindow(2, 2))
     with pytest.raises(ValidationError, match="needs folds"):
         ffid.estimate(data, kernel="auto")
-    with pytest.raises(ValidationError, match="folds applies to kernel='auto'"):
+    with pytest.raises(ValidationError, match="folds applies to tune='cv' or kernel='auto'"):
         ffid.estimate(data, kernel=Ridge(), folds=Folds.from_signals(u, y, LagWindow(2, 2)))
     with pytest.raises(ValidationError, match="folds must be of the data's window"):
         ffid.estimate(data, kernel="auto", folds=Folds.from_signals(u, y, LagWindow(2, 3)))
