@@ -102,14 +102,35 @@ def test_the_smallest_cv_error_wins_and_the_result_is_its_all_rows_fit():
 
 @pytest.mark.filterwarnings("error::ffid.estimation.tuning.BoundaryWarning")
 def test_the_chosen_candidates_warnings_are_issued_and_all_are_recorded():
+    """dc-ml starts from the tc-ml optimum (as DC with corr = sqrt(decay)), which it fits first
+    when tc-ml is not a candidate: its row records the warnings of both tunings."""
     u, y = _record()
     with pytest.warns(BoundaryWarning) as caught:
-        direct = ffid.fit_fir(u, y, n_ac=6, n_c=10, kernel=ffid.TwoSided(causal=ffid.DC(), anticausal=ffid.DC()), tune="ml")
+        tc = ffid.fit_fir(u, y, n_ac=6, n_c=10, kernel=ffid.TwoSided(causal=ffid.TC(), anticausal=ffid.TC()), tune="ml")
+        start = ffid.TwoSided(**{side: ffid.DC(scale=k.scale, decay=k.decay, corr=np.sqrt(k.decay))
+                                 for side, k in (("causal", tc.kernel.causal), ("anticausal", tc.kernel.anticausal))})
+        direct = ffid.fit_fir(u, y, n_ac=6, n_c=10, kernel=start, tune="ml")
     with pytest.warns(BoundaryWarning) as again:
         res = ffid.fit_fir(u, y, n_ac=6, n_c=10, kernel="auto", candidates=("dc-ml",))
-    assert [str(w.message) for w in again] == [str(w.message) for w in caught]
-    assert res.selection["dc-ml"].notes == tuple(f"BoundaryWarning: {w.message}" for w in caught)
+    expected = tuple(dict.fromkeys(f"BoundaryWarning: {w.message}" for w in caught))
+    assert tuple(dict.fromkeys(f"BoundaryWarning: {w.message}" for w in again)) == expected
+    assert res.selection["dc-ml"].notes == expected
     np.testing.assert_allclose(res.coef, direct.coef, rtol=1e-8, atol=1e-12)
+
+
+def test_a_dc_kernel_with_corr_sqrt_decay_is_the_tc_kernel():
+    from ffid.estimation.selection import _dc_from_tc  # noqa: PLC2701 -- the mapping the warm start relies on
+    tc = ffid.TwoSided(causal=ffid.TC(scale=2.0, decay=0.8), anticausal=ffid.TC(scale=0.5, decay=0.6))
+    window = LagWindow(7, 9)
+    np.testing.assert_allclose(_dc_from_tc(tc).matrix(window), tc.matrix(window), rtol=1e-12, atol=1e-15)
+
+
+def test_a_gcv_candidate_starts_from_the_ml_optimum_whatever_the_list():
+    u, y = _record()
+    alone = ffid.fit_fir(u, y, n_ac=6, n_c=10, kernel="auto", candidates=("tc-gcv",))
+    both = ffid.fit_fir(u, y, n_ac=6, n_c=10, kernel="auto", candidates=("tc-ml", "tc-gcv"))
+    assert alone.selection["tc-gcv"].kernel == both.selection["tc-gcv"].kernel
+    assert alone.selection["tc-gcv"].cv_mse == both.selection["tc-gcv"].cv_mse
 
 
 def test_least_squares_can_win():

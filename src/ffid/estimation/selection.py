@@ -289,8 +289,37 @@ class _Context:
         self.n_restarts = n_restarts
         self.seeds = seeds
         self._search: PoleSearch | Exception | None = None
+        self._fits: dict[str, _Fit | Exception] = {}
+
+    def fit(self, name: str) -> _Fit:
+        """Candidate `name` fitted on all rows, once: a candidate that starts from another's
+        optimum (:data:`_WARM_STARTS`) fits that one first if it has not run, so that every
+        candidate's fit is the same whatever the list holds (its time and warnings then count
+        with the first candidate that needed it)."""
+        if name not in self._fits:
+            try:
+                self._fits[name] = _FITTERS[name](self)
+            except Exception as exc:  # recorded by every candidate that needs it
+                self._fits[name] = exc
+        out = self._fits[name]
+        if isinstance(out, Exception):
+            raise out
+        return out
+
+    def start(self, name: str, default: Kernel) -> Kernel:
+        """The start of candidate `name`'s tuning: the optimum of the candidate it is warm-started
+        from (mapped to its family), or `default` where it has none or that one failed."""
+        if name not in _WARM_STARTS:
+            return default
+        source, convert = _WARM_STARTS[name]
+        try:
+            kernel = self.fit(source).kernel
+        except (ValidationError, ValueError, ArithmeticError, np.linalg.LinAlgError, RuntimeError):
+            return default
+        return default if kernel is None else convert(kernel)
 
     def tuned(self, name: str, kernel: Kernel, criterion: str) -> _Fit:
+        kernel = self.start(name, kernel)
         t = tune_kernel(self.data, kernel, criterion=criterion, noise_variance=self.noise_variance,  # type: ignore[arg-type]
                         n_restarts=self.n_restarts, rng=self.seeds[name])
         return _Fit(t.kernel, criterion, t.noise_variance, t.noise_variance_method, tuning=t)
@@ -334,6 +363,31 @@ def _fit_obf_sum(name: str, other: Callable[[], Kernel]) -> Callable[[_Context],
         return ctx.tuned(name, Sum(obf, other()), "ml")
 
     return fit
+
+
+def _dc_from_tc(kernel: Kernel) -> Kernel:
+    """The two-sided DC kernel equal to a two-sided TC kernel: ``c lambda^max(i,j) =
+    c lambda^((i+j)/2) (sqrt lambda)^|i-j|``, i.e. DC with ``corr = sqrt(decay)``."""
+    assert isinstance(kernel, TwoSided)
+    sides = {side: getattr(kernel, side) for side in ("causal", "anticausal")}
+    return TwoSided(**{side: DC(scale=k.scale, decay=k.decay, corr=math.sqrt(k.decay))  # type: ignore[attr-defined]
+                       for side, k in sides.items()})
+
+
+def _same(kernel: Kernel) -> Kernel:
+    return kernel
+
+
+#: Candidates whose tuning starts from another candidate's optimum (and how it is mapped):
+#: the GCV optimum is near the ML optimum of the same prior, and DC contains TC. On the printer
+#: stand-in at Case II size (1001 taps) two-sided TC by GCV took 1170 evaluations (115 s) from the
+#: default start and 95 (8 s) from the TC-ML optimum, to a GCV within 0.06 % of the other.
+_WARM_STARTS: dict[str, tuple[str, Callable[[Kernel], Kernel]]] = {
+    "ridge-gcv": ("ridge-ml", _same),
+    "tc-gcv": ("tc-ml", _same),
+    "dc-ml": ("tc-ml", _dc_from_tc),
+    "dc-gcv": ("dc-ml", _same),
+}
 
 
 _FITTERS: dict[str, Callable[[_Context], _Fit]] = {
@@ -466,7 +520,7 @@ def select_kernel(
             warnings.simplefilter("always")
             fitted = start
             try:
-                fit = _FITTERS[name](ctx)
+                fit = ctx.fit(name)
                 fitted = time.perf_counter()
                 sse = _cross_validate(ctx, folds, fit, cv_tuning, seeds[name])
                 error = None
