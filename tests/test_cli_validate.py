@@ -57,6 +57,12 @@ def test_fit_validate_prints_the_scores_of_the_model_on_the_other_files(work, ca
     assert v["fit_percent"] == pytest.approx(score.fit_percent, rel=1e-9)
     assert v["r2"] == pytest.approx(score.r2, rel=1e-9) and v["rmse"] == pytest.approx(score.rmse, rel=1e-9)
     assert out["window_check"] == res.window_check().to_dict()
+    ra = res.residual_analysis([recs["val"][0], recs["val2"][0]], [recs["val"][1], recs["val2"][1]])
+    assert out["residuals"]["data"] == "validation data"
+    assert out["residuals"]["ljung_box_p"] == pytest.approx(ra.ljung_box_p, rel=1e-9, abs=1e-300)
+    assert out["residuals"]["white"] == ra.white and out["residuals"]["independent"] == ra.independent
+    assert "autocorrelation" not in out["residuals"]
+    assert "ffid: residuals (validation data): whiteness: Ljung-Box Q = " in captured.err
     assert f"ffid: validation on val.csv, val2.csv: fit {score.fit_percent:.2f} %" in captured.err
     assert "ffid: window " in captured.err
     assert (d / "v.png").read_bytes()[:8] == PNG
@@ -64,6 +70,9 @@ def test_fit_validate_prints_the_scores_of_the_model_on_the_other_files(work, ca
     assert _main(["fit", "est.csv", *FIT, "--out", "n.json", "-q"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["validation"] is None and set(out["window_check"]) >= {"ok", "suggested_n_ac", "suggested_n_c"}
+    alone = ffid.fit_fir(*recs["est"], n_ac=1, n_c=3).residual_analysis(*recs["est"])
+    assert out["residuals"]["data"] == "estimation data"
+    assert out["residuals"]["ljung_box"] == pytest.approx(alone.ljung_box, rel=1e-9)
 
 
 @pytest.mark.parametrize("extra, message", [

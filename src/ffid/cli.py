@@ -390,6 +390,19 @@ def _window_check(result: Any) -> Any:
     return check
 
 
+def _residual_check(result: Any, us: list[Any], ys: list[Any], validation: Any) -> dict[str, Any]:
+    """The whiteness and independence tests of the residuals (on the --validate data when given,
+    else on the estimation data), as log lines and the summary's ``residuals`` entry (the tests'
+    statistics and verdicts, without the correlation sequences)."""
+    where = "estimation data" if validation is None else "validation data"
+    vus, vys = (us, ys) if validation is None else (validation[1], validation[2])
+    ra = result.residual_analysis(vus, vys)
+    for line in ra.summary().splitlines():
+        log.info("residuals (%s): %s", where, line)
+    out = {k: v for k, v in ra.to_dict().items() if k not in ("autocorrelation", "cross_correlation")}
+    return {"data": where, **out}
+
+
 def _validate(args: argparse.Namespace, result: Any) -> tuple[Any, list[Any], list[Any]] | None:
     """Score the model on the --validate files (same columns as DATA): (score, us, ys), or None."""
     if not args.validate:
@@ -443,9 +456,10 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     if args.validate_plot and not args.validate:
         raise _BadInput("--validate-plot needs --validate FILE (the data the model is compared on)")
     _distinct_outputs(("--out", args.out), ("--plot", args.plot), ("--validate-plot", args.validate_plot))
-    result, _, _ = _fit(args)
+    result, us, ys = _fit(args)
     check = _window_check(result)
     validation = _validate(args, result)
+    residuals = _residual_check(result, us, ys, validation)
 
     from ffid.io.atomic import atomic_savefig
     from ffid.io.modelfile import model_to_dict, save_model
@@ -471,7 +485,8 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     log.info("wrote %s", args.out)
     _emit({"command": "fit", "model": args.out, "plot": args.plot,
            "summary": model_summary(result, dt=args.dt),
-           "window_check": check.to_dict(), "validation": _validation_summary(args, validation)})
+           "window_check": check.to_dict(), "residuals": residuals,
+           "validation": _validation_summary(args, validation)})
     return 0
 
 
@@ -564,6 +579,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     result, us, ys = _fit(args)
     check = _window_check(result)
     validation = _validate(args, result)
+    residuals = _residual_check(result, us, ys, validation)
     from ffid.io.datafiles import read_columns
     from ffid.report import fit_report, model_summary, write_report
 
@@ -577,7 +593,8 @@ def _cmd_report(args: argparse.Namespace) -> int:
     log.info("wrote %s", args.out)
     _emit({"command": "report", "out": args.out, "figures": page.count("<img "),
            "summary": model_summary(result, dt=args.dt),
-           "window_check": check.to_dict(), "validation": _validation_summary(args, validation)})
+           "window_check": check.to_dict(), "residuals": residuals,
+           "validation": _validation_summary(args, validation)})
     return 0
 
 
