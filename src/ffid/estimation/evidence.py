@@ -23,6 +23,13 @@ variance it is ``1/2 (||e||^2 / s^2 - (N - r) / s - tr(P^{-1}))``
 (Rasmussen & Williams 2006, eq. 5.9, in compressed form).
 
 GCV is ``N ||e||^2 / (N - df)^2`` with ``df = tr(hat matrix) = r - s tr(P^{-1})``.
+Its gradient (:func:`gcv_gradient`) is formed from the kernel matrix: with
+``M = R_phi D R_phi^T + s I``, ``alpha = M^{-1} Q^T y`` (so that the residual in the column
+space is ``s alpha``), ``||e||^2 = s^2 ||alpha||^2 + rss_LS`` and ``df = n - s tr(M^{-1})``,
+
+* ``d ||e||^2 = -2 s^2 (R_phi^T M^{-1} alpha)^T D_h (R_phi^T alpha)``;
+* ``d df = s <R_phi^T M^{-2} R_phi, D_h>_F``;
+* ``d log GCV = d ||e||^2 / ||e||^2 + 2 d df / (N - df)``.
 
 Cross-validation (:func:`cross_validation`) is computed from the folds of the rows
 (:class:`ffid.regression.folds.Folds`), each compressed to its own triangular factor
@@ -34,6 +41,8 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg
+import scipy.linalg.blas
+import scipy.linalg.lapack
 from numpy.typing import NDArray
 
 from ffid.estimation.solvers import FactoredSolve, kernel_solve
@@ -46,6 +55,7 @@ __all__ = [
     "log_marginal_likelihood",
     "gcv",
     "gcv_value",
+    "gcv_gradient",
     "cross_validation",
     "cv_value",
     "kernel_gradient",
@@ -148,6 +158,79 @@ def gcv_value(sol: FactoredSolve) -> float:
     n_rows = sol.data.n_samples
     denom = (n_rows - sol.dof()) ** 2
     return float(n_rows * sol.rss / denom) if denom > 0 else float(np.inf)
+
+
+def gcv_gradient(data: RegressionData, matrix: NDArray[np.float64], noise_variance: float,
+                 d_matrices: dict[str, NDArray[np.float64]]) -> tuple[float, dict[str, float]]:
+    """GCV and the derivatives of ``log GCV`` by the hyperparameters whose ``D_h`` are given.
+
+    Parameters
+    ----------
+    data : RegressionData
+    matrix : ndarray, shape (n_theta, n_theta)
+        The kernel matrix ``D`` (symmetric positive semi-definite; it may be singular).
+    noise_variance : float
+    d_matrices : dict of str to ndarray
+        ``dD/dh`` for every hyperparameter ``h`` wanted.
+
+    Returns
+    -------
+    value : float
+        GCV, as :func:`gcv_value` computes it up to rounding (``inf`` where ``df >= N``).
+    gradient : dict of str to float
+        ``d log GCV / dh`` (zeros where GCV is not finite).
+
+    Notes
+    -----
+    The formulas are in the module docstring. One Cholesky factor ``C`` of ``M``
+    (``C^T C = M``), ``W = M^{-1} R_phi`` and ``W^T W = R_phi^T M^{-2} R_phi``: about
+    ``6 n_theta^3`` flops, then ``O(n_theta^2)`` per hyperparameter.
+    """
+    s = as_positive_float(noise_variance, "noise_variance")
+    r = data.R_phi
+    n = r.shape[0]
+    n_rows = data.n_samples
+    zeros = {name: 0.0 for name in d_matrices}
+    rd = scipy.linalg.blas.dtrmm(1.0, r, np.asarray(matrix, dtype=float))  # R_phi D (R_phi upper)
+    m = scipy.linalg.blas.dtrmm(1.0, r, rd, side=1, trans_a=1)  # (R_phi D) R_phi^T
+    m = 0.5 * (m + m.T)
+    m[np.diag_indices(n)] += s
+    try:
+        c = scipy.linalg.cholesky(m, lower=False, check_finite=False)
+    except np.linalg.LinAlgError:  # pragma: no cover - M >= s I in exact arithmetic
+        return float(np.inf), zeros
+    del m
+    alpha = scipy.linalg.cho_solve((c, False), data.r_proj, check_finite=False)
+    c_inv = _checked_trtri(c)
+    df = n - s * float(np.sum(c_inv * c_inv))
+    rss = float(s * s * (alpha @ alpha) + data.rss_ls)
+    den = n_rows - df
+    if not den > 0:
+        return float(np.inf), zeros
+    value = float(n_rows * rss / den**2)
+    if not d_matrices:
+        return value, {}
+    # M^{-1} R_phi = C^{-1} (C^{-T} R_phi): two triangular products
+    w = scipy.linalg.blas.dtrmm(1.0, c_inv, scipy.linalg.blas.dtrmm(1.0, c_inv, r, trans_a=1))
+    del c_inv
+    big = scipy.linalg.blas.dsyrk(1.0, w, trans=1)  # R_phi^T M^{-2} R_phi, upper triangle
+    big = np.triu(big) + np.triu(big, 1).T
+    u = w.T @ alpha  # R_phi^T M^{-1} alpha
+    v = r.T @ alpha  # R_phi^T alpha
+    out = {}
+    for name, dd in d_matrices.items():
+        d_rss = -2.0 * s * s * float(u @ dd @ v)
+        d_df = s * float(np.sum(big * dd))
+        out[name] = d_rss / rss + 2.0 * d_df / den if rss > 0 else 2.0 * d_df / den
+    return value, out
+
+
+def _checked_trtri(c: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``C^{-1}`` of an upper-triangular ``C`` (LAPACK ``trtri``)."""
+    inv, info = scipy.linalg.lapack.dtrtri(c, lower=0)
+    if info != 0:  # pragma: no cover - the Cholesky factor of M >= s I is non-singular
+        raise np.linalg.LinAlgError(f"dtrtri failed with info={info}")
+    return np.triu(inv)
 
 
 def cross_validation(folds: Folds, kernel: Kernel, noise_variance: float) -> float:
