@@ -62,7 +62,14 @@ import numpy as np
 import scipy.optimize
 from numpy.typing import NDArray
 
-from ffid.estimation.evidence import cv_value, factor_gradient, gcv_value, kernel_gradient, noise_gradient
+from ffid.estimation.evidence import (
+    cv_value,
+    factor_gradient,
+    gcv_gradient,
+    gcv_value,
+    kernel_gradient,
+    noise_gradient,
+)
 from ffid.estimation.noise import NoiseVariance, enough_spare_rows, resolve_noise_variance
 from ffid.estimation.results import StartRecord, TuningResult
 from ffid.estimation.solvers import Route, TriangularData, choose_route, kernel_solve, solve
@@ -563,7 +570,50 @@ def _general_objective(par: _Parametrisation, data: RegressionData, criterion: s
         value = gcv_value(kernel_solve(data, kernel, s))
         return value if np.isfinite(value) else 1e300
 
-    return ml if criterion == "ml" else gcv
+    def gcv_with_gradient(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
+        # GCV itself (the value of `gcv`), and the gradient of log GCV (evidence.gcv_gradient):
+        # analytic for the scalar hyperparameters, by central differences of the kernel
+        # matrix for pole coordinates, as for ML
+        kernel, s = par.kernel_at(x)
+        value = gcv_value(kernel_solve(data, kernel, s))
+        if not np.isfinite(value):
+            return 1e300, np.zeros(x.size)
+        params = kernel.get_params()
+        all_grads = kernel.matrix_gradient(window) if any(c.kind in scalar_kinds for c in par.coords) else {}
+        d_mats = {c.label: all_grads[c.hp] for c in par.coords if c.kind in scalar_kinds}
+        for i, c in enumerate(par.coords):
+            if c.kind in ("radius", "angle"):
+                step = np.zeros(x.size)
+                step[i] = _FD_STEP
+                k_up, _ = par.kernel_at(x + step)
+                k_dn, _ = par.kernel_at(x - step)
+                d_mats[c.label] = (k_up.matrix(window) - k_dn.matrix(window)) / (2 * _FD_STEP)
+        _, g = gcv_gradient(data, kernel.matrix(window), s, d_mats)
+        grad = np.array([g[c.label] * scalar_kinds[c.kind](params[c.hp]) if c.kind in scalar_kinds else g[c.label]
+                         for c in par.coords])
+        return value, grad
+
+    if criterion == "ml":
+        return ml
+    if _has_gcv_gradient(par, window):
+        gcv_with_gradient.log_gradient = True  # type: ignore[attr-defined]
+        return gcv_with_gradient
+    return gcv
+
+
+def _has_gcv_gradient(par: _Parametrisation, window: Any) -> bool:
+    """GCV has its analytic gradient where every coordinate is a kernel hyperparameter (GCV
+    never tunes the noise variance) and the kernel has :meth:`~ffid.kernels.Kernel.matrix_gradient`
+    for its scalar ones."""
+    if any(c.kind == "noise" for c in par.coords):
+        return False
+    if not any(c.kind in _SCALAR_KINDS for c in par.coords):
+        return True
+    try:
+        par.kernel.matrix_gradient(window)
+    except NotImplementedError:
+        return False
+    return True
 
 
 # ------------------------------------------------------------------ units
@@ -905,7 +955,28 @@ class _StartEvaluations:
     def __init__(self, fun: Callable[[NDArray[np.float64]], Any]) -> None:
         self.fun = fun
         self.exact_hessian = hasattr(fun, "newton")
+        #: The objective is a criterion (GCV) with the gradient of its log: ``fun(x)`` gives
+        #: ``(criterion, d log criterion / dx)`` (:func:`_general_objective`).
+        self.log_gradient = bool(getattr(fun, "log_gradient", False))
         self._kept: dict[bytes, Any] = {}
+        if self.log_gradient:
+            self.fun = self._last_kept(fun)
+
+    @staticmethod
+    def _last_kept(fun: Callable[[NDArray[np.float64]], Any]) -> Callable[[NDArray[np.float64]], Any]:
+        """`fun` with its last evaluation kept: the end of a start is evaluated again for its
+        value and its stationarity check (an evaluation with the GCV gradient costs several
+        ``n_theta^3``)."""
+        last: dict[str, Any] = {}
+
+        def kept(x: NDArray[np.float64]) -> Any:
+            key = np.asarray(x, dtype=float).tobytes()
+            if last.get("key") != key:
+                last.update(key=key, out=fun(x))
+            value, grad = last["out"]
+            return value, grad.copy()
+
+        return kept
 
     @staticmethod
     def _key(x: NDArray[np.float64]) -> bytes:
@@ -954,12 +1025,16 @@ def _nats(f: float, criterion: str, n_rows: int) -> float:
 def _projected_gradient(evaluations: _StartEvaluations, par: _Parametrisation, x: NDArray[np.float64],
                         criterion: str, n_rows: int) -> float:
     """Largest component of the projected gradient of the objective on the scale of nats
-    (:func:`_nats`) at `x`: analytic for ML, by central differences for GCV and CV; a
+    (:func:`_nats`) at `x`: analytic for ML and, where the objective has it, GCV; by central
+    differences for CV and the GCV of kernels without an analytic gradient; a
     component held at a bound by a gradient pointing out of the box counts zero."""
     lower, upper = par.lower, par.upper
     if criterion == "ml":
         out = evaluations.fun(x)
         g = np.asarray(out[1], dtype=float)
+    elif evaluations.log_gradient:  # (N / 2) d log GCV
+        out = evaluations.fun(x)
+        g = 0.5 * n_rows * np.asarray(out[1], dtype=float)
     else:
         g = np.empty(x.size)
         for i in range(x.size):
@@ -992,10 +1067,12 @@ def _optimise_starts(evaluations: _StartEvaluations, par: _Parametrisation, star
     records: list[StartRecord] = []
     best = {"x": par.x0, "f": evaluations.value(par.x0), "i": -1}
     n_rows = data.n_samples
+    log = criterion != "ml"  # GCV and CV are minimised as log criterion(x) - log criterion(x_start)
+    gradient = criterion == "ml" or evaluations.log_gradient
 
     def run(x_start: NDArray[np.float64], origin: str) -> None:
         f_start = evaluations.value(x_start)
-        res = _minimise(evaluations, x_start, par, gradient=criterion == "ml", maxiter=maxiter)
+        res = _minimise(evaluations, x_start, par, gradient=gradient, log=log, maxiter=maxiter)
         x_end, f_end = (res.x, float(res.fun)) if res.fun <= f_start else (x_start, f_start)
         message, nfev = str(res.message), int(res.nfev)
         pg = _projected_gradient(evaluations, par, x_end, criterion, n_rows)
@@ -1003,7 +1080,7 @@ def _optimise_starts(evaluations: _StartEvaluations, par: _Parametrisation, star
         for _ in range(_CONTINUATIONS):
             if stationary:
                 break
-            more = _minimise(evaluations, x_end, par, gradient=criterion == "ml", maxiter=maxiter,
+            more = _minimise(evaluations, x_end, par, gradient=gradient, log=log, maxiter=maxiter,
                              newton=False, ftol=0.0)
             nfev += int(more.nfev)
             gain = _nats(f_end, criterion, n_rows) - _nats(float(more.fun), criterion, n_rows)
@@ -1137,7 +1214,7 @@ def _ray_start(par: _Parametrisation, data: RegressionData, x: NDArray[np.float6
 
 
 def _minimise(evaluations: _StartEvaluations, x_start: NDArray[np.float64], par: _Parametrisation, *,
-              gradient: bool, maxiter: int, newton: bool = True,
+              gradient: bool, maxiter: int, log: bool = False, newton: bool = True,
               ftol: float | None = None) -> scipy.optimize.OptimizeResult:
     """One start: :func:`_newton` where there is an exact Hessian; L-BFGS-B from the start,
     or to finish what Newton could not.
@@ -1147,7 +1224,8 @@ def _minimise(evaluations: _StartEvaluations, x_start: NDArray[np.float64], par:
     units of ``y``, with ``N |log b|``) let a start 30 nats from the optimum pass as
     converged (issue 18). Shifted, ``|f| <= 1`` near the start, and the rule is absolute
     (``1e7 eps`` nats) until the gain exceeds one nat, relative to the gain after. GCV is
-    minimised as ``log GCV(x) - log GCV(x_start)``. The returned ``fun`` is ``f`` again.
+    minimised (`log`) as ``log GCV(x) - log GCV(x_start)``, with the gradient of ``log GCV``
+    where the objective gives it (`gradient`). The returned ``fun`` is ``f`` again.
     """
     f0 = evaluations.value(x_start)
     res = None
@@ -1162,11 +1240,14 @@ def _minimise(evaluations: _StartEvaluations, x_start: NDArray[np.float64], par:
 
         def shifted(x: NDArray[np.float64]) -> Any:
             out = evaluations.fun(x)
-            if isinstance(out, tuple):
+            if not log:
                 return out[0] - f0, out[1]
-            # GCV (> 0; its gradient by differences): log GCV - log GCV(start), so that the
-            # rules are relative to GCV, which is of the order of the noise fraction of y^T y / N
-            # (against its absolute gradient rule, 1e-5, SS scales moved by 7% in other units)
+            # GCV, CV (> 0): log GCV - log GCV(start), so that the rules are relative to GCV,
+            # which is of the order of the noise fraction of y^T y / N (against its absolute
+            # gradient rule, 1e-5, SS scales moved by 7% in other units); the objective gives
+            # the gradient of log GCV where it has one, else L-BFGS-B differences
+            if isinstance(out, tuple):
+                return float(np.log(max(out[0], _TINY)) - np.log(max(f0, _TINY))), out[1]
             return float(np.log(max(out, _TINY)) - np.log(max(f0, _TINY)))
 
         more = scipy.optimize.minimize(
@@ -1177,7 +1258,11 @@ def _minimise(evaluations: _StartEvaluations, x_start: NDArray[np.float64], par:
             more.nfev += res.nfev
             more.message = f"{res.message}; then L-BFGS-B: {more.message}"
         res = more
-    res.fun = float(res.fun) + f0 if gradient else float(evaluations.fun(res.x))
+    if log:  # the criterion itself at the end, as the objective computes it
+        out = evaluations.fun(res.x)
+        res.fun = float(out[0] if isinstance(out, tuple) else out)
+    else:
+        res.fun = float(res.fun) + f0
     return res
 
 
