@@ -103,7 +103,9 @@ def test_objective_gradient_matches_central_differences_in_the_optimiser_coordin
     x = np.clip(par.x0 + shift, par.lower + 1e-3, par.upper - 1e-3)
     value, grad = fun(x)
     kernel, _ = par.kernel_at(x)
-    assert value == gcv_value(kernel_solve(data, kernel, s))  # GCV itself, as before
+    exact = gcv_value(kernel_solve(data, kernel, s))
+    assert value == pytest.approx(exact, rel=1e-10)  # GCV itself, up to rounding
+    assert fun.value(x) == exact  # the value a tuning keeps: as before
 
     def log_gcv(z):
         k, _ = par.kernel_at(z)

@@ -571,13 +571,11 @@ def _general_objective(par: _Parametrisation, data: RegressionData, criterion: s
         return value if np.isfinite(value) else 1e300
 
     def gcv_with_gradient(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
-        # GCV itself (the value of `gcv`), and the gradient of log GCV (evidence.gcv_gradient):
-        # analytic for the scalar hyperparameters, by central differences of the kernel
-        # matrix for pole coordinates, as for ML
+        # GCV and the gradient of log GCV from one Cholesky (evidence.gcv_gradient): analytic
+        # for the scalar hyperparameters, by central differences of the kernel matrix for pole
+        # coordinates, as for ML. The value is that of `gcv` up to rounding; `gcv` itself
+        # (gcv_with_gradient.value) gives the values a tuning keeps (starts and ends).
         kernel, s = par.kernel_at(x)
-        value = gcv_value(kernel_solve(data, kernel, s))
-        if not np.isfinite(value):
-            return 1e300, np.zeros(x.size)
         params = kernel.get_params()
         all_grads = kernel.matrix_gradient(window) if any(c.kind in scalar_kinds for c in par.coords) else {}
         d_mats = {c.label: all_grads[c.hp] for c in par.coords if c.kind in scalar_kinds}
@@ -588,7 +586,9 @@ def _general_objective(par: _Parametrisation, data: RegressionData, criterion: s
                 k_up, _ = par.kernel_at(x + step)
                 k_dn, _ = par.kernel_at(x - step)
                 d_mats[c.label] = (k_up.matrix(window) - k_dn.matrix(window)) / (2 * _FD_STEP)
-        _, g = gcv_gradient(data, kernel.matrix(window), s, d_mats)
+        value, g = gcv_gradient(data, kernel.matrix(window), s, d_mats)
+        if not np.isfinite(value):
+            return 1e300, np.zeros(x.size)
         grad = np.array([g[c.label] * scalar_kinds[c.kind](params[c.hp]) if c.kind in scalar_kinds else g[c.label]
                          for c in par.coords])
         return value, grad
@@ -597,6 +597,7 @@ def _general_objective(par: _Parametrisation, data: RegressionData, criterion: s
         return ml
     if _has_gcv_gradient(par, window):
         gcv_with_gradient.log_gradient = True  # type: ignore[attr-defined]
+        gcv_with_gradient.value = gcv  # type: ignore[attr-defined]
         return gcv_with_gradient
     return gcv
 
@@ -956,9 +957,11 @@ class _StartEvaluations:
         self.fun = fun
         self.exact_hessian = hasattr(fun, "newton")
         #: The objective is a criterion (GCV) with the gradient of its log: ``fun(x)`` gives
-        #: ``(criterion, d log criterion / dx)`` (:func:`_general_objective`).
+        #: ``(criterion, d log criterion / dx)``, and ``fun.value(x)`` the criterion alone, as
+        #: the tuning keeps it (:func:`_general_objective`).
         self.log_gradient = bool(getattr(fun, "log_gradient", False))
         self._kept: dict[bytes, Any] = {}
+        self.criterion = fun.value if self.log_gradient else fun  # type: ignore[attr-defined]
         if self.log_gradient:
             self.fun = self._last_kept(fun)
 
@@ -986,7 +989,7 @@ class _StartEvaluations:
         """The objective at a start `x` (evaluated once, then kept)."""
         key = self._key(x)
         if key not in self._kept:
-            self._kept[key] = self.fun.newton(x) if self.exact_hessian else self.fun(x)  # type: ignore[attr-defined]
+            self._kept[key] = self.fun.newton(x) if self.exact_hessian else self.criterion(x)  # type: ignore[attr-defined]
         out = self._kept[key]
         return float(out[0] if isinstance(out, tuple) else out)
 
@@ -1258,9 +1261,8 @@ def _minimise(evaluations: _StartEvaluations, x_start: NDArray[np.float64], par:
             more.nfev += res.nfev
             more.message = f"{res.message}; then L-BFGS-B: {more.message}"
         res = more
-    if log:  # the criterion itself at the end, as the objective computes it
-        out = evaluations.fun(res.x)
-        res.fun = float(out[0] if isinstance(out, tuple) else out)
+    if log:  # the criterion itself at the end
+        res.fun = float(evaluations.criterion(res.x))
     else:
         res.fun = float(res.fun) + f0
     return res
