@@ -197,8 +197,8 @@ class StartRecord:
     """One optimiser start: where it began and ended, and how.
 
     ``converged`` is true only when the end is a stationary point: its projected gradient
-    in the optimiser's coordinates (``projected_gradient``; by central differences for GCV
-    and CV, of the log criterion) is below the tuner's tolerance
+    in the optimiser's coordinates (``projected_gradient``; for GCV and CV of the log
+    criterion: analytic for GCV, by central differences for CV) is below the tuner's tolerance
     (:mod:`ffid.estimation.tuning`). ``origin`` says where the start came from:
     ``"given"`` (the kernel as given), ``"random"`` (a restart) or ``"ray"`` (the best
     point along the common scale of the kernel and the noise variance through the best

@@ -20,7 +20,9 @@ noise         ``log sigma^2``                      (1e-8, 1e8) times the start
 so causal poles stay inside and anti-causal poles outside the unit circle
 (paper note 2). The marginal-likelihood gradient is analytic for scalar
 hyperparameters (:mod:`ffid.estimation.evidence`) and by central differences of the
-kernel matrix for pole coordinates; GCV uses finite differences.
+kernel matrix for pole coordinates; so is the gradient of ``log GCV``
+(:func:`ffid.estimation.evidence.gcv_gradient`; differences where a kernel has no
+``matrix_gradient``); cross-validation uses finite differences.
 
 Every tuning runs on normalised data (``_Units``: ``Phi`` divided by its RMS column norm
 ``a``, ``y`` by its RMS ``b``; the prior-variance scales, their given bounds and the noise
@@ -44,8 +46,7 @@ optimum is checked along the common scale of its kernel and the noise variance (
 data-driven restart where that is better by more than one nat), and a
 :class:`ConvergenceWarning` says when no start is stationary or the starts disagree
 (:func:`tune_kernel`, Notes; ``docs/tuning.md``). Cross-validation (``criterion="cv"``)
-evaluates ``K`` ReLS solves on the folds' training data, its gradient by differences as
-for GCV.
+evaluates ``K`` ReLS solves on the folds' training data, its gradient by differences.
 """
 
 from __future__ import annotations
@@ -490,7 +491,7 @@ class _CVData:
 
 def _cv_objective(par: _Parametrisation, cv: _CVData) -> Callable[[NDArray[np.float64]], float]:
     """Cross-validation (:func:`ffid.estimation.evidence.cv_value`): ``K`` ReLS solves per
-    evaluation, one per fold; its gradient by differences, as for GCV."""
+    evaluation, one per fold; its gradient by differences."""
 
     def value(x: NDArray[np.float64]) -> float:
         kernel, s = par.kernel_at(x)
@@ -839,9 +840,9 @@ def tune_kernel(
     A start has converged (``StartRecord.converged``) only when it ends on a stationary
     point: its projected gradient in the optimiser's coordinates is below
     ``1e-2`` nats per unit (ML), or ``0.2 / N`` per unit for ``log GCV`` and ``log CV``
-    (the same tenth of a nat with ``N/2 log`` of the criterion as the log likelihood; by
-    central differences). A start that stopped on a rule of relative reduction short of
-    that is continued (L-BFGS-B, twice at most). After the starts, the best point is
+    (the same tenth of a nat with ``N/2 log`` of the criterion as the log likelihood;
+    analytic for GCV, by central differences for CV). A start that stopped on a rule of
+    relative reduction short of that is continued (L-BFGS-B, twice at most). After the starts, the best point is
     moved along the common scale of its kernel (every ``"positive"`` hyperparameter
     times ``g``) and, where it is tuned, the noise variance, on a grid of the
     criterion's closed form along that ray (one SVD of ``R_phi L``; GCV's for CV);
