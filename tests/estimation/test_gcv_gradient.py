@@ -152,3 +152,22 @@ def test_tuning_reaches_the_optimum_of_differences_in_fewer_evaluations(problem,
     assert sum(r.n_evaluations for r in new.starts) < sum(r.n_evaluations for r in old.starts)
     # the stored value is GCV itself (lower is better) at the tuned kernel
     assert new.value == pytest.approx(gcv_value(kernel_solve(data, new.kernel, new.noise_variance)), rel=1e-10)
+
+
+@pytest.mark.parametrize("name", ["two-sided-dc", "obf-free-poles"])
+def test_stationarity_check_uses_the_analytic_gradient(problem, name, monkeypatch):
+    """The projected gradient of ``N/2 log GCV`` is the analytic one; it agrees with the
+    central differences that the check used before."""
+    data, _, _ = problem
+    par = _Parametrisation(KERNELS[name], 0.04, False)
+    x = np.clip(par.x0 + 0.3, par.lower + 1e-3, par.upper - 1e-3)
+    analytic = tuning._StartEvaluations(_general_objective(par, data, "gcv"))
+    assert analytic.log_gradient
+    with monkeypatch.context() as m:
+        m.setattr(tuning, "_has_gcv_gradient", lambda par, window: False)
+        differences = tuning._StartEvaluations(_general_objective(par, data, "gcv"))
+    assert not differences.log_gradient
+    pg = tuning._projected_gradient(analytic, par, x, "gcv", data.n_samples)
+    ref = tuning._projected_gradient(differences, par, x, "gcv", data.n_samples)
+    assert pg > 1e-2
+    assert pg == pytest.approx(ref, rel=1e-4)

@@ -842,11 +842,11 @@ def tune_kernel(
     ``1e-2`` nats per unit (ML), or ``0.2 / N`` per unit for ``log GCV`` and ``log CV``
     (the same tenth of a nat with ``N/2 log`` of the criterion as the log likelihood;
     analytic for GCV, by central differences for CV). A start that stopped on a rule of
-    relative reduction short of that is continued (L-BFGS-B, twice at most). After the starts, the best point is
-    moved along the common scale of its kernel (every ``"positive"`` hyperparameter
-    times ``g``) and, where it is tuned, the noise variance, on a grid of the
-    criterion's closed form along that ray (one SVD of ``R_phi L``; GCV's for CV);
-    where that gives a point better by more than one nat, tuning restarts there
+    relative reduction short of that is continued (L-BFGS-B, twice at most). After the
+    starts, the best point is moved along the common scale of its kernel (every
+    ``"positive"`` hyperparameter times ``g``) and, where it is tuned, the noise variance,
+    on a grid of the criterion's closed form along that ray (one SVD of ``R_phi L``; GCV's
+    for CV); where that gives a point better by more than one nat, tuning restarts there
     (``origin="ray"``). A :class:`ConvergenceWarning` says when no start is stationary,
     or when the start from the kernel as given ended more than one nat worse than the
     best one (the best is kept).
@@ -990,7 +990,8 @@ class _StartEvaluations:
         """The objective at a start `x` (evaluated once, then kept)."""
         key = self._key(x)
         if key not in self._kept:
-            self._kept[key] = self.fun.newton(x) if self.exact_hessian else self.criterion(x)  # type: ignore[attr-defined]
+            self._kept[key] = (self.fun.newton(x) if self.exact_hessian  # type: ignore[attr-defined]
+                               else self.criterion(x))
         out = self._kept[key]
         return float(out[0] if isinstance(out, tuple) else out)
 
