@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import warnings
 
 import numpy as np
 import pytest
@@ -100,3 +101,20 @@ def test_report_validate_adds_the_validation_section(work, capsys):
     assert "<h2>Validation</h2>" in page and "<h2>Residual analysis</h2>" in page
     assert "the validation data (val.csv)" in page
     assert out["validation"]["files"] == ["val.csv"] and out["figures"] == page.count("<img ")
+
+
+def test_residual_analysis_that_cannot_be_done_is_reported_not_fatal(tmp_path, monkeypatch, capsys):
+    """A constant u has no correlations: the fit and the report stand, the summary says why."""
+    n = 60
+    _csv(tmp_path / "c.csv", np.full(n, 2.0), 3.0 + 0.01 * np.sin(np.arange(n)))
+    monkeypatch.chdir(tmp_path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("default")  # as for the console script (the CLI logs the rank warning)
+        assert _main(["fit", "c.csv", *FIT, "--edges", "valid", "--noise-variance", "0.01", "--out", "m.json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["residuals"] == {"data": "estimation data",
+                                "skipped": "u must not be constant on these records: its correlations are undefined"}
+    with warnings.catch_warnings():
+        warnings.simplefilter("default")
+        assert _main(["report", "c.csv", *FIT, "--edges", "valid", "--noise-variance", "0.01", "--out", "r.html"]) == 0
+    assert "no analysis (u must not be constant" in (tmp_path / "r.html").read_text()

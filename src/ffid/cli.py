@@ -396,7 +396,13 @@ def _residual_check(result: Any, us: list[Any], ys: list[Any], validation: Any) 
     statistics and verdicts, without the correlation sequences)."""
     where = "estimation data" if validation is None else "validation data"
     vus, vys = (us, ys) if validation is None else (validation[1], validation[2])
-    ra = result.residual_analysis(vus, vys)
+    from ffid.util.validation import ValidationError
+
+    try:
+        ra = result.residual_analysis(vus, vys)
+    except ValidationError as exc:  # e.g. a constant u, or fewer rows than lags: the fit itself stands
+        log.info("residuals (%s): no analysis (%s)", where, exc)
+        return {"data": where, "skipped": str(exc)}
     for line in ra.summary().splitlines():
         log.info("residuals (%s): %s", where, line)
     out = {k: v for k, v in ra.to_dict().items() if k not in ("autocorrelation", "cross_correlation")}

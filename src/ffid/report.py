@@ -30,6 +30,7 @@ from ffid.estimation.results import FIRResult
 from ffid.estimation.validation import compare
 from ffid.io.atomic import atomic_write_text
 from ffid.regression.window import row_times
+from ffid.util.validation import ValidationError
 from ffid.signals import apply_fir, fit_percent
 from ffid.systems import dtft_matrix
 
@@ -464,7 +465,10 @@ def _residual_section(result: FIRResult, u: list[NDArray[np.float64]], y: list[N
     """Whiteness of the residuals and their independence of u, with the two-panel figure."""
     from ffid import plotting
 
-    ra = result.residual_analysis(u, y, max_lag=max_lag)
+    try:
+        ra = result.residual_analysis(u, y, max_lag=max_lag)
+    except ValidationError as exc:  # e.g. a constant u, or fewer rows than lags: no tests to report
+        return Section("Residual analysis", paragraphs=[f"Residuals on {where}: no analysis ({exc})."])
     pct = f"{100 * ra.level:g} %"
     rows = [("whiteness (Ljung-Box)", f"Q = {ra.ljung_box:.4g} over lags 1..{ra.max_lag}, p = {ra.ljung_box_p:.3g}: "
                                       f"{'white' if ra.white else 'not white'} at {pct}"),
