@@ -514,9 +514,33 @@ def _objective(par: _Parametrisation, data: RegressionData, criterion: str,
     return _general_objective(par, data, criterion)
 
 
+def _matrix_derivatives(par: _Parametrisation, kernel: Kernel, x: NDArray[np.float64],
+                        window: Any) -> dict[str, NDArray[np.float64]]:
+    """``dD / d(.)`` for every kernel coordinate of `par` at `x` (`kernel` is ``par.kernel_at(x)``):
+    by the hyperparameter for the scalar ones (``matrix_gradient``, chained to the coordinate by
+    :func:`_chained`), by central differences of the kernel matrix in the coordinate itself for
+    the pole coordinates. The ML and the GCV gradients of the general route take them."""
+    scalar = [c for c in par.coords if c.kind in _SCALAR_KINDS]
+    all_grads = kernel.matrix_gradient(window) if scalar else {}
+    d_mats = {c.label: all_grads[c.hp] for c in scalar}
+    for i, c in enumerate(par.coords):
+        if c.kind in ("radius", "angle"):
+            step = np.zeros(x.size)
+            step[i] = _FD_STEP
+            k_up, _ = par.kernel_at(x + step)
+            k_dn, _ = par.kernel_at(x - step)
+            d_mats[c.label] = (k_up.matrix(window) - k_dn.matrix(window)) / (2 * _FD_STEP)
+    return d_mats
+
+
+def _chained(c: _Coord, g: dict[str, float], params: dict[str, Any]) -> float:
+    """A criterion's derivative by coordinate `c`, from `g` (by hyperparameter for the scalar
+    kinds, by the coordinate itself for the others)."""
+    return g[c.label] * _SCALAR_KINDS[c.kind](params[c.hp]) if c.kind in _SCALAR_KINDS else g[c.label]
+
+
 def _general_objective(par: _Parametrisation, data: RegressionData, criterion: str) -> Callable[[NDArray[np.float64]], Any]:
     window = data.window
-    scalar_kinds = _SCALAR_KINDS
 
     def ml(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
         kernel, s = par.kernel_at(x)
@@ -543,27 +567,12 @@ def _general_objective(par: _Parametrisation, data: RegressionData, criterion: s
                     dn = par.kernel_at(x - step)[0].factor(window)
                     d_facs[c.label] = (up - dn) / (2 * _FD_STEP)
         else:
-            scalar = [c for c in par.coords if c.kind in scalar_kinds]
-            if scalar:
-                all_grads = kernel.matrix_gradient(window)
-                d_mats = {c.label: all_grads[c.hp] for c in scalar}
-            for i, c in enumerate(par.coords):
-                if c.kind in ("radius", "angle"):
-                    step = np.zeros(x.size)
-                    step[i] = _FD_STEP
-                    k_up, _ = par.kernel_at(x + step)
-                    k_dn, _ = par.kernel_at(x - step)
-                    d_mats[c.label] = (k_up.matrix(window) - k_dn.matrix(window)) / (2 * _FD_STEP)
+            d_mats = _matrix_derivatives(par, kernel, x, window)
         g = kernel_gradient(sol, d_mats) if d_mats else {}
         if d_facs:
             g.update(factor_gradient(sol, d_facs))
         for i, c in enumerate(par.coords):
-            if c.kind == "noise":
-                grad[i] = noise_gradient(sol) * s
-            elif c.kind in scalar_kinds:
-                grad[i] = g[c.label] * scalar_kinds[c.kind](params[c.hp])
-            else:
-                grad[i] = g[c.label]
+            grad[i] = noise_gradient(sol) * s if c.kind == "noise" else _chained(c, g, params)
         return -value, -grad
 
     def gcv(x: NDArray[np.float64]) -> float:
@@ -578,21 +587,10 @@ def _general_objective(par: _Parametrisation, data: RegressionData, criterion: s
         # (gcv_with_gradient.value) gives the values a tuning keeps (starts and ends).
         kernel, s = par.kernel_at(x)
         params = kernel.get_params()
-        all_grads = kernel.matrix_gradient(window) if any(c.kind in scalar_kinds for c in par.coords) else {}
-        d_mats = {c.label: all_grads[c.hp] for c in par.coords if c.kind in scalar_kinds}
-        for i, c in enumerate(par.coords):
-            if c.kind in ("radius", "angle"):
-                step = np.zeros(x.size)
-                step[i] = _FD_STEP
-                k_up, _ = par.kernel_at(x + step)
-                k_dn, _ = par.kernel_at(x - step)
-                d_mats[c.label] = (k_up.matrix(window) - k_dn.matrix(window)) / (2 * _FD_STEP)
-        value, g = gcv_gradient(data, kernel.matrix(window), s, d_mats)
+        value, g = gcv_gradient(data, kernel.matrix(window), s, _matrix_derivatives(par, kernel, x, window))
         if not np.isfinite(value):
             return 1e300, np.zeros(x.size)
-        grad = np.array([g[c.label] * scalar_kinds[c.kind](params[c.hp]) if c.kind in scalar_kinds else g[c.label]
-                         for c in par.coords])
-        return value, grad
+        return value, np.array([_chained(c, g, params) for c in par.coords])
 
     if criterion == "ml":
         return ml
