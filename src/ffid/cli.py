@@ -80,24 +80,26 @@ def _emit(obj: Any) -> None:
 # ------------------------------------------------------------- argument types
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive integer; got {text!r}") from None
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be a positive integer; got {text!r}")
-    return value
+def _int_at_least(low: int, what: str, words: tuple[str, ...] = ()) -> Callable[[str], int | str]:
+    """A parser of integers ``>= low`` (or one of `words`, returned as given)."""
+    def parse(text: str) -> int | str:
+        if text in words:
+            return text
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be {what}; got {text!r}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"must be {what}; got {text!r}")
+        return value
+
+    return parse
 
 
-def _nonneg_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a non-negative integer; got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be a non-negative integer; got {text!r}")
-    return value
+_positive_int = _int_at_least(1, "a positive integer")
+_nonneg_int = _int_at_least(0, "a non-negative integer")
+_folds = _int_at_least(2, "an integer >= 2")
+_period = _int_at_least(1, "a positive integer (samples) or 'auto'", words=("auto",))
 
 
 def _float_in(low: float, high: float, what: str) -> Callable[[str], float]:
@@ -116,16 +118,6 @@ def _float_in(low: float, high: float, what: str) -> Callable[[str], float]:
 _positive_float = _float_in(0.0, math.inf, "a positive finite number")
 
 
-def _folds(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 2:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 2; got {text!r}")
-    return value
-
-
 def _noise_variance(text: str) -> float | str:
     if text in ("auto", "estimate", "tune", "periods"):
         return text
@@ -135,18 +127,6 @@ def _noise_variance(text: str) -> float | str:
         value = math.nan
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"must be 'auto', 'estimate', 'tune', 'periods' or a positive number; got {text!r}")
-    return value
-
-
-def _period(text: str) -> int | str:
-    if text == "auto":
-        return text
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer (samples) or 'auto'; got {text!r}")
     return value
 
 
