@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 from ffid.regression.gram import records_statistics
 from ffid.regression.records import Records
 from ffid.regression.regressor import regression_block
-from ffid.regression.window import EDGES, Edges, LagWindow, n_rows
+from ffid.regression.window import Edges, LagWindow, n_rows
 from ffid.util.blas import one_blas_thread
 from ffid.util.validation import NumericalWarning, as_choice, renamed_keyword
 
@@ -225,11 +225,8 @@ class RegressionData:
         :meth:`~ffid.regression.records.Records.from_signals` (not checked again)."""
         if not isinstance(records, Records):
             raise TypeError(f"records must be a ffid.regression.Records; got {type(records).__name__}")
-        if not isinstance(window, LagWindow):
-            raise TypeError(f"window must be a ffid.regression.LagWindow; got {type(window).__name__}")
-        edges = as_choice(edges, "edges", EDGES)  # type: ignore[assignment]
+        edges = records.check_window(window, edges)  # type: ignore[assignment]
         compression = as_choice(compression, "compression", COMPRESSIONS)  # type: ignore[assignment]
-        records.check_window(window, edges)
         width = window.n_theta + 1
         rows = sum(n_rows(ui.size, window, edges) for ui in records.u)
         fits = rows * width * 8 <= QR_MEMORY_BUDGET

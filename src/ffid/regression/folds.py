@@ -37,7 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 from ffid.regression.compression import RegressionData, triangular_factor
 from ffid.regression.records import Records
 from ffid.regression.regressor import regression_block
-from ffid.regression.window import EDGES, Edges, LagWindow, n_rows
+from ffid.regression.window import Edges, LagWindow, n_rows
 from ffid.util.validation import ValidationError, as_choice
 
 __all__ = ["Folds", "SPLITS", "DEFAULT_N_FOLDS"]
@@ -101,11 +101,8 @@ class Folds:
         """
         if not isinstance(records, Records):
             raise TypeError(f"records must be a ffid.regression.Records; got {type(records).__name__}")
-        if not isinstance(window, LagWindow):
-            raise TypeError(f"window must be a ffid.regression.LagWindow; got {type(window).__name__}")
-        edges = as_choice(edges, "edges", EDGES)  # type: ignore[assignment]
+        edges = records.check_window(window, edges)  # type: ignore[assignment]
         split = as_choice(split, "split", SPLITS)  # type: ignore[assignment]
-        records.check_window(window, edges)
         if split == "auto":
             split = "records" if records.n_records > 1 and n_folds is None else "blocked"
         if split == "records":

@@ -59,8 +59,7 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from ffid.regression.records import Records
-from ffid.regression.window import EDGES, Edges, LagWindow
-from ffid.util.validation import as_choice
+from ffid.regression.window import Edges, LagWindow
 
 __all__ = ["regression_statistics", "records_statistics"]
 
@@ -183,11 +182,8 @@ def regression_statistics(
     >>> bool(np.allclose(G, phi.T @ phi) and np.allclose(c, phi.T @ y)), n
     (True, 50)
     """
-    if not isinstance(window, LagWindow):
-        raise TypeError(f"window must be a ffid.regression.LagWindow; got {type(window).__name__}")
-    edges = as_choice(edges, "edges", EDGES)  # type: ignore[assignment]
     records = Records.from_signals(u, y)
-    records.check_window(window, edges)
+    edges = records.check_window(window, edges)  # type: ignore[assignment]
     return records_statistics(records, window, edges)
 
 

@@ -16,8 +16,8 @@ from typing import Iterator, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ffid.regression.window import LagWindow
-from ffid.util.validation import ValidationError, as_signal, require_memory
+from ffid.regression.window import EDGES, LagWindow
+from ffid.util.validation import ValidationError, as_choice, as_signal, require_memory
 
 __all__ = ["Records", "as_records"]
 
@@ -89,10 +89,14 @@ class Records:
     def __iter__(self) -> Iterator[tuple[NDArray[np.float64], NDArray[np.float64]]]:
         return iter(zip(self.u, self.y))
 
-    def check_window(self, window: LagWindow, edges: str) -> None:
-        """Every record long enough for at least one regression row of `window`, and the
-        window small enough for the ``(n_theta + 1) x (n_theta + 1)`` factor of ``[Phi y]``
-        (the smallest matrix every estimate forms) to fit in memory."""
+    def check_window(self, window: LagWindow, edges: str) -> str:
+        """`window` a :class:`LagWindow` and `edges` one of :data:`EDGES` (returned), every record
+        long enough for at least one regression row of `window`, and the window small enough for
+        the ``(n_theta + 1) x (n_theta + 1)`` factor of ``[Phi y]`` (the smallest matrix every
+        estimate forms) to fit in memory."""
+        if not isinstance(window, LagWindow):
+            raise TypeError(f"window must be a ffid.regression.LagWindow; got {type(window).__name__}")
+        edges = as_choice(edges, "edges", EDGES)
         require_memory((window.n_theta + 1, window.n_theta + 1),
                        f"the lag window (n_ac={window.n_ac}, n_c={window.n_c})", "the factor R of [Phi y]")
         minimum = window.min_length(edges)  # type: ignore[arg-type]
@@ -104,3 +108,4 @@ class Records:
                     f"u{label} must have at least {minimum} samples for edges={edges!r}{why} with "
                     f"n_ac={window.n_ac}, n_c={window.n_c}; got {ui.size}"
                 )
+        return edges
