@@ -6,13 +6,14 @@ simulation: white noise of variance 0.3) and with the value tuned jointly by mar
 likelihood (two-sided TC kernel), and give the fit of the TC estimate with each.
 
     PYTHONPATH=src python benchmarks/noise_spare_rows.py [runs]
-    PYTHONPATH=src python benchmarks/noise_spare_rows.py cd-arm [path of CD_player_arm.dat]
+    PYTHONPATH=src python benchmarks/noise_spare_rows.py cd-arm [path; default tests/data/cd_player_arm.dat]
 """
 
 from __future__ import annotations
 
 import sys
 import warnings
+from pathlib import Path
 
 import numpy as np
 
@@ -21,10 +22,11 @@ from ffid.cases.case1 import Case1Setup, _true_response, simulate_case1  # noqa:
 from ffid.signals import fit_percent
 
 
-CD_ARM = "../shared/data/CD_player_arm.dat"
+#: The DaISy CD-player arm data shipped with the tests.
+CD_ARM = Path(__file__).resolve().parents[1] / "tests" / "data" / "cd_player_arm.dat"
 
 
-def cd_arm(path: str = CD_ARM) -> None:
+def cd_arm(path: str | Path = CD_ARM) -> None:
     """The CD-player arm (DaISy 96-007): u = column 1, y = column 3, the first `N` samples
     for estimation (edges="valid", window -125..125), samples 1024.. for validation."""
     d = np.loadtxt(path)

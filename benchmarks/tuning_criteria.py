@@ -11,7 +11,7 @@ Two data sets:
 Each row: kernel, criterion, median fit, median seconds per tuning and evaluations of the
 criterion (all starts). Run:
 
-    PYTHONPATH=src python benchmarks/tuning_criteria.py cd-arm [path of CD_player_arm.dat]
+    PYTHONPATH=src python benchmarks/tuning_criteria.py cd-arm [path; default tests/data/cd_player_arm.dat]
     PYTHONPATH=src python benchmarks/tuning_criteria.py case1 [runs]
 """
 
@@ -20,6 +20,7 @@ from __future__ import annotations
 import sys
 import time
 import warnings
+from pathlib import Path
 
 import numpy as np
 
@@ -37,7 +38,7 @@ def _fit(u, y, kernel, criterion, **kw):
         return res, time.perf_counter() - t0
 
 
-def cd_arm(path: str = "../shared/data/CD_player_arm.dat") -> None:
+def cd_arm(path: str | Path = Path(__file__).resolve().parents[1] / "tests" / "data" / "cd_player_arm.dat") -> None:
     d = np.loadtxt(path)
     u, y = d[:, 0], d[:, 2]
     uv, yv = u[1024:], y[1024:]

@@ -1,14 +1,14 @@
 """Study: validation on measured data (the DaISy CD-player arm), estimation on one half, scores on the other.
 
-The file (2048 x 4, whitespace-separated: columns 1-2 inputs, 3-4 outputs) is not shipped
-with ffid; give its path. The inverse model is fitted with ``u`` = output column 3 and
+The file (2048 x 4, whitespace-separated: columns 1-2 inputs, 3-4 outputs) is shipped as
+``tests/data/cd_player_arm.dat`` (the default path). The inverse model is fitted with ``u`` = output column 3 and
 ``y`` = input column 1 (1-based, as the DaISy description counts), on the first half of the
 samples; :func:`ffid.compare` scores each model on the second half, and each model gets a
 residual analysis on the validation half and a window check.
 
 Run:
 
-    .venv/bin/python benchmarks/validation_cd_player.py ../shared/data/CD_player_arm.dat
+    .venv/bin/python benchmarks/validation_cd_player.py
     .venv/bin/python benchmarks/validation_cd_player.py FILE --n-ac 30 --n-c 30
 """
 
@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import warnings
+from pathlib import Path
 
 import numpy as np
 
@@ -25,7 +26,7 @@ from ffid.estimation.tuning import BoundaryWarning
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("path")
+    p.add_argument("path", nargs="?", default=str(Path(__file__).resolve().parents[1] / "tests" / "data" / "cd_player_arm.dat"))
     p.add_argument("--n-ac", type=int, default=50)
     p.add_argument("--n-c", type=int, default=50)
     p.add_argument("--u-col", type=int, default=3, help="1-based column of u (default 3: first output)")
