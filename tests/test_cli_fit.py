@@ -105,7 +105,8 @@ def test_fit_on_csv_npz_mat_and_several_files_equals_fit_fir(work):
         assert doc["lags"] == res.lags.tolist()
         assert doc["n_samples"] == res.n_samples and doc["edges"] == res.edges
         if res.kernel is None:
-            assert doc["std"] is None and doc["kernel"] is None
+            assert doc["kernel"] is None and doc["band_method"] == "least-squares"
+            _close(doc["std"], res.std)
         else:
             _close(doc["std"], res.std)
             _close(doc["log_marginal_likelihood"], res.log_marginal_likelihood)

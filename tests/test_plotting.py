@@ -37,9 +37,11 @@ def test_impulse_response_draws_the_coefficients_with_their_band(dt):
     assert low == pytest.approx(np.min(res.coef - 3.0 * res.std))
     assert high == pytest.approx(np.max(res.coef + 3.0 * res.std))
     assert ax.get_xlabel() == ("lag k" if dt is None else "time [s]")
-    # least squares has no band
-    ls = plot_impulse_response(fit_fir(U, Y, n_ac=2, n_c=5))
-    assert len(ls.axes[0].collections) == 0
+    # least squares has the band of its covariance; band=0 draws none
+    ls_fit = fit_fir(U, Y, n_ac=2, n_c=5)
+    low, high = _band_limits(plot_impulse_response(ls_fit, band=2.0).axes[0].collections[0])
+    assert high == pytest.approx(np.max(ls_fit.coef + 2.0 * ls_fit.std))
+    assert len(plot_impulse_response(ls_fit, band=0).axes[0].collections) == 0
 
 
 def test_bode_of_a_delay_is_zero_db_and_a_linear_phase():

@@ -132,7 +132,7 @@ def test_report_with_validation_data_scores_the_model_and_analyses_its_residuals
     yv = np.convolve(uv, taps)[2:202] + 0.05 * rng.standard_normal(200)
     res = fit_fir(u, y, n_ac=4, n_c=4)
     page = fit_report(res, u=[u], y=[y], reference=y, validation=([uv], [yv], ["val.csv"]), max_lag=10)
-    assert len(IMG.findall(page)) == 7  # least squares: no standard-deviation figure
+    assert len(IMG.findall(page)) == 8  # least squares has its covariance: a standard-deviation figure too
     headings = re.findall(r"<h2>(.*?)</h2>", page)
     assert headings.index("Validation") + 1 == headings.index("Residual analysis")
     rows = dict(re.findall(r"<tr><td>(.*?)</td><td>(.*?)</td></tr>", page))

@@ -16,7 +16,8 @@ def test_ls_matches_numpy_lstsq_and_noise_estimate():
     ref, rss, *_ = np.linalg.lstsq(phi, y, rcond=None)
     res = fit_fir(u, y, n_ac=w.n_ac, n_c=w.n_c)
     np.testing.assert_allclose(res.coef, ref, rtol=1e-10, atol=1e-12)
-    assert res.cov is None and res.kernel is None and res.log_marginal_likelihood is None
+    assert res.kernel is None and res.log_marginal_likelihood is None
+    np.testing.assert_allclose(res.cov, res.noise_variance * np.linalg.inv(phi.T @ phi), rtol=1e-8)
     assert res.estimator == "ls"
     assert res.noise_variance == pytest.approx(rss[0] / (200 - w.n_theta), rel=1e-10)
     assert res.noise_variance_method == "ls-residuals"

@@ -43,7 +43,8 @@ def test_the_current_ffid_fits_the_same_models(path, tmp_path):
     finally:
         sys.argv = argv
     old, new = json.loads(path.read_text()), json.loads((tmp_path / path.name).read_text())
-    assert list(new) == list(old)
+    # ffid now records what the band holds (band_method), and gives least squares its covariance
+    assert [k for k in new if k != "band_method"] == list(old)
     for key in ("format", "version", "command", "dt", "n_ac", "n_c", "lags", "noise_variance_method", "edges",
                 "n_samples", "n_records"):
         assert new[key] == old[key], key
@@ -54,9 +55,12 @@ def test_the_current_ffid_fits_the_same_models(path, tmp_path):
     rtol = 1e-5 if tuned else 1e-8
     np.testing.assert_allclose(new["coef"], old["coef"], rtol=0 if tuned else rtol,
                                atol=rtol * np.max(np.abs(old["coef"])) if tuned else 1e-12)
-    if old["std"] is not None:
-        np.testing.assert_allclose(new["std"], old["std"], rtol=0 if tuned else rtol,
-                                   atol=rtol * np.max(old["std"]) if tuned else 0)
+    if old["std"] is not None and not tuned:
+        np.testing.assert_allclose(new["std"], old["std"], rtol=rtol, atol=0)
+    if old["std"] is not None and tuned:
+        # the band now adds the tuned hyperparameters' uncertainty (docs/uncertainty.md): never narrower
+        assert new["band_method"] == "posterior+hyperparameters"
+        assert np.all(np.asarray(new["std"]) >= np.asarray(old["std"]) * (1 - 1e-5))
     if old["kernel"] is not None:
         assert new["kernel"].keys() == old["kernel"].keys()
         assert new["kernel"]["name"] == old["kernel"]["name"]

@@ -35,13 +35,13 @@ def test_model_file_round_trips_exactly(tmp_path, data, kernel, include_cov):
     assert m.result.log_marginal_likelihood == res.log_marginal_likelihood
     assert (m.result.n_samples, m.result.n_records, m.result.edges) == (res.n_samples, res.n_records, res.edges)
     assert (m.dt, m.command, m.ffid_version, m.version) == (0.001, "ffid fit x.csv", ffid.__version__, MODEL_FILE_VERSION)
-    if kernel is None:
-        assert m.std is None and m.result.cov is None
-    else:
-        assert np.array_equal(m.std, res.std)
-        assert m.has_cov is include_cov
-        if include_cov:
-            assert np.array_equal(m.result.cov, res.cov) and np.array_equal(m.result.std, res.std)
+    # least squares carries the covariance of its estimate like any other model
+    assert np.array_equal(m.std, res.std)
+    assert m.band_method == res.band_method == ("least-squares" if kernel is None else m.band_method)
+    assert m.has_cov is include_cov
+    if include_cov:
+        assert np.array_equal(m.result.cov, res.cov) and np.array_equal(m.result.std, res.std)
+        assert m.result.band_method == res.band_method
     # the loaded model computes what the fitted one does
     w = np.linspace(0.1, 3.0, 7)
     assert np.array_equal(m.result.frequency_response(w), res.frequency_response(w))

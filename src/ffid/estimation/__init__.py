@@ -14,6 +14,8 @@
 * :mod:`~ffid.estimation.selection` -- the prior chosen by cross-validated prediction
   error (``kernel="auto"``);
 * :mod:`~ffid.estimation.fit` -- :func:`fit_fir`, :func:`estimate`, :class:`KernelFIR`;
+* :mod:`~ffid.estimation.uncertainty` -- the tuned hyperparameters' share of the
+  covariance (Laplace), the least-squares covariance, and a check of the prior;
 * :mod:`~ffid.estimation.validation` -- scores on held-out data, comparisons, residual
   analysis, the window check.
 
@@ -38,11 +40,18 @@ from ffid.estimation.results import (
 from ffid.estimation.noise import SpareRowsWarning
 from ffid.estimation.selection import CANDIDATES, CandidateScore, KernelSelection, select_kernel
 from ffid.estimation.tuning import BoundaryWarning, ConvergenceWarning, tune_kernel
+from ffid.estimation.uncertainty import (HyperparameterUncertainty, PriorCheck, PriorWarning,
+                                         hyperparameter_uncertainty, prior_check)
 from ffid.estimation.validation import (Comparison, ResidualAnalysis, Score, WindowCheck, WindowWarning, compare,
                                         residual_analysis, score, window_check)
 from ffid.util.validation import NumericalWarning
 
 __all__ = [
+    "HyperparameterUncertainty",
+    "PriorCheck",
+    "PriorWarning",
+    "hyperparameter_uncertainty",
+    "prior_check",
     "AUTO",
     "AUTO_OBF",
     "CANDIDATES",

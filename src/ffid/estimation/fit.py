@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
-from typing import Any, Literal, Sequence
+from typing import Any, Callable, Literal, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -34,6 +34,8 @@ from ffid.estimation.results import FIRResult, PoleSearch, TuningResult
 from ffid.estimation.selection import AUTO, DEFAULT_CANDIDATES, select_kernel
 from ffid.estimation.solvers import kernel_solve
 from ffid.estimation.tuning import CRITERIA, tune_kernel
+from ffid.estimation.uncertainty import (HyperparameterUncertainty, PriorCheck, hyperparameter_uncertainty,
+                                         least_squares_covariance, prior_check)
 from ffid.estimation.validation import score
 from ffid.kernels.base import Kernel
 from ffid.kernels.obf import OBF
@@ -188,14 +190,28 @@ def estimate(
     nv = resolve_noise_variance(data, noise_variance)
     _require_finite(nv.value, "the noise variance estimate (least-squares residuals)")
     if kernel is None:
-        coef = ls_solution(data)
-        _require_finite(coef, "the least-squares estimate")
-        return FIRResult(coef=readonly(coef), noise_variance=nv.value, noise_variance_method=nv.method,
-                         kernel=None, log_marginal_likelihood=None, **common)  # type: ignore[arg-type]
+        return _ls_result(data, common, nv.value, nv.method)
     sol = kernel_solve(data, kernel, nv.value)
     return FIRResult(coef=readonly(sol.coef), cov_source=sol.covariance_function(), noise_variance=nv.value,
                      noise_variance_method=nv.method, kernel=kernel,
-                     log_marginal_likelihood=sol.log_ml, **common)  # type: ignore[arg-type]
+                     log_marginal_likelihood=sol.log_ml, check_source=_checker(data, kernel, nv.value),
+                     **common)  # type: ignore[arg-type]
+
+
+def _ls_result(data: RegressionData, common: dict[str, Any], noise_variance: float, method: str,
+               selection: Any = None) -> FIRResult:
+    """Least squares (eq. 3), with its covariance ``s (Phi^T Phi)^{-1}`` formed on request."""
+    coef = ls_solution(data)
+    _require_finite(coef, "the least-squares estimate")
+    return FIRResult(coef=readonly(coef), noise_variance=noise_variance, noise_variance_method=method,
+                     kernel=None, log_marginal_likelihood=None, selection=selection,
+                     cov_source=lambda: least_squares_covariance(data, noise_variance),
+                     **common)  # type: ignore[arg-type]
+
+
+def _checker(data: RegressionData, kernel: Kernel, noise_variance: float) -> Callable[[float], PriorCheck]:
+    """``check(level)``: the prior check of a fit (it keeps the compressed data)."""
+    return lambda level: prior_check(data, kernel, noise_variance, level=level)
 
 
 def _require_finite(value: Any, what: str) -> None:
@@ -249,10 +265,18 @@ def _tuned_result(data: RegressionData, common: dict[str, Any], tuning: TuningRe
                   pole_search: PoleSearch | None = None, selection: Any = None) -> FIRResult:
     """ReLS at the tuned kernel and noise variance, with the tuning (and pole search) on the result."""
     sol = kernel_solve(data, tuning.kernel, tuning.noise_variance)
+
+    def hyperparameters() -> HyperparameterUncertainty:
+        return hyperparameter_uncertainty(data, tuning.kernel, tuning.noise_variance,
+                                          tune_noise=tuning.noise_variance_method == "tuned",
+                                          hold=tuning.at_bounds)
+
     return FIRResult(coef=readonly(sol.coef), cov_source=sol.covariance_function(), noise_variance=tuning.noise_variance,
                      noise_variance_method=tuning.noise_variance_method, kernel=tuning.kernel,
                      log_marginal_likelihood=sol.log_ml, tuning=tuning, pole_search=pole_search,
-                     selection=selection, **common)  # type: ignore[arg-type]
+                     selection=selection, hyperparameter_source=hyperparameters,
+                     check_source=_checker(data, tuning.kernel, tuning.noise_variance),
+                     **common)  # type: ignore[arg-type]
 
 
 def _estimate_auto(data: RegressionData, common: dict[str, Any], *, folds: Folds, candidates: Any,
@@ -265,11 +289,8 @@ def _estimate_auto(data: RegressionData, common: dict[str, Any], *, folds: Folds
             warnings.warn(w.message, w.category, stacklevel=4)
         return _tuned_result(data, common, chosen.tuning, pole_search=chosen.pole_search,
                              selection=chosen.selection)
-    coef = ls_solution(data)
-    _require_finite(coef, "the least-squares estimate")
-    return FIRResult(coef=readonly(coef), noise_variance=chosen.noise_variance,
-                     noise_variance_method=chosen.noise_variance_method, kernel=None,
-                     log_marginal_likelihood=None, selection=chosen.selection, **common)  # type: ignore[arg-type]
+    return _ls_result(data, common, chosen.noise_variance, chosen.noise_variance_method,
+                      selection=chosen.selection)
 
 
 def fit_fir(

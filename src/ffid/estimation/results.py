@@ -27,9 +27,13 @@ from ffid.kernels.obf import OBF
 from ffid.regression.regressor import regressor
 from ffid.regression.window import EDGES, NonCausalFIR
 from ffid.signals import apply_fir
-from ffid.util.validation import as_choice, pole_pairs, readonly
+from ffid.util.validation import ValidationError, as_choice, pole_pairs, readonly
+
+#: What the covariance of a result holds (:attr:`FIRResult.band_method`).
+BAND_METHODS: tuple[str, ...] = ("posterior", "posterior+hyperparameters", "least-squares")
 
 __all__ = [
+    "BAND_METHODS",
     "FIRResult",
     "StartRecord",
     "TuningResult",
@@ -51,10 +55,14 @@ class FIRResult(NonCausalFIR):
     coef : ndarray, shape (n_theta,)
         Estimated coefficients ``theta_k`` in lag order.
     cov : ndarray, shape (n_theta, n_theta) or None
-        Posterior covariance of ``theta`` (ReLS); None for least squares.
-        Computed on first access from ``cov_source`` (an ``O(n_theta^3)``
-        inverse that a fit need not pay when only the estimate is used), then
-        kept, read-only.
+        Covariance of ``theta`` that the bands use (:attr:`band_method`): for ReLS at
+        hyperparameters given by the user, the posterior given them (Remark 2); for tuned
+        hyperparameters (``tune=``, ``"obf-auto"``, ``"auto"``), that plus their own
+        uncertainty (:attr:`hyperparameter_uncertainty`,
+        :mod:`ffid.estimation.uncertainty`); for least squares ``s (Phi^T Phi)^{-1}``
+        (None when ``Phi`` is rank deficient). Computed on first access (an
+        ``O(n_theta^3)`` step that a fit need not pay when only the estimate is used),
+        then kept, read-only.
     noise_variance : float
         The noise variance used (given or estimated).
     noise_variance_method : {"given", "ls-residuals", "tuned", "periods"}
@@ -77,15 +85,24 @@ class FIRResult(NonCausalFIR):
         For ``kernel="auto"``: every candidate prior with its cross-validation
         score, and which was chosen (:mod:`ffid.estimation.selection`).
     cov_source : ndarray, callable or None
-        What :attr:`cov` comes from: the covariance itself, or a function of
-        no arguments that forms it (holding only the triangular factor it
-        needs, about the size of the covariance).
+        What :attr:`cov_conditional` comes from: the covariance itself, or a function of
+        no arguments that forms it (holding only what it needs, about the size of the
+        covariance).
+    hyperparameter_source : HyperparameterUncertainty, callable or None
+        What :attr:`hyperparameter_uncertainty` comes from (tuned fits).
+    check_source : callable or None
+        ``check_source(level)`` gives the :class:`~ffid.estimation.uncertainty.PriorCheck`
+        of the fit (it holds the compressed data); None where the data are not held.
     period : int or None
         The period in samples when the records were averaged over their periods
         (``fit_fir(..., edges="periodic", period=...)``); then ``n_samples`` counts
         the rows of the averaged periods.
     n_periods : int or None
         Whole periods averaged in each record.
+    band_method : {"posterior", "posterior+hyperparameters", "least-squares"} or None
+        What :attr:`cov` holds: the posterior given the hyperparameters, that with the tuned
+        hyperparameters' uncertainty, the least-squares covariance, or None (no
+        covariance). Derived from the other fields unless given (a model file records it).
     """
 
     noise_variance: float
@@ -101,17 +118,68 @@ class FIRResult(NonCausalFIR):
     cov_source: Any = field(default=None, repr=False, compare=False)
     period: int | None = None
     n_periods: int | None = None
+    hyperparameter_source: Any = field(default=None, repr=False, compare=False)
+    check_source: Any = field(default=None, repr=False, compare=False)
+    band_method: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.band_method is None and self.cov_source is not None:
+            method = ("least-squares" if self.kernel is None else
+                      "posterior" if self.hyperparameter_source is None else "posterior+hyperparameters")
+            object.__setattr__(self, "band_method", method)
+        elif self.band_method is not None and self.band_method not in BAND_METHODS:
+            raise ValidationError(f"band_method must be one of {BAND_METHODS} or None; got {self.band_method!r}")
 
     @functools.cached_property
-    def cov(self) -> NDArray[np.float64] | None:
-        """Posterior covariance of ``theta`` (Remark 2), formed on first access."""
+    def cov_conditional(self) -> NDArray[np.float64] | None:
+        """Covariance of ``theta`` given the kernel and noise variance (the posterior of
+        Remark 2; least squares: ``s (Phi^T Phi)^{-1}``), formed on first access."""
         source = self.cov_source
         return readonly(source() if callable(source) else source)
 
+    @functools.cached_property
+    def hyperparameter_uncertainty(self) -> Any:
+        """The tuned hyperparameters' uncertainty and its share of :attr:`cov`
+        (:class:`~ffid.estimation.uncertainty.HyperparameterUncertainty`); None for
+        hyperparameters given by the user and for least squares."""
+        source = self.hyperparameter_source
+        return source() if callable(source) else source
+
+    @functools.cached_property
+    def cov(self) -> NDArray[np.float64] | None:
+        """The covariance of ``theta`` the bands use (class docstring), formed on first access."""
+        base = self.cov_conditional
+        hp = self.hyperparameter_uncertainty
+        if base is None or hp is None or not hp.labels:
+            return base
+        return readonly(base + hp.term)
+
+    def prior_check(self, *, level: float = 0.01, warn: bool = True) -> Any:
+        """Whether the data the model was fitted on contradict its prior
+        (:func:`ffid.estimation.uncertainty.prior_check`); a
+        :class:`~ffid.estimation.uncertainty.PriorWarning` when they do and `warn`.
+
+        None for least squares (a flat prior has nothing to contradict). Raises a
+        ValidationError for a result that does not hold its data (read from a model
+        file): call :func:`ffid.estimation.uncertainty.prior_check` on the data then.
+        """
+        if self.kernel is None:
+            return None
+        if self.check_source is None:
+            raise ValidationError(
+                "this result does not hold the data it was fitted on (a model read from a file?); "
+                "use ffid.estimation.uncertainty.prior_check(data, result.kernel, result.noise_variance)"
+            )
+        check = self.check_source(level)
+        return check.warn(stacklevel=3) if warn else check
+
     def __getstate__(self) -> dict[str, Any]:
         state = dict(self.__dict__)
-        # pickles hold the covariance, not the function that forms it
-        state["cov_source"] = state["cov"] = self.cov
+        # pickles hold the covariances, not the functions that form them (nor the data)
+        state["cov_source"] = state["cov_conditional"] = self.cov_conditional
+        state["hyperparameter_source"] = state["hyperparameter_uncertainty"] = self.hyperparameter_uncertainty
+        state["cov"] = self.cov
+        state["check_source"] = None
         return state
 
     @property
@@ -127,7 +195,7 @@ class FIRResult(NonCausalFIR):
 
     @property
     def std(self) -> NDArray[np.float64] | None:
-        """Posterior standard deviation of each coefficient (None for least squares)."""
+        """Standard deviation of each coefficient from :attr:`cov` (None without one)."""
         if self.cov is None:
             return None
         return np.sqrt(np.clip(np.diag(self.cov), 0.0, None))
@@ -177,6 +245,9 @@ class FIRResult(NonCausalFIR):
             "lags": self.lags.tolist(),
             "coef": self.coef.tolist(),
             "std": None if std is None else std.tolist(),
+            "band_method": self.band_method,
+            "hyperparameter_uncertainty": (None if self.hyperparameter_uncertainty is None
+                                           else self.hyperparameter_uncertainty.to_dict()),
             "noise_variance": self.noise_variance,
             "noise_variance_method": self.noise_variance_method,
             "kernel": None if self.kernel is None else self.kernel.to_dict(),

@@ -88,6 +88,7 @@ __all__ = [
     "CRITERIA",
     "RADIUS_FLOOR",
     "tune_kernel",
+    "ml_coordinates",
 ]
 
 Criterion = Literal["ml", "gcv", "cv"]
@@ -882,6 +883,42 @@ def tune_kernel(
     return TuningResult(criterion, units.kernel_from(params, kernel), s, nv.method,
                         units.value_from(sign * best_f, criterion), units.value_from(start_value, criterion),
                         records, on, best_i)
+
+
+def ml_coordinates(
+    data: RegressionData, kernel: Kernel, noise_variance: float, *, tune_noise: bool = False,
+) -> tuple[NDArray[np.float64], tuple[str, ...], NDArray[np.float64], NDArray[np.float64],
+           Callable[[NDArray[np.float64]], tuple[Kernel, float]], Callable[[NDArray[np.float64]], NDArray[np.float64]]]:
+    """The tuner's coordinates at `kernel`, and the gradient of the log marginal likelihood in them.
+
+    The coordinates are those :func:`tune_kernel` optimises (module docstring: ``log`` of
+    the scales, ``logit`` of the decays, pole radii and angles, ``log`` of the noise
+    variance when `tune_noise`), in the units of `data` as given: a log-scale coordinate
+    differs from the tuner's normalised one by a constant, so derivatives are the same.
+
+    Returns
+    -------
+    x : ndarray, shape (p,)
+        The coordinates of `kernel` (and of `noise_variance`).
+    labels : tuple of str
+        One per coordinate, as in :attr:`TuningResult.at_bounds`.
+    lower, upper : ndarray, shape (p,)
+        The coordinates' bounds.
+    kernel_at : callable
+        ``kernel_at(x) -> (kernel, noise_variance)``.
+    gradient : callable
+        ``gradient(x)``: the gradient of ``log p(y | kernel, noise_variance)`` by the
+        coordinates (analytic for the scalar hyperparameters, central differences of the
+        kernel matrix or factor for pole coordinates).
+    """
+    par = _Parametrisation(kernel, float(noise_variance), bool(tune_noise))
+    objective = _general_objective(par, data, "ml")
+
+    def gradient(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        return -np.asarray(objective(x)[1], dtype=float)
+
+    return (par.x0.copy(), tuple(c.label for c in par.coords), par.lower, par.upper,
+            par.kernel_at, gradient)
 
 
 def _check_folds(folds: Any, data: RegressionData, criterion: str) -> None:

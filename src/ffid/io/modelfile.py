@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ffid._version import __version__
-from ffid.estimation.results import FIRResult
+from ffid.estimation.results import BAND_METHODS, FIRResult
 from ffid.io.atomic import atomic_write_text
 from ffid.kernels.base import Kernel
 from ffid.kernels.serialize import KernelDictError
@@ -78,7 +78,7 @@ class SavedModel:
         The estimate. ``result.cov`` is None unless the file holds the
         covariance (``include_cov=True`` when saved).
     std : ndarray or None
-        Posterior standard deviations as saved (None for least squares);
+        Standard deviations of the coefficients as saved (:attr:`FIRResult.std`);
         present whether or not the covariance is.
     dt : float or None
         Sampling time in s.
@@ -94,6 +94,9 @@ class SavedModel:
     selection : dict or None
         For a model fitted with ``kernel="auto"``: the selection table as saved
         (:meth:`ffid.estimation.selection.KernelSelection.to_dict`); informational.
+    band_method : str or None
+        What `std` (and the covariance) hold (:attr:`FIRResult.band_method`); None in
+        files written before ffid recorded it.
     """
 
     result: FIRResult
@@ -104,6 +107,7 @@ class SavedModel:
     version: int = MODEL_FILE_VERSION
     tuning: dict[str, Any] | None = None
     selection: dict[str, Any] | None = None
+    band_method: str | None = None
 
     @property
     def has_cov(self) -> bool:
@@ -119,6 +123,9 @@ class SavedModel:
             doc["tuning"] = self.tuning
         if self.selection is not None:
             doc["selection"] = self.selection
+        doc.pop("band_method", None)  # last, and only where the file had it
+        if self.band_method is not None:
+            doc["band_method"] = self.band_method
         return atomic_write_text(path, _dumps(doc), inputs=inputs)
 
 
@@ -200,6 +207,8 @@ def model_to_dict(
     }
     if result.selection is not None:
         doc["selection"] = result.selection.to_dict()
+    if std is not None:
+        doc["band_method"] = result.band_method
     return doc
 
 
@@ -310,6 +319,13 @@ def model_from_dict(doc: Any, *, source: str = "model") -> SavedModel:
     selection = doc.get("selection")
     if selection is not None and not isinstance(selection, dict):
         raise ModelFileError(f"{where}: field 'selection' must be null or an object; got {_short(selection)}")
+    band = doc.get("band_method")
+    if band is not None and (std is None or band not in BAND_METHODS):
+        raise ModelFileError(f"{where}: field 'band_method' must be null or, beside 'std', one of "
+                             f"{', '.join(map(repr, BAND_METHODS))}; got {_short(band)}")
+    if kernel is None and band not in (None, "least-squares"):
+        raise ModelFileError(f"{where}: field 'band_method' of a least-squares model (kernel null) must be "
+                             f"'least-squares'; got {_short(band)}")
     n_records = _int(doc, "n_records", where, minimum=1)
     n_samples = _int(doc, "n_samples", where, minimum=n_records)  # every record gives at least one row
     result = FIRResult(
@@ -323,10 +339,12 @@ def model_from_dict(doc: Any, *, source: str = "model") -> SavedModel:
         n_samples=n_samples,
         n_records=n_records,
         edges=edges,
+        band_method=band if cov is not None else None,
     )
     return SavedModel(
         result=result,
         std=readonly(std),
+        band_method=band,
         dt=None if dt is None else float(dt),
         command=command,
         ffid_version=ffid_version,
@@ -442,8 +460,6 @@ def _estimator(doc: dict[str, Any], where: str, n: int, std: NDArray[np.float64]
     kernel = None if kernel_raw is None else kernel_from_dict(kernel_raw, where=f"{where}: field 'kernel'")
     logml = _checked(doc, "log_marginal_likelihood", where, lambda v: v is None or _is_real(v),
                      "null or a finite number")
-    if kernel is None and (std is not None or cov is not None):
-        raise ModelFileError(f"{where}: a least-squares model (kernel null) has no 'std' or 'cov'")
     if kernel is None and logml is not None:
         raise ModelFileError(f"{where}: field 'log_marginal_likelihood' must be null for a least-squares model "
                              f"(kernel null); got {_short(logml)}")
