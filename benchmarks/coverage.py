@@ -6,8 +6,9 @@ band of :meth:`ffid.estimation.FIRResult.frequency_band` (magnitude, phase, and 
 value inside the 95 % ellipse); and of the true feedforward signal ``F0 r`` of a test
 reference inside ``F r +- 1.96 std`` (:attr:`ffid.signals.FeedforwardSignal.std`). Each
 figure is pooled over taps (frequencies, samples) and runs; the median and the lowest run
-are printed beside it. Also the median coefficient fit and the mean seconds per fit
-(covariance included).
+are printed beside it. Also the median coefficient fit, the mean seconds per fit
+(covariance included) and in how many runs the prior check
+(:meth:`ffid.estimation.FIRResult.prior_check`, level 0.01) rejected the prior.
 
 Data sets:
 
@@ -132,7 +133,7 @@ def main(argv=None):
     for set_name, (draw, theta0, window, r, loop) in _sets(args.sets.split(",")).items():
         ests = _estimators(set_name, loop)
         names = list(ests) if args.estimators is None else args.estimators.split(",")
-        rows = {n: {"taps": [], "mag": [], "phase": [], "complex": [], "ff": [], "fit": [], "sec": [], "band": set()}
+        rows = {n: {"taps": [], "mag": [], "phase": [], "complex": [], "ff": [], "fit": [], "sec": [], "band": set(), "rejected": 0}
                 for n in names}
         for i in range(args.runs):
             data = draw(i)
@@ -143,6 +144,8 @@ def main(argv=None):
                 rows[n]["sec"].append(time.perf_counter() - t0)
                 rows[n]["fit"].append(fit_percent(theta0, res.coef, centred=False))
                 rows[n]["band"].add(str(res.band_method))
+                check = res.prior_check(warn=False)
+                rows[n]["rejected"] += bool(check is not None and not check.consistent)
                 if cov is not None:
                     taps, (mag, ph, cx), ff = cov
                     for key, v in (("taps", taps), ("mag", mag), ("phase", ph), ("complex", cx), ("ff", ff)):
@@ -150,14 +153,15 @@ def main(argv=None):
             print(f"[{set_name}] run {i + 1}/{args.runs} done", file=sys.stderr, flush=True)
         print(f"\n### {set_name}: 95 % bands, {args.runs} runs "
               f"(pooled %, [median run, lowest run]); frequencies {np.round(w / np.pi, 3).tolist()} x pi\n")
-        print("| estimator | band | taps | |F| | arg F | F (ellipse) | feedforward F r | fit % (median) | s/fit |")
-        print("|---|---|---:|---:|---:|---:|---:|---:|---:|")
+        print("| estimator | band | taps | |F| | arg F | F (ellipse) | feedforward F r | fit % (median) | s/fit "
+              "| prior check rejected |")
+        print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|")
         for n in names:
             row = rows[n]
             fit = np.median([f for f in row["fit"] if f is not None])
             sec = np.mean(row["sec"])
             if not row["taps"]:
-                print(f"| {n} | {', '.join(sorted(row['band']))} | - | - | - | - | - | {fit:.2f} | {sec:.2f} |")
+                print(f"| {n} | {', '.join(sorted(row['band']))} | - | - | - | - | - | {fit:.2f} | {sec:.2f} | - |")
                 continue
             cells = []
             for key in ("taps", "mag", "phase", "complex", "ff"):
@@ -165,7 +169,8 @@ def main(argv=None):
                 pooled = 100 * np.mean(np.concatenate(row[key]))
                 cells.append(f"{pooled:.1f} [{100 * np.median(runs):.0f}, {100 * runs.min():.0f}]")
             method = ", ".join(sorted(row["band"]))
-            print(f"| {n} | {method} | " + " | ".join(cells) + f" | {fit:.2f} | {sec:.2f} |")
+            print(f"| {n} | {method} | " + " | ".join(cells)
+                  + f" | {fit:.2f} | {sec:.2f} | {row['rejected']}/{args.runs} |")
 
 
 if __name__ == "__main__":

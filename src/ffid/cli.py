@@ -370,6 +370,17 @@ def _window_check(result: Any) -> Any:
     return check
 
 
+def _prior_check(result: Any) -> dict[str, Any] | None:
+    """What the bands hold and whether the data contradict the prior, as log lines and the
+    summary's ``prior_check`` entry (None for least squares; docs/uncertainty.md)."""
+    log.info("bands: %s", result.band_method)
+    check = result.prior_check(warn=False)
+    if check is None:
+        return None
+    log.info("prior check: %s", check.message())
+    return check.to_dict()
+
+
 def _residual_check(result: Any, us: list[Any], ys: list[Any], validation: Any) -> dict[str, Any]:
     """The whiteness and independence tests of the residuals (on the --validate data when given,
     else on the estimation data), as log lines and the summary's ``residuals`` entry (the tests'
@@ -446,6 +457,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     check = _window_check(result)
     validation = _validate(args, result)
     residuals = _residual_check(result, us, ys, validation)
+    prior = _prior_check(result)
 
     from ffid.io.atomic import atomic_savefig
     from ffid.io.modelfile import model_to_dict, save_model
@@ -471,7 +483,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     log.info("wrote %s", args.out)
     _emit({"command": "fit", "model": args.out, "plot": args.plot,
            "summary": model_summary(result, dt=args.dt),
-           "window_check": check.to_dict(), "residuals": residuals,
+           "window_check": check.to_dict(), "residuals": residuals, "prior_check": prior,
            "validation": _validation_summary(args, validation)})
     return 0
 
@@ -566,6 +578,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     check = _window_check(result)
     validation = _validate(args, result)
     residuals = _residual_check(result, us, ys, validation)
+    prior = _prior_check(result)
     from ffid.io.datafiles import read_columns
     from ffid.report import fit_report, model_summary, write_report
 
@@ -579,7 +592,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     log.info("wrote %s", args.out)
     _emit({"command": "report", "out": args.out, "figures": page.count("<img "),
            "summary": model_summary(result, dt=args.dt),
-           "window_check": check.to_dict(), "residuals": residuals,
+           "window_check": check.to_dict(), "residuals": residuals, "prior_check": prior,
            "validation": _validation_summary(args, validation)})
     return 0
 

@@ -38,6 +38,8 @@ __all__ = [
     "anticausal_share",
     "frequency_grid",
     "frequency_response_band",
+    "calibration_text",
+    "BAND_TEXT",
     "model_summary",
     "fit_percent",
     "figure_png",
@@ -433,15 +435,54 @@ def _uncertainty_section(result: FIRResult, std: NDArray[np.float64] | None, u: 
 
     figures = []
     if std is not None:
-        figures.append(("Posterior standard deviation of each coefficient.",
+        figures.append(("Standard deviation of each coefficient (what the bands use).",
                         figure_png(plotting.plot_std(result.lags, std, dt=dt))))
     rows = _rows(result, u)
     resid = y[rows] - result.predict(u)
     tr = rows * (1.0 if dt is None else dt)
     figures.append((f"Residual y - F(q) u on {record}.",
                     figure_png(plotting.plot_signals(tr, {"residual": resid}, xlabel=_time_label(dt)))))
-    return Section("Uncertainty", paragraphs=[] if std is not None else
-                   ["Least squares: no posterior covariance."], figures=figures)
+    paragraphs, table = calibration_text(result)
+    return Section("Uncertainty", paragraphs=paragraphs, table=table, figures=figures)
+
+
+#: What each kind of covariance (:attr:`FIRResult.band_method`) means, for a reader.
+BAND_TEXT: dict[str | None, str] = {
+    "posterior": ("the posterior of the prior as given (its hyperparameters were not tuned): if the prior is "
+                  "wrong, so is the band; the prior check below tests it against the data"),
+    "posterior+hyperparameters": ("the posterior given the tuned hyperparameters plus their own uncertainty "
+                                  "(a Laplace approximation of the marginal likelihood around its optimum)"),
+    "least-squares": "the covariance of the least-squares estimate, s (Phi^T Phi)^-1",
+    None: "none (no covariance: a rank-deficient least-squares problem, or a model read without one)",
+}
+
+
+def calibration_text(result: FIRResult) -> tuple[list[str], list[tuple[str, str]]]:
+    """What the bands of `result` hold and whether the data contradict its prior: paragraphs
+    and table rows for a report (docs/uncertainty.md)."""
+    paragraphs = [f"Bands: {BAND_TEXT.get(result.band_method, BAND_TEXT[None])} (docs/uncertainty.md)."]
+    table: list[tuple[str, str]] = [("band", str(result.band_method))]
+    hp = result.hyperparameter_uncertainty if result.cov_source is not None else None
+    if hp is not None:
+        for label, sd in zip(hp.labels, hp.std):
+            table.append((f"sd of {label}", f"{sd:.3g} (tuner's coordinate)"))
+        if hp.held:
+            table.append(("held (on a bound)", ", ".join(hp.held)))
+        if hp.n_treated:
+            table.append(("directions treated", f"{hp.n_treated} (curvature not positive or capped)"))
+    if result.kernel is None:
+        return paragraphs, table
+    try:
+        check = result.prior_check(warn=False)
+    except ValidationError as exc:
+        paragraphs.append(f"Prior check: not done ({exc}).")
+        return paragraphs, table
+    paragraphs.append(f"Prior check: {check.message()}.")
+    table.append(("prior-predictive fit", f"y' Sigma^-1 y = {check.fit_statistic:.1f} on {check.n_samples} rows, "
+                                          f"p = {check.fit_pvalue:.3g}"))
+    for name, z, pv in zip(check.alternatives, check.score_z, check.score_pvalues):
+        table.append((f"score test: {name}", f"z = {z:.2f}, p = {pv:.3g}"))
+    return paragraphs, table
 
 
 def _validation_section(result: FIRResult, u: list[NDArray[np.float64]], y: list[NDArray[np.float64]],

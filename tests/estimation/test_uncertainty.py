@@ -55,7 +55,8 @@ def test_the_ml_gradient_in_the_tuners_coordinates_is_that_of_the_direct_density
     data, _ = prior_data(5, TwoSided(causal=TC(scale=1.0, decay=0.8), anticausal=TC(scale=0.5, decay=0.6)),
                          n=150, n_ac=4, n_c=6)
     kernel = TwoSided(causal=TC(scale=0.7, decay=0.75), anticausal=TC(scale=0.4, decay=0.5))
-    x, labels, lower, upper, kernel_at, gradient = ml_coordinates(data, kernel, 0.05, tune_noise=True)
+    x, labels, lower, upper, kernel_at, gradient, hessian = ml_coordinates(data, kernel, 0.05, tune_noise=True)
+    assert hessian is None   # the triangular route has its exact Hessian only with the noise variance fixed
     assert labels[-1] == "noise_variance" and np.all(lower < x) and np.all(x < upper)
     g = gradient(x)
     for i in range(x.size):
@@ -64,6 +65,20 @@ def test_the_ml_gradient_in_the_tuners_coordinates_is_that_of_the_direct_density
         up = ffid.estimation.log_marginal_likelihood(data, *kernel_at(x + e))
         dn = ffid.estimation.log_marginal_likelihood(data, *kernel_at(x - e))
         assert g[i] == pytest.approx((up - dn) / 2e-5, rel=1e-5, abs=1e-6), labels[i]
+
+
+def test_the_exact_hessian_of_the_triangular_route_is_that_of_differences_of_the_gradient():
+    data, _ = prior_data(5, TwoSided(causal=TC(scale=1.0, decay=0.8), anticausal=TC(scale=0.5, decay=0.6)),
+                         n=150, n_ac=4, n_c=6)
+    kernel = TwoSided(causal=TC(scale=0.7, decay=0.75), anticausal=TC(scale=0.4, decay=0.5))
+    x, labels, _, _, _, gradient, hessian = ml_coordinates(data, kernel, 0.05)
+    assert hessian is not None and "noise_variance" not in labels
+    h = np.zeros((x.size, x.size))
+    for i in range(x.size):
+        e = np.zeros(x.size)
+        e[i] = 1e-5
+        h[:, i] = (gradient(x + e) - gradient(x - e)) / 2e-5
+    np.testing.assert_allclose(hessian(x), h, rtol=1e-4, atol=1e-4 * np.max(np.abs(h)))
 
 
 def test_a_fixed_kernel_keeps_the_posterior_of_its_prior():

@@ -170,7 +170,10 @@ class FIRResult(NonCausalFIR):
                 "this result does not hold the data it was fitted on (a model read from a file?); "
                 "use ffid.estimation.uncertainty.prior_check(data, result.kernel, result.noise_variance)"
             )
-        check = self.check_source(level)
+        kept = self.__dict__.setdefault("_prior_checks", {})  # one check per level (the CLI and the report share it)
+        if level not in kept:
+            kept[level] = self.check_source(level)
+        check = kept[level]
         return check.warn(stacklevel=3) if warn else check
 
     def __getstate__(self) -> dict[str, Any]:
@@ -180,6 +183,7 @@ class FIRResult(NonCausalFIR):
         state["hyperparameter_source"] = state["hyperparameter_uncertainty"] = self.hyperparameter_uncertainty
         state["cov"] = self.cov
         state["check_source"] = None
+        state.pop("_prior_checks", None)
         return state
 
     @property

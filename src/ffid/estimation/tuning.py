@@ -888,13 +888,16 @@ def tune_kernel(
 def ml_coordinates(
     data: RegressionData, kernel: Kernel, noise_variance: float, *, tune_noise: bool = False,
 ) -> tuple[NDArray[np.float64], tuple[str, ...], NDArray[np.float64], NDArray[np.float64],
-           Callable[[NDArray[np.float64]], tuple[Kernel, float]], Callable[[NDArray[np.float64]], NDArray[np.float64]]]:
-    """The tuner's coordinates at `kernel`, and the gradient of the log marginal likelihood in them.
+           Callable[[NDArray[np.float64]], tuple[Kernel, float]], Callable[[NDArray[np.float64]], NDArray[np.float64]],
+           Callable[[NDArray[np.float64]], NDArray[np.float64]] | None]:
+    """The tuner's coordinates at `kernel`, and the derivatives of the log marginal likelihood in them.
 
     The coordinates are those :func:`tune_kernel` optimises (module docstring: ``log`` of
     the scales, ``logit`` of the decays, pole radii and angles, ``log`` of the noise
     variance when `tune_noise`), in the units of `data` as given: a log-scale coordinate
     differs from the tuner's normalised one by a constant, so derivatives are the same.
+    The derivatives come from the objective of the tuner's own route (for TC kernels the
+    triangular route, whose Hessian is exact where the noise variance is fixed).
 
     Returns
     -------
@@ -910,15 +913,23 @@ def ml_coordinates(
         ``gradient(x)``: the gradient of ``log p(y | kernel, noise_variance)`` by the
         coordinates (analytic for the scalar hyperparameters, central differences of the
         kernel matrix or factor for pole coordinates).
+    hessian : callable or None
+        ``hessian(x)``: the Hessian of ``log p(y)`` by the coordinates, where the route has
+        it (else None).
     """
     par = _Parametrisation(kernel, float(noise_variance), bool(tune_noise))
-    objective = _general_objective(par, data, "ml")
+    objective = _objective(par, data, "ml")
 
     def gradient(x: NDArray[np.float64]) -> NDArray[np.float64]:
         return -np.asarray(objective(x)[1], dtype=float)
 
+    hessian = None
+    if hasattr(objective, "newton"):
+        def hessian(x: NDArray[np.float64]) -> NDArray[np.float64]:
+            return -np.asarray(objective.newton(x)[1]()[1], dtype=float)  # type: ignore[attr-defined]
+
     return (par.x0.copy(), tuple(c.label for c in par.coords), par.lower, par.upper,
-            par.kernel_at, gradient)
+            par.kernel_at, gradient, hessian)
 
 
 def _check_folds(folds: Any, data: RegressionData, criterion: str) -> None:

@@ -16,9 +16,10 @@ tuner's coordinates ``x`` (:func:`ffid.estimation.tuning.ml_coordinates`): with
           + J H^{-1} J^T ,
 
 the law of total covariance with ``x`` Gaussian around its optimum (flat prior in ``x``)
-and ``theta_hat`` linear in ``x`` over that spread. ``H`` comes from central differences of
-the analytic gradient, ``J`` from central differences of the estimate (``2 p`` solves and
-``2 p`` gradients for ``p`` coordinates). Coordinates on (or within a step of) their bounds
+and ``theta_hat`` linear in ``x`` over that spread. ``H`` is the exact Hessian of the tuner's
+route where it has one (TC kernels with the noise variance fixed), else central differences
+of the analytic gradient; ``J`` comes from central differences of the estimate (``2 p``
+solves, and ``2 p`` gradients without an exact Hessian, for ``p`` coordinates). Coordinates on (or within a step of) their bounds
 are held at their values: there the optimum is not interior and the Gaussian does not
 apply. Where ``H`` is not positive definite (a saddle along a direction, e.g. two copies of
 a repeated pole moving apart) its eigenvalues are taken by magnitude, and every direction's
@@ -189,22 +190,26 @@ def hyperparameter_uncertainty(
     step = as_positive_float(step, "step")
     max_std = as_positive_float(max_std, "max_std")
     with one_blas_thread():
-        x, labels, lower, upper, kernel_at, gradient = ml_coordinates(data, kernel, noise_variance,
-                                                                      tune_noise=tune_noise)
+        x, labels, lower, upper, kernel_at, gradient, exact = ml_coordinates(data, kernel, noise_variance,
+                                                                             tune_noise=tune_noise)
         free = [i for i, label in enumerate(labels)
                 if label not in hold and min(x[i] - lower[i], upper[i] - x[i]) > 2 * step]
         n_theta = data.window.n_theta
         hess = np.zeros((len(free), len(free)))
         jac = np.zeros((n_theta, len(free)))
+        if exact is not None and free:
+            hess = -exact(x)[np.ix_(free, free)]
         for j, i in enumerate(free):
             e = np.zeros(x.size)
             e[i] = step
             grads, coefs = [], []
             for sign in (1.0, -1.0):
                 k, s = kernel_at(x + sign * e)
-                grads.append(gradient(x + sign * e)[free])
+                if exact is None:
+                    grads.append(gradient(x + sign * e)[free])
                 coefs.append(kernel_solve(data, k, s).coef)
-            hess[:, j] = -(grads[0] - grads[1]) / (2 * step)
+            if exact is None:
+                hess[:, j] = -(grads[0] - grads[1]) / (2 * step)
             jac[:, j] = (coefs[0] - coefs[1]) / (2 * step)
     hess = 0.5 * (hess + hess.T)
     if not np.all(np.isfinite(hess)) or not np.all(np.isfinite(jac)):
