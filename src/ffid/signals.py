@@ -14,21 +14,32 @@ pre-actuation that a non-minimum-phase system needs, paper Fig. 7) and up to
 On the original axis ``t = 0..N-1`` it equals ``Phi(r) theta`` with the
 zero-edge regressor of :func:`ffid.regression.regressor`.
 
+When the coefficients have a covariance ``Cov`` (the posterior of a kernel
+fit, ``FIRResult.cov``), ``r_tilde(t) = phi_t^T theta`` has the variance
+``phi_t^T Cov phi_t`` (``phi_t`` holds ``r(t - k)``, ``k = -n_ac..n_c``):
+:attr:`FeedforwardSignal.std`, computed by :func:`convolution_std` without
+forming ``Phi_r Cov Phi_r^T`` (``docs/uncertainty.md``).
+
 :func:`fit_percent` is the one fit measure of ffid (output fit, and the
 fit of coefficients against true ones).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, Protocol, runtime_checkable
+import functools
+from dataclasses import dataclass, field
+from typing import Any, Callable, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ffid.util.validation import ValidationError, as_nonneg_int, as_positive_float, as_signal, readonly
+from ffid.util.validation import (ValidationError, as_nonneg_int, as_positive_float, as_real_array, as_signal,
+                                  readonly)
 
-__all__ = ["FeedforwardSignal", "NonCausalFilter", "apply_fir", "as_fir", "fit_percent"]
+__all__ = ["FeedforwardSignal", "NonCausalFilter", "apply_fir", "as_fir", "convolution_std", "fit_percent"]
+
+#: Memory for one block of convolved factor columns in :func:`convolution_std`.
+_BLOCK_BYTES = 32 * 2**20
 
 
 @runtime_checkable
@@ -94,7 +105,7 @@ def as_fir(filt: Any, *, n_ac: int | None = None) -> tuple[NDArray[np.float64], 
 
 @dataclass(frozen=True)
 class FeedforwardSignal:
-    """A feedforward signal ``F(q) r`` on its sample axis.
+    """A feedforward signal ``F(q) r`` on its sample axis, with its standard deviation.
 
     Attributes
     ----------
@@ -107,6 +118,15 @@ class FeedforwardSignal:
         Length ``N`` of the reference.
     n_ac, n_c : int
         Window of the filter that produced the signal.
+    std : ndarray or None
+        Standard deviation of ``r_tilde(t)`` on :attr:`t` under the covariance of
+        the filter's coefficients (``sqrt(phi_t^T Cov phi_t)``); None when the
+        filter has none (least squares, a model file saved without the
+        covariance, a model-based inverse). Computed on first access from
+        ``std_source`` (it may form the filter's covariance first), then kept.
+    std_source : ndarray, callable or None
+        What :attr:`std` comes from: the array itself, or a function of no
+        arguments returning it (or None).
     """
 
     t: NDArray[np.int64]
@@ -114,6 +134,19 @@ class FeedforwardSignal:
     n_samples: int
     n_ac: int
     n_c: int
+    std_source: Any = field(default=None, repr=False, compare=False)
+
+    @functools.cached_property
+    def std(self) -> NDArray[np.float64] | None:
+        """Standard deviation of the signal on :attr:`t` (None without a covariance)."""
+        source = self.std_source
+        return readonly(source() if callable(source) else source)
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        # pickles hold the standard deviation, not the function that computes it
+        state["std_source"] = state["std"] = self.std
+        return state
 
     @property
     def clipped(self) -> bool:
@@ -121,10 +154,11 @@ class FeedforwardSignal:
         return int(self.t[0]) == 0 and self.t.size == self.n_samples
 
     def clip(self) -> "FeedforwardSignal":
-        """The signal on the reference axis ``t = 0..N-1`` only."""
+        """The signal on the reference axis ``t = 0..N-1`` only (its std likewise)."""
         keep = (self.t >= 0) & (self.t < self.n_samples)
+        source = None if self.std_source is None else _part_of_std(self, keep)
         return FeedforwardSignal(readonly(self.t[keep]), readonly(self.values[keep]),
-                                 self.n_samples, self.n_ac, self.n_c)
+                                 self.n_samples, self.n_ac, self.n_c, source)
 
     @property
     def pre_actuation(self) -> NDArray[np.float64]:
@@ -142,21 +176,168 @@ class FeedforwardSignal:
 
     def on(self, t: ArrayLike) -> NDArray[np.float64]:
         """Values at the sample indices `t` (zero outside the stored axis)."""
-        t = np.asarray(t, dtype=np.int64)
-        out = np.zeros(t.shape)
-        idx = t - int(self.t[0])
-        ok = (idx >= 0) & (idx < self.t.size)
-        out[ok] = self.values[idx[ok]]
-        return out
+        return _on_axis(self.t, self.values, t)
+
+    def std_on(self, t: ArrayLike) -> NDArray[np.float64] | None:
+        """The standard deviation at the sample indices `t` (zero outside the stored axis;
+        None without one)."""
+        std = self.std
+        return None if std is None else _on_axis(self.t, std, t)
+
+    def lower(self, band: float = 1.96) -> NDArray[np.float64]:
+        """``values - band * std``: the lower edge of the band of `band` standard deviations.
+
+        Raises
+        ------
+        ValidationError
+            If the signal has no standard deviation (its filter has no covariance).
+        """
+        return self.values - self._band_width(band)
+
+    def upper(self, band: float = 1.96) -> NDArray[np.float64]:
+        """``values + band * std``: the upper edge of the band (see :meth:`lower`)."""
+        return self.values + self._band_width(band)
+
+    def _band_width(self, band: float) -> NDArray[np.float64]:
+        band = as_positive_float(band, "band")
+        std = self.std
+        if std is None:
+            raise ValidationError(
+                "the feedforward signal has no standard deviation: its filter has no covariance "
+                "(least squares, a model file saved without --save-cov, or an array filter "
+                "applied without cov=); got std=None"
+            )
+        return band * std
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form; ``"std"`` is present when the signal has one."""
+        std = self.std
         return {
             "t": self.t.tolist(),
             "values": self.values.tolist(),
             "n_samples": self.n_samples,
             "n_ac": self.n_ac,
             "n_c": self.n_c,
+            **({} if std is None else {"std": std.tolist()}),
         }
+
+
+def _on_axis(axis: NDArray[np.int64], values: NDArray[np.float64], t: ArrayLike) -> NDArray[np.float64]:
+    """`values` (given on the contiguous `axis`) at the indices `t`, zero outside."""
+    t = np.asarray(t, dtype=np.int64)
+    out = np.zeros(t.shape)
+    idx = t - int(axis[0])
+    ok = (idx >= 0) & (idx < axis.size)
+    out[ok] = values[idx[ok]]
+    return out
+
+
+def _part_of_std(signal: FeedforwardSignal, keep: NDArray[np.bool_]) -> Callable[[], Any]:
+    """A source for the std of a part of `signal`: its std at `keep`, formed when asked."""
+
+    def part() -> NDArray[np.float64] | None:
+        std = signal.std
+        return None if std is None else std[keep]
+
+    return part
+
+
+def _covariance_factor(cov: NDArray[np.float64], name: str, *, rtol: float | None = None) -> NDArray[np.float64]:
+    """``C`` with ``C C^T = cov`` (to round-off), columns only for the non-negligible eigenvalues.
+
+    An eigendecomposition ``cov = V diag(w) V^T``; eigenvalues below
+    ``rtol * max(w)`` (default ``n_theta * eps``: rounding of a rank-deficient
+    covariance, negative ones included) are dropped, so a covariance of rank
+    ``q`` gives ``q`` columns and a zero covariance none.
+    """
+    n = cov.shape[0]
+    w, v = np.linalg.eigh(0.5 * (cov + cov.T))
+    top = float(w[-1])
+    if top <= 0.0:
+        if w[0] < 0.0:
+            raise ValidationError(f"{name} must be positive semi-definite; got an eigenvalue {w[0]:.3g} "
+                                  f"and none above {top:.3g}")
+        return np.zeros((n, 0))
+    if w[0] < -np.sqrt(np.finfo(float).eps) * top:
+        raise ValidationError(
+            f"{name} must be positive semi-definite; got an eigenvalue {w[0]:.3g} against a largest of {top:.3g}"
+        )
+    tol = (n * np.finfo(float).eps if rtol is None else rtol) * top
+    keep = w > tol
+    return v[:, keep] * np.sqrt(w[keep])
+
+
+def _as_covariance(cov: ArrayLike, name: str, n_theta: int | None = None) -> NDArray[np.float64]:
+    """A finite, symmetric (to round-off), non-empty square array (``n_theta x n_theta`` if given)."""
+    arr = as_real_array(cov, name)
+    n = arr.shape[0] if arr.ndim == 2 and arr.shape[0] == arr.shape[1] and arr.size else None
+    if n is None or (n_theta is not None and n != n_theta):
+        want = "a non-empty square matrix" if n_theta is None else f"an {n_theta}x{n_theta} matrix (n_theta of the filter)"
+        raise ValidationError(f"{name} must be {want}; got shape {arr.shape}")
+    size = float(np.max(np.abs(arr)))
+    asym = float(np.max(np.abs(arr - arr.T)))
+    if asym > 1e-8 * size:
+        raise ValidationError(f"{name} must be symmetric; got max |cov - cov^T| = {asym:.3g} against max |cov| = {size:.3g}")
+    return arr
+
+
+def convolution_std(
+    r: ArrayLike,
+    cov: ArrayLike,
+    *,
+    rtol: float | None = None,
+) -> NDArray[np.float64]:
+    """Standard deviation of the full convolution ``r * theta`` for ``theta ~ (., cov)``.
+
+    Parameters
+    ----------
+    r : array_like, shape (N,)
+        The signal (zero outside its record).
+    cov : array_like, shape (n_theta, n_theta)
+        Covariance of the coefficients ``theta`` (lag order), symmetric positive
+        semi-definite.
+    rtol : float, optional
+        Eigenvalues of `cov` below ``rtol`` times the largest are dropped (default
+        ``n_theta * eps``, the rounding of a rank-deficient covariance).
+
+    Returns
+    -------
+    ndarray, shape (N + n_theta - 1,)
+        ``sqrt(phi_j^T cov phi_j)`` where ``phi_j`` holds ``r(j - i)``,
+        ``i = 0..n_theta-1``: index ``j`` of ``numpy.convolve(r, theta)``, which is the
+        time ``t = j - n_ac`` of :func:`apply_fir` (see :attr:`FeedforwardSignal.std`).
+
+    Notes
+    -----
+    With ``cov = C C^T`` (``C`` of ``q <= n_theta`` columns: the eigenvectors scaled by
+    the square roots of the eigenvalues kept), ``phi_j^T cov phi_j = sum_i (r * c_i)(j)^2``:
+    ``q`` convolutions of `r` with the columns of ``C`` by overlap-add FFT
+    (:func:`scipy.signal.oaconvolve`), done in blocks of columns whose squares are
+    summed, so that memory is ``O(N * block)`` and time ``O(n_theta^3 + q N log n_theta)``;
+    ``Phi_r cov Phi_r^T`` (``N x N``) and the ``(N + n_theta - 1) x n_theta``
+    regressor are never formed.
+    """
+    r = as_signal(r, "r")
+    cov = _as_covariance(cov, "cov")
+    if rtol is not None:
+        rtol = as_positive_float(rtol, "rtol")
+    return _std_from_factor(r, _covariance_factor(cov, "cov", rtol=rtol))
+
+
+def _std_from_factor(r: NDArray[np.float64], factor: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``sqrt(sum_i (r * c_i)^2)`` over the columns ``c_i`` of `factor`, in blocks of columns."""
+    n_theta, q = factor.shape
+    length = r.size + n_theta - 1
+    var = np.zeros(length)
+    if q == 0 or not np.any(r):
+        return var
+    import scipy.signal  # imported here: it costs ~1 s, and `import ffid` need not pay it
+
+    block = int(max(1, min(q, _BLOCK_BYTES // (8 * 4 * length))))
+    for start in range(0, q, block):
+        part = scipy.signal.oaconvolve(r[:, None], factor[:, start:start + block], axes=0)
+        var += np.einsum("ij,ij->i", part, part)
+    return np.sqrt(var)
 
 
 def apply_fir(
@@ -165,6 +346,7 @@ def apply_fir(
     *,
     n_ac: int | None = None,
     clip: bool = False,
+    cov: ArrayLike | None = None,
 ) -> FeedforwardSignal:
     """Feedforward signal ``r_tilde = F(q) r`` of a non-causal FIR on a finite reference.
 
@@ -180,17 +362,25 @@ def apply_fir(
     clip : bool
         Return only ``t = 0..N-1`` (what the regression ``Phi(r) theta`` gives)
         instead of the extended axis ``t = -n_ac..N-1+n_c``.
+    cov : array_like, shape (n_theta, n_theta), optional
+        Covariance of the coefficients, for the signal's :attr:`~FeedforwardSignal.std`.
+        By default the filter's own ``cov`` (``FIRResult.cov``) when it has one; give it
+        for an array filter (or to use another covariance for an object).
 
     Returns
     -------
     FeedforwardSignal
+        Its ``std`` is computed on first access (:func:`convolution_std`), so a caller
+        who does not use it does not pay for it; None without a covariance.
 
     Notes
     -----
     ``r_tilde(t) = sum_k theta_k r(t - k)`` (paper eq. 2 applied to ``r``); the
     full linear convolution of ``r`` with ``theta`` has ``N + n_ac + n_c``
     samples and its index ``j`` is the time ``t = j - n_ac``. The direct
-    convolution is exact (no FFT rounding).
+    convolution is exact (no FFT rounding). The variance is
+    ``var(t) = phi_t^T Cov phi_t`` with ``phi_t`` holding ``r(t - k)``,
+    ``k = -n_ac..n_c`` (:func:`convolution_std`).
 
     Examples
     --------
@@ -205,8 +395,26 @@ def apply_fir(
         raise TypeError(f"clip must be a bool; got {type(clip).__name__}")
     values = np.convolve(r, coef)
     t = np.arange(-n_ac_, r.size + n_c, dtype=np.int64)
-    out = FeedforwardSignal(readonly(t), readonly(values), r.size, n_ac_, n_c)
+    out = FeedforwardSignal(readonly(t), readonly(values), r.size, n_ac_, n_c, _std_source(filt, r, cov, coef.size))
     return out.clip() if clip else out
+
+
+def _std_source(filt: Any, r: NDArray[np.float64], cov: ArrayLike | None, n_theta: int) -> Any:
+    """What the std of ``F(q) r`` comes from: an explicit `cov` (checked now), the filter's
+    ``cov`` (read when the std is asked for), or nothing."""
+    if cov is not None:
+        factor = _covariance_factor(_as_covariance(cov, "cov", n_theta), "cov")
+        return lambda: _std_from_factor(r, factor)
+    if not (hasattr(filt, "lags") and hasattr(filt, "coef")):
+        return None  # an array of coefficients, without cov=
+
+    def from_filter() -> NDArray[np.float64] | None:
+        c = getattr(filt, "cov", None)  # read only now: FIRResult forms its covariance on first access
+        if c is None:
+            return None
+        return _std_from_factor(r, _covariance_factor(_as_covariance(c, "filter cov", n_theta), "filter cov"))
+
+    return from_filter
 
 
 def fit_percent(reference: ArrayLike, estimate: ArrayLike, *, centred: bool = True) -> float | None:

@@ -1,7 +1,8 @@
 """Feedforward: applying a non-causal filter, model-based inverses, the closed loop.
 
 * :func:`apply_fir`, :class:`FeedforwardSignal` -- a non-causal FIR applied to a reference,
-  with its pre-actuation (defined in :mod:`ffid.signals`, re-exported here);
+  with its pre-actuation and its standard deviation (:func:`convolution_std`; defined in
+  :mod:`ffid.signals`, re-exported here);
 * :mod:`~ffid.feedforward.inversion` -- exact stable inversion and ZPETC, the model-based
   references an estimated filter is compared against;
 * :mod:`~ffid.feedforward.loop` -- closed-loop simulation with serial feedforward, closed-loop
@@ -24,11 +25,12 @@ from ffid.feedforward.loop import (
     simulate,
     tracking_measures,
 )
-from ffid.signals import FeedforwardSignal, NonCausalFilter, apply_fir, as_fir
+from ffid.signals import FeedforwardSignal, NonCausalFilter, apply_fir, as_fir, convolution_std
 
 __all__ = [
     "apply_fir",
     "as_fir",
+    "convolution_std",
     "FeedforwardSignal",
     "NonCausalFilter",
     "StableInverse",

@@ -12,6 +12,11 @@ extended axis ``t = -n_ac, ..., N - 1 + n_c`` (plus optional settling
 samples), with the loop at rest before its first sample and the reference
 zero outside ``0..N-1`` (``docs/conventions.md``, edges).
 
+When ``F`` has a covariance (``FIRResult.cov``), the tracking error
+``e = r - T Phi_r theta - S v`` is affine in the coefficients, and
+:func:`simulate` gives its standard deviation over them,
+``TrackingResult.e_std`` (``docs/uncertainty.md``).
+
 Identification data (paper section II-B) come from :func:`closed_loop_experiment`
 in one of two noise settings:
 
@@ -34,8 +39,9 @@ Transfer functions are ``(num, den)`` in descending powers of ``z``.
 
 from __future__ import annotations
 
+import functools
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Literal, Sequence
 
 import numpy as np
@@ -43,9 +49,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from ffid.estimation.fit import fit_fir
 from ffid.estimation.results import FIRResult
-from ffid.signals import FeedforwardSignal, apply_fir
+from ffid.signals import FeedforwardSignal, apply_fir, as_fir, convolution_std
 from ffid.systems import as_transfer_function, frequency_response
-from ffid.util.validation import ValidationError, as_choice, as_nonneg_int, as_rng, as_signal, readonly
+from ffid.util.validation import (ValidationError, as_choice, as_nonneg_int, as_positive_float, as_rng, as_signal,
+                                  readonly)
 
 __all__ = [
     "ClosedLoop",
@@ -273,6 +280,13 @@ class TrackingResult:
         Tracking error ``r - y``.
     v : ndarray or None
         Output disturbance, if any.
+    r_ff_std, e_std : ndarray or None
+        Standard deviations of ``r_ff`` and of ``e`` over the posterior of the
+        feedforward filter's coefficients, the disturbance `v` held fixed
+        (:func:`simulate`); None when the filter has no covariance or the
+        feedforward was given as a precomputed signal. Computed on first access
+        from ``r_ff_std_source`` and ``e_std_source`` (arrays, or functions of no
+        arguments), then kept.
     """
 
     t: NDArray[np.int64]
@@ -281,6 +295,44 @@ class TrackingResult:
     y: NDArray[np.float64]
     e: NDArray[np.float64]
     v: NDArray[np.float64] | None = None
+    r_ff_std_source: Any = field(default=None, repr=False, compare=False)
+    e_std_source: Any = field(default=None, repr=False, compare=False)
+
+    @functools.cached_property
+    def r_ff_std(self) -> NDArray[np.float64] | None:
+        """Standard deviation of the feedforward signal on :attr:`t` (None without a covariance)."""
+        source = self.r_ff_std_source
+        return readonly(source() if callable(source) else source)
+
+    @functools.cached_property
+    def e_std(self) -> NDArray[np.float64] | None:
+        """Standard deviation of the tracking error on :attr:`t` (None without a covariance)."""
+        source = self.e_std_source
+        return readonly(source() if callable(source) else source)
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        # pickles hold the standard deviations, not the functions that compute them
+        state["r_ff_std_source"] = state["r_ff_std"] = self.r_ff_std
+        state["e_std_source"] = state["e_std"] = self.e_std
+        return state
+
+    def e_band(self, band: float = 1.96) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(e - band * e_std, e + band * e_std)``: the predicted tracking-error band.
+
+        Raises
+        ------
+        ValidationError
+            If there is no :attr:`e_std` (the feedforward filter has no covariance).
+        """
+        width = as_positive_float(band, "band")
+        std = self.e_std
+        if std is None:
+            raise ValidationError(
+                "the tracking error has no band: the feedforward filter has no covariance "
+                "(least squares, a model without its covariance, or a precomputed signal); got e_std=None"
+            )
+        return self.e - width * std, self.e + width * std
 
     @property
     def motion(self) -> NDArray[np.bool_]:
@@ -307,8 +359,14 @@ class TrackingResult:
         return tracking_measures(self.e, self.motion)["rms_motion"]
 
     def measures(self) -> dict[str, float]:
-        """``{"norm2", "max_abs", "rms_motion"}``."""
-        return tracking_measures(self.e, self.motion)
+        """``{"norm2", "max_abs", "rms_motion"}``, and with a band ``"e_std_max"`` (the
+        largest :attr:`e_std`) and ``"e_std_rms_motion"`` (its RMS over :attr:`motion`)."""
+        out = tracking_measures(self.e, self.motion)
+        std = self.e_std
+        if std is not None:
+            band = tracking_measures(std, self.motion)
+            out.update(e_std_max=band["max_abs"], e_std_rms_motion=band["rms_motion"])
+        return out
 
     def time(self, *, dt: float) -> NDArray[np.float64]:
         return self.t * float(dt)
@@ -320,6 +378,7 @@ class TrackingResult:
             "r_ff": self.r_ff.tolist(),
             "y": self.y.tolist(),
             "e": self.e.tolist(),
+            **({} if self.e_std is None else {"e_std": self.e_std.tolist()}),
             "measures": self.measures(),
         }
 
@@ -364,6 +423,16 @@ def simulate(
     -----
     ``y = T r_tilde + S v`` by :func:`scipy.signal.lfilter` from rest at the
     first sample ``t = -n_ac``; ``e = r - y`` on the whole axis.
+
+    When the filter has a covariance ``Cov`` (``feedforward.cov``, e.g. a
+    kernel fit), the feedforward ``r_tilde = Phi_r theta`` enters the loop
+    through ``T``, so ``e = r - T (Phi_r theta) - S v``, affine in ``theta``.
+    ``T`` commutes with the convolution, ``T (Phi_r theta) = Phi_{Tr} theta``,
+    so ``e_std(t) = sqrt(phi_t^T Cov phi_t)`` with ``phi_t`` holding
+    ``(T r)(t - k)``: the feedforward band of the reference filtered by ``T``
+    (:func:`ffid.signals.convolution_std`), computed on first access of
+    :attr:`TrackingResult.e_std`. It is the spread over the coefficients for
+    the given disturbance; the disturbance's own spread is not in it.
     """
     if not isinstance(loop, ClosedLoop):
         raise TypeError(f"loop must be a ClosedLoop (see closed_loop); got {type(loop).__name__}")
@@ -381,6 +450,7 @@ def simulate(
     else:
         ff = apply_fir(feedforward, r)
     t = np.arange(int(ff.t[0]), r.size + ff.n_c + settle, dtype=np.int64)
+    r_ff_std, e_std = _band_sources(loop, r, feedforward, ff, t)
     r_ext = np.zeros(t.size)
     r_ext[(t >= 0) & (t < r.size)] = r
     r_ff = ff.on(t)
@@ -408,8 +478,30 @@ def simulate(
     e = r_ext - y
     return TrackingResult(
         t=readonly(t), r=readonly(r_ext), r_ff=readonly(r_ff), y=readonly(y), e=readonly(e),
-        v=None if v_arr is None else readonly(v_arr),
+        v=None if v_arr is None else readonly(v_arr), r_ff_std_source=r_ff_std, e_std_source=e_std,
     )
+
+
+def _band_sources(loop: ClosedLoop, r: NDArray[np.float64], filt: Any, ff: FeedforwardSignal,
+                  t: NDArray[np.int64]) -> tuple[Any, Any]:
+    """Functions forming the std of ``r_ff`` and of ``e`` on `t` when asked (None, None for no
+    filter or a precomputed signal)."""
+    if filt is None or isinstance(filt, FeedforwardSignal):
+        return None, None
+    n_theta = as_fir(filt)[0].size
+
+    def r_ff_std() -> NDArray[np.float64] | None:
+        return ff.std_on(t)
+
+    def e_std() -> NDArray[np.float64] | None:
+        cov = getattr(filt, "cov", None)  # read only now: FIRResult forms its covariance on first access
+        if cov is None:
+            return None
+        # e = r - T Phi_r theta - S v; T Phi_r theta = Phi_{T r} theta on t = -n_ac .. (T r from rest at 0)
+        r_t = _lfilter(loop.T, np.concatenate([r, np.zeros(t.size - r.size)]))
+        return convolution_std(r_t, cov)[: t.size]
+
+    return r_ff_std, e_std
 
 
 # ------------------------------------------------- closed-loop experiments
