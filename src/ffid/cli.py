@@ -10,7 +10,7 @@ Commands::
 
     ffid fit DATA... --u COL --y COL --n-ac N --n-c N [kernel options] [--out MODEL.json] [--plot FIG]
              [--validate FILE [--validate-plot FIG]]
-    ffid apply MODEL.json REFERENCE [--column C] [--out FF.csv]
+    ffid apply MODEL.json REFERENCE [--column C] [--out FF.csv] [--band [K]]
     ffid show MODEL.json [--plot FIG]
     ffid report DATA... --u COL --y COL --n-ac N --n-c N [kernel options] [--validate FILE] --out REPORT.html
     ffid reproduce case1 [--runs R] [--seed S] [--out DIR] [--jobs J | --scheduler ADDRESS] [--quick]
@@ -484,6 +484,10 @@ def _cmd_apply(args: argparse.Namespace) -> int:
     from ffid.io.modelfile import load_model
 
     model = load_model(args.model)
+    if args.band is not None and not model.has_cov:
+        why = ("it is a least-squares model; fit with a kernel and --save-cov" if model.result.kernel is None
+               else "it was saved without it; fit again with --save-cov")
+        raise _BadInput(f"--band needs the model's covariance, and {args.model!r} has none: {why}")
     if args.column is None:
         names = list_columns(args.reference)
         if len(names) != 1:
@@ -509,6 +513,9 @@ def _cmd_apply(args: argparse.Namespace) -> int:
     if model.dt is not None:
         columns["time"] = t * model.dt
     columns["ff"] = ff
+    if args.band is not None:
+        columns["lower"], columns["upper"] = signal.lower(args.band), signal.upper(args.band)
+        info.update(band=args.band, max_std=float(signal.std.max()))
     if args.out is None:
         info.update({k: v.tolist() for k, v in columns.items()})
         _emit(info)
@@ -766,6 +773,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="data file with the reference (.csv, .tsv, .dat, .txt, .npz, .mat)")
     app.add_argument("--column", default=None, metavar="C", help="column of the reference (needed if the file has several)")
     app.add_argument("--out", default=None, metavar="FF.csv", help="write t[, time], ff here (.csv or .npz)")
+    app.add_argument("--band", type=_positive_float, nargs="?", const=1.96, default=None, metavar="K",
+                     help="also write columns lower and upper, ff -/+ K posterior standard deviations "
+                          "(K defaults to 1.96); needs a model saved with --save-cov")
     _common(app)
     app.set_defaults(func=_cmd_apply)
 
