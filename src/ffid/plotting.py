@@ -245,16 +245,22 @@ def plot_feedforward(
     reference: NDArray[np.float64] | None = None,
     ax: Axes | None = None,
     dt: float | None = None,
+    std: NDArray[np.float64] | None = None,
+    band: float = 2.0,
 ) -> Figure:
     """A feedforward signal on its extended time axis; the pre-actuation (``t < 0``) is shaded.
 
     `reference`, drawn on ``t = 0..N-1`` if given, is the signal the
-    feedforward was computed from.
+    feedforward was computed from. With `std` (``FeedforwardSignal.std``), the
+    band ``ff -/+ band * std`` is drawn.
     """
     fig, ax = new_axes(ax)
     x, unit = _xaxis(t, dt)
     if t[0] < 0:
         ax.axvspan(x[0], 0.0, color="0.9", lw=0, label="pre-actuation (t < 0)")
+    if band and std is not None:
+        ax.fill_between(x, ff - band * std, ff + band * std, color="tab:blue", alpha=0.3, lw=0,
+                        label=f"{band:g}-sigma band")
     ax.plot(x, ff, color="tab:blue", lw=0.9, label="feedforward F(q) r")
     if reference is not None:
         xr, _ = _xaxis(np.arange(len(reference)), dt)

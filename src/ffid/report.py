@@ -336,7 +336,7 @@ def fit_report(
         sections.append(_residual_section(result, u, y, "the estimation data", max_lag))
     sections += [
         _frequency_section(result, dt, band),
-        _feedforward_section(result, reference, reference_label, dt),
+        _feedforward_section(result, reference, reference_label, dt, band),
     ]
     subtitle = f"written by ffid {__version__}" + (f" — {command}" if command else "")
     return html_page("ffid report", sections, subtitle=subtitle)
@@ -507,17 +507,26 @@ def _frequency_section(result: FIRResult, dt: float | None, band: float) -> Sect
 
 
 def _feedforward_section(result: FIRResult, reference: ArrayLike, reference_label: str,
-                         dt: float | None) -> Section:
-    """F(q) applied to the reference, with its pre-actuation."""
+                         dt: float | None, band: float = 2.0) -> Section:
+    """F(q) applied to the reference, with its pre-actuation and its band (when there is a covariance)."""
     from ffid import plotting
 
     ff = apply_fir(result, reference)
-    ff_fig = figure_png(plotting.plot_feedforward(ff.t, ff.values, reference=np.asarray(reference, float), dt=dt))
+    std = ff.std
+    ff_fig = figure_png(plotting.plot_feedforward(ff.t, ff.values, reference=np.asarray(reference, float), dt=dt,
+                                                  std=std, band=band))
+    caption = "Feedforward signal and the reference it comes from."
+    if std is not None:
+        caption += (f" The band is -/+{band:g} posterior standard deviations of F(q) r at each sample, "
+                    "sqrt(phi_t^T Cov phi_t) with phi_t the reference samples r(t - k) and Cov the posterior "
+                    f"covariance of the coefficients (largest std {_fmt(float(std.max()), '.3g')}).")
+    else:
+        caption += " No band: the model has no covariance (least squares)."
     return Section("Feedforward on the reference",
                    paragraphs=[f"F(q) applied to {reference_label}, on the extended time axis "
                                f"t = -{result.n_ac} .. N-1+{result.n_c}: the shaded part is the pre-actuation "
                                "before the reference starts."],
-                   figures=[("Feedforward signal and the reference it comes from.", ff_fig)])
+                   figures=[(caption, ff_fig)])
 
 
 def write_report(
