@@ -162,3 +162,11 @@ def test_convolution_std_checks_its_arguments():
         convolution_std([1.0], np.eye(2), rtol=0)
     # a larger rtol drops the small direction: what is left is the large one
     np.testing.assert_allclose(convolution_std([1.0], np.diag([1.0, 1e-6]), rtol=1e-3), [1.0, 0.0], atol=1e-15)
+
+
+@pytest.mark.parametrize("rank", [1, 3, 9])
+def test_the_factor_reproduces_the_covariance_with_as_many_columns_as_its_rank(rank):
+    cov = _psd(np.random.default_rng([2, rank]), 9, rank)
+    c = ffid.signals._covariance_factor(cov, "cov")
+    assert c.shape == (9, rank)  # Cholesky when positive definite, else the eigenvectors kept
+    np.testing.assert_allclose(c @ c.T, cov, atol=1e-12 * np.abs(cov).max())

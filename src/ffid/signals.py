@@ -243,15 +243,23 @@ def _part_of_std(signal: FeedforwardSignal, keep: NDArray[np.bool_]) -> Callable
 
 
 def _covariance_factor(cov: NDArray[np.float64], name: str, *, rtol: float | None = None) -> NDArray[np.float64]:
-    """``C`` with ``C C^T = cov`` (to round-off), columns only for the non-negligible eigenvalues.
+    """``C`` with ``C C^T = cov`` (to round-off): a Cholesky factor, or fewer columns for a
+    rank-deficient `cov`.
 
-    An eigendecomposition ``cov = V diag(w) V^T``; eigenvalues below
-    ``rtol * max(w)`` (default ``n_theta * eps``: rounding of a rank-deficient
-    covariance, negative ones included) are dropped, so a covariance of rank
+    A positive definite `cov` (and ``rtol=None``) gives its Cholesky factor (``n_theta^3 / 3``
+    flops). When that fails, or with `rtol`, an eigendecomposition ``cov = V diag(w) V^T``:
+    eigenvalues below ``rtol * max(w)`` (default ``n_theta * eps``: rounding of a
+    rank-deficient covariance, negative ones included) are dropped, so a covariance of rank
     ``q`` gives ``q`` columns and a zero covariance none.
     """
     n = cov.shape[0]
-    w, v = np.linalg.eigh(0.5 * (cov + cov.T))
+    sym = 0.5 * (cov + cov.T)
+    if rtol is None:
+        try:
+            return np.linalg.cholesky(sym)
+        except np.linalg.LinAlgError:
+            pass  # singular or nearly: keep only the directions that carry variance
+    w, v = np.linalg.eigh(sym)
     top = float(w[-1])
     if top <= 0.0:
         if w[0] < 0.0:
@@ -297,8 +305,9 @@ def convolution_std(
         Covariance of the coefficients ``theta`` (lag order), symmetric positive
         semi-definite.
     rtol : float, optional
-        Eigenvalues of `cov` below ``rtol`` times the largest are dropped (default
-        ``n_theta * eps``, the rounding of a rank-deficient covariance).
+        Eigenvalues of `cov` below ``rtol`` times the largest are dropped. By default a
+        positive definite `cov` is used whole (its Cholesky factor) and a singular one
+        loses the eigenvalues below ``n_theta * eps`` times the largest (rounding).
 
     Returns
     -------
@@ -309,8 +318,9 @@ def convolution_std(
 
     Notes
     -----
-    With ``cov = C C^T`` (``C`` of ``q <= n_theta`` columns: the eigenvectors scaled by
-    the square roots of the eigenvalues kept), ``phi_j^T cov phi_j = sum_i (r * c_i)(j)^2``:
+    With ``cov = C C^T`` (``C`` the Cholesky factor, or for a singular `cov` the ``q < n_theta``
+    eigenvectors kept, scaled by the square roots of their eigenvalues),
+    ``phi_j^T cov phi_j = sum_i (r * c_i)(j)^2``:
     ``q`` convolutions of `r` with the columns of ``C`` by overlap-add FFT
     (:func:`scipy.signal.oaconvolve`), done in blocks of columns whose squares are
     summed, so that memory is ``O(N * block)`` and time ``O(n_theta^3 + q N log n_theta)``;

@@ -49,7 +49,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ffid.estimation.fit import fit_fir
 from ffid.estimation.results import FIRResult
-from ffid.signals import FeedforwardSignal, apply_fir, as_fir, convolution_std
+from ffid.signals import FeedforwardSignal, apply_fir, convolution_std
 from ffid.systems import as_transfer_function, frequency_response
 from ffid.util.validation import (ValidationError, as_choice, as_nonneg_int, as_positive_float, as_rng, as_signal,
                                   readonly)
@@ -488,7 +488,6 @@ def _band_sources(loop: ClosedLoop, r: NDArray[np.float64], filt: Any, ff: Feedf
     filter or a precomputed signal)."""
     if filt is None or isinstance(filt, FeedforwardSignal):
         return None, None
-    n_theta = as_fir(filt)[0].size
 
     def r_ff_std() -> NDArray[np.float64] | None:
         return ff.std_on(t)
