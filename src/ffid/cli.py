@@ -772,7 +772,7 @@ def build_parser() -> argparse.ArgumentParser:
     app.add_argument("reference", metavar="REFERENCE",
                      help="data file with the reference (.csv, .tsv, .dat, .txt, .npz, .mat)")
     app.add_argument("--column", default=None, metavar="C", help="column of the reference (needed if the file has several)")
-    app.add_argument("--out", default=None, metavar="FF.csv", help="write t[, time], ff here (.csv or .npz)")
+    app.add_argument("--out", default=None, metavar="FF.csv", help="write t[, time], ff[, lower, upper] here (.csv or .npz)")
     app.add_argument("--band", type=_positive_float, nargs="?", const=1.96, default=None, metavar="K",
                      help="also write columns lower and upper, ff -/+ K posterior standard deviations "
                           "(K defaults to 1.96); needs a model saved with --save-cov")
