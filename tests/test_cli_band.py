@@ -68,15 +68,20 @@ def test_without_band_no_columns_are_added(work, capsys):
     assert "lower" not in out and "band" not in out
 
 
+def test_a_least_squares_model_has_its_band(work, capsys):
+    assert _main(["apply", "ls.json", "ref.csv", "--band", "2", "--out", "ls_ff.csv"]) == 0
+    model = ffid.load_model(work[0] / "ls.json")
+    ff = ffid.apply_fir(model.result, work[1])
+    rows = np.loadtxt(work[0] / "ls_ff.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(rows[:, -1], ff.upper(2.0), rtol=1e-12)
+
+
 @pytest.mark.parametrize(
     "args, message",
     [
         (["apply", "nocov.json", "ref.csv", "--band"],
          "--band needs the model's covariance, and 'nocov.json' has none: it was saved without it; "
          "fit again with --save-cov"),
-        (["apply", "ls.json", "ref.csv", "--band", "2"],
-         "--band needs the model's covariance, and 'ls.json' has none: it is a least-squares model; "
-         "fit with a kernel and --save-cov"),
         (["apply", "m.json", "ref.csv", "--band", "0"], "argument --band: must be a positive finite number; got '0'"),
         (["apply", "m.json", "ref.csv", "--band", "inf"], "argument --band: must be a positive finite number; got 'inf'"),
     ],

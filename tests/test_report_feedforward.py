@@ -36,8 +36,7 @@ def test_report_draws_and_describes_the_feedforward_band():
     res = ffid.fit_fir(U, Y, n_ac=2, n_c=3, kernel=TC(), noise_variance=0.0025)
     page = html.unescape(fit_report(res, u=[U], y=[Y], reference=r, band=2.0))
     std = ffid.apply_fir(res, r).std
-    assert "The band is -/+2 posterior standard deviations of F(q) r at each sample" in page
-    assert f"(largest std {float(std.max()):.3g})" in page
+    assert "The band is -/+2 standard deviations of F(q) r at each sample" in page
+    assert f"(posterior; largest std {float(std.max()):.3g})" in page
     ls = html.unescape(fit_report(ffid.fit_fir(U, Y, n_ac=2, n_c=3), u=[U], y=[Y], reference=r))
-    assert "The band is" not in ls
-    assert "Feedforward signal and the reference it comes from. No band: the model has no covariance" in ls
+    assert "(least-squares; largest std" in ls

@@ -112,8 +112,13 @@ def test_a_fitted_result_gives_its_std_lazily():
     np.testing.assert_allclose(apply_fir(res, r, cov=4 * res.cov).std, 2 * ff.std, rtol=1e-12)
 
 
-def test_least_squares_has_no_std_and_no_band():
-    res = ffid.fit_fir(U, Y, n_ac=1, n_c=2)
+def test_a_model_without_covariance_has_no_std_and_no_band():
+    import dataclasses
+
+    ls = ffid.fit_fir(U, Y, n_ac=1, n_c=2)   # least squares has its covariance: a band like any other
+    ff_ls = apply_fir(ls, np.ones(10))
+    np.testing.assert_allclose(ff_ls.std, _direct_std(np.ones(10), ls.cov, 1, ff_ls.t), rtol=1e-9)
+    res = dataclasses.replace(ls, cov_source=None, band_method=None)   # as read from a file without it
     ff = apply_fir(res, np.ones(10))
     assert res.cov is None and ff.std is None and ff.std_on([0, 1]) is None
     assert "std" not in ff.to_dict()

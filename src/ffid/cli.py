@@ -497,8 +497,8 @@ def _cmd_apply(args: argparse.Namespace) -> int:
 
     model = load_model(args.model)
     if args.band is not None and not model.has_cov:
-        why = ("it is a least-squares model; fit with a kernel and --save-cov" if model.result.kernel is None
-               else "it was saved without it; fit again with --save-cov")
+        why = ("it was saved without it; fit again with --save-cov" if model.std is not None
+               else "it has no covariance at all (a rank-deficient least-squares fit)")
         raise _BadInput(f"--band needs the model's covariance, and {args.model!r} has none: {why}")
     if args.column is None:
         names = list_columns(args.reference)

@@ -541,7 +541,7 @@ def _frequency_section(result: FIRResult, dt: float | None, band: float) -> Sect
     h, mag_std, phase_std = frequency_response_band(result.lags, result.coef, result.cov, w)
     bode_fig = figure_png(plotting.plot_bode_band(freq, h, mag_std=mag_std, phase_std=phase_std,
                                                   band=band, unit="rad/sample" if dt is None else "Hz"))
-    band_note = "" if mag_std is not None else " No band: the model has no covariance (least squares)."
+    band_note = "" if mag_std is not None else " No band: the model has no covariance."
     return Section("Frequency response", figures=[(f"Bode diagram of F with its {band:g}-sigma band "
                                                    "(first-order propagation of the posterior covariance)."
                                                    + band_note, bode_fig)])
@@ -558,11 +558,11 @@ def _feedforward_section(result: FIRResult, reference: ArrayLike, reference_labe
                                                   std=std, band=band))
     caption = "Feedforward signal and the reference it comes from."
     if std is not None:
-        caption += (f" The band is -/+{band:g} posterior standard deviations of F(q) r at each sample, "
-                    "sqrt(phi_t^T Cov phi_t) with phi_t the reference samples r(t - k) and Cov the posterior "
-                    f"covariance of the coefficients (largest std {_fmt(float(std.max()), '.3g')}).")
+        caption += (f" The band is -/+{band:g} standard deviations of F(q) r at each sample, "
+                    "sqrt(phi_t^T Cov phi_t) with phi_t the reference samples r(t - k) and Cov the covariance "
+                    f"of the coefficients ({result.band_method}; largest std {_fmt(float(std.max()), '.3g')}).")
     else:
-        caption += " No band: the model has no covariance (least squares)."
+        caption += " No band: the model has no covariance."
     return Section("Feedforward on the reference",
                    paragraphs=[f"F(q) applied to {reference_label}, on the extended time axis "
                                f"t = -{result.n_ac} .. N-1+{result.n_c}: the shaded part is the pre-actuation "

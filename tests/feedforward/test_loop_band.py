@@ -97,7 +97,10 @@ def test_a_fitted_result_gives_measures_dict_and_pickle():
 def test_no_band_without_a_covariance():
     loop = closed_loop(PLANT, CONTROLLER)
     r = np.ones(12)
-    ls = ffid.fit_fir(U, Y, n_ac=1, n_c=2)
+    import dataclasses
+
+    # a model without a covariance (as read from a file saved without it)
+    ls = dataclasses.replace(ffid.fit_fir(U, Y, n_ac=1, n_c=2), cov_source=None, band_method=None)
     filt, _ = _case(1)
     for run in (simulate(loop, r), simulate(loop, r, feedforward=ls),
                 simulate(loop, r, feedforward=apply_fir(filt, r))):  # a precomputed signal: no band
