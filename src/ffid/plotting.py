@@ -8,7 +8,7 @@ into an existing axes.
 
 from __future__ import annotations
 
-from typing import Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -29,10 +29,61 @@ __all__ = [
     "plot_model_summary",
     "plot_compare",
     "plot_residual_analysis",
+    "COLOURS",
+    "LINESTYLES",
+    "estimator_style",
+    "wrap_phase_around",
+    "legend_outside",
 ]
 
-#: Colours of the paper's figures: truth black, LS red, ReLS blue; more estimators after.
-COLOURS = ("tab:red", "tab:blue", "tab:green", "tab:purple", "tab:orange", "tab:brown")
+#: Colours of the estimators, in order: the paper's LS red and ReLS blue first, then eight
+#: more, all distinct from each other and from black (the truth) and grey (no feedforward).
+COLOURS = ("tab:red", "tab:blue", "tab:green", "tab:purple", "tab:orange", "tab:brown",
+           "tab:pink", "tab:olive", "tab:cyan", "navy")
+
+#: Line styles cycled with the colours, so that curves that coincide stay told apart.
+LINESTYLES = ("-", "--", "-.", ":")
+
+
+def estimator_style(i: int) -> dict[str, str]:
+    """Colour and line style of the `i`-th estimator of a figure: ``{"color": ..., "ls": ...}``.
+
+    The same index gives the same style in every figure, so an estimator listed in
+    the same place looks the same in all of a study's figures. Estimators
+    ``0..len(COLOURS) - 1`` have distinct colours (and neighbouring ones distinct
+    line styles); beyond that the colours repeat with another line style.
+    """
+    i = int(i)
+    return {"color": COLOURS[i % len(COLOURS)],
+            "ls": LINESTYLES[(i + i // len(COLOURS)) % len(LINESTYLES)]}
+
+
+def wrap_phase_around(phase: NDArray[np.float64], reference: NDArray[np.float64]) -> NDArray[np.float64]:
+    """`phase` (degrees) shifted by whole turns into ``(reference - 180, reference + 180]``.
+
+    The phase of a response is defined only modulo 360 degrees; unwrapping an
+    estimate through a noisy band where its magnitude is tiny can add many turns
+    that say nothing about the fit. Wrapping each estimate around the true phase
+    keeps the comparison where it is meaningful: the difference to the truth.
+    """
+    phase = np.asarray(phase, dtype=float)
+    reference = np.asarray(reference, dtype=float)
+    return reference - np.mod(reference - phase + 180.0, 360.0) + 180.0
+
+
+def legend_outside(ax: Axes, *, fontsize: float = 8, where: str = "right") -> None:
+    """A legend outside the axes (``where="right"`` or ``"below"``), so that it covers no data.
+
+    The figure should use the constrained layout (as every figure here does), which
+    makes room for it.
+    """
+    if where == "right":
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=fontsize)
+    elif where == "below":
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.22), borderaxespad=0.0, fontsize=fontsize,
+                  ncols=1)
+    else:
+        raise ValueError(f"where must be 'right' or 'below'; got {where!r}")
 
 
 def new_axes(ax: Axes | None, figsize: tuple[float, float] = (7.0, 3.5)) -> tuple[Figure, Axes]:
@@ -86,23 +137,59 @@ def plot_bode(
     *,
     axes: Sequence[Axes] | None = None,
     colors: Mapping[str, str] | None = None,
+    styles: Mapping[str, Mapping[str, Any]] | None = None,
     unit: str = "Hz",
+    phase_around: str | None = None,
+    legend: str = "inside",
 ) -> Figure:
-    """Magnitude (dB) and phase (deg) of several frequency responses on one grid."""
+    """Magnitude (dB) and phase (deg) of several frequency responses on one grid.
+
+    Parameters
+    ----------
+    freq : ndarray
+    responses : mapping of str to ndarray
+        Label to complex response on `freq`.
+    axes : pair of Axes, optional
+    colors : mapping of str to colour, optional
+        Colours by label; the others take :func:`estimator_style` by position.
+    styles : mapping of str to mapping, optional
+        Line keywords by label (``{"color": ..., "ls": ...}``); over `colors`.
+    unit : str
+    phase_around : str, optional
+        The label of a reference response (the truth). Its phase is unwrapped;
+        every other phase is wrapped into the 360 degrees centred on it
+        (:func:`wrap_phase_around`), so that an estimate's phase cannot run off
+        by whole turns where its magnitude is too small to carry a phase. Without
+        it every phase is unwrapped.
+    legend : {"inside", "right"}
+        Where the magnitude axes' legend goes: its best corner, or right of it.
+    """
+    if phase_around is not None and phase_around not in responses:
+        raise ValueError(f"phase_around must be one of the labels {list(responses)}; got {phase_around!r}")
     if axes is None:
         fig = Figure(figsize=(7.0, 5.0), layout="constrained")
         ax_m, ax_p = fig.subplots(2, 1, sharex=True)
     else:
         ax_m, ax_p = axes
         fig = ax_m.figure  # type: ignore[assignment]
+    reference = None if phase_around is None else np.degrees(np.unwrap(np.angle(responses[phase_around])))
     for i, (name, h) in enumerate(responses.items()):
-        c = (colors or {}).get(name, COLOURS[i % len(COLOURS)])
-        ax_m.semilogx(freq, 20 * np.log10(np.maximum(np.abs(h), 1e-300)), color=c, lw=1.0, label=name)
-        ax_p.semilogx(freq, np.degrees(np.unwrap(np.angle(h))), color=c, lw=1.0, label=name)
+        kw: dict[str, Any] = dict(estimator_style(i))
+        if colors and name in colors:
+            kw = {"color": colors[name], "ls": "-"}
+        kw.update((styles or {}).get(name, {}))
+        phase = np.degrees(np.unwrap(np.angle(h)))
+        if reference is not None and name != phase_around:
+            phase = wrap_phase_around(phase, reference)
+        ax_m.semilogx(freq, 20 * np.log10(np.maximum(np.abs(h), 1e-300)), lw=1.0, label=name, **kw)
+        ax_p.semilogx(freq, phase, lw=1.0, label=name, **kw)
     ax_m.set_ylabel("magnitude [dB]")
     ax_p.set_ylabel("phase [deg]")
     ax_p.set_xlabel(f"frequency [{unit}]")
-    ax_m.legend(fontsize=8)
+    if legend == "right":
+        legend_outside(ax_m)
+    else:
+        ax_m.legend(fontsize=8)
     ax_m.grid(True, which="both", lw=0.3)
     ax_p.grid(True, which="both", lw=0.3)
     return fig

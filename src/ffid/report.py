@@ -364,7 +364,7 @@ def _data_section(u: list[NDArray[np.float64]], y: list[NDArray[np.float64]], na
     for i, ax in enumerate(axes):
         t = np.arange(u[i].size) * (1.0 if dt is None else dt)
         plotting.plot_signals(t, {f"u ({columns[0]})": u[i], f"y ({columns[1]})": y[i]}, ax=ax,
-                              xlabel=_time_label(dt), title=names[i])
+                              xlabel=_time_label(dt), ylabel="u, y (units of the data)", title=names[i])
     return Section("Data", paragraphs=[f"u = column {columns[0]!r}, y = column {columns[1]!r}; the model is "
                                        "y(t) = sum_k theta_k u(t - k) + v(t) (docs/conventions.md)."],
                    table=[(names[i], f"{u[i].size} samples") for i in range(len(u))],
@@ -439,7 +439,8 @@ def _uncertainty_section(result: FIRResult, std: NDArray[np.float64] | None, u: 
     resid = y[rows] - result.predict(u)
     tr = rows * (1.0 if dt is None else dt)
     figures.append((f"Residual y - F(q) u on {record}.",
-                    figure_png(plotting.plot_signals(tr, {"residual": resid}, xlabel=_time_label(dt)))))
+                    figure_png(plotting.plot_signals(tr, {"residual": resid}, xlabel=_time_label(dt),
+                                                     ylabel="residual y - F(q) u"))))
     return Section("Uncertainty", paragraphs=[] if std is not None else
                    ["Least squares: no posterior covariance."], figures=figures)
 

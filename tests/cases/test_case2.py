@@ -135,6 +135,54 @@ def test_table_and_files(study, tmp_path):
     assert json.loads(paths[-1].read_text())["study"] == "case2"
 
 
+def _drawn(fig):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    return canvas.get_renderer()
+
+
+def test_fig6_legends_cover_no_axes_and_styles_match_fig7(study):
+    from ffid.cases.case2 import plot_case2_feedforward, plot_case2_tracking
+
+    fig6 = plot_case2_tracking(study)
+    renderer = _drawn(fig6)
+    legends = [ax.get_legend() for ax in fig6.axes if ax.get_legend() is not None]
+    error_legends = [lg for lg in legends if any("||e||_2" in t.get_text() for t in lg.get_texts())]
+    assert len(error_legends) == len(study.tracking)  # one per column, listing every filter
+    for lg in error_legends:
+        box = lg.get_window_extent(renderer)
+        for ax in fig6.axes:
+            assert not box.overlaps(ax.get_window_extent(renderer)), ax.get_title()
+    fig7 = plot_case2_feedforward(study)
+    style6 = {ln.get_label().split(": ||e||")[0]: (ln.get_color(), ln.get_linestyle())
+              for ln in fig6.axes[len(study.tracking)].lines if "||e||" in ln.get_label()}
+    style7 = {ln.get_label(): (ln.get_color(), ln.get_linestyle()) for ax in fig7.axes for ln in ax.lines
+              if ln.get_label() in style6}
+    assert style7 and all(style6[name] == style7[name] for name in style7)
+    assert len({c for c, _ in style6.values()}) == len(style6)
+
+
+def test_fig7_zoom_holds_every_trace_and_legends_are_outside(study):
+    from ffid.cases.case2 import plot_case2_feedforward
+
+    fig = plot_case2_feedforward(study)
+    renderer = _drawn(fig)
+    zoom = fig.axes[2]
+    x0, x1 = zoom.get_xlim()
+    y0, y1 = zoom.get_ylim()
+    traces = [ln for ln in zoom.lines if ln.get_label() != "_child0" and len(ln.get_xdata()) > 2]
+    assert len(traces) >= 2
+    for ln in traces:
+        x, y = np.asarray(ln.get_xdata()), np.asarray(ln.get_ydata())
+        inside = y[(x >= x0) & (x <= x1)]
+        assert inside.size and y0 <= inside.min() and inside.max() <= y1, ln.get_label()
+    for ax in fig.axes:
+        box = ax.get_legend().get_window_extent(renderer)
+        assert not any(box.overlaps(other.get_window_extent(renderer)) for other in fig.axes)
+
+
 def test_bad_setup():
     with pytest.raises(TypeError, match="setup must be a Case2Setup"):
         run_case2(setup={"n_ac": 3})

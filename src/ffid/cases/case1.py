@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
+import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
@@ -40,7 +41,7 @@ from ffid.estimation import FIRResult, estimate, select_obf_structure
 from ffid.io.atomic import atomic_savefig, atomic_write_json, atomic_write_text
 from ffid.kernels import OBF, TC
 from ffid.montecarlo import monte_carlo
-from ffid.plotting import COLOURS, new_axes, plot_bode
+from ffid.plotting import estimator_style, new_axes, plot_bode
 from ffid.regression import LagWindow, RegressionData
 from ffid.signals import fit_percent as coefficient_fit
 from ffid.systems import c2d_zoh, frequency_response, two_sided_impulse_response
@@ -62,6 +63,11 @@ __all__ = [
 ]
 
 #: The files :func:`write_case1` writes in its folder, in order (the CLI checks them before a run).
+_MPL = tuple(int(p) for p in matplotlib.__version__.split(".")[:2])
+
+#: The label of the true response in the figures.
+TRUTH_LABEL = "true T^-1"
+
 CASE1_FILES: tuple[str, ...] = ("fig4_impulse.png", "fig5_bode.png", "fit_boxplot.png", "results.md", "results.json")
 
 #: The paper's Case I kernel poles, by location: {0.895 +- 0.285i} x 2 causal and
@@ -360,10 +366,10 @@ def plot_case1_impulse(study: Case1Study) -> Figure:
     dt = study.setup.dt
     lags = study.setup.window.lags
     for i, (ax, name) in enumerate(zip(axes, names)):
-        c = COLOURS[i % len(COLOURS)]
+        style = estimator_style(i)
         for j, res in enumerate(study.examples[name]):
-            ax.plot(lags * dt, res.coef, color=c, lw=0.6, alpha=0.5, label=name if j == 0 else None)
-        ax.plot(lags * dt, study.theta0, color="black", lw=1.3, label="true T^-1")
+            ax.plot(lags * dt, res.coef, lw=0.7, alpha=0.6, label=name if j == 0 else None, **style)
+        ax.plot(lags * dt, study.theta0, color="black", lw=1.3, label=TRUTH_LABEL)
         med = float(np.median(study.fit[name]))
         ax.set_title(f"{name}: median fit {med:.1f} % over {study.runs} runs", fontsize=9)
         ax.axvline(0.0, color="0.6", lw=0.6)
@@ -374,28 +380,50 @@ def plot_case1_impulse(study: Case1Study) -> Figure:
 
 
 def plot_case1_bode(study: Case1Study) -> Figure:
-    """Analogue of the paper's Fig. 5: ``T^{-1}`` and the first run's estimates."""
+    """Analogue of the paper's Fig. 5: ``T^{-1}`` and the first run's estimates.
+
+    The phase of each estimate is drawn within 180 degrees of the true phase
+    (:func:`ffid.plotting.wrap_phase_around`): above about 2 Hz the true
+    magnitude falls below -40 dB and the estimates' phases are noise, which
+    unwrapped run off by several turns and squash the useful part.
+    """
     fs = 1.0 / study.setup.dt
     freq = np.logspace(-2, np.log10(fs / 2), 600)
     w = 2 * np.pi * freq / fs
-    responses = {"true T^-1": case1_true_frequency_response(w, study.setup)}
-    colors = {"true T^-1": "black"}
+    responses = {TRUTH_LABEL: case1_true_frequency_response(w, study.setup)}
+    styles = {TRUTH_LABEL: {"color": "black", "ls": "-"}}
     for i, (name, res) in enumerate(study.examples.items()):
         responses[name] = res[0].frequency_response(w)
-        colors[name] = COLOURS[i % len(COLOURS)]
-    fig = plot_bode(freq, responses, colors=colors)
-    fig.suptitle("Case I: frequency response of the first Monte Carlo run", fontsize=10)
+        styles[name] = estimator_style(i)
+    fig = Figure(figsize=(9.5, 5.5), layout="constrained")
+    ax_m, ax_p = fig.subplots(2, 1, sharex=True)
+    plot_bode(freq, responses, axes=(ax_m, ax_p), styles=styles, phase_around=TRUTH_LABEL, legend="right")
+    truth_db = 20 * np.log10(np.abs(responses[TRUTH_LABEL]))
+    ax_m.set_ylim(bottom=max(float(truth_db.min()), float(truth_db.max()) - 100.0) - 5.0)
+    fig.suptitle("Case I: frequency response of the first Monte Carlo run "
+                 "(estimates' phase wrapped to within 180 deg of the true phase)", fontsize=10)
     return fig
 
 
 def plot_case1_fit(study: Case1Study) -> Figure:
-    """Box plot of fit% per estimator over the Monte Carlo runs."""
-    fig, ax = new_axes(None, (7.0, 3.2))
+    """Box plot of fit% per estimator over the Monte Carlo runs.
+
+    Horizontal, so that the estimators' names are read in full on the y axis,
+    first estimator at the top, each box in the estimator's colour of
+    Figures 4 and 5 (:func:`ffid.plotting.estimator_style`).
+    """
     names = list(study.fit)
-    ax.boxplot([study.fit[n] for n in names], tick_labels=names)
-    ax.set_ylabel("fit [%]")
+    fig, ax = new_axes(None, (8.0, 0.45 * len(names) + 1.4))
+    positions = np.arange(len(names), 0, -1)
+    horizontal = {"orientation": "horizontal"} if _MPL >= (3, 10) else {"vert": False}
+    parts = ax.boxplot([study.fit[n] for n in names], positions=positions, tick_labels=names, **horizontal, patch_artist=True, widths=0.6,
+                       medianprops={"color": "black", "lw": 1.2})
+    for i, box in enumerate(parts["boxes"]):
+        box.set_facecolor(estimator_style(i)["color"])
+        box.set_alpha(0.55)
+    ax.set_xlabel("fit [%]  (100 (1 - ||theta_hat - theta0|| / ||theta0||))")
     ax.set_title(f"Case I: fit over {study.runs} runs (seed {study.seed})", fontsize=10)
-    ax.grid(True, axis="y", lw=0.3)
+    ax.grid(True, axis="x", lw=0.3)
     return fig
 
 

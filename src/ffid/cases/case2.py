@@ -51,7 +51,7 @@ from ffid.signals import FeedforwardSignal, apply_fir
 from ffid.feedforward.inversion import StableInverse, ZPETC, stable_inverse, zpetc
 from ffid.kernels import OBF, TC, TwoSided
 from ffid.feedforward.loop import ClosedLoop, TrackingResult, closed_loop_experiment, simulate
-from ffid.plotting import COLOURS
+from ffid.plotting import estimator_style, legend_outside
 from ffid.regression import LagWindow, RegressionData
 
 __all__ = [
@@ -420,12 +420,13 @@ def _simulate_on_axis(loop: ClosedLoop, r: NDArray[np.float64], filt: Any, setup
 # ------------------------------------------------------------ figures, files
 
 
-def _colour(i: int, name: str) -> str:
-    if name == NO_FF:
-        return "0.55"
-    if name == EXACT:
-        return "black"
-    return COLOURS[i % len(COLOURS)]
+def _styles(study: Case2Study) -> dict[str, dict[str, str]]:
+    """Line colour and style of every filter, the same in Figures 6 and 7: no feedforward grey,
+    the exact inverse black, the others :func:`ffid.plotting.estimator_style` in table order."""
+    styles = {NO_FF: {"color": "0.55", "ls": "-"}, EXACT: {"color": "black", "ls": "--"}}
+    others = [n for n in study.filters if n not in styles]
+    styles.update({name: estimator_style(i) for i, name in enumerate(others)})
+    return styles
 
 
 def plot_case2_tracking(study: Case2Study, *, names: Sequence[str] | None = None) -> Figure:
@@ -434,10 +435,12 @@ def plot_case2_tracking(study: Case2Study, *, names: Sequence[str] | None = None
     One column per task; top: the reference; middle: ``e = r - y`` of every
     filter in `names` (``||e||_2`` in the legend); bottom: the same without
     least squares, whose error is an order of magnitude larger. "No
-    feedforward" is left out by default (its error is larger still).
+    feedforward" is left out by default (its error is larger still). The
+    legend of each column is below it, where it covers no error trace.
     """
     names = [n for n in study.filters if n not in (NO_FF, EXACT)] if names is None else list(names)
-    fig = Figure(figsize=(11.0, 8.0), layout="constrained")
+    styles = _styles(study)
+    fig = Figure(figsize=(11.0, 9.5), layout="constrained")
     axes = fig.subplots(3, len(study.tracking), sharex="col", squeeze=False)
     dt = study.setup.dt
     for j, (task, runs) in enumerate(study.tracking.items()):
@@ -447,18 +450,20 @@ def plot_case2_tracking(study: Case2Study, *, names: Sequence[str] | None = None
         ax_r.set_title(task, fontsize=10)
         ax_r.set_ylabel("position [mm]")
         ax_r.legend(loc="upper right", fontsize=8)
-        for i, name in enumerate(names):
+        for name in names:
             res = runs[name]
             label = f"{name}: ||e||_2 = {res.norm2:.3g}"
-            ax_e.plot(res.t * dt, res.e, color=_colour(i, name), lw=0.8, label=label)
+            ax_e.plot(res.t * dt, res.e, lw=0.8, label=label, **styles[name])
             if name != LS:
-                ax_z.plot(res.t * dt, res.e, color=_colour(i, name), lw=0.8, label=label)
+                ax_z.plot(res.t * dt, res.e, lw=0.8, **styles[name])
         for ax in (ax_e, ax_z):
             ax.axhline(0.0, color="0.6", lw=0.4)
             ax.set_ylabel("tracking error e [mm]")
-            ax.legend(loc="upper right", fontsize=7)
-        ax_z.set_title("without LS", fontsize=9)
+        ax_z.set_title("the same without LS", fontsize=9)
         ax_z.set_xlabel("time [s]")
+        handles, labels = ax_e.get_legend_handles_labels()
+        ax_z.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.3), borderaxespad=0.0,
+                    fontsize=8)
         for ax in (ax_r, ax_e, ax_z):
             ax.grid(True, lw=0.3)
     fig.suptitle("Case II (printer stand-in): tracking with F(theta_hat) implemented, noise-free",
@@ -474,39 +479,49 @@ def plot_case2_feedforward(study: Case2Study, *, task: str | None = None,
     ``-n_ac``, the pre-actuation window). Middle: the regularised estimates and
     the ideal. Bottom: the `zoom` seconds before the first move starts, where
     only the non-causal part of ``F`` acts: the feedforward is non-zero before
-    the reference moves.
+    the reference moves. The zoom's limits hold every trace drawn in it; the
+    legends are right of the axes.
     """
     task = study.setup.estimation_task.name if task is None else task
     runs = study.tracking[task]
     names = [n for n in study.estimates] if names is None else list(names)
     t_task = {t.name: t for t in study.setup.tasks}[task]
     dt = study.setup.dt
-    fig = Figure(figsize=(10.0, 8.0), layout="constrained")
+    fig = Figure(figsize=(11.0, 8.0), layout="constrained")
     ax_ls, ax_rels, ax_zoom = fig.subplots(3, 1)
     ideal = runs[EXACT]
     start = t_task.motion_start
-    colours = {name: _colour(i, name) for i, name in enumerate(names)}
-    for ax, group in ((ax_ls, [n for n in names if n == LS]), (ax_rels, [n for n in names if n != LS]),
-                      (ax_zoom, [n for n in names if n != LS])):
+    styles = _styles(study)
+    rels = [n for n in names if n != LS]
+    for ax, group in ((ax_ls, [n for n in names if n == LS]), (ax_rels, rels), (ax_zoom, rels)):
         for name in group:
             res = runs[name]
-            ax.plot(res.t * dt, res.r_ff, color=colours[name], lw=0.8, label=name)
+            ax.plot(res.t * dt, res.r_ff, lw=0.9, label=name, **styles[name])
         ax.plot(ideal.t * dt, ideal.r_ff, color="black", lw=1.0, ls="--", label="ideal T^-1 r (truncated)")
         ax.axvline(start, color="0.5", lw=0.8, ls=":")
         ax.grid(True, lw=0.3)
         ax.set_ylabel("r_tilde [mm]")
-        ax.legend(loc="upper right", fontsize=7)
+        legend_outside(ax, fontsize=7)
     ax_ls.set_title(f"{task}: feedforward signals r_tilde = F(theta_hat) r "
                     f"(pre-actuation window from {-study.setup.n_ac * dt:g} s)", fontsize=10)
-    lo, hi = start - zoom, start
-    ax_zoom.set_xlim(lo, hi + 0.1 * zoom)
-    mask = (ideal.t * dt >= lo) & (ideal.t * dt <= hi)
-    top = 1.3 * float(np.abs(ideal.r_ff[mask]).max()) if mask.any() else 1.0
-    ax_zoom.set_ylim(-0.3 * top, top if top > 0 else 1.0)
+    lo, hi = start - zoom, start + 0.1 * zoom
+    ax_zoom.set_xlim(lo, hi)
+    traces = [(runs[n].t * dt, runs[n].r_ff) for n in rels] + [(ideal.t * dt, ideal.r_ff)]
+    ax_zoom.set_ylim(*_limits(traces, lo - dt, hi + dt))  # one sample beyond: the segments that leave the axes
     ax_zoom.set_title(f"the {1e3 * zoom:g} ms before the motion starts at t = {start:g} s: "
                       "pre-actuation", fontsize=9)
     ax_zoom.set_xlabel("time [s]")
     return fig
+
+
+def _limits(traces: Sequence[tuple[NDArray[np.float64], NDArray[np.float64]]], lo: float,
+            hi: float) -> tuple[float, float]:
+    """y limits that hold every trace's samples with ``lo <= x <= hi``, with a 5 % margin."""
+    inside = [y[(x >= lo) & (x <= hi)] for x, y in traces]
+    values = np.concatenate([v for v in inside if v.size] or [np.zeros(1)])
+    bottom, top = float(values.min()), float(values.max())
+    pad = 0.05 * (top - bottom) if top > bottom else max(abs(top), 1.0) * 0.05
+    return bottom - pad, top + pad
 
 
 def case2_markdown(study: Case2Study) -> str:
