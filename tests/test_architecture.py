@@ -24,7 +24,7 @@ SRC = Path(ffid.__file__).parent
 #: The layers, lowest first; a module may import only from its own layer or lower ones.
 LAYERS: list[tuple[str, ...]] = [
     ("ffid._version", "ffid.util"),
-    ("ffid.systems", "ffid.signals", "ffid.periodic", "ffid.montecarlo"),
+    ("ffid.systems", "ffid.signals", "ffid.periodic", "ffid.montecarlo", "ffid.interop"),
     ("ffid.regression",),
     ("ffid.kernels",),
     ("ffid.estimation",),
@@ -76,7 +76,27 @@ def _imports(name: str, path: Path) -> list[tuple[str, str | None, int]]:
     return found
 
 
-GRAPH = {name: _imports(name, path) for name, path in MODULES.items()}
+#: The figure layer, which a result's ``plot`` method may import (below).
+FIGURE_MODULES = ("ffid.plotting", "ffid.report")
+
+
+def _plot_method_lines(path: Path) -> set[int]:
+    """Lines of the imports inside functions named ``plot`` (a result's ``.plot()`` method)."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    return {node.lineno for fn in ast.walk(tree) if isinstance(fn, ast.FunctionDef) and fn.name == "plot"
+            for node in ast.walk(fn) if isinstance(node, (ast.Import, ast.ImportFrom))}
+
+
+def _deferred_figure_import(name: str, target: str, line: int) -> bool:
+    """The one exception to the layers: a result's ``plot`` method imports the figure layer when
+    called (python-control's pattern, docs/architecture.md); it is never imported at import time."""
+    return target in FIGURE_MODULES and line in PLOT_LINES[name]
+
+
+PLOT_LINES = {name: _plot_method_lines(path) for name, path in MODULES.items()}
+GRAPH = {name: [(t, a, line) for t, a, line in _imports(name, path) if not _deferred_figure_import(name, t, line)]
+         for name, path in MODULES.items()}
+ALL_IMPORTS = {name: _imports(name, path) for name, path in MODULES.items()}
 
 
 def _layer(module: str) -> int:
@@ -134,6 +154,15 @@ def _cycle() -> list[str] | None:
 def test_no_import_cycle_counting_imports_inside_functions():
     cycle = _cycle()
     assert cycle is None, "import cycle: " + " -> ".join(cycle or [])
+
+
+def test_plot_methods_import_only_the_figure_layer_and_only_when_called():
+    """The exception is narrow: inside a function named ``plot``, and only ffid.plotting/ffid.report."""
+    excepted = [(name, t, line) for name, imports in ALL_IMPORTS.items() for t, _, line in imports
+                if _deferred_figure_import(name, t, line)]
+    assert {name for name, _, _ in excepted} >= {"ffid.estimation.results", "ffid.estimation.validation"}
+    # an import of the figure layer anywhere else still counts
+    assert not _deferred_figure_import("ffid.estimation.results", "ffid.plotting", 1)
 
 
 def test_the_cycle_check_finds_a_cycle():

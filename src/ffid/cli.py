@@ -411,14 +411,9 @@ def _validation_summary(args: argparse.Namespace, validation: tuple[Any, list[An
 
 
 def _summary_figure(result: Any, std: Any, dt: float | None, title: str) -> Any:
-    from ffid.plotting import plot_model_summary
-    from ffid.report import frequency_grid, frequency_response_band
+    from ffid.report import summary_figure
 
-    w = frequency_grid()
-    h, mag_std, phase_std = frequency_response_band(result.lags, result.coef, result.cov, w)
-    freq, unit = (w, "rad/sample") if dt is None else (w / (2 * math.pi * dt), "Hz")
-    return plot_model_summary(result.lags, result.coef, std, freq, h, mag_std=mag_std,
-                              phase_std=phase_std, dt=dt, unit=unit, title=title)
+    return summary_figure(result, std=std, dt=dt, title=title)
 
 
 def _command_line(argv: Sequence[str] | None) -> str:

@@ -29,6 +29,7 @@ __all__ = [
     "plot_model_summary",
     "plot_compare",
     "plot_residual_analysis",
+    "plot_tracking",
     "COLOURS",
     "LINESTYLES",
     "estimator_style",
@@ -439,6 +440,34 @@ def plot_residual_analysis(analysis: ResidualAnalysis, *, title: str | None = No
     ax_c.set_ylabel("r_eu(k)")
     ax_c.set_title(f"cross-correlation with the input: p = {analysis.independence_p:.3g} "
                    f"({'independent' if analysis.independent else 'not independent'})", fontsize=9)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return fig
+
+
+def plot_tracking(result: Any, *, dt: float | None = None, title: str | None = None) -> Figure:
+    """A closed-loop run (``TrackingResult.plot()``): reference and output above, the error below.
+
+    `result` is a :class:`ffid.feedforward.TrackingResult`; the samples before the
+    reference starts (``t < 0``, pre-actuation) are shaded.
+    """
+    fig = Figure(figsize=(8.0, 5.0), layout="constrained")
+    ax_y, ax_e = fig.subplots(2, 1, sharex=True)
+    x, unit = _xaxis(result.t, dt)
+    for ax in (ax_y, ax_e):
+        if result.t[0] < 0:
+            ax.axvspan(x[0], 0.0, color="0.93", lw=0, label="pre-actuation (t < 0)" if ax is ax_y else None)
+        ax.grid(True, lw=0.3)
+    ax_y.plot(x, result.r, color="black", lw=1.0, label="reference r")
+    ax_y.plot(x, result.y, lw=0.9, label="output y", **estimator_style(1))
+    ax_y.plot(x, result.r_ff, lw=0.8, alpha=0.8, label="feedforward r_tilde", **estimator_style(2))
+    ax_e.plot(x, result.e, color="tab:red", lw=0.9, label=f"e = r - y: ||e||_2 = {result.norm2:.3g}")
+    ax_e.axhline(0.0, color="0.6", lw=0.4)
+    ax_y.set_ylabel("r, y, r_tilde")
+    ax_e.set_ylabel("tracking error e")
+    ax_e.set_xlabel(("sample t" if dt is None else "time") + unit)
+    legend_outside(ax_y)
+    legend_outside(ax_e)
     if title:
         fig.suptitle(title, fontsize=10)
     return fig

@@ -39,6 +39,7 @@ __all__ = [
     "frequency_grid",
     "frequency_response_band",
     "model_summary",
+    "summary_figure",
     "fit_percent",
     "figure_png",
     "Section",
@@ -182,6 +183,26 @@ def model_summary(
 
 
 # ------------------------------------------------------------------- pages
+
+
+def summary_figure(result: Any, *, std: NDArray[np.float64] | None = None, dt: float | None = None,
+                   title: str | None = None) -> Any:
+    """The impulse response with its 2-sigma band over the Bode diagram with its band.
+
+    The figure of ``FIRResult.plot()`` and ``ffid fit --plot``
+    (:func:`ffid.plotting.plot_model_summary` on :func:`frequency_grid`, bands by
+    :func:`frequency_response_band`). `result` has ``lags``, ``coef`` and ``cov``
+    (an :class:`~ffid.estimation.FIRResult` or a model read back from a file);
+    `std` defaults to ``result.std``. With `dt` (s) the axes are in time and Hz.
+    """
+    from ffid.plotting import plot_model_summary
+
+    std = getattr(result, "std", None) if std is None else std
+    w = frequency_grid()
+    h, mag_std, phase_std = frequency_response_band(result.lags, result.coef, result.cov, w)
+    freq, unit = (w, "rad/sample") if dt is None else (w / (2 * np.pi * dt), "Hz")
+    return plot_model_summary(result.lags, result.coef, std, freq, h, mag_std=mag_std,
+                              phase_std=phase_std, dt=dt, unit=unit, title=title)
 
 
 def figure_png(fig: Any, *, dpi: int = 100) -> bytes:

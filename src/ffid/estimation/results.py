@@ -170,6 +170,16 @@ class FIRResult(NonCausalFIR):
         """
         return apply_fir(self, r, clip=clip)
 
+    def plot(self, *, dt: float | None = None, title: str | None = None) -> Any:
+        """The impulse response with its 2-sigma band over the Bode diagram with its band.
+
+        Returns the :class:`matplotlib.figure.Figure` (:func:`ffid.report.summary_figure`,
+        the figure of ``ffid fit --plot``); `dt` in s puts time and Hz on the axes.
+        """
+        from ffid.report import summary_figure
+
+        return summary_figure(self, dt=dt, title=title)
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (coefficients, standard deviations, kernel, likelihood)."""
         std = self.std

@@ -260,6 +260,12 @@ class Comparison:
                 return r
         raise KeyError(name)
 
+    def plot(self, **kwargs: Any) -> Any:
+        """Measured output and each model's prediction: :func:`ffid.plotting.plot_compare` (the figure)."""
+        from ffid.plotting import plot_compare
+
+        return plot_compare(self, **kwargs)
+
     def _table(self) -> tuple[list[str], list[list[str]]]:
         head = ["model", "fit %", "R^2", "RMSE", "rows", "log ML"]
         body = []
@@ -554,6 +560,12 @@ class ResidualAnalysis:
         """How many autocorrelations (lags ``1..max_lag``) and cross-correlations lie outside the bound."""
         return (int(np.sum(np.abs(self.autocorrelation[1:]) > self.bound)),
                 int(np.sum(np.abs(self.cross_correlation) > self.bound)))
+
+    def plot(self, *, title: str | None = None) -> Any:
+        """The two correlation panels: :func:`ffid.plotting.plot_residual_analysis` (the figure)."""
+        from ffid.plotting import plot_residual_analysis
+
+        return plot_residual_analysis(self, title=title)
 
     def summary(self) -> str:
         """Two lines: the whiteness and the independence verdicts with their statistics."""

@@ -31,6 +31,7 @@ from typing import Any, Callable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ffid.interop import as_discrete_tf
 from ffid.regression.window import NonCausalFIR
 from ffid.systems import as_transfer_function, two_sided_impulse_response
 from ffid.util.validation import (
@@ -54,13 +55,24 @@ _START_HALF_LENGTH = 64
 # ----------------------------------------------------------------- helpers
 
 
-def _as_tf(num: ArrayLike, den: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """A transfer function to invert: neither part may be all zero."""
-    return as_transfer_function(num, den, zero_num=False)
+def _as_tf(num: Any, den: ArrayLike | None, dt: float | None = None) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """A transfer function to invert: neither part may be all zero.
+
+    ``(num, den)``, or ``den`` left out and `num` a scipy.signal dlti or
+    python-control system (:func:`ffid.interop.as_discrete_tf`).
+    """
+    if den is not None:
+        return as_transfer_function(num, den, zero_num=False)
+    if isinstance(num, (tuple, list, np.ndarray)) or np.isscalar(num):
+        raise ValidationError(
+            "den must be given with a numerator array; leave it out only when the first argument is a "
+            f"scipy.signal dlti or a python-control system; got den=None with a {type(num).__name__}"
+        )
+    return as_discrete_tf(num, name="T", dt=dt, zero_num=False)
 
 
-def relative_degree(num: ArrayLike, den: ArrayLike) -> int:
-    """``deg den - deg num`` of ``T = num/den`` (leading zeros ignored)."""
+def relative_degree(num: Any, den: ArrayLike | None = None) -> int:
+    """``deg den - deg num`` of ``T = num/den`` (leading zeros ignored); `num` may be a system."""
     n, d = _as_tf(num, den)
     return int(d.size - n.size)
 
@@ -186,12 +198,13 @@ class StableInverse(NonCausalFIR):
 
 
 def stable_inverse(
-    num: ArrayLike,
-    den: ArrayLike,
+    num: Any,
+    den: ArrayLike | None = None,
     *,
     n_ac: int | None = None,
     n_c: int | None = None,
     tol: float = 1e-20,
+    dt: float | None = None,
 ) -> StableInverse:
     """Exact stable inversion: the bounded non-causal impulse response of ``T^{-1}``.
 
@@ -200,6 +213,8 @@ def stable_inverse(
     num, den : array_like
         ``T(z) = num(z)/den(z)`` in descending powers of ``z``. ``num`` must
         have no root on the unit circle; roots on both sides are allowed.
+        Or ``T`` itself as `num`, without `den`: a discrete scipy.signal dlti or
+        python-control system (docs/interop.md).
     n_ac, n_c : int, optional
         The lag window. Both left out: the smallest window whose omitted tail
         energy is at most ``tol`` relative to the total (``tol/2`` per side),
@@ -211,6 +226,8 @@ def stable_inverse(
         preview taps (fast sampling, sampling zeros far outside the circle) a
         slow low-frequency tail may still be ``sqrt(tol) ||h||`` in amplitude;
         give a smaller `tol` or the window.
+    dt : float, optional
+        Sampling time in seconds: a system given as `num` must have this one.
 
     Returns
     -------
@@ -231,7 +248,7 @@ def stable_inverse(
     >>> inv.coef.tolist()                                                 # -(1/2)^k z^k
     [-0.0625, -0.125, -0.25, -0.5]
     """
-    num, den = _as_tf(num, den)
+    num, den = _as_tf(num, den, dt)
     tol = as_positive_float(tol, "tol")
     check_roots_off_circle(np.roots(num) if num.size > 1 else np.zeros(0, complex), "num", why=_ZERO_ON_CIRCLE)
     d = int(den.size - num.size)
@@ -292,13 +309,14 @@ class ZPETC(NonCausalFIR):
 
 
 def zpetc(
-    num: ArrayLike,
-    den: ArrayLike,
+    num: Any,
+    den: ArrayLike | None = None,
     *,
     n_ac: int | None = None,
     n_c: int | None = None,
     tol: float = 1e-20,
     radius: float = 1.0,
+    dt: float | None = None,
 ) -> ZPETC:
     """Zero-phase-error tracking controller (Tomizuka 1987) as a non-causal FIR.
 
@@ -306,7 +324,8 @@ def zpetc(
     ----------
     num, den : array_like
         ``T(z) = num(z)/den(z)`` in descending powers of ``z``, with no zero
-        on the unit circle.
+        on the unit circle. Or ``T`` itself as `num`, without `den`: a
+        discrete scipy.signal dlti or python-control system (docs/interop.md).
     n_ac, n_c : int, optional
         Lag window (give the same as for :func:`stable_inverse` to compare
         with the same preview); both left out: chosen from `tol` as there.
@@ -316,6 +335,8 @@ def zpetc(
         Zeros with ``|z| >= radius`` are unacceptable (not cancelled). The
         default 1 treats exactly the non-minimum-phase zeros so; a value
         below one also keeps poorly damped zeros close to the circle.
+    dt : float, optional
+        Sampling time in seconds: a system given as `num` must have this one.
 
     Returns
     -------
@@ -337,7 +358,7 @@ def zpetc(
     causal FIR ``Bu*(z) z^-mu / Bu(1)^2`` (lags ``0..mu``); the filter has
     ``d + mu`` preview taps.
     """
-    num, den = _as_tf(num, den)
+    num, den = _as_tf(num, den, dt)
     tol = as_positive_float(tol, "tol")
     radius = as_positive_float(radius, "radius")
     zeros = np.roots(num) if num.size > 1 else np.zeros(0, complex)

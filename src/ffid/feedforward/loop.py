@@ -43,8 +43,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from ffid.estimation.fit import fit_fir
 from ffid.estimation.results import FIRResult
+from ffid.interop import as_discrete_tf
 from ffid.signals import FeedforwardSignal, apply_fir
-from ffid.systems import as_transfer_function, frequency_response
+from ffid.systems import frequency_response
 from ffid.util.validation import ValidationError, as_choice, as_nonneg_int, as_rng, as_signal, readonly
 
 __all__ = [
@@ -74,14 +75,14 @@ class ClosedLoopNoiseWarning(UserWarning):
 # ----------------------------------------------------------------- helpers
 
 
-def _as_tf(tf: Any, name: str) -> TF:
-    """A ``(num, den)`` pair to simulate: proper, an all-zero numerator allowed."""
-    if not isinstance(tf, (tuple, list)) or len(tf) != 2:
-        raise ValidationError(
-            f"{name} must be a (num, den) pair of coefficient arrays; got {type(tf).__name__}"
-            + (f" of length {len(tf)}" if isinstance(tf, (tuple, list)) else "")
-        )
-    return as_transfer_function(tf[0], tf[1], name=name, proper=True)
+def _as_tf(tf: Any, name: str, dt: float | None = None) -> TF:
+    """A transfer function to simulate: proper, an all-zero numerator allowed.
+
+    A ``(num, den)`` pair, a scipy.signal dlti or a python-control system
+    (:func:`ffid.interop.as_discrete_tf`; continuous time refused, sampling time
+    checked against `dt` when given).
+    """
+    return as_discrete_tf(tf, name=name, dt=dt, proper=True)
 
 
 def _check_stable(den: NDArray[np.float64], name: str) -> None:
@@ -162,20 +163,24 @@ class ClosedLoop:
 
 
 def closed_loop(
-    plant: tuple[ArrayLike, ArrayLike] | None = None,
-    controller: tuple[ArrayLike, ArrayLike] | None = None,
+    plant: Any = None,
+    controller: Any = None,
     *,
-    T: tuple[ArrayLike, ArrayLike] | None = None,
+    T: Any = None,
+    dt: float | None = None,
 ) -> ClosedLoop:
     """The closed loop of paper Fig. 1, from ``P`` and ``C`` or from ``T`` directly.
 
     Parameters
     ----------
-    plant, controller : (num, den)
-        Discrete ``P`` and ``C``, proper, descending powers of ``z``.
-    T : (num, den), optional
+    plant, controller : (num, den), scipy.signal dlti or python-control system
+        Discrete ``P`` and ``C``, proper, descending powers of ``z``
+        (docs/interop.md: continuous-time systems are refused).
+    T : (num, den) or system, optional
         Give ``T`` instead of ``P`` and ``C`` (then ``S`` is unknown and noise
         through the loop cannot be simulated).
+    dt : float, optional
+        Sampling time in seconds: systems that carry one must have this one.
 
     Returns
     -------
@@ -198,7 +203,7 @@ def closed_loop(
                 "give either plant and controller, or T; got both T and "
                 + ("plant" if plant is not None else "controller")
             )
-        t = _as_tf(T, "T")
+        t = _as_tf(T, "T", dt)
         _check_stable(t[1], "T")
         scale = t[1][0]
         return ClosedLoop(T=(readonly(t[0] / scale), readonly(t[1] / scale)))
@@ -208,8 +213,8 @@ def closed_loop(
             f"plant={'given' if plant is not None else None}, "
             f"controller={'given' if controller is not None else None}"
         )
-    n_p, d_p = _as_tf(plant, "plant")
-    n_c, d_c = _as_tf(controller, "controller")
+    n_p, d_p = _as_tf(plant, "plant", dt)
+    n_c, d_c = _as_tf(controller, "controller", dt)
     num_l = np.polymul(n_p, n_c)
     den_l = np.polymul(d_p, d_c)
     den = np.polyadd(den_l, num_l)
@@ -312,6 +317,12 @@ class TrackingResult:
 
     def time(self, *, dt: float) -> NDArray[np.float64]:
         return self.t * float(dt)
+
+    def plot(self, *, dt: float | None = None, title: str | None = None) -> Any:
+        """Reference, output and tracking error: :func:`ffid.plotting.plot_tracking` (the figure)."""
+        from ffid.plotting import plot_tracking
+
+        return plot_tracking(self, dt=dt, title=title)
 
     def to_dict(self) -> dict[str, Any]:
         return {

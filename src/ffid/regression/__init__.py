@@ -9,7 +9,7 @@
 * :mod:`~ffid.regression.folds` -- :class:`Folds`, cross-validation folds of the rows, each
   compressed the same way.
 
-May import :mod:`ffid.util` and :mod:`ffid.systems`.
+May import :mod:`ffid.util`, :mod:`ffid.systems` and :mod:`ffid.interop`.
 """
 
 from ffid.regression.compression import COMPRESSIONS, RegressionData

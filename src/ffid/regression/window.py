@@ -16,6 +16,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ffid.interop import DelayedSystem, fir_to_control, fir_to_dlti
 from ffid.systems import fir_frequency_response
 from ffid.util.validation import as_nonneg_int
 
@@ -123,3 +124,17 @@ class NonCausalFIR:
             Sampling frequency in Hz.
         """
         return fir_frequency_response(self.coef, self.lags, w, fs=fs)
+
+    def to_dlti(self, *, dt: float | None = None, shift: bool = True) -> DelayedSystem:
+        """This filter as a :class:`scipy.signal.dlti`, shifted to be causal: ``(system, delay)``.
+
+        The system is ``z^{-n_ac} F(z)`` (a dlti must be proper; ``F`` has
+        ``z^{n_ac}``) and ``delay = n_ac``: its output is that of ``F`` delayed by
+        ``n_ac`` samples. ``shift=False`` is allowed only for a causal filter
+        (``n_ac = 0``). :func:`ffid.interop.fir_to_dlti`; docs/interop.md.
+        """
+        return fir_to_dlti(self.coef, self.lags, dt=dt, shift=shift)
+
+    def to_control(self, *, dt: float | None = None, shift: bool = True) -> DelayedSystem:
+        """As :meth:`to_dlti`, a python-control ``TransferFunction`` (needs ``pip install control``)."""
+        return fir_to_control(self.coef, self.lags, dt=dt, shift=shift)

@@ -69,10 +69,38 @@ def _refuse_non_numeric(arr: NDArray[Any], name: str) -> None:
         raise TypeError(f"{name} must contain real numbers; got {detail}")
 
 
+def _from_pandas(x: Any, name: str) -> tuple[Any, str, Any]:
+    """A pandas Series (or one-column DataFrame) as ``(values, name with the column, index)``.
+
+    Anything else is returned as it is, with `name` and no index. pandas is never
+    imported: a pandas object is recognised by its type's module.
+    """
+    if not type(x).__module__.startswith("pandas"):
+        return x, name, None
+    if hasattr(x, "columns"):  # a DataFrame
+        columns = list(x.columns)
+        if len(columns) != 1:
+            example = f"; pass one column, e.g. {name}=df[{columns[0]!r}]" if columns else ""
+            raise ValidationError(f"{name} must be one signal; got a DataFrame with {len(columns)} columns "
+                                  f"{_short(columns)}{example}")
+        x = x.iloc[:, 0]
+    label = name if getattr(x, "name", None) is None else f"{name} (column {x.name!r})"
+    if getattr(x.dtype, "kind", "O") in "iuf":  # numbers, nullable ones too: a missing value becomes NaN
+        values = x.to_numpy(dtype=np.float64, na_value=np.nan)
+    else:
+        values = x.to_numpy()
+    return values, label, x.index
+
+
 def as_signal(x: ArrayLike, name: str, *, min_length: int = 1) -> NDArray[np.float64]:
-    """Return `x` as a finite, real, 1-D float64 array of at least `min_length` samples."""
+    """Return `x` as a finite, real, 1-D float64 array of at least `min_length` samples.
+
+    A pandas Series (or a one-column DataFrame) is taken by its values; messages
+    name its column, and the index label of a sample that is not finite.
+    """
     if isinstance(x, (str, bytes)):
         raise TypeError(f"{name} must be a 1-D array of real numbers; got {type(x).__name__}")
+    x, name, index = _from_pandas(x, name)
     try:
         arr = np.asarray(x)
     except Exception as exc:  # pragma: no cover - numpy rarely fails here
@@ -89,8 +117,9 @@ def as_signal(x: ArrayLike, name: str, *, min_length: int = 1) -> NDArray[np.flo
     arr = arr.astype(np.float64, copy=False)
     if not np.all(np.isfinite(arr)):
         bad = int(np.flatnonzero(~np.isfinite(arr))[0])
+        where = "" if index is None or index[bad] == bad else f" (index label {index[bad]!r})"
         raise ValidationError(
-            f"{name} must be finite; got {arr[bad]} at index {bad}"
+            f"{name} must be finite; got {arr[bad]} at index {bad}{where}"
         )
     return arr
 
