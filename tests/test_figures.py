@@ -139,6 +139,12 @@ def test_case1_bode_phase_limits_stay_within_half_a_turn_of_the_truth():
     w = 2 * np.pi * np.logspace(-2, np.log10(fs / 2), 600) / fs
     db = 20 * np.log10(np.abs(case1_true_frequency_response(w, study.setup)))
     assert ax_m.get_ylim()[0] == pytest.approx(max(db.min(), db.max() - 100.0) - 5.0)
+    # the phase is shaded from where the true magnitude is 40 dB below its peak
+    (shade,) = ax_p.patches
+    start = shade.get_x()
+    f = np.logspace(-2, np.log10(fs / 2), 600)
+    assert start == f[np.argmax(db < db.max() - 40.0)]
+    assert np.all(db[f < start] >= db.max() - 40.0)
 
 
 def test_plot_bode_refuses_an_unknown_phase_reference():

@@ -65,6 +65,9 @@ __all__ = [
 #: The files :func:`write_case1` writes in its folder, in order (the CLI checks them before a run).
 _MPL = tuple(int(p) for p in matplotlib.__version__.split(".")[:2])
 
+#: Figure 5 shades the phase where the true magnitude is more than this many dB below its peak.
+PHASE_FLOOR_DB = 40.0
+
 #: The label of the true response in the figures.
 TRUTH_LABEL = "true T^-1"
 
@@ -400,6 +403,11 @@ def plot_case1_bode(study: Case1Study) -> Figure:
     plot_bode(freq, responses, axes=(ax_m, ax_p), styles=styles, phase_around=TRUTH_LABEL, legend="right")
     truth_db = 20 * np.log10(np.abs(responses[TRUTH_LABEL]))
     ax_m.set_ylim(bottom=max(float(truth_db.min()), float(truth_db.max()) - 100.0) - 5.0)
+    low = truth_db < truth_db.max() - PHASE_FLOOR_DB
+    if low.any():  # where the true magnitude is small, an estimate's phase is mostly noise: shade it
+        ax_p.axvspan(freq[np.argmax(low)], freq[-1], color="0.92", lw=0, zorder=0,
+                     label=f"|T^-1| more than {PHASE_FLOOR_DB:g} dB below its peak")
+        ax_p.legend(loc="lower left", fontsize=8, handles=[ax_p.patches[-1]])
     fig.suptitle("Case I: frequency response of the first Monte Carlo run "
                  "(estimates' phase wrapped to within 180 deg of the true phase)", fontsize=10)
     return fig
