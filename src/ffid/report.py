@@ -41,6 +41,7 @@ __all__ = [
     "calibration_text",
     "BAND_TEXT",
     "model_summary",
+    "summary_figure",
     "fit_percent",
     "figure_png",
     "Section",
@@ -184,6 +185,26 @@ def model_summary(
 
 
 # ------------------------------------------------------------------- pages
+
+
+def summary_figure(result: Any, *, std: NDArray[np.float64] | None = None, dt: float | None = None,
+                   title: str | None = None) -> Any:
+    """The impulse response with its 2-sigma band over the Bode diagram with its band.
+
+    The figure of ``FIRResult.plot()`` and ``ffid fit --plot``
+    (:func:`ffid.plotting.plot_model_summary` on :func:`frequency_grid`, bands by
+    :func:`frequency_response_band`). `result` has ``lags``, ``coef`` and ``cov``
+    (an :class:`~ffid.estimation.FIRResult` or a model read back from a file);
+    `std` defaults to ``result.std``. With `dt` (s) the axes are in time and Hz.
+    """
+    from ffid.plotting import plot_model_summary
+
+    std = getattr(result, "std", None) if std is None else std
+    w = frequency_grid()
+    h, mag_std, phase_std = frequency_response_band(result.lags, result.coef, result.cov, w)
+    freq, unit = (w, "rad/sample") if dt is None else (w / (2 * np.pi * dt), "Hz")
+    return plot_model_summary(result.lags, result.coef, std, freq, h, mag_std=mag_std,
+                              phase_std=phase_std, dt=dt, unit=unit, title=title)
 
 
 def figure_png(fig: Any, *, dpi: int = 100) -> bytes:
@@ -366,7 +387,7 @@ def _data_section(u: list[NDArray[np.float64]], y: list[NDArray[np.float64]], na
     for i, ax in enumerate(axes):
         t = np.arange(u[i].size) * (1.0 if dt is None else dt)
         plotting.plot_signals(t, {f"u ({columns[0]})": u[i], f"y ({columns[1]})": y[i]}, ax=ax,
-                              xlabel=_time_label(dt), title=names[i])
+                              xlabel=_time_label(dt), ylabel="u, y (units of the data)", title=names[i])
     return Section("Data", paragraphs=[f"u = column {columns[0]!r}, y = column {columns[1]!r}; the model is "
                                        "y(t) = sum_k theta_k u(t - k) + v(t) (docs/conventions.md)."],
                    table=[(names[i], f"{u[i].size} samples") for i in range(len(u))],
@@ -441,7 +462,8 @@ def _uncertainty_section(result: FIRResult, std: NDArray[np.float64] | None, u: 
     resid = y[rows] - result.predict(u)
     tr = rows * (1.0 if dt is None else dt)
     figures.append((f"Residual y - F(q) u on {record}.",
-                    figure_png(plotting.plot_signals(tr, {"residual": resid}, xlabel=_time_label(dt)))))
+                    figure_png(plotting.plot_signals(tr, {"residual": resid}, xlabel=_time_label(dt),
+                                                     ylabel="residual y - F(q) u"))))
     paragraphs, table = calibration_text(result)
     return Section("Uncertainty", paragraphs=paragraphs, table=table, figures=figures)
 
