@@ -24,7 +24,7 @@ SRC = Path(ffid.__file__).parent
 #: The layers, lowest first; a module may import only from its own layer or lower ones.
 LAYERS: list[tuple[str, ...]] = [
     ("ffid._version", "ffid.util"),
-    ("ffid.systems", "ffid.signals", "ffid.periodic", "ffid.montecarlo"),
+    ("ffid.systems", "ffid.signals", "ffid.periodic", "ffid.montecarlo", "ffid.frequency_band"),
     ("ffid.regression",),
     ("ffid.kernels",),
     ("ffid.estimation",),

@@ -54,17 +54,44 @@ def test_bode_of_a_delay_is_zero_db_and_a_linear_phase():
     assert [t.get_text() for t in ax_m.get_legend().get_texts()] == ["delay 3", "gain 10"]
 
 
-def test_bode_band_clips_its_lower_edge_above_zero():
+def test_first_order_bode_band_puts_a_zero_lower_edge_at_the_axis_floor():
     f = np.array([1.0, 2.0, 4.0])
     h = np.array([1.0, 0.1, 0.01]) + 0j
     fig = plot_bode_band(f, h, mag_std=np.array([0.1, 1.0, 0.0]), phase_std=np.full(3, 0.01), band=2.0)
     ax_m, ax_p = fig.axes
     low, high = _band_limits(ax_m.collections[0])
-    # |F| - 2 std is negative at 2 Hz: clipped at |F| 1e-3, i.e. 60 dB below it
-    assert low == pytest.approx(20 * np.log10(0.1 * 1e-3))
+    # |F| - 2 std is negative at 2 Hz: the band reaches 0, drawn at the bottom of the axis, which lies
+    # a little (6 dB here) below the lowest |F|
+    assert low == pytest.approx(ax_m.get_ylim()[0]) and low == pytest.approx(-40.0 - 6.0)
     assert high == pytest.approx(20 * np.log10(0.1 + 2 * 1.0))
+    assert "holds |F| = 0" in ax_m.get_legend().get_texts()[-1].get_text()
     low, high = _band_limits(ax_p.collections[0])
     assert high - low == pytest.approx(2 * np.degrees(0.02))  # a real response: zero phase
+
+
+def test_bode_band_of_a_frequency_band_hatches_the_undetermined_phase():
+    from ffid import ValidationError, frequency_band
+
+    # F = e^{-iw} (1 + cos w) vanishes at w = pi: there the band holds F = 0
+    w = np.linspace(0.01, np.pi, 60)
+    fb = frequency_band(np.arange(3), np.array([0.5, 1.0, 0.5]), 1e-3 * np.eye(3), w)
+    assert fb.phase_undetermined.any() and not fb.phase_undetermined.all()
+    fig = plot_bode_band(w, fb, unit="rad/sample")
+    ax_m, ax_p = fig.axes
+    low, high = _band_limits(ax_m.collections[0])
+    assert low == pytest.approx(ax_m.get_ylim()[0])  # the zero lower edge is the axis floor
+    assert high == pytest.approx(20 * np.log10(fb.mag_upper.max()))
+    texts = [t.get_text() for t in ax_p.get_legend().get_texts()]
+    assert texts == ["phase undetermined (band holds F = 0)"]
+    hatched = [p for p in ax_p.patches if p.get_hatch()]
+    assert hatched and min(p.get_x() for p in hatched) > w[~fb.phase_undetermined].max() - 0.1
+    # the phase axis is scaled to where the phase is determined, not to the +-180 degrees of the rest
+    known = ~fb.phase_undetermined
+    lo, hi = ax_p.get_ylim()
+    assert lo <= np.degrees(fb.phase_lower[known]).min() and hi >= np.degrees(fb.phase_upper[known]).max()
+    assert hi - lo < np.ptp(np.degrees(np.r_[fb.phase_lower, fb.phase_upper]))
+    with pytest.raises(ValidationError, match="must not be given with a FrequencyBand"):
+        plot_bode_band(w, fb, band=2.0)
 
 
 def test_coefficients_shade_the_anticausal_lags_and_std_starts_at_zero():

@@ -11,6 +11,7 @@ The packages are the layers of the architecture, data flowing one way
 * :mod:`ffid.util` -- validation, BLAS threads;
 * :mod:`ffid.systems`, :mod:`ffid.signals`, :mod:`ffid.periodic` -- LTI systems; applying a
   non-causal FIR to a signal, fit measures; periods of periodic excitation;
+  :mod:`ffid.frequency_band` -- credible bands of a frequency response;
 * :mod:`ffid.regression` -- :class:`LagWindow`, :class:`RegressionData`, :func:`regressor`;
 * :mod:`ffid.kernels` -- :class:`OBF` (the paper's kernel), :class:`TC`,
   :class:`DC`, :class:`SS`, :class:`Ridge`, :class:`TwoSided`, their factor forms;
@@ -47,6 +48,7 @@ from ffid.estimation import (
 from ffid.feedforward import ClosedLoopNoiseWarning, closed_loop, simulate, stable_inverse, zpetc
 from ffid.io import SavedModel, load_model, save_model
 from ffid.kernels import DC, OBF, SS, TC, Kernel, Ridge, Sum, TwoSided
+from ffid.frequency_band import FrequencyBand, frequency_band
 from ffid.periodic import detect_period, period_average
 from ffid.regression import LagWindow, RegressionData, regressor
 from ffid.signals import FeedforwardSignal, apply_fir
@@ -67,6 +69,8 @@ __all__ = [
     "cross_validation",
     "find_obf_kernel",
     "frf_estimate",
+    "FrequencyBand",
+    "frequency_band",
     "PoleSearch",
     "KernelSelection",
     "FIRResult",

@@ -411,14 +411,16 @@ def _validation_summary(args: argparse.Namespace, validation: tuple[Any, list[An
 
 
 def _summary_figure(result: Any, std: Any, dt: float | None, title: str) -> Any:
+    from ffid.frequency_band import frequency_band
     from ffid.plotting import plot_model_summary
-    from ffid.report import frequency_grid, frequency_response_band
+    from ffid.report import frequency_grid
 
     w = frequency_grid()
-    h, mag_std, phase_std = frequency_response_band(result.lags, result.coef, result.cov, w)
+    # the exact band over the posterior ellipse of F(e^iw), at the 2 sigma of the impulse-response band
+    h = (result.frequency_response(w) if result.cov is None
+         else frequency_band(result.lags, result.coef, result.cov, w, band=2.0))
     freq, unit = (w, "rad/sample") if dt is None else (w / (2 * math.pi * dt), "Hz")
-    return plot_model_summary(result.lags, result.coef, std, freq, h, mag_std=mag_std,
-                              phase_std=phase_std, dt=dt, unit=unit, title=title)
+    return plot_model_summary(result.lags, result.coef, std, freq, h, dt=dt, unit=unit, title=title)
 
 
 def _command_line(argv: Sequence[str] | None) -> str:

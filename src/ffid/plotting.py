@@ -17,6 +17,8 @@ from numpy.typing import NDArray
 
 from ffid.estimation.results import FIRResult
 from ffid.estimation.validation import Comparison, ResidualAnalysis
+from ffid.frequency_band import FrequencyBand
+from ffid.util.validation import ValidationError
 
 __all__ = [
     "plot_impulse_response",
@@ -171,21 +173,40 @@ def plot_std(
 
 def plot_bode_band(
     freq: NDArray[np.float64],
-    h: NDArray[np.complex128],
+    h: NDArray[np.complex128] | FrequencyBand,
     *,
     mag_std: NDArray[np.float64] | None = None,
     phase_std: NDArray[np.float64] | None = None,
-    band: float = 2.0,
+    band: float | None = None,
     axes: Sequence[Axes] | None = None,
     unit: str = "Hz",
     label: str = "F",
     color: str = "tab:blue",
 ) -> Figure:
-    """Bode diagram of one response with ``band``-sigma bands on magnitude and phase.
+    """Bode diagram of one response with its credible band on magnitude and phase.
 
-    `mag_std` is the standard deviation of ``|F|`` (linear units) and
-    `phase_std` that of the phase in radians, as given by
-    :func:`ffid.report.frequency_response_band`.
+    Parameters
+    ----------
+    freq : ndarray
+        Abscissa, in `unit`.
+    h : ndarray of complex or FrequencyBand
+        The response, or the response with its band
+        (:func:`ffid.frequency_band.frequency_band`, :meth:`FIRResult.frequency_band`):
+        the exact range of ``|F|`` and ``arg F`` over the band's ellipse. Then
+        `mag_std`, `phase_std` and `band` must not be given.
+    mag_std, phase_std : ndarray, optional
+        First-order standard deviations of ``|F|`` (linear units) and of the phase (rad),
+        for a band ``|F| +- band * mag_std``, ``arg F +- band * phase_std`` (default
+        ``band`` 2).
+
+    Notes
+    -----
+    A lower magnitude edge of 0 (the band holds ``F = 0``) is drawn at the bottom of the
+    magnitude axis, which is set a little below the lowest ``|F|`` of the estimate. The
+    phase band is drawn around the unwrapped phase of the estimate; where the phase is
+    undetermined (the band holds ``F = 0``, or a first-order half-width of 180 degrees or
+    more) it is hatched instead, and the phase axis is scaled to the frequencies where the
+    phase is determined.
     """
     if axes is None:
         fig = Figure(figsize=(7.0, 5.0), layout="constrained")
@@ -193,19 +214,25 @@ def plot_bode_band(
     else:
         ax_m, ax_p = axes
         fig = ax_m.figure  # type: ignore[assignment]
+    freq = np.asarray(freq, dtype=float)
+    if isinstance(h, FrequencyBand):
+        if mag_std is not None or phase_std is not None or band is not None:
+            raise ValidationError("mag_std, phase_std and band must not be given with a FrequencyBand h; "
+                                  "the band carries its own")
+        region = (h.mag_lower, h.mag_upper, h.phase_lower, h.phase_upper, h.phase_undetermined, h.band)
+        h = h.response
+    else:
+        region = _first_order_region(np.asarray(h), mag_std, phase_std, 2.0 if band is None else band)
+    if np.shape(h) != freq.shape:
+        raise ValidationError(f"h must have one value per frequency ({freq.size}); got shape {np.shape(h)}")
     mag = np.abs(h)
     tiny = 1e-300
+    mag_db = 20 * np.log10(np.maximum(mag, tiny))
     phase = np.degrees(np.unwrap(np.angle(h)))
-    if band and mag_std is not None:
-        lo = np.maximum(mag - band * mag_std, np.maximum(mag * 1e-3, tiny))
-        hi = mag + band * mag_std
-        ax_m.fill_between(freq, 20 * np.log10(lo), 20 * np.log10(hi), color=color, alpha=0.3, lw=0,
-                          label=f"{band:g}-sigma band")
-    if band and phase_std is not None:
-        d = np.degrees(band * phase_std)
-        ax_p.fill_between(freq, phase - d, phase + d, color=color, alpha=0.3, lw=0)
-    ax_m.semilogx(freq, 20 * np.log10(np.maximum(mag, tiny)), color=color, lw=1.0, label=label)
+    ax_m.semilogx(freq, mag_db, color=color, lw=1.0, label=label)
     ax_p.semilogx(freq, phase, color=color, lw=1.0)
+    if region is not None:
+        _draw_band(ax_m, ax_p, freq, mag_db, phase, *region, color=color)
     ax_m.set_ylabel("magnitude [dB]")
     ax_p.set_ylabel("phase [deg]")
     ax_p.set_xlabel(f"frequency [{unit}]")
@@ -213,6 +240,66 @@ def plot_bode_band(
     ax_m.grid(True, which="both", lw=0.3)
     ax_p.grid(True, which="both", lw=0.3)
     return fig
+
+
+def _first_order_region(
+    h: NDArray[np.complex128], mag_std: NDArray[np.float64] | None, phase_std: NDArray[np.float64] | None,
+    band: float,
+) -> tuple[NDArray[np.float64], ...] | None:
+    """The first-order band as magnitude and phase edges (phase half-widths capped at 180 deg)."""
+    if not band or mag_std is None or phase_std is None:
+        return None
+    mag = np.abs(h)
+    phase = np.unwrap(np.angle(h))
+    half = band * np.asarray(phase_std, dtype=float)
+    undetermined = half >= np.pi
+    half = np.minimum(half, np.pi)
+    return (np.maximum(mag - band * np.asarray(mag_std), 0.0), mag + band * np.asarray(mag_std),
+            phase - half, phase + half, undetermined, band)
+
+
+def _draw_band(ax_m: Axes, ax_p: Axes, freq: NDArray[np.float64], mag_db: NDArray[np.float64],
+               phase_deg: NDArray[np.float64], mag_lo: NDArray[np.float64], mag_hi: NDArray[np.float64],
+               ph_lo: NDArray[np.float64], ph_hi: NDArray[np.float64], undetermined: NDArray[np.bool_],
+               band: float, *, color: str) -> None:
+    """Shade a magnitude band (0 at the axis floor) and a phase band (hatched where undetermined)."""
+    hi_db = 20 * np.log10(np.maximum(mag_hi, 1e-300))
+    finite = mag_db[np.isfinite(mag_db) & (mag_db > -6000)]
+    low = finite.min() if finite.size else -100.0
+    top = max(hi_db.max(), finite.max() if finite.size else low)
+    floor = low - max(6.0, 0.1 * (top - low))
+    with np.errstate(divide="ignore"):
+        lo_db = np.maximum(20 * np.log10(mag_lo), floor)
+    reaches_zero = bool(np.any(mag_lo <= 0))
+    ax_m.fill_between(freq, lo_db, hi_db, color=color, alpha=0.3, lw=0,
+                      label=f"{band:g}-sigma band" + (" (floor: holds |F| = 0)" if reaches_zero else ""))
+    ax_m.set_ylim(bottom=floor)
+    known = ~np.asarray(undetermined, dtype=bool)
+    ph_lo_deg, ph_hi_deg = np.degrees(ph_lo), np.degrees(ph_hi)
+    ax_p.fill_between(freq, ph_lo_deg, ph_hi_deg, where=known, color=color, alpha=0.3, lw=0)
+    if not known.all():
+        edges = _cell_edges(freq)
+        runs = np.flatnonzero(np.diff(np.concatenate([[0], (~known).astype(int), [0]])))
+        for i, (start, stop) in enumerate(zip(runs[::2], runs[1::2])):
+            ax_p.axvspan(edges[start], edges[stop], facecolor="none", edgecolor=color, alpha=0.4, hatch="///",
+                         lw=0, label="phase undetermined (band holds F = 0)" if i == 0 else None)
+        ax_p.legend(fontsize=8)
+    if known.any():
+        lo = min(ph_lo_deg[known].min(), phase_deg[known].min())
+        hi = max(ph_hi_deg[known].max(), phase_deg[known].max())
+        pad = max(5.0, 0.05 * (hi - lo))
+        ax_p.set_ylim(lo - pad, hi + pad)
+
+
+def _cell_edges(freq: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Boundaries between neighbouring frequencies (geometric means on a positive axis), one more than `freq`."""
+    if freq.size == 1:
+        return np.array([freq[0], freq[0]])
+    positive = bool(np.all(freq > 0))
+    x = np.log(freq) if positive else freq
+    mid = (x[1:] + x[:-1]) / 2
+    edges = np.concatenate([[x[0] - (mid[0] - x[0])], mid, [x[-1] + (x[-1] - mid[-1])]])
+    return np.exp(edges) if positive else edges
 
 
 def plot_signals(
@@ -270,7 +357,7 @@ def plot_model_summary(
     coef: NDArray[np.float64],
     std: NDArray[np.float64] | None,
     freq: NDArray[np.float64],
-    h: NDArray[np.complex128],
+    h: NDArray[np.complex128] | FrequencyBand,
     *,
     mag_std: NDArray[np.float64] | None = None,
     phase_std: NDArray[np.float64] | None = None,
@@ -278,7 +365,11 @@ def plot_model_summary(
     unit: str = "Hz",
     title: str | None = None,
 ) -> Figure:
-    """Impulse response with its band above a Bode diagram with its band (one figure)."""
+    """Impulse response with its band above a Bode diagram with its band (one figure).
+
+    `h` is the response or a :class:`~ffid.frequency_band.FrequencyBand` (see
+    :func:`plot_bode_band`).
+    """
     fig = Figure(figsize=(7.5, 8.0), layout="constrained")
     ax_i, ax_m, ax_p = fig.subplots(3, 1, height_ratios=[1.2, 1, 1])
     plot_coefficients(lags, coef, std, ax=ax_i, dt=dt)

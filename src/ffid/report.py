@@ -28,6 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 from ffid._version import __version__
 from ffid.estimation.results import FIRResult
 from ffid.estimation.validation import compare
+from ffid.frequency_band import frequency_band
 from ffid.io.atomic import atomic_write_text
 from ffid.regression.window import row_times
 from ffid.util.validation import ValidationError
@@ -94,21 +95,17 @@ def frequency_response_band(
         First-order (delta-method) standard deviations of ``|F|`` and of
         ``arg F`` (rad): with ``a_k = e^{-iwk}``,
         ``d|F|/dtheta = Re(conj(F) a) / |F|`` and
-        ``d arg F / dtheta = Im(conj(F) a) / |F|^2``.
+        ``d arg F / dtheta = Im(conj(F) a) / |F|^2`` (infinite where ``F = 0``).
+
+    See Also
+    --------
+    ffid.frequency_band.frequency_band : the exact band over the credible ellipse of ``F``,
+        which stays meaningful where ``|F|`` is small (what the report draws).
     """
-    lags = np.asarray(lags, dtype=float)
-    coef = np.asarray(coef, dtype=float)
-    a = dtft_matrix(lags, w)
-    h = a @ coef
     if cov is None:
-        return h, None, None
-    cov = np.asarray(cov, dtype=float)
-    mag = np.maximum(np.abs(h), 1e-300)
-    g = np.real(np.conj(h)[:, None] * a) / mag[:, None]
-    p = np.imag(np.conj(h)[:, None] * a) / (mag**2)[:, None]
-    mag_var = np.einsum("ij,jk,ik->i", g, cov, g)
-    phase_var = np.einsum("ij,jk,ik->i", p, cov, p)
-    return h, np.sqrt(np.clip(mag_var, 0.0, None)), np.sqrt(np.clip(phase_var, 0.0, None))
+        return dtft_matrix(np.asarray(lags, dtype=float), w) @ np.asarray(coef, dtype=float), None, None
+    fb = frequency_band(lags, coef, cov, w)
+    return fb.response, fb.mag_std, fb.phase_std
 
 
 def _kernel_text(result: FIRResult) -> str:
@@ -497,13 +494,17 @@ def _frequency_section(result: FIRResult, dt: float | None, band: float) -> Sect
 
     w = frequency_grid()
     freq = w if dt is None else w / (2 * np.pi * dt)
-    h, mag_std, phase_std = frequency_response_band(result.lags, result.coef, result.cov, w)
-    bode_fig = figure_png(plotting.plot_bode_band(freq, h, mag_std=mag_std, phase_std=phase_std,
-                                                  band=band, unit="rad/sample" if dt is None else "Hz"))
-    band_note = "" if mag_std is not None else " No band: the model has no covariance (least squares)."
-    return Section("Frequency response", figures=[(f"Bode diagram of F with its {band:g}-sigma band "
-                                                   "(first-order propagation of the posterior covariance)."
-                                                   + band_note, bode_fig)])
+    unit = "rad/sample" if dt is None else "Hz"
+    if result.cov is None:
+        bode_fig = plotting.plot_bode_band(freq, result.frequency_response(w), unit=unit)
+        caption = "Bode diagram of F. No band: the model has no covariance (least squares)."
+    else:
+        bode_fig = plotting.plot_bode_band(freq, result.frequency_band(w, band=band), unit=unit)
+        caption = (f"Bode diagram of F with its {band:g}-sigma band: at each frequency the range of |F| and of "
+                   f"arg F over the {band:g}-sigma ellipse of the posterior of F(e^(iw)) in the complex plane. "
+                   "Where the ellipse holds F = 0 the magnitude band reaches 0 (drawn at the axis floor) and "
+                   "the phase is undetermined (hatched).")
+    return Section("Frequency response", figures=[(caption, figure_png(bode_fig))])
 
 
 def _feedforward_section(result: FIRResult, reference: ArrayLike, reference_label: str,

@@ -22,6 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ffid.estimation.validation import (ResidualAnalysis, Score, WindowCheck, residual_analysis, score,
                                         window_check)
+from ffid.frequency_band import FrequencyBand, frequency_band
 from ffid.kernels.base import Kernel
 from ffid.kernels.obf import OBF
 from ffid.regression.regressor import regressor
@@ -169,6 +170,14 @@ class FIRResult(NonCausalFIR):
         axis ``t = -n_ac .. N-1+n_c`` (``clip=True`` keeps ``0 .. N-1``).
         """
         return apply_fir(self, r, clip=clip)
+
+    def frequency_band(self, w: ArrayLike, *, band: float = 1.96, fs: float | None = None) -> FrequencyBand:
+        """The ``band``-sigma credible region of ``F(e^{iw})`` in magnitude and phase.
+
+        See :func:`ffid.frequency_band.frequency_band`; `w` in rad/sample, or in Hz with
+        `fs`. A least-squares fit has no covariance, hence no band (ValidationError).
+        """
+        return frequency_band(self.lags, self.coef, self.cov, w, band=band, fs=fs)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (coefficients, standard deviations, kernel, likelihood)."""
