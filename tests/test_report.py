@@ -68,6 +68,7 @@ def test_report_is_one_self_contained_page(report):
     assert "<h2>Validation</h2>" not in page and "window check" in page
     assert out["validation"] is None and out["window_check"]["ok"] in (True, False)
     assert "a.csv" in page and "b.csv" in page and "anti-causal share" in page
+    assert "ellipse of the posterior of F(e^(iw))" in html.unescape(page)  # the frequency-response band
     assert "column 'r' of a.csv (chosen with --reference)" in html.unescape(page)
     assert not list(d.glob(".*.tmp"))
 

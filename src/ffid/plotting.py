@@ -263,18 +263,19 @@ def _draw_band(ax_m: Axes, ax_p: Axes, freq: NDArray[np.float64], mag_db: NDArra
                ph_lo: NDArray[np.float64], ph_hi: NDArray[np.float64], undetermined: NDArray[np.bool_],
                band: float, *, color: str) -> None:
     """Shade a magnitude band (0 at the axis floor) and a phase band (hatched where undetermined)."""
+    known = ~np.asarray(undetermined, dtype=bool)
     hi_db = 20 * np.log10(np.maximum(mag_hi, 1e-300))
-    finite = mag_db[np.isfinite(mag_db) & (mag_db > -6000)]
-    low = finite.min() if finite.size else -100.0
-    top = max(hi_db.max(), finite.max() if finite.size else low)
+    top = hi_db.max()
+    # the visible range: down to the lowest |F| where the phase is determined (elsewhere |F| of the
+    # estimate may dip to any depth, and the band's lower edge is 0)
+    low = mag_db[known].min() if known.any() else top - 40.0
     floor = low - max(6.0, 0.1 * (top - low))
     with np.errstate(divide="ignore"):
         lo_db = np.maximum(20 * np.log10(mag_lo), floor)
     reaches_zero = bool(np.any(mag_lo <= 0))
     ax_m.fill_between(freq, lo_db, hi_db, color=color, alpha=0.3, lw=0,
                       label=f"{band:g}-sigma band" + (" (floor: holds |F| = 0)" if reaches_zero else ""))
-    ax_m.set_ylim(bottom=floor)
-    known = ~np.asarray(undetermined, dtype=bool)
+    ax_m.set_ylim(floor, top + max(3.0, 0.05 * (top - floor)))
     ph_lo_deg, ph_hi_deg = np.degrees(ph_lo), np.degrees(ph_hi)
     ax_p.fill_between(freq, ph_lo_deg, ph_hi_deg, where=known, color=color, alpha=0.3, lw=0)
     if not known.all():
