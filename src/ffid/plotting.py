@@ -202,7 +202,9 @@ def plot_bode_band(
     Notes
     -----
     A lower magnitude edge of 0 (the band holds ``F = 0``) is drawn at the bottom of the
-    magnitude axis, which is set a little below the lowest ``|F|`` of the estimate. The
+    magnitude axis, which is set a little below the lowest ``|F|`` of the estimate (at most
+    40 dB below its lowest value where the phase is determined: a zero of the estimate does
+    not stretch the axis). The
     phase band is drawn around the unwrapped phase of the estimate; where the phase is
     undetermined (the band holds ``F = 0``, or a first-order half-width of 180 degrees or
     more) it is hatched instead, and the phase axis is scaled to the frequencies where the
@@ -266,9 +268,12 @@ def _draw_band(ax_m: Axes, ax_p: Axes, freq: NDArray[np.float64], mag_db: NDArra
     known = ~np.asarray(undetermined, dtype=bool)
     hi_db = 20 * np.log10(np.maximum(mag_hi, 1e-300))
     top = hi_db.max()
-    # the visible range: down to the lowest |F| where the phase is determined (elsewhere |F| of the
-    # estimate may dip to any depth, and the band's lower edge is 0)
-    low = mag_db[known].min() if known.any() else top - 40.0
+    # the visible range: down to the lowest |F| of the estimate, but at most 40 dB below its lowest
+    # value where the phase is determined (elsewhere |F| may dip to any depth; the band's edge is 0)
+    finite = mag_db[np.isfinite(mag_db) & (mag_db > -6000.0)]
+    low = finite.min() if finite.size else top - 40.0
+    if known.any():
+        low = max(low, mag_db[known].min() - 40.0)
     floor = low - max(6.0, 0.1 * (top - low))
     with np.errstate(divide="ignore"):
         lo_db = np.maximum(20 * np.log10(mag_lo), floor)
@@ -280,14 +285,22 @@ def _draw_band(ax_m: Axes, ax_p: Axes, freq: NDArray[np.float64], mag_db: NDArra
     ax_p.fill_between(freq, ph_lo_deg, ph_hi_deg, where=known, color=color, alpha=0.3, lw=0)
     if not known.all():
         edges = _cell_edges(freq)
-        runs = np.flatnonzero(np.diff(np.concatenate([[0], (~known).astype(int), [0]])))
-        for i, (start, stop) in enumerate(zip(runs[::2], runs[1::2])):
+        gaps = np.flatnonzero(np.diff(np.concatenate([[0], (~known).astype(int), [0]])))
+        for i, (start, stop) in enumerate(zip(gaps[::2], gaps[1::2])):
             ax_p.axvspan(edges[start], edges[stop], facecolor="none", edgecolor=color, alpha=0.4, hatch="///",
                          lw=0, label="phase undetermined (band holds F = 0)" if i == 0 else None)
         ax_p.legend(fontsize=8)
-    if known.any():
-        lo = min(ph_lo_deg[known].min(), phase_deg[known].min())
-        hi = max(ph_hi_deg[known].max(), phase_deg[known].max())
+    # scale the phase axis to the runs of at least two determined frequencies (a lone point, such as a
+    # real response at w = pi after an undetermined stretch, would stretch it by the unwrapping alone)
+    runs = np.flatnonzero(np.diff(np.concatenate([[0], known.astype(int), [0]])))
+    scale = np.zeros_like(known)
+    for start, stop in zip(runs[::2], runs[1::2]):
+        scale[start:stop] = stop - start >= 2
+    if not scale.any():
+        scale = known
+    if scale.any():
+        lo = min(ph_lo_deg[scale].min(), phase_deg[scale].min())
+        hi = max(ph_hi_deg[scale].max(), phase_deg[scale].max())
         pad = max(5.0, 0.05 * (hi - lo))
         ax_p.set_ylim(lo - pad, hi + pad)
 
