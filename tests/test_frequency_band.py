@@ -4,6 +4,8 @@ import json
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy import stats
 
 from ffid import FrequencyBand, ValidationError, fit_fir, frequency_band
@@ -207,3 +209,29 @@ def test_contains_refuses_a_response_of_another_shape():
     fb = frequency_band(LAGS2, np.ones(2), np.eye(2), W2)
     with pytest.raises(ValidationError, match="h_true must have the shape"):
         fb.contains(np.ones(3))
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 10_000), scale=st.sampled_from([1e-8, 1e-3, 0.1, 1.0, 10.0]),
+       rank=st.integers(0, 4), band=st.sampled_from([0.5, 1.0, 1.96, 3.0]))
+def test_band_invariants(seed, scale, rank, band):
+    # any PSD covariance (rank 0 included): the band brackets the estimate, half-widths below pi
+    rng = np.random.default_rng(seed)
+    lags = np.arange(-2, 2)
+    coef = rng.standard_normal(4)
+    f = rng.standard_normal((4, rank)) * scale
+    w = np.concatenate([[0.0, np.pi], rng.uniform(0, np.pi, 6)])
+    fb = frequency_band(lags, coef, f @ f.T, w, band=band)
+    mag = np.abs(fb.response)
+    assert np.all(np.isfinite(fb.mag_upper)) and np.all(np.isfinite(fb.phase_lower))
+    assert np.all(fb.mag_lower <= mag * (1 + 1e-12)) and np.all(mag <= fb.mag_upper * (1 + 1e-12))
+    assert np.all(fb.mag_lower >= 0.0)
+    lo, hi = fb.phase_lower - fb.phase, fb.phase_upper - fb.phase
+    det = ~fb.phase_undetermined
+    assert np.all(lo[det] <= 0.0) and np.all(hi[det] >= 0.0) and np.all(hi[det] - lo[det] < np.pi)
+    assert np.all(fb.mag_lower[fb.phase_undetermined] == 0.0)
+    mag_in, phase_in, _ = fb.contains(fb.response)
+    assert mag_in.all() and phase_in.all()
+    if rank == 0:  # no uncertainty: the band is the point F
+        np.testing.assert_array_equal(fb.mag_upper, mag)
+        assert np.all(hi[det] == 0.0) and np.all(lo[det] == 0.0)

@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ffid.systems import dtft_matrix
-from ffid.util.validation import ValidationError, as_positive_float, as_real_array
+from ffid.util.validation import ValidationError, as_positive_float, as_real_array, readonly
 
 __all__ = ["FrequencyBand", "frequency_band", "response_covariance"]
 
@@ -107,8 +107,9 @@ class FrequencyBand:
         mag_in : ndarray of bool
             ``mag_lower <= |h_true| <= mag_upper``.
         phase_in : ndarray of bool
-            ``arg h_true - arg F`` (wrapped to ``(-pi, pi]``) lies between the phase offsets;
-            always True where the phase is undetermined.
+            ``arg h_true - arg F`` (wrapped to ``(-pi, pi]``) lies between the phase offsets
+            (to within ``1e-12 (1 + |phase|)`` rad of rounding); always True where the phase is
+            undetermined.
         complex_in : ndarray of bool
             ``h_true`` lies in the ellipse (Mahalanobis distance at most `band`). A degenerate
             (singular) covariance is widened by ``1e-12`` of its trace.
@@ -123,8 +124,10 @@ class FrequencyBand:
         mag = np.abs(h)
         mag_in = (mag >= self.mag_lower) & (mag <= self.mag_upper)
         offset = np.angle(h * np.conj(self.response))
-        lo, hi = self.phase_lower - self.phase, self.phase_upper - self.phase
-        phase_in = self.phase_undetermined | ((offset >= lo) & (offset <= hi))
+        phase = self.phase
+        lo, hi = self.phase_lower - phase, self.phase_upper - phase
+        tol = 1e-12 * (1.0 + np.abs(phase))  # the offsets went through the unwrapped phase
+        phase_in = self.phase_undetermined | ((offset >= lo - tol) & (offset <= hi + tol))
         d = h - self.response
         s = self.covariance
         sxx, sxy, syy = s[:, 0, 0], s[:, 0, 1], s[:, 1, 1]
@@ -270,15 +273,19 @@ def frequency_band(
     sxx, sxy, syy = _rotated(s, h)
     b2 = band**2
     det = np.maximum(sxx * syy - sxy**2, 0.0)
-    undetermined = (r**2 * syy <= b2 * det) & (r**2 <= b2 * sxx)
+    # the origin in E: F^T S^-1 F <= b^2, i.e. r^2 S'yy <= b^2 det S' (and r^2 <= b^2 S'xx for a
+    # singular S); within rounding of S'yy (eps S'xx, for a segment along F) counts as in E
+    tol = 8 * np.finfo(float).eps * r**2 * (sxx + syy)
+    undetermined = (r**2 * syy <= b2 * det + tol) & (r**2 <= b2 * sxx * (1 + 8 * np.finfo(float).eps))
     lo_off, hi_off = _phase_offsets(r, sxx, sxy, syy, band)
     lo_off = np.where(undetermined, -np.pi, lo_off)
     hi_off = np.where(undetermined, np.pi, hi_off)
     mag_lo, mag_hi = _magnitude_range(r, sxx, sxy, syy, band, undetermined)
     phase = np.unwrap(np.angle(h))
-    return FrequencyBand(w=w, response=h, covariance=s, mag_lower=mag_lo, mag_upper=mag_hi,
-                         phase_lower=phase + lo_off, phase_upper=phase + hi_off,
-                         phase_undetermined=undetermined, band=band, fs=fs)
+    return FrequencyBand(w=readonly(w), response=readonly(h), covariance=readonly(s), mag_lower=readonly(mag_lo),
+                         mag_upper=readonly(mag_hi), phase_lower=readonly(phase + lo_off),
+                         phase_upper=readonly(phase + hi_off), phase_undetermined=readonly(undetermined),
+                         band=band, fs=fs)
 
 
 def _rotated(s: NDArray[np.float64], h: NDArray[np.complex128]) -> tuple[NDArray[np.float64], ...]:
@@ -311,9 +318,12 @@ def _phase_offsets(r: NDArray[np.float64], sxx: NDArray[np.float64], sxy: NDArra
     lines = np.stack([(centre + half) / 2, (centre - half) / 2])
     lines = lines - np.pi * np.ceil(lines / np.pi - 0.5)
     big, small = lines.max(axis=0), lines.min(axis=0)
-    # the cone of E holds direction 0 and is narrower than pi: one edge on each side of 0
-    # (a line along F itself, 0, only for a segment pointing at the origin: both edges 0)
-    both_up, both_down = small > 0, big < 0
+    # The cone of E holds direction 0 and is narrower than pi. Where E lies in front of the origin
+    # (r >= b sqrt(S'xx) along F), the cone is within +-pi/2 and its edges are the two lines; a
+    # degenerate E (a segment along F) gives two lines at 0 that rounding may put on one side.
+    front = r**2 >= b2 * sxx
+    # Behind the origin, one edge is beyond 90 degrees: both lines on one side of 0.
+    both_up, both_down = ~front & (small > 0), ~front & (big < 0)
     upper = np.where(both_up, small, np.where(both_down, small + np.pi, big))
     lower = np.where(both_up, big - np.pi, np.where(both_down, big, small))
     return np.minimum(lower, 0.0), np.maximum(upper, 0.0)
@@ -346,7 +356,7 @@ def _magnitude_range(r: NDArray[np.float64], sxx: NDArray[np.float64], sxy: NDAr
 
     # farthest point: nu = mu - a1^2 > 0, h(nu) = (a1 q1 / nu)^2 + (a2 q2 / (gap + nu))^2 decreasing
     def h_far(nu: NDArray[np.float64]) -> NDArray[np.float64]:
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             t1 = np.where(q1 == 0, 0.0, (a1 * q1 / nu) ** 2)
             t2 = np.where(q2 == 0, 0.0, (a2 * q2 / (gap + nu)) ** 2)
         return t1 + t2
@@ -360,7 +370,7 @@ def _magnitude_range(r: NDArray[np.float64], sxx: NDArray[np.float64], sxy: NDAr
 
     # nearest point (origin outside): kappa = -mu > 0, h(kappa) = sum (a_i q_i / (a_i^2 + kappa))^2 decreasing
     def h_near(kappa: NDArray[np.float64]) -> NDArray[np.float64]:
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             return (a1 * q1 / (a1sq + kappa)) ** 2 + np.where(a2sq + kappa > 0, (a2 * q2 / (a2sq + kappa)) ** 2, 0.0)
 
     kappa = _bisect_decreasing(h_near, scale)
