@@ -56,6 +56,7 @@ def _estimators(set_name, loop=None):
     common = {
         "ls": lambda d: estimate(d),
         "tc-ml": lambda d: estimate(d, kernel=two, tune="ml"),
+        "tc-sym-ml": lambda d: estimate(d, kernel=TC(scale=1.0, decay=0.9), tune="ml"),
         "tc-gcv": lambda d: estimate(d, kernel=two, tune="gcv"),
         "obf-auto": lambda d: estimate(d, kernel="obf-auto"),
         "auto": lambda d: estimate(d, kernel="auto"),

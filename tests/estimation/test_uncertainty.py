@@ -29,8 +29,14 @@ def _direct_estimate(phi, y, d, s):
     return d @ phi.T @ np.linalg.solve(phi @ d @ phi.T + s * np.eye(y.size), y)
 
 
+def _direct_covariance(phi, d, s):
+    return d - d @ phi.T @ np.linalg.solve(phi @ d @ phi.T + s * np.eye(phi.shape[0]), phi @ d)
+
+
 def test_laplace_term_of_a_tuned_ridge_scale_matches_a_direct_computation():
-    """One coordinate ``x = log lambda``: ``J^2 / H`` from N x N densities and estimates."""
+    """One coordinate ``x = log lambda``: the curvature, the Jacobian and the sigma-point share
+    (points ``x +- sqrt(3) sigma``, weights 1/6, 2/3, 1/6) from N x N densities, estimates and
+    covariances."""
     u, y, w, _ = fir_signals(3, n=120, n_ac=3, n_c=5, noise=0.3)
     phi = regressor(u, w)
     data = RegressionData.from_signals(u, y, w)
@@ -46,7 +52,15 @@ def test_laplace_term_of_a_tuned_ridge_scale_matches_a_direct_computation():
     assert hp.labels == ("scale",) and hp.held == () and hp.definite and hp.n_treated == 0
     np.testing.assert_allclose(hp.curvature, [curvature], rtol=1e-4)
     np.testing.assert_allclose(hp.jacobian[:, 0], jac, rtol=1e-5, atol=1e-9)
-    np.testing.assert_allclose(hp.term, np.outer(jac, jac) / curvature, rtol=1e-4, atol=1e-12)
+    np.testing.assert_allclose(hp.linear_term, np.outer(jac, jac) / curvature, rtol=1e-4, atol=1e-12)
+    sd = 1.0 / np.sqrt(curvature)
+    centre = _direct_estimate(phi, y, lam * eye, s)
+    total = (2 / 3) * _direct_covariance(phi, lam * eye, s)
+    for sign in (1.0, -1.0):
+        d = np.exp(np.log(lam) + sign * np.sqrt(3.0) * sd) * eye
+        dev = _direct_estimate(phi, y, d, s) - centre
+        total += (_direct_covariance(phi, d, s) + np.outer(dev, dev)) / 6
+    np.testing.assert_allclose(res.cov, total, rtol=1e-4, atol=1e-6 * np.max(np.abs(total)))
     np.testing.assert_allclose(res.cov, res.cov_conditional + hp.term, rtol=1e-12, atol=1e-15)
     assert res.band_method == "posterior+hyperparameters"
 

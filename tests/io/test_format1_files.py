@@ -58,9 +58,10 @@ def test_the_current_ffid_fits_the_same_models(path, tmp_path):
     if old["std"] is not None and not tuned:
         np.testing.assert_allclose(new["std"], old["std"], rtol=rtol, atol=0)
     if old["std"] is not None and tuned:
-        # the band now adds the tuned hyperparameters' uncertainty (docs/uncertainty.md): never narrower
+        # the band now adds the tuned hyperparameters' uncertainty (docs/uncertainty.md): wider overall
+        # (a tap may narrow: the posterior variance averaged over the hyperparameters' spread)
         assert new["band_method"] == "posterior+hyperparameters"
-        assert np.all(np.asarray(new["std"]) >= np.asarray(old["std"]) * (1 - 1e-5))
+        assert np.sum(np.square(new["std"])) > np.sum(np.square(old["std"]))
     if old["kernel"] is not None:
         assert new["kernel"].keys() == old["kernel"].keys()
         assert new["kernel"]["name"] == old["kernel"]["name"]

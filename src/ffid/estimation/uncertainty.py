@@ -8,24 +8,30 @@ while the estimated poles decide which directions those are. On the paper's Case
 (``docs/uncertainty.md``) the band of ``kernel="obf-auto"`` covered a third of the true
 taps for that reason; the error outside the basis' span was as large as the error in it.
 
-:func:`hyperparameter_uncertainty` adds that share by a Laplace approximation over the
-tuner's coordinates ``x`` (:func:`ffid.estimation.tuning.ml_coordinates`): with
-``H = -d^2 log p(y | x) / dx^2`` at the optimum and ``J = d theta_hat / dx``,
+:func:`hyperparameter_uncertainty` adds that share by the law of total covariance over the
+tuner's coordinates ``x`` (:func:`ffid.estimation.tuning.ml_coordinates`), with ``x``
+Gaussian around its optimum by a Laplace approximation (flat prior in ``x``,
+``Sigma_x = H^{-1}``, ``H = -d^2 log p(y | x) / dx^2`` at the optimum):
 
-.. math:: \\operatorname{Cov}(\\theta) \\approx \\operatorname{Cov}(\\theta \\mid \\hat x)
-          + J H^{-1} J^T ,
+.. math:: \\operatorname{Cov}(\\theta) \\approx
+          E_x[\\operatorname{Cov}(\\theta \\mid x)]
+          + E_x[(\\hat\\theta(x) - \\hat\\theta(\\hat x))(\\hat\\theta(x) - \\hat\\theta(\\hat x))^T],
 
-the law of total covariance with ``x`` Gaussian around its optimum (flat prior in ``x``)
-and ``theta_hat`` linear in ``x`` over that spread. ``H`` is the exact Hessian of the tuner's
-route where it has one (TC kernels with the noise variance fixed), else central differences
-of the analytic gradient; ``J`` comes from central differences of the estimate (``2 p``
-solves, and ``2 p`` gradients without an exact Hessian, for ``p`` coordinates). Coordinates on (or within a step of) their bounds
-are held at their values: there the optimum is not interior and the Gaussian does not
-apply. Where ``H`` is not positive definite (a saddle along a direction, e.g. two copies of
-a repeated pole moving apart) its eigenvalues are taken by magnitude, and every direction's
-standard deviation is capped at ``max_std`` coordinate units, the range over which the
-linearisation of ``theta_hat`` is trusted; the record says how many directions were so
-treated.
+both expectations over ``2 p`` symmetric sigma points (and the optimum), ``p`` the number
+of coordinates. Both terms matter: for a low-rank kernel the second (the estimate moving
+with its poles) restores the directions the basis leaves out; for a TC kernel the first
+(the posterior variance of the tail grows fast with the decay) restores the tail, where the
+estimate hardly moves but its band does. The deviations are taken about the estimate as
+reported, so a mean shift under the spread of ``x`` counts too.
+
+``H`` is the exact Hessian of the tuner's route where it has one (TC kernels with the noise
+variance fixed), else central differences of the analytic gradient. Coordinates on (or
+within a step of) their bounds are held at their values: there the optimum is not interior
+and the Gaussian does not apply. Where ``H`` is not positive definite (a saddle along a
+direction, e.g. two copies of a repeated pole moving apart) its eigenvalues are taken by
+magnitude, and every direction's standard deviation is capped at ``max_std`` coordinate
+units; the record says how many directions were so treated. Cost: ``2 p + 1`` solves with
+their covariances (``2 p`` more for the first-order Jacobian kept in the record).
 
 :func:`prior_check` asks whether the data contradict the prior, in the directions the band
 is most sensitive to (``docs/uncertainty.md``):
@@ -49,6 +55,7 @@ which may not cover (``docs/uncertainty.md``).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 from dataclasses import dataclass
@@ -108,6 +115,10 @@ class HyperparameterUncertainty:
         Eigenvalues of ``H = -d^2 log p(y) / dx^2`` (ascending).
     n_treated : int
         Directions whose eigenvalue was not positive or whose standard deviation was capped.
+    term : ndarray, shape (n_theta, n_theta)
+        The hyperparameters' share of the covariance of ``theta``:
+        ``sum_i w_i [Cov(theta | x_i) + d_i d_i^T] - Cov(theta | x_hat)`` over the sigma
+        points ``x_i`` (module docstring), ``d_i = theta_hat(x_i) - theta_hat(x_hat)``.
     """
 
     labels: tuple[str, ...]
@@ -116,6 +127,7 @@ class HyperparameterUncertainty:
     jacobian: NDArray[np.float64]
     curvature: NDArray[np.float64]
     n_treated: int
+    term: NDArray[np.float64] = dataclasses.field(repr=False)
 
     @property
     def definite(self) -> bool:
@@ -127,18 +139,11 @@ class HyperparameterUncertainty:
         """Standard deviations of the included coordinates."""
         return np.sqrt(np.clip(np.diag(self.covariance), 0.0, None))
 
-    def factor(self) -> NDArray[np.float64]:
-        """``C`` with ``C C^T = J Sigma_x J^T``, shape ``(n_theta, p)``."""
-        if not self.labels:
-            return np.zeros((self.jacobian.shape[0], 0))
-        w, v = np.linalg.eigh(self.covariance)
-        return self.jacobian @ (v * np.sqrt(np.clip(w, 0.0, None)))
-
     @property
-    def term(self) -> NDArray[np.float64]:
-        """``J Sigma_x J^T``, the hyperparameters' share of the covariance of ``theta``."""
-        c = self.factor()
-        return c @ c.T
+    def linear_term(self) -> NDArray[np.float64]:
+        """``J Sigma_x J^T``: the first-order share of the spread of the estimate (the limit of
+        :attr:`term`'s second part for small ``Sigma_x``), for comparison."""
+        return self.jacobian @ self.covariance @ self.jacobian.T
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -219,6 +224,8 @@ def hyperparameter_uncertainty(
     floor = 1.0 / max_std**2
     eff = np.maximum(np.abs(curv), floor)
     cov = (vecs / eff) @ vecs.T if free else np.zeros((0, 0))
+    with one_blas_thread():
+        term = _sigma_point_term(data, x, free, lower, upper, kernel_at, vecs / np.sqrt(eff))
     return HyperparameterUncertainty(
         labels=tuple(labels[i] for i in free),
         held=tuple(label for i, label in enumerate(labels) if i not in free),
@@ -226,7 +233,36 @@ def hyperparameter_uncertainty(
         jacobian=jac,
         curvature=curv,
         n_treated=int(np.sum((curv <= 0) | (np.abs(curv) < floor))),
+        term=term,
     )
+
+
+def _sigma_point_term(data: RegressionData, x: NDArray[np.float64], free: list[int], lower: NDArray[np.float64],
+                      upper: NDArray[np.float64], kernel_at: Any, axes: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``sum_i w_i [Cov(theta | x_i) + d_i d_i^T] - Cov(theta | x_hat)`` over the symmetric
+    sigma points ``x_hat +- sqrt(p + kappa) a_j`` (`axes` ``a_j``: the principal standard
+    deviations), ``kappa = max(0, 3 - p)``, weights ``kappa / (p + kappa)`` at the centre and
+    ``1 / (2 (p + kappa))`` elsewhere: the mean and covariance of ``x`` are matched, and for one
+    or two coordinates its fourth moment too; every weight is non-negative, so the sum is a
+    covariance. Points are clipped to the coordinates' bounds."""
+    centre = kernel_solve(data, *kernel_at(x))
+    c0 = centre.covariance()
+    p = len(free)
+    if p == 0:
+        return np.zeros_like(c0)
+    kappa = max(0.0, 3.0 - p)
+    spread = math.sqrt(p + kappa)
+    w_side = 1.0 / (2.0 * (p + kappa))
+    total = (kappa / (p + kappa)) * c0
+    for j in range(p):
+        for sign in (1.0, -1.0):
+            xj = x.copy()
+            xj[free] += sign * spread * axes[:, j]
+            xj = np.clip(xj, lower, upper)
+            sol = kernel_solve(data, *kernel_at(xj))
+            d = sol.coef - centre.coef
+            total += w_side * (sol.covariance() + np.outer(d, d))
+    return total - c0
 
 
 def least_squares_covariance(data: RegressionData, noise_variance: float) -> NDArray[np.float64] | None:
