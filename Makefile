@@ -7,7 +7,9 @@ STAMP := $(VENV)/.installed
 RUNS ?= 200
 OUT ?= results
 
-.PHONY: venv demo test test-slow test-all bench clean
+DOCS_STAMP := $(VENV)/.installed-docs
+
+.PHONY: venv demo test test-slow test-all bench clean docs docs-test
 
 venv: $(STAMP)
 
@@ -32,5 +34,17 @@ test-slow: venv
 ## Everything CI runs.
 test-all: test test-slow
 
+## The documentation site, into docs/_build/html/ (installs the docs extra; warnings are errors).
+docs: $(DOCS_STAMP)
+	$(BIN)/python -m sphinx -W --keep-going -b html docs docs/_build/html
+
+$(DOCS_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e ".[test,dask,docs]"
+	touch $(DOCS_STAMP)
+
+## The checks of the built documentation (headless Chromium).
+docs-test: docs
+	$(BIN)/python -m pytest -m docs tests/test_docs.py
+
 clean:
-	rm -rf $(VENV) results .pytest_cache .hypothesis
+	rm -rf $(VENV) results .pytest_cache .hypothesis docs/_build docs/api docs/auto_examples docs/sg_execution_times.rst

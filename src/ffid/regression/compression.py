@@ -30,6 +30,7 @@ from ffid.util.validation import NumericalWarning, as_choice, renamed_keyword
 __all__ = ["RegressionData", "COMPRESSIONS", "QR_MEMORY_BUDGET", "GRAM_MAX_CONDITION"]
 
 Compression = Literal["auto", "qr", "gram"]
+#: The values of the ``compression`` argument of :meth:`RegressionData.from_records`.
 COMPRESSIONS: tuple[str, ...] = ("auto", "qr", "gram")
 
 #: ``compression="auto"`` uses QR when the stacked regressor ``[Phi y]`` takes at most this

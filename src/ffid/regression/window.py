@@ -21,7 +21,9 @@ from ffid.util.validation import as_nonneg_int
 
 __all__ = ["LagWindow", "NonCausalFIR", "EDGES", "Edges", "row_times", "n_rows"]
 
+#: The edge conventions, the type of an ``edges`` argument (docs/conventions.md, Edges).
 Edges = Literal["zero", "valid", "periodic"]
+#: The values of :data:`Edges`.
 EDGES: tuple[str, ...] = ("zero", "valid", "periodic")
 
 
@@ -80,7 +82,7 @@ class LagWindow:
 
 def row_times(n: int, window: LagWindow, edges: Edges) -> NDArray[np.int64]:
     """Sample times of the regression rows of a record of length `n` (paper note 9); every
-    sample for ``"zero"`` and ``"periodic"``, ``n_c .. n-1-n_ac`` for ``"valid"``."""
+    sample for ``"zero"`` and ``"periodic"``, ``t = n_c, ..., n-1-n_ac`` for ``"valid"``."""
     if edges in ("zero", "periodic"):
         return np.arange(n, dtype=np.int64)
     return np.arange(window.n_c, n - window.n_ac, dtype=np.int64)
