@@ -66,5 +66,6 @@ sphinx_gallery_conf = {
 
 html_theme = "alabaster"
 html_title = f"ffid {release}"
-html_theme_options = {"description": "identification for feedforward", "fixed_sidebar": True}
+html_theme_options = {"description": "identification for feedforward", "fixed_sidebar": True,
+                      "page_width": "1160px", "sidebar_width": "240px"}
 html_static_path: list[str] = []

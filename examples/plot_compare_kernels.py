@@ -3,8 +3,9 @@ Compare kernels on validation data
 ==================================
 
 Least squares against ReLS with the two-sided TC kernel (tuned by marginal likelihood),
-the two-sided DC kernel (tuned by GCV) and the OBF kernel whose poles and order are found from the data
-(``kernel="obf-auto"``), scored on a second experiment the models were not fitted on.
+the two-sided DC kernel (tuned by GCV) and the OBF kernel whose poles and order are found
+from the data (``kernel="obf-auto"``), scored on a second experiment the models were not
+fitted on.
 """
 
 import numpy as np
@@ -22,7 +23,8 @@ rng = np.random.default_rng(1)
 def experiment(n):
     """One closed-loop record: measured output and noisy reference."""
     y_meas = rng.standard_normal(n)
-    return y_meas, np.convolve(y_meas, h)[400:400 + n] + np.sqrt(0.3) * rng.standard_normal(n)
+    noise = np.sqrt(0.3) * rng.standard_normal(n)
+    return y_meas, np.convolve(y_meas, h)[400:400 + n] + noise
 
 
 (u, y), (u_val, y_val) = experiment(500), experiment(400)

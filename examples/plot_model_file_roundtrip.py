@@ -47,7 +47,7 @@ ffid_cli("fit", "machine.csv", "--u", "y_meas", "--y", "r", "--n-ac", "5", "--n-
 model = ffid.load_model(folder / "model.json")
 same = ffid.fit_fir(y_meas, r, n_ac=5, n_c=5, kernel=ffid.TC(), tune="ml")
 print(model.command)
-print("coefficients equal to the Python fit:", np.array_equal(model.result.coef, same.coef))
+print("same coefficients as in Python:", np.array_equal(model.result.coef, same.coef))
 fig = plot_coefficients(model.result.lags, model.result.coef, model.std)
 
 # %%
@@ -55,4 +55,5 @@ fig = plot_coefficients(model.result.lags, model.result.coef, model.std)
 ffid_cli("apply", "model.json", "move.csv", "--out", "ff.csv")
 t, ff_cli = read_columns(folder / "ff.csv", ["t", "ff"])
 ff = ffid.apply_fir(model.result, move)
-print("ffid apply == apply_fir:", np.array_equal(t, ff.t) and np.array_equal(ff_cli, ff.values))
+same_signal = np.array_equal(t, ff.t) and np.array_equal(ff_cli, ff.values)
+print("ffid apply gives apply_fir's signal:", same_signal)

@@ -23,6 +23,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -48,7 +49,7 @@ CASE_RUNS: dict[str, tuple[str, ...]] = {
     "case2": ("reproduce", "case2", "--seed", "0"),
 }
 
-_running: dict[str, tuple[subprocess.Popen[bytes], Path, Any]] = {}
+_running: dict[str, tuple[subprocess.Popen[bytes], Path, Any, float]] = {}  # case -> process, folder, log, start
 _scraped: dict[str, set[int]] = {}  # example file -> ids of the figures already saved
 
 
@@ -68,17 +69,29 @@ def _heading(text: str, char: str) -> str:
     return f"{text}\n{char * len(text)}\n"
 
 
-def api_page(mod_name: str) -> str:
-    """The reST of one module's API page."""
+def public_names(mod_name: str) -> dict[str, list[str]]:
+    """The names of a module's ``__all__`` by the module whose page documents them."""
     mod = importlib.import_module(mod_name)
     by_owner: dict[str, list[str]] = {}
     for name in mod.__all__:
         if not name.startswith("__"):
             by_owner.setdefault(owner_of(name, getattr(mod, name)), []).append(name)
+    return by_owner
+
+
+def own_objects(mod_name: str) -> list[str]:
+    """The classes and functions documented on a module's page, each on a page of its own."""
+    mod = importlib.import_module(mod_name)
+    return [n for n in public_names(mod_name).get(mod_name, [])
+            if inspect.isclass(getattr(mod, n)) or inspect.isroutine(getattr(mod, n))]
+
+
+def api_page(mod_name: str) -> str:
+    """The reST of one module's API page."""
+    by_owner = public_names(mod_name)
     lines = [_heading(f"``{mod_name}``", "="), f".. automodule:: {mod_name}", "   :no-members:", ""]
-    own = by_owner.pop(mod_name, [])
-    objects = [n for n in own if inspect.isclass(getattr(mod, n)) or inspect.isroutine(getattr(mod, n))]
-    data = [n for n in own if n not in objects]
+    objects = own_objects(mod_name)
+    data = [n for n in by_owner.pop(mod_name, []) if n not in objects]
     if objects:
         lines += [f".. currentmodule:: {mod_name}", "", ".. autosummary::", "   :toctree: generated",
                   "   :nosignatures:", ""]
@@ -131,14 +144,12 @@ def _write_if_changed(path: Path, text: str) -> None:
 def write_api_pages(app: Sphinx, config: Any) -> None:
     api = Path(app.srcdir) / "api"
     _write_if_changed(api / "index.rst", api_index())
-    pages = {mod_name: api_page(mod_name) for mod_name in MODULES}
-    for mod_name, text in pages.items():
-        _write_if_changed(api / f"{mod_name}.rst", text)
-    # Remove the stubs of names that are no longer documented (autosummary only adds).
-    stubs = {line.strip() for text in pages.values() for line in text.splitlines()}
+    for mod_name in MODULES:
+        _write_if_changed(api / f"{mod_name}.rst", api_page(mod_name))
+    # Remove the stubs of names no longer documented there (autosummary only adds).
+    stubs = {f"{mod_name}.{name}" for mod_name in MODULES for name in own_objects(mod_name)}
     for stub in (api / "generated").glob("*.rst"):
-        module, _, name = stub.stem.rpartition(".")
-        if module not in MODULES or name not in stubs:
+        if stub.stem not in stubs:
             stub.unlink()
 
 
@@ -155,8 +166,8 @@ def start_case_runs(app: Sphinx, config: Any) -> None:
     cases = Path(app.srcdir) / "_build" / "cases"
     cases.mkdir(parents=True, exist_ok=True)
     newest = _newest_source()
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(Path(app.srcdir).parent / "src"),
-                                                       os.environ.get("PYTHONPATH", "")]))
+    path = [str(Path(app.srcdir).parent / "src"), os.environ.get("PYTHONPATH", "")]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in path if p))
     for case, args in CASE_RUNS.items():
         stamp = cases / case / ".done"
         if stamp.exists() and stamp.stat().st_mtime >= newest:
@@ -164,15 +175,17 @@ def start_case_runs(app: Sphinx, config: Any) -> None:
         tmp = Path(tempfile.mkdtemp(prefix=f".{case}-", dir=cases))
         log = open(tmp.with_suffix(".log"), "w+b")  # noqa: SIM115 (closed in finish_case_runs)
         cmd = [sys.executable, "-m", "ffid", *args, "--out", str(tmp / case)]
-        _running[case] = (subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=log, env=env), tmp, log)
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=log, env=env)
+        _running[case] = (proc, tmp, log, time.time())
 
 
 def finish_case_runs(app: Sphinx, env: Any, docnames: list[str]) -> None:
     """Wait for the case runs and move each result into docs/_build/cases/<case>."""
     cases = Path(app.srcdir) / "_build" / "cases"
     failed = []
-    for case, (proc, tmp, log) in list(_running.items()):
+    for case, (proc, tmp, log, start) in list(_running.items()):
         rc = proc.wait()
+        del _running[case]
         log.seek(0)
         err = log.read().decode(errors="replace")
         log.close()
@@ -182,10 +195,10 @@ def finish_case_runs(app: Sphinx, env: Any, docnames: list[str]) -> None:
             shutil.rmtree(tmp)
             continue
         (tmp / case / ".done").touch()
+        os.utime(tmp / case / ".done", (start, start))  # a source edited during the run is newer
         shutil.rmtree(cases / case, ignore_errors=True)
         (tmp / case).rename(cases / case)
         shutil.rmtree(tmp)
-        del _running[case]
     if failed:
         raise ExtensionError("\n".join(failed))
 
@@ -209,6 +222,17 @@ def figure_scraper(block: Any, block_vars: dict[str, Any], gallery_conf: dict[st
     return figure_rst(paths, gallery_conf["src_dir"])
 
 
+def stop_case_runs(app: Sphinx, exception: BaseException | None) -> None:
+    """At the end of a build that failed before the case runs were collected: stop them."""
+    for case, (proc, tmp, log, _) in list(_running.items()):
+        proc.terminate()
+        proc.wait()
+        log.close()
+        Path(log.name).unlink(missing_ok=True)
+        shutil.rmtree(tmp, ignore_errors=True)
+        del _running[case]
+
+
 def setup(app: Sphinx) -> dict[str, Any]:
     # The one-line summaries of the API tables end at the first full stop; docstrings cite
     # "paper eq. (7)", which is not one.
@@ -216,4 +240,5 @@ def setup(app: Sphinx) -> dict[str, Any]:
     app.connect("config-inited", write_api_pages)
     app.connect("config-inited", start_case_runs)
     app.connect("env-before-read-docs", finish_case_runs)
+    app.connect("build-finished", stop_case_runs)
     return {"parallel_read_safe": True, "parallel_write_safe": True}
