@@ -37,8 +37,8 @@ for name, fit in (("least squares", ls), ("ReLS, OBF kernel", res)):
     print(f"{name:18s} relative error {err:.3f}")
 
 # %%
-# The estimate with its 2-sigma band; negative lags are the preview part of ``F``.
-# The band is the posterior of the regression with the tuned scale taken as known.
+# The estimate with its 2-sigma band (``res.coef +- 2 res.std``, from the posterior
+# covariance ``res.cov``); negative lags are the preview part of ``F``.
 fig = plot_impulse_response(res, truth=truth, dt=0.05)
 inside = np.mean(np.abs(res.coef - truth) <= 2 * res.std)
 print(f"true taps inside the 2-sigma band: {inside:.0%}")
