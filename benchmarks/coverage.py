@@ -41,7 +41,7 @@ from ffid import LagWindow, RegressionData
 from ffid.cases.case1 import CASE1_KERNEL_POLES, Case1Setup, case1_inverse_system, case1_kernel, simulate_case1
 from ffid.cases.case2 import Case2Setup, case2_kernel
 from ffid.cases.printer import printer_loop
-from ffid.estimation import estimate
+from ffid.estimation import estimate, fit_fir
 from ffid.feedforward.inversion import stable_inverse
 from ffid.feedforward.loop import closed_loop_experiment
 from ffid.kernels import OBF, TC, TwoSided
@@ -59,7 +59,7 @@ def _estimators(set_name, loop=None):
         "tc-sym-ml": lambda d: estimate(d, kernel=TC(scale=1.0, decay=0.9), tune="ml"),
         "tc-gcv": lambda d: estimate(d, kernel=two, tune="gcv"),
         "obf-auto": lambda d: estimate(d, kernel="obf-auto"),
-        "auto": lambda d: estimate(d, kernel="auto"),
+        "auto": "auto",   # fit_fir on the signals (it builds the cross-validation folds)
     }
     if set_name == "case1":
         common["obf-paper"] = lambda d: estimate(d, kernel=case1_kernel())
@@ -86,7 +86,7 @@ def _sets(names):
 
         def draw(i, setup=setup, h=h):
             y, r = simulate_case1(np.random.default_rng([12345, i]), setup, h)
-            return RegressionData.from_signals(y, r, setup.window)
+            return y, r
 
         out["case1"] = (draw, theta0, setup.window, _smooth_reference(400), None)
     if "printer" in names:
@@ -99,7 +99,7 @@ def _sets(names):
         def draw(i, loop=loop, setup=setup, r1=r1):
             exp = closed_loop_experiment(loop, r1, noise="reference", noise_variance=setup.noise_variance,
                                          rng=np.random.default_rng([777, i]))
-            return RegressionData.from_signals(exp.y, exp.r_measured, setup.window)
+            return exp.y, exp.r_measured
 
         out["printer"] = (draw, theta0, setup.window, setup.validation_task.reference(setup.dt), loop)
     return out
@@ -137,10 +137,14 @@ def main(argv=None):
         rows = {n: {"taps": [], "mag": [], "phase": [], "complex": [], "ff": [], "fit": [], "sec": [], "band": set(), "rejected": 0}
                 for n in names}
         for i in range(args.runs):
-            data = draw(i)
+            u, y = draw(i)
+            data = RegressionData.from_signals(u, y, window)
             for n in names:
                 t0 = time.perf_counter()
-                res = ests[n](data)
+                if ests[n] == "auto":
+                    res = fit_fir(u, y, n_ac=window.n_ac, n_c=window.n_c, kernel="auto")
+                else:
+                    res = ests[n](data)
                 cov = _coverages(res, theta0, window, r, w)
                 rows[n]["sec"].append(time.perf_counter() - t0)
                 rows[n]["fit"].append(fit_percent(theta0, res.coef, centred=False))
