@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any, Callable, TypeVar
 
 import numpy as np
 
+from ffid.util.progress import Progress
 from ffid.util.validation import ValidationError, as_nonneg_int
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -83,17 +84,20 @@ def _on_cluster(
     task: Callable[[int, np.random.Generator], T],
     runs: int,
     seed: int,
-    progress: Callable[[int, int], None] | None,
+    progress: Callable[[int, int], None],
 ) -> list[T]:
+    from distributed import as_completed
+
     futures = client.map(_run_one, [task] * runs, [seed] * runs, range(runs), pure=False)
-    results: list[T] = []
+    done = 0
     try:
-        for i, future in enumerate(futures):
-            results.append(future.result())
-            if progress is not None:
-                progress(i + 1, runs)
+        for future in as_completed(futures):
+            future.result()  # a failed run raises here, as soon as it fails
+            done += 1
+            progress(done, runs)
+        results: list[T] = [future.result() for future in futures]
     finally:
-        if len(results) < runs:  # a run failed or we were interrupted: drop the rest
+        if done < runs:  # a run failed or we were interrupted: drop the rest
             client.cancel(futures)
     return results
 
@@ -106,6 +110,7 @@ def monte_carlo(
     jobs: int = 1,
     scheduler: str | Client | None = None,
     progress: Callable[[int, int], None] | None = None,
+    label: str = "Monte Carlo",
 ) -> list[T]:
     """Run ``task(i, rng)`` for ``i = 0 .. runs-1``; results in run order.
 
@@ -131,7 +136,13 @@ def monte_carlo(
         (``pip install "ffid[dask]"``). An address that does not answer within
         10 s raises :class:`ConnectionError`.
     progress : callable(done, total), optional
-        Called as runs complete, in order.
+        Called as runs complete (locally in run order; on a cluster as they
+        finish, with the count done).
+    label : str
+        Starts the progress lines of the study (``"case1"``): counts, elapsed
+        time and the time left go to the ``ffid.progress`` logger
+        (:class:`ffid.util.progress.Progress`; silent unless logging is
+        configured, as the ``ffid`` command does).
 
     Returns
     -------
@@ -159,36 +170,49 @@ def monte_carlo(
             raise ValidationError(
                 f"jobs must be 1 when a scheduler is given (the cluster's workers run the runs); got {jobs}"
             )
-        if isinstance(scheduler, str):
-            client = _connect(scheduler)
+        if not isinstance(scheduler, str):
             try:
-                return _on_cluster(client, task, runs, seed, progress)
-            finally:
-                client.close()
+                from distributed import Client as client_type
+            except ImportError:  # then `scheduler` cannot be a Client either
+                client_type = None
+            if client_type is None or not isinstance(scheduler, client_type):
+                raise TypeError(
+                    "scheduler must be a Dask scheduler address (str) or a distributed.Client; "
+                    f"got {type(scheduler).__name__}"
+                )
+    with Progress(label, total=runs, unit="runs") as tracker:
+        def step(done: int, total: int) -> None:
+            tracker.update(done)
+            if progress is not None:
+                progress(done, total)
+
+        return _dispatch(task, runs, seed, jobs, scheduler, step)
+
+
+def _dispatch(task: Callable[[int, np.random.Generator], T], runs: int, seed: int, jobs: int,
+              scheduler: str | Client | None, progress: Callable[[int, int], None]) -> list[T]:
+    """The runs of :func:`monte_carlo` (arguments checked), here, in joblib workers or on Dask."""
+    if isinstance(scheduler, str):
+        client = _connect(scheduler)
         try:
-            from distributed import Client as client_type
-        except ImportError:  # then `scheduler` cannot be a Client either
-            client_type = None
-        if client_type is None or not isinstance(scheduler, client_type):
-            raise TypeError(
-                "scheduler must be a Dask scheduler address (str) or a distributed.Client; "
-                f"got {type(scheduler).__name__}"
-            )
+            return _on_cluster(client, task, runs, seed, progress)
+        finally:
+            client.close()
+    if scheduler is not None:
         return _on_cluster(scheduler, task, runs, seed, progress)
-    results: list[Any] = []
     if jobs == 1:
+        results: list[Any] = []
         for i in range(runs):
             results.append(_run_one(task, seed, i))
-            if progress is not None:
-                progress(i + 1, runs)
+            progress(i + 1, runs)
         return results
     import joblib
 
     gen = joblib.Parallel(n_jobs=jobs, return_as="generator")(
         joblib.delayed(_run_one)(task, seed, i) for i in range(runs)
     )
+    results = []
     for i, res in enumerate(gen):
         results.append(res)
-        if progress is not None:
-            progress(i + 1, runs)
+        progress(i + 1, runs)
     return results

@@ -83,6 +83,7 @@ from ffid.kernels.obf import OBF
 from ffid.kernels.standard import TC
 from ffid.kernels.twosided import TwoSided
 from ffid.regression.compression import RegressionData
+from ffid.util.progress import Progress
 from ffid.util.validation import ValidationError, as_choice, as_nonneg_int, as_poles, as_rng
 
 __all__ = ["find_obf_kernel", "select_obf_structure"]
@@ -114,6 +115,10 @@ def _n_free(kernel: Kernel) -> int:
     """Free real hyperparameters of a kernel: one per scalar, one per pole (a pair has two coordinates)."""
     return sum(len(h.value) if h.kind == "poles" else 1  # type: ignore[arg-type]
                for h in kernel.hyperparameters if not h.fixed)
+
+
+#: Seconds a search runs before it writes progress lines (ffid.util.progress): short searches stay quiet.
+_PROGRESS_DELAY = 2.0
 
 
 def find_obf_kernel(
@@ -191,7 +196,14 @@ def find_obf_kernel(
     route = _impulse_route(data, pilot, settings) if frf is None else _frf_route(frf, settings)
     begin = _start_point(start, route)
     candidates = _Candidates(data, route, settings)
-    _greedy_search(candidates.score, tuple(begin), route.lower, route.upper, route.steps)
+    # progress lines when the search takes long (the number of candidates is not known beforehand)
+    with Progress("obf-auto pole search", unit="candidate orders tuned", delay=_PROGRESS_DELAY) as progress:
+        def score(point: tuple[int, ...]) -> float:
+            value = candidates.score(point)
+            progress.update(len(candidates.evaluated))
+            return value
+
+        _greedy_search(score, tuple(begin), route.lower, route.upper, route.steps)
     ranked = candidates.ranked()
     best = ranked[0]
     _warn_on_bounds(f"the OBF kernel found from data (order {best.order}, n_inf={best.n_inf})", best.at_bounds)
@@ -488,12 +500,16 @@ def select_obf_structure(
         raise ValidationError("n_inf must list at least one candidate; got none")
     gen = as_rng(rng)
     candidates = []
-    for combo, poles, k_inf in _structures(groups, mults, infs, separate_repeats):
-        kernel = OBF(tuple(poles), n_inf=k_inf, scale=scale,
-                     poles_bounds=None if tune_poles and poles else "fixed")
-        res = _tuned_quietly(data, kernel, noise_variance, n_restarts, gen)
-        candidates.append(StructureCandidate(tuple(combo), k_inf, res.kernel, res.noise_variance,
-                                             res.value, res.at_bounds))
+    structures = list(_structures(groups, mults, infs, separate_repeats))
+    with Progress("OBF structure selection", total=len(structures), unit="structures tuned",
+                  delay=_PROGRESS_DELAY) as progress:
+        for combo, poles, k_inf in structures:
+            kernel = OBF(tuple(poles), n_inf=k_inf, scale=scale,
+                         poles_bounds=None if tune_poles and poles else "fixed")
+            res = _tuned_quietly(data, kernel, noise_variance, n_restarts, gen)
+            candidates.append(StructureCandidate(tuple(combo), k_inf, res.kernel, res.noise_variance,
+                                                 res.value, res.at_bounds))
+            progress.advance()
     if not candidates:
         raise ValidationError("no candidate structure: give pole groups or an n_inf candidate >= 1")
     candidates.sort(key=lambda c: -c.log_marginal_likelihood)

@@ -60,6 +60,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ffid.regression.records import Records
 from ffid.regression.window import Edges, LagWindow
+from ffid.util.progress import Progress
 
 __all__ = ["regression_statistics", "records_statistics"]
 
@@ -195,13 +196,16 @@ def records_statistics(
     g = np.zeros((n_theta, n_theta))
     c = np.zeros(n_theta)
     yty, n_rows = 0.0, 0
-    for ui, yi in records:
-        gi, ci, yi2, ni = _one_record(ui, yi, window, edges)
-        if records.n_records == 1:
-            g = gi
-        else:
-            g += gi
-        c += ci
-        yty += yi2
-        n_rows += ni
+    # progress lines only when the records take long (many long experiments)
+    with Progress("Gram statistics", total=records.n_records, unit="records", delay=2.0) as progress:
+        for ui, yi in records:
+            gi, ci, yi2, ni = _one_record(ui, yi, window, edges)
+            if records.n_records == 1:
+                g = gi
+            else:
+                g += gi
+            c += ci
+            yty += yi2
+            n_rows += ni
+            progress.advance()
     return g, c, yty, n_rows
