@@ -29,6 +29,7 @@ from ffid._version import __version__
 from ffid.estimation.results import FIRResult
 from ffid.estimation.validation import compare
 from ffid.io.atomic import atomic_write_text
+from ffid.kernels.text import kernel_text
 from ffid.regression.window import row_times
 from ffid.util.validation import ValidationError
 from ffid.signals import apply_fir, fit_percent
@@ -111,30 +112,6 @@ def frequency_response_band(
     return h, np.sqrt(np.clip(mag_var, 0.0, None)), np.sqrt(np.clip(phase_var, 0.0, None))
 
 
-def _kernel_text(result: FIRResult) -> str:
-    k = result.kernel
-    if k is None:
-        return "none (least squares)"
-    parts = []
-    for h in k.hyperparameters:
-        if h.kind == "poles":
-            poles = ", ".join(_complex_text(p) for p in h.value)
-            parts.append(f"{h.name}=[{poles}]")
-        else:
-            parts.append(f"{h.name}={h.value:.6g}")
-    n_inf = getattr(k, "n_inf", None)
-    if n_inf:
-        parts.append(f"n_inf={n_inf}")
-    return f"{k.name}({', '.join(parts)})"
-
-
-def _complex_text(p: complex) -> str:
-    p = complex(p)
-    if p.imag == 0:
-        return f"{p.real:.6g}"
-    return f"{p.real:.6g}{p.imag:+.6g}j"
-
-
 def model_summary(
     result: FIRResult,
     *,
@@ -155,7 +132,7 @@ def model_summary(
         "n_theta": int(coef.size),
         "dt": dt,
         "estimator": result.estimator,
-        "kernel": _kernel_text(result),
+        "kernel": kernel_text(result.kernel),
         "noise_variance": result.noise_variance,
         "noise_variance_method": result.noise_variance_method,
         "log_marginal_likelihood": result.log_marginal_likelihood,

@@ -23,6 +23,7 @@ so a run's data do not depend on how many runs are made or in which order.
 
 from __future__ import annotations
 
+import collections
 import functools
 import os
 import time
@@ -57,6 +58,7 @@ __all__ = [
     "plot_case1_bode",
     "plot_case1_fit",
     "case1_markdown",
+    "bound_descriptions",
     "write_case1",
     "CASE1_FILES",
 ]
@@ -215,6 +217,9 @@ class Case1Study:
         Mean wall time per run, by estimator.
     at_bounds : dict of str to int
         Runs whose tuning ended on a hyperparameter bound, by estimator.
+    bounds_hit : dict of str to dict of str to int
+        By estimator, which hyperparameter sat on which bound, in words, and in
+        how many runs.
     """
 
     setup: Case1Setup
@@ -225,6 +230,7 @@ class Case1Study:
     examples: Mapping[str, list[FIRResult]] = field(repr=False)
     seconds: Mapping[str, float] = field(default_factory=dict)
     at_bounds: Mapping[str, int] = field(default_factory=dict)
+    bounds_hit: Mapping[str, Mapping[str, int]] = field(default_factory=dict)
 
     @property
     def runs(self) -> int:
@@ -260,6 +266,7 @@ class Case1Study:
                 name: (None if not res or res[0].kernel is None else res[0].kernel.to_dict())
                 for name, res in self.examples.items()
             },
+            "bounds_hit": {name: dict(hits) for name, hits in self.bounds_hit.items()},
         }
 
 
@@ -298,7 +305,9 @@ def run_case1(
         Run the runs on a Dask cluster (:func:`ffid.montecarlo.monte_carlo`);
         the numbers are the same as without it.
     progress : callable(done, total), optional
-        Called after each run.
+        Called after each run. Progress lines (runs done, elapsed time, time
+        left) go to the ``ffid.progress`` logger either way
+        (:mod:`ffid.util.progress`).
     """
     setup = Case1Setup() if setup is None else setup
     estimators = default_case1_estimators() if estimators is None else dict(estimators)
@@ -307,15 +316,16 @@ def run_case1(
     theta0 = h_long[half - setup.n_ac : half + setup.n_c + 1]
     task = functools.partial(_case1_run, setup=setup, estimators=estimators, h_long=h_long,
                              theta0=theta0, n_examples=n_examples)
-    rows = monte_carlo(task, runs, seed=seed, jobs=jobs, scheduler=scheduler, progress=progress)
+    rows = monte_carlo(task, runs, seed=seed, jobs=jobs, scheduler=scheduler, progress=progress, label="case1")
     names = list(estimators)
     sq = {name: np.array([row[name][0] for row in rows]) for name in names}
     fit = {name: np.array([row[name][1] for row in rows]) for name in names}
     seconds = {name: float(np.mean([row[name][2] for row in rows])) for name in names}
-    at_bounds = {name: int(sum(row[name][3] for row in rows)) for name in names}
+    at_bounds = {name: int(sum(bool(row[name][3]) for row in rows)) for name in names}
+    bounds_hit = {name: dict(collections.Counter(what for row in rows for what in row[name][3])) for name in names}
     examples = {name: [row[name][4] for row in rows[:n_examples]] for name in names}
     return Case1Study(setup=setup, seed=seed, theta0=theta0, sq_error=sq, fit=fit, examples=examples,
-                      seconds=seconds, at_bounds=at_bounds)
+                      seconds=seconds, at_bounds=at_bounds, bounds_hit=bounds_hit)
 
 
 def _case1_run(
@@ -327,8 +337,8 @@ def _case1_run(
     h_long: NDArray[np.float64],
     theta0: NDArray[np.float64],
     n_examples: int,
-) -> dict[str, tuple[float, float, float, bool, FIRResult | None]]:
-    """One Monte Carlo run: (squared error, fit%, seconds, ended on a bound, result if kept)."""
+) -> dict[str, tuple[float, float, float, tuple[str, ...], FIRResult | None]]:
+    """One Monte Carlo run: (squared error, fit%, seconds, the bounds the tuning ended on, result if kept)."""
     y, r = simulate_case1(rng, setup, h_long)
     data = RegressionData.from_signals(y, r, setup.window)
     out = {}
@@ -336,10 +346,44 @@ def _case1_run(
         t0 = time.perf_counter()
         res = fn(data)
         elapsed = time.perf_counter() - t0
-        on_bound = bool(res.tuning is not None and res.tuning.at_bounds)
+        on_bound = bound_descriptions(res)
         out[name] = (float(np.sum((res.coef - theta0) ** 2)), coefficient_fit(theta0, res.coef, centred=False), elapsed,
                      on_bound, res if i < n_examples else None)
     return out
+
+
+def bound_descriptions(result: FIRResult) -> tuple[str, ...]:
+    """The hyperparameters a tuned `result` has on a bound of its search range, in words.
+
+    One text per coordinate of :attr:`ffid.estimation.TuningResult.at_bounds`, such as
+    ``"anti-causal pole radius |xi| at its upper bound 0.999, next to the unit circle"`` (OBF poles are tuned by their
+    basis parameter ``xi = p`` causal, ``1/conj(p)`` anti-causal, ``|xi| < 1``: at 0.999 a pole
+    sits next to the unit circle) or ``"decay at its upper bound 1"``. Empty for an untuned result.
+    """
+    if result.tuning is None or not result.tuning.at_bounds or result.kernel is None:
+        return ()
+    hps = {h.name: h for h in result.kernel.hyperparameters}
+    out = []
+    for label in result.tuning.at_bounds:
+        name = label.split("[", 1)[0].split(" ", 1)[0]
+        side = "anti-causal" if "(anticausal)" in label else "causal"
+        h = hps.get(name)
+        if h is not None and h.kind == "poles" and ".radius" in label:
+            lo, hi = h.bounds
+            poles = np.asarray(h.value, dtype=complex)
+            radii = np.abs(poles[np.abs(poles) < 1]) if side == "causal" else 1 / np.abs(poles[np.abs(poles) > 1])
+            upper = radii.size and float(radii.max()) >= hi - 1e-6 * max(hi - lo, 1.0)
+            out.append(f"{side} pole radius |xi| at its upper bound {hi:g}, next to the unit circle"
+                       if upper else f"{side} pole radius |xi| at its lower bound {lo:g}")
+        elif h is not None and h.kind == "poles":
+            out.append(f"{side} pole pair angle at its bound (next to the real axis)")
+        elif h is not None:
+            lo, hi = h.bounds
+            which, bound = ("upper", hi) if abs(h.value - hi) <= abs(h.value - lo) else ("lower", lo)
+            out.append(f"{name} at its {which} bound {bound:g}")
+        else:
+            out.append(f"{label.replace('_', ' ')} at a bound of its range")
+    return tuple(out)
 
 
 def case1_true_frequency_response(w: NDArray[np.float64], setup: Case1Setup | None = None) -> NDArray[np.complex128]:
@@ -421,6 +465,16 @@ def case1_markdown(study: Case1Study) -> str:
             f"{row['mean_fit_percent']:.2f} | {row['median_fit_percent']:.2f} | "
             f"{row['seconds_per_run']:.3f} | {row['runs_ending_on_a_bound']} |"
         )
+    lines.append("")
+    lines.append("Runs on a bound: runs whose tuned optimum has a hyperparameter on a bound of the range the "
+                 "tuner searches (it then warns with a BoundaryWarning): the likelihood still rises towards "
+                 "the bound, so the estimate is limited by the range rather than by the data.")
+    hits = {name: h for name, h in study.bounds_hit.items() if h}
+    for name, found in hits.items():
+        what = "; ".join(f"{text} ({n} run{'s' if n != 1 else ''})" for text, n in found.items())
+        lines.append(f"- {name}: {study.at_bounds.get(name, 0)} of {study.runs} runs: {what}.")
+    if not hits:
+        lines.append("None here.")
     lines.append("")
     return "\n".join(lines)
 

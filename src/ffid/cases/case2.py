@@ -45,11 +45,13 @@ from numpy.typing import ArrayLike, NDArray
 from ffid.io.atomic import atomic_savefig, atomic_write_json, atomic_write_text
 from ffid.cases._common import Estimator, quiet
 from ffid.util.validation import ValidationError, as_nonneg_int, as_positive_float
+from ffid.util.progress import Progress
 from ffid.cases.printer import PrinterParameters, printer_loop
 from ffid.estimation import FIRResult, estimate
 from ffid.signals import FeedforwardSignal, apply_fir
 from ffid.feedforward.inversion import StableInverse, ZPETC, stable_inverse, zpetc
 from ffid.kernels import OBF, TC, TwoSided
+from ffid.kernels.text import kernel_text
 from ffid.feedforward.loop import ClosedLoop, TrackingResult, closed_loop_experiment, simulate
 from ffid.plotting import COLOURS
 from ffid.regression import LagWindow, RegressionData
@@ -380,10 +382,12 @@ def run_case2(
     sv = np.linalg.svd(data.R_phi, compute_uv=False)
     cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
     results: dict[str, FIRResult] = {}
-    for i, (name, fn) in enumerate(estimators.items()):
-        results[name] = fn(data)
-        if progress is not None:
-            progress(i + 1, len(estimators))
+    with Progress("case2", total=len(estimators), unit="estimators") as tracker:
+        for i, (name, fn) in enumerate(estimators.items()):
+            results[name] = fn(data)
+            tracker.advance()
+            if progress is not None:
+                progress(i + 1, len(estimators))
     num, den = loop.T
     inv = stable_inverse(num, den, n_ac=setup.n_ac, n_c=setup.n_c)
     zp = zpetc(num, den, n_ac=setup.n_ac, n_c=setup.n_c)
@@ -539,7 +543,7 @@ def case2_markdown(study: Case2Study) -> str:
     lines.append("")
     for name, res in study.estimates.items():
         if res.kernel is not None:
-            lines.append(f"- {name}: tuned kernel {res.kernel.to_dict()}")
+            lines.append(f"- {name}: kernel {kernel_text(res.kernel)}")
     lines.append("")
     return "\n".join(lines)
 

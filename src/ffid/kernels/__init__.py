@@ -7,7 +7,8 @@
 * :mod:`~ffid.kernels.obf` -- :class:`OBF`, the paper's non-causal kernel (eq. 7);
 * :mod:`~ffid.kernels.standard` -- :class:`TC`, :class:`DC`, :class:`SS`, :class:`Ridge`;
 * :mod:`~ffid.kernels.twosided` -- :class:`TwoSided`, separate causal and anti-causal blocks;
-* :mod:`~ffid.kernels.serialize` -- kernels to and from JSON-ready data.
+* :mod:`~ffid.kernels.serialize` -- kernels to and from JSON-ready data;
+* :mod:`~ffid.kernels.text` -- kernels as a reader writes them (poles by side, scales, decays).
 
 On a window with anti-causal lags, TC, DC and SS mean their two-sided version
 (the same kernel on the causal lags and, independently, on the lags ``k <= 0``;
@@ -24,6 +25,7 @@ from ffid.kernels.factors import Dense, Diagonalised, FactorForm, LowRank, Upper
 from ffid.kernels.obf import OBF
 from ffid.kernels.serialize import KERNELS, kernel_from_dict, kernel_to_dict
 from ffid.kernels.standard import DC, SS, TC, Ridge
+from ffid.kernels.text import kernel_text, poles_text
 from ffid.kernels.twosided import TwoSided
 
 __all__ = [
@@ -46,4 +48,6 @@ __all__ = [
     "KERNELS",
     "kernel_to_dict",
     "kernel_from_dict",
+    "kernel_text",
+    "poles_text",
 ]
