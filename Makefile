@@ -16,10 +16,11 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e ".[test,dask]"
 	touch $(STAMP)
 
-## The main job: reproduce the paper's case studies (figures, tables) into $(OUT)/.
+## The main job: reproduce the paper's case studies (figures, tables) into $(OUT)/
+## (replacing the results of an earlier `make demo` there: --force).
 demo: venv
-	$(BIN)/ffid reproduce case1 --runs $(RUNS) --jobs 2 --out $(OUT)/case1
-	$(BIN)/ffid reproduce case2 --out $(OUT)/case2
+	$(BIN)/ffid reproduce case1 --runs $(RUNS) --jobs 2 --out $(OUT)/case1 --force
+	$(BIN)/ffid reproduce case2 --out $(OUT)/case2 --force
 
 ## The default test run (fast tests).
 test: venv

@@ -281,7 +281,7 @@ MORE_BAD = [
     (["fit", "d.csv", *FIT, "--decay", "1.5", "--kernel", "tc"], "--decay: must be a number in (0, 1); got '1.5'"),
     (["fit", "d.csv", *FIT, "--dt", "0"], "--dt: must be a positive finite number; got '0'"),
     (["fit", "d.csv", "--u", "u", "--y", "y", "--n-ac", "-1", "--n-c", "3"], "--n-ac: must be a non-negative integer; got '-1'"),
-    (["fit", "d.csv", "--u", "u", "--n-ac", "1", "--n-c", "3"], "the following arguments are required: --y"),
+    (["fit", "d.csv", "--u", "u", "--n-ac", "1", "--n-c", "3"], "the following arguments are required: --reference/--y"),
     (["fit", "d.csv", *FIT, "--edges", "wrap"], "argument --edges: invalid choice: 'wrap'"),
     (["fit", "d.csv", "--u", "u", "--y", "y", "--n-ac", "200", "--n-c", "200"],
      "cannot fit d.csv: noise_variance='estimate' needs more regression rows than coefficients"),
@@ -349,15 +349,6 @@ def test_cli_module_imports_nothing_heavy_at_top_level():
             top.add(node.module)
     assert not top & {"numpy", "scipy", "matplotlib"}
     assert not any(m.startswith(("ffid.", "ffid")) and m not in ("ffid._version",) for m in top if m.startswith("ffid"))
-
-
-def test_progress_bar_only_on_a_terminal(capsys):
-    from ffid.cli import _Progress
-
-    bar = _Progress("x", True)
-    bar(1, 2)
-    bar(2, 2)
-    assert capsys.readouterr().err == ""  # pytest's stderr is not a TTY
 
 
 def test_fit_tuned_by_cross_validation_equals_fit_fir(work, monkeypatch, capsys):

@@ -41,7 +41,7 @@ def report(tmp_path_factory):
     assert FFID is not None, "the ffid console script is not installed: run `make test`"
     proc = subprocess.run(
         [FFID, "report", "a.csv", "b.csv", "--u", "u", "--y", "y", "--n-ac", "10", "--n-c", "10",
-         "--kernel", "obf", "--poles", "0.5, 2.0", "--n-inf", "3", "--dt", "0.002", "--reference", "r",
+         "--kernel", "obf", "--poles", "0.5, 2.0", "--n-inf", "3", "--dt", "0.002", "--feedforward-from", "r",
          "--out", "report.html"],
         capture_output=True, text=True, cwd=d, timeout=600,
     )
@@ -68,7 +68,7 @@ def test_report_is_one_self_contained_page(report):
     assert "<h2>Validation</h2>" not in page and "window check" in page
     assert out["validation"] is None and out["window_check"]["ok"] in (True, False)
     assert "a.csv" in page and "b.csv" in page and "anti-causal share" in page
-    assert "column 'r' of a.csv (chosen with --reference)" in html.unescape(page)
+    assert "column 'r' of a.csv (chosen with --feedforward-from)" in html.unescape(page)
     assert not list(d.glob(".*.tmp"))
 
 
@@ -78,8 +78,8 @@ def test_report_says_which_column_the_feedforward_panel_uses_by_default(report):
                            "--out", "default.html"], capture_output=True, text=True, cwd=d, timeout=600)
     assert proc.returncode == 0, proc.stderr
     page = html.unescape((d / "default.html").read_text())
-    assert "column 'y' of a.csv (the --y column: for an inverse model the reference r" in page
-    assert "choose another column with --reference" in page
+    assert "column 'y' of a.csv (the --reference (--y) column: for an inverse model the reference r" in page
+    assert "choose another column with --feedforward-from" in page
 
 
 def _chromium(args, tmp):

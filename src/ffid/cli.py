@@ -8,13 +8,15 @@ SIGHUP 128 + the signal number; none of them leaves a temporary file.
 
 Commands::
 
-    ffid fit DATA... --u COL --y COL --n-ac N --n-c N [kernel options] [--out MODEL.json] [--plot FIG]
+    ffid fit DATA... --measured-output COL --reference COL --n-ac N --n-c N [kernel options] [--out MODEL.json] [--plot FIG]
              [--validate FILE [--validate-plot FIG]]
     ffid apply MODEL.json REFERENCE [--column C] [--out FF.csv]
     ffid show MODEL.json [--plot FIG]
-    ffid report DATA... --u COL --y COL --n-ac N --n-c N [kernel options] [--validate FILE] --out REPORT.html
-    ffid reproduce case1 [--runs R] [--seed S] [--out DIR] [--jobs J | --scheduler ADDRESS] [--quick]
-    ffid reproduce case2 [--seed S] [--out DIR]
+    ffid report DATA... --measured-output COL --reference COL --n-ac N --n-c N [kernel options] [--validate FILE] --out REPORT.html
+
+(``--u`` and ``--y`` are the older spellings of ``--measured-output`` and ``--reference``.)
+    ffid reproduce case1 [--runs R] [--seed S] [--out DIR [--force]] [--jobs J | --scheduler ADDRESS] [--quick]
+    ffid reproduce case2 [--seed S] [--out DIR [--force]]
 
 Nothing heavy (numpy, scipy, matplotlib) is imported at the top of this
 module, so that ``ffid --version`` and argument errors answer fast; each
@@ -29,12 +31,12 @@ import json
 import logging
 import math
 import os
+import re
 import shlex
 import stat
 import signal
 import sys
 import threading
-import time
 import warnings
 from pathlib import Path
 from typing import Any, Callable, Iterator, Sequence
@@ -50,26 +52,6 @@ _KERNELS = ("none", "obf", "tc", "dc", "ss", "auto")
 
 class _BadInput(ValueError):
     """Bad input found by the CLI itself (converted to exit status 2)."""
-
-
-class _Progress:
-    """A minimal progress bar on stderr, shown only when stderr is a terminal."""
-
-    def __init__(self, label: str, enabled: bool) -> None:
-        self.label = label
-        self.enabled = enabled and sys.stderr.isatty()
-        self.start = time.perf_counter()
-
-    def __call__(self, done: int, total: int) -> None:
-        if not self.enabled:
-            return
-        width = 30
-        filled = int(width * done / total)
-        elapsed = time.perf_counter() - self.start
-        sys.stderr.write(f"\r{self.label} [{'#' * filled}{'.' * (width - filled)}] {done}/{total} {elapsed:5.1f}s")
-        if done == total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
 
 
 def _emit(obj: Any) -> None:
@@ -199,12 +181,23 @@ def _check_output(path: str | None, option: str, inputs: Sequence[str], suffixes
         raise _BadInput(f"{option}: {exc}") from None
 
 
-def _check_output_folder(folder: Path, names: Sequence[str]) -> None:
-    """Refuse an output folder of ``reproduce`` (or a file in it) that cannot be written, before the run."""
+def _check_output_folder(folder: Path, names: Sequence[str], force: bool) -> None:
+    """Refuse an output folder of ``reproduce`` (or a file in it) that cannot be written, before the run.
+
+    A folder that holds results of an earlier run (any of `names`) is refused
+    unless `force`: they would be replaced.
+    """
     if os.path.lexists(folder) and not folder.is_dir():
         raise _BadInput(f"--out: {str(folder)!r} is not a folder; reproduce writes {len(names)} files in it")
     for name in names:
         _check_output(str(folder / name), "--out", ())
+    earlier = [name for name in names if os.path.lexists(folder / name)]
+    if earlier and not force:
+        shown = ", ".join(earlier[:3]) + (", ..." if len(earlier) > 3 else "")
+        raise _BadInput(f"--out: {str(folder)!r} holds the results of an earlier run ({shown}); give --force to "
+                        "replace them, or another --out folder")
+    if earlier:
+        log.info("replacing the earlier results in %s (--force)", folder)
 
 
 def _distinct_outputs(*pairs: tuple[str, str | None]) -> None:
@@ -289,11 +282,18 @@ def _read_records(args: argparse.Namespace, paths: Sequence[str] | None = None) 
     from ffid.io.datafiles import read_columns
 
     us, ys = [], []
+    opt_u, opt_y = _spelled(args, "u"), _spelled(args, "y")
     for path in args.data if paths is None else paths:
+        if _same_column(path, args.u, args.y):
+            raise _BadInput(
+                f"{opt_u} {args.u!r} and {opt_y} {args.y!r} are the same column of {path!r}: the model would be "
+                f"the identity; {opt_u} is the model's input (for an inverse model the measured output), "
+                f"{opt_y} its output (the reference)"
+            )
         u, y = read_columns(path, [args.u, args.y])
         if u.size != y.size:
             raise _BadInput(
-                f"{path!r}: --u {args.u!r} has {u.size} samples but --y {args.y!r} has {y.size}; "
+                f"{path!r}: {opt_u} {args.u!r} has {u.size} samples but {opt_y} {args.y!r} has {y.size}; "
                 "they must have equal lengths"
             )
         minimum = args.n_ac + args.n_c + 1 if args.edges in ("valid", "periodic") else 1
@@ -302,10 +302,29 @@ def _read_records(args: argparse.Namespace, paths: Sequence[str] | None = None) 
                 f"{path!r}: has {u.size} samples; --edges {args.edges} with --n-ac {args.n_ac} --n-c {args.n_c} "
                 f"needs at least {minimum}"
             )
-        log.debug("read %s: %d samples of --u %r and --y %r", path, u.size, args.u, args.y)
+        log.debug("read %s: %d samples of %s %r and %s %r", path, u.size, opt_u, args.u, opt_y, args.y)
         us.append(u)
         ys.append(y)
     return us, ys
+
+
+def _same_column(path: str, a: str, b: str) -> bool:
+    """Whether the column specs `a` and `b` name one column of `path` (by name, or a name and its index)."""
+    if a.strip() == b.strip():
+        return True
+    if not (a.strip().isdigit() or b.strip().isdigit()):
+        return False  # two different names: read_columns refuses a name given twice in the header
+    from ffid.io.datafiles import list_columns
+
+    names = list_columns(path)
+
+    def index(spec: str) -> int | None:
+        spec = spec.strip()
+        if spec in names:
+            return names.index(spec)
+        return int(spec) if spec.isdigit() else None
+
+    return index(a) is not None and index(a) == index(b)
 
 
 def _fit(args: argparse.Namespace) -> tuple[Any, list[Any], list[Any]]:
@@ -507,7 +526,7 @@ def _cmd_apply(args: argparse.Namespace) -> int:
     }
     columns: dict[str, Any] = {"t": t}
     if model.dt is not None:
-        columns["time"] = t * model.dt
+        columns["time"] = signal.time(dt=model.dt)
     columns["ff"] = ff
     if args.out is None:
         info.update({k: v.tolist() for k, v in columns.items()})
@@ -569,7 +588,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     from ffid.io.datafiles import read_columns
     from ffid.report import fit_report, model_summary, write_report
 
-    ref_col = args.y if args.reference is None else args.reference
+    ref_col = args.y if args.feedforward_from is None else args.feedforward_from
     reference = ys[0] if ref_col == args.y else read_columns(args.data[0], [ref_col])[0]
     page = fit_report(result, u=us, y=ys, reference=reference, dt=args.dt, sources=args.data,
                       columns=(args.u, args.y), reference_label=_reference_label(args, ref_col),
@@ -587,11 +606,11 @@ def _cmd_report(args: argparse.Namespace) -> int:
 def _reference_label(args: argparse.Namespace, column: str) -> str:
     """What the report's feedforward panel applies F to, and why that column."""
     where = f"column {column!r} of {args.data[0]}"
-    if args.reference is None:
-        return (f"{where} (the --y column: for an inverse model the reference r the machine tracked, so the "
-                "panel shows the feedforward that would have been sent on the identification task; choose "
-                "another column with --reference)")
-    return f"{where} (chosen with --reference)"
+    if args.feedforward_from is None:
+        return (f"{where} (the --reference (--y) column: for an inverse model the reference r the machine "
+                "tracked, so the panel shows the feedforward that would have been sent on the identification "
+                "task; choose another column with --feedforward-from)")
+    return f"{where} (chosen with --feedforward-from)"
 
 
 def _case1_report(study: Any, out: Path, written: Sequence[Path]) -> Path:
@@ -630,14 +649,13 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
     if args.case == "case1":
         out = Path(args.out or "results/case1")
-        _check_output_folder(out, (*CASE1_FILES, "report.html"))
-        progress = _Progress("case1", not args.quiet)
+        _check_output_folder(out, (*CASE1_FILES, "report.html"), args.force)
         if args.scheduler is not None:
             _check_scheduler(args)
         log.info("case1: %d runs, seed %d%s", args.runs, args.seed,
                  "" if args.scheduler is None else f", on the Dask cluster at {args.scheduler}")
         estimators = default_case1_estimators(tuned=not args.quick)
-        study = run_case1(runs=args.runs, seed=args.seed, progress=progress, jobs=args.jobs,
+        study = run_case1(runs=args.runs, seed=args.seed, jobs=args.jobs,
                           scheduler=args.scheduler, estimators=estimators)
         written = write_case1(study, out)
         written.append(_case1_report(study, out, written))
@@ -649,10 +667,9 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         from ffid.cases.case2 import CASE2_FILES, run_case2, write_case2
 
         out = Path(args.out or "results/case2")
-        _check_output_folder(out, CASE2_FILES)
-        progress = _Progress("case2", not args.quiet)
+        _check_output_folder(out, CASE2_FILES, args.force)
         log.info("case2: seed %d (printer stand-in, docs/printer.md)", args.seed)
-        study = run_case2(seed=args.seed, progress=progress)
+        study = run_case2(seed=args.seed)
         written = write_case2(study, out)
         for path in written:
             log.info("wrote %s", path)
@@ -666,7 +683,42 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, exit status 2
-        self.exit(2, f"ffid: error: {message}\n")
+        self.exit(2, f"ffid: error: {message}{_hint(message)}\n")
+
+
+#: Options whose value may start with '-' (a negative number first), with an example.
+_DASH_VALUES = {"--poles": "--poles=-0.5,0.3", "--scale": "--scale=1e-3", "--corr": "--corr=-0.5"}
+
+
+def _hint(message: str) -> str:
+    """The hint for an argparse message: a value starting with '-' must be attached with '='."""
+    for option, example in _DASH_VALUES.items():
+        if message.startswith(f"argument {option}: expected one argument"):
+            return (f" (a value that starts with '-' must be attached with '=', like {example})")
+    if "expected one argument" in message:
+        option = message.split(":", 1)[0].removeprefix("argument ").split("/")[0]
+        return f" (if the value starts with '-', attach it with '=': {option}=VALUE)"
+    return ""
+
+
+class _Column(argparse.Action):
+    """A data column option with two spellings (--measured-output / --u): refuses both at once."""
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace, values: Any,
+                 option_string: str | None = None) -> None:
+        spelled: dict[str, str] = dict(getattr(namespace, "_spelled", {}))
+        if self.dest in spelled and spelled[self.dest] != option_string:
+            hint = ("; the column the report computes the feedforward from is --feedforward-from"
+                    if self.dest == "y" else "")
+            parser.error(f"{spelled[self.dest]} and {option_string} are two spellings of one option; give one{hint}")
+        spelled[self.dest] = str(option_string)
+        namespace._spelled = spelled
+        setattr(namespace, self.dest, values)
+
+
+def _spelled(args: argparse.Namespace, dest: str) -> str:
+    """How the user spelled the column option `dest` ("u" or "y"): --measured-output, --u, ..."""
+    return getattr(args, "_spelled", {}).get(dest, f"--{dest}")
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -679,12 +731,13 @@ def _fit_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("data", nargs="+", metavar="DATA",
                    help="data files (.csv or .tsv with a header, .dat or .txt: whitespace-separated numbers without "
                         "header as in DaISy, .npz, .mat); several files are several experiments")
-    g = p.add_argument_group("data columns")
-    g.add_argument("--u", required=True, metavar="COLUMN",
-                   help="input of the model (for an inverse model: the measured output); name or 0-based index; "
-                        "in a .dat/.txt file col1, col2, ... (1-based, e.g. --u col3 --y col1)")
-    g.add_argument("--y", required=True, metavar="COLUMN",
-                   help="output of the model (for an inverse model: the reference); as --u")
+    g = p.add_argument_group("data columns", "an inverse model F ~ T^-1 maps the measured output of the closed "
+                                             "loop to its reference: r = F(q) y_meas + v")
+    g.add_argument("--measured-output", "--u", dest="u", required=True, metavar="COLUMN", action=_Column,
+                   help="the measured output of the closed loop: the model's input u; name or 0-based index; "
+                        "in a .dat/.txt file col1, col2, ... (1-based, e.g. --measured-output col3 --reference col1)")
+    g.add_argument("--reference", "--y", dest="y", required=True, metavar="COLUMN", action=_Column,
+                   help="the reference of the closed loop: the model's output y; as --measured-output")
     g.add_argument("--dt", type=_positive_float, default=None, metavar="SECONDS",
                    help="sampling time (stored in the model file; axes in s and Hz)")
     m = p.add_argument_group("model")
@@ -733,7 +786,7 @@ def _fit_options(p: argparse.ArgumentParser) -> None:
                         "('auto': found in --u); they are averaged and the model is fitted on the average")
     v = p.add_argument_group("validation")
     v.add_argument("--validate", action="append", default=None, metavar="FILE",
-                   help="score the model (fit %%, R^2, RMSE) on this data file, read with the same --u and --y "
+                   help="score the model (fit %%, R^2, RMSE) on this data file, read with the same --measured-output and --reference "
                         "columns; repeat for several records (docs/validation.md)")
 
 
@@ -781,8 +834,9 @@ def build_parser() -> argparse.ArgumentParser:
                                      "its uncertainty, its frequency response and its feedforward on the reference.")
     _fit_options(rpt)
     rpt.add_argument("--out", required=True, metavar="REPORT.html", help="the HTML file to write")
-    rpt.add_argument("--reference", default=None, metavar="COLUMN",
-                     help="column of the first DATA file to compute the feedforward from (default: the --y column)")
+    rpt.add_argument("--feedforward-from", default=None, metavar="COLUMN",
+                     help="column of the first DATA file to compute the feedforward from (default: the "
+                          "--reference (--y) column)")
     _common(rpt)
     rpt.set_defaults(func=_cmd_report)
 
@@ -793,6 +847,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--runs", type=_positive_int, default=200, help="Monte Carlo runs (default 200)")
     rep.add_argument("--seed", type=_nonneg_int, default=0, help="seed; run i uses default_rng([seed, i])")
     rep.add_argument("--out", default=None, help="output folder (default results/CASE)")
+    rep.add_argument("--force", action="store_true",
+                     help="replace the results of an earlier run in the --out folder (refused without it)")
     rep.add_argument("--jobs", type=_positive_int, default=1, help="parallel worker processes (default 1)")
     rep.add_argument("--scheduler", default=None, metavar="ADDRESS",
                      help="run the runs on the Dask cluster whose scheduler is at ADDRESS (like "
@@ -805,21 +861,73 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _configure_logging(level: int) -> None:
-    """Log lines ``ffid: ...`` on the current stderr (replacing the handler of an earlier call)."""
+    """Log lines ``ffid: ...`` on the current stderr (replacing the handler of an earlier call).
+
+    Progress (:mod:`ffid.util.progress`) is a bar redrawn in place when stderr is a
+    terminal, and lines with counts, elapsed time and time left when it is not
+    (a log file); ``-q`` hides both.
+    """
+    from ffid.util.progress import LOGGER_NAME, ProgressHandler
+
     logger = logging.getLogger("ffid")
     for handler in list(logger.handlers):
         if getattr(handler, "_ffid_cli", False):
             logger.removeHandler(handler)
-    handler = logging.StreamHandler(sys.stderr)
+    handler = ProgressHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("ffid: %(message)s"))
     handler._ffid_cli = True  # type: ignore[attr-defined]
     logger.addHandler(handler)
     logger.setLevel(level)
     logger.propagate = False
+    # every update of a bar on a terminal (DEBUG records of ffid.progress); lines only in a log
+    bar = handler.bar and level <= logging.INFO
+    logging.getLogger(LOGGER_NAME).setLevel(logging.DEBUG if bar else logging.NOTSET)
 
 
 def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split()) or type(exc).__name__
+    return _cli_message(" ".join(str(exc).split())) or type(exc).__name__
+
+
+#: Python argument names of the library and the options the CLI spells them with.
+_OPTIONS = {
+    "n_ac": "--n-ac", "n_c": "--n-c", "noise_variance": "--noise-variance", "edges": "--edges",
+    "period": "--period", "cv_folds": "--cv-folds", "n_restarts": "--restarts", "rng": "--seed",
+    "tune": "--tune", "kernel": "--kernel", "candidates": "--candidates", "pole_route": "--pole-route",
+    "n_inf": "--n-inf", "scale": "--scale", "decay": "--decay", "corr": "--corr", "runs": "--runs",
+    "jobs": "--jobs", "seed": "--seed", "scheduler": "--scheduler", "dt": "--dt", "poles": "--poles",
+}
+#: Values that the CLI spells differently (None is "none" for these options).
+_VALUES = {("kernel", "obf-auto"): "obf --poles auto", ("kernel", "None"): "none", ("tune", "None"): "none"}
+_ASSIGNMENT = re.compile(r"\b(" + "|".join(_OPTIONS) + r")=(\"[^\"]*\"|'[^']*'|[\w.+-]*)")
+_LEADING = re.compile(r"(^|: )(" + "|".join(_OPTIONS) + r")(?= must\b)")
+_BARE = re.compile(r"(?<![\w-])(" + "|".join(n for n in _OPTIONS if "_" in n) + r")\b(?!=)")
+
+
+def _cli_message(text: str) -> str:
+    """A library message with the CLI's spellings: ``noise_variance='estimate'`` -> ``--noise-variance estimate``.
+
+    Messages of the library name Python arguments; one that says both ("Python:
+    ...; CLI: ...") keeps its CLI part. An argument that is given a value
+    (``name=value``) becomes ``--option value``, ``name=None`` becomes "no
+    --option" (``--kernel none``, ``--tune none``); a bare argument name with
+    an underscore (``n_ac``) becomes its option. Names without an option
+    (``N``, ``n_theta``) stay.
+    """
+    text = re.sub(r"\(Python: [^;()]*; CLI: ([^()]*)\)", r"(\1)", text)
+    # "name=value (CLI: --option value)": the CLI spelling alone
+    text = re.sub(r"\b\w+=(?:\"[^\"]*\"|'[^']*'|[\w.+-]*) \(CLI: ([^()]*)\)", r"\1", text)
+    text = re.sub(r"\(CLI: ([^()]*)\)", r"(\1)", text)
+
+    def assignment(m: re.Match[str]) -> str:
+        name, value = m.group(1), m.group(2).strip("'\"")
+        value = _VALUES.get((name, value), value)
+        if value == "None":
+            return f"no {_OPTIONS[name]}"
+        return f"{_OPTIONS[name]} {value}" if value else _OPTIONS[name]
+
+    text = _ASSIGNMENT.sub(assignment, text)
+    text = _LEADING.sub(lambda m: m.group(1) + _OPTIONS[m.group(2)], text)
+    return _BARE.sub(lambda m: _OPTIONS[m.group(1)], text)
 
 
 class _Terminated(SystemExit):
@@ -901,7 +1009,7 @@ def _main(argv: Sequence[str] | None) -> int:
         return 2
 
     def show_warning(message: Any, category: type, filename: str, lineno: int, file: Any = None, line: Any = None) -> None:
-        log.warning("warning: %s", " ".join(str(message).split()))
+        log.warning("warning: %s", _cli_message(" ".join(str(message).split())))
 
     from ffid.util.validation import ValidationError
 

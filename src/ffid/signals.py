@@ -20,6 +20,7 @@ fit of coefficients against true ones).
 
 from __future__ import annotations
 
+import decimal
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
@@ -28,7 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ffid.util.validation import ValidationError, as_nonneg_int, as_positive_float, as_signal, readonly
 
-__all__ = ["FeedforwardSignal", "NonCausalFilter", "apply_fir", "as_fir", "fit_percent"]
+__all__ = ["FeedforwardSignal", "NonCausalFilter", "apply_fir", "as_fir", "fit_percent", "sample_times"]
 
 
 @runtime_checkable
@@ -137,8 +138,8 @@ class FeedforwardSignal:
         return self.values[self.t >= self.n_samples]
 
     def time(self, *, dt: float) -> NDArray[np.float64]:
-        """Times ``t * dt`` in seconds (the reference starts at 0)."""
-        return self.t * as_positive_float(dt, "dt")
+        """Times ``t * dt`` in seconds (the reference starts at 0), as :func:`sample_times` gives them."""
+        return sample_times(self.t, dt)
 
     def on(self, t: ArrayLike) -> NDArray[np.float64]:
         """Values at the sample indices `t` (zero outside the stored axis)."""
@@ -227,3 +228,38 @@ def fit_percent(reference: ArrayLike, estimate: ArrayLike, *, centred: bool = Tr
     if den == 0.0:
         return None
     return float(100.0 * (1.0 - np.linalg.norm(ref - est) / den))
+
+
+def sample_times(t: ArrayLike, dt: float) -> NDArray[np.float64]:
+    """Times ``t * dt`` in seconds of the sample indices `t`, to the decimals of `dt`.
+
+    The product in floating point gives ``-199 * 0.05 = -9.950000000000001``; the
+    times here are the doubles nearest to the decimal products (``-9.95``), so
+    that files print them as written. The difference is below one unit in the
+    last place.
+
+    Parameters
+    ----------
+    t : array_like of int
+        Sample indices.
+    dt : float
+        Sampling time in seconds, > 0.
+
+    Returns
+    -------
+    ndarray of float
+        The times; ``t * dt`` unchanged where the decimal product has more than
+        15 decimals or does not fit in 15 significant digits.
+
+    Examples
+    --------
+    >>> sample_times([-199, 0, 3], 0.05).tolist()
+    [-9.95, 0.0, 0.15]
+    """
+    dt = as_positive_float(dt, "dt")
+    times = np.asarray(t) * dt
+    exponent = decimal.Decimal(repr(dt)).as_tuple().exponent
+    decimals = max(0, -int(exponent))
+    if decimals > 15 or times.size == 0 or np.max(np.abs(times)) * 10.0**decimals >= 1e15:
+        return times
+    return np.round(times, decimals) + 0.0  # + 0.0: no negative zeros
