@@ -269,7 +269,7 @@ def test_getting_started_works_in_a_fresh_folder():
     blocks = re.findall(r"```bash\n(.*?)```", text, flags=re.S)
     install, first, *rest = blocks
     assert "make venv" in install
-    assert first.splitlines()[0] == "mkdir -p ffid-work && cd ffid-work"
+    assert first.splitlines()[0] == "mkdir -p ~/ffid-work && cd ~/ffid-work"  # outside the repository
     assert all("cd " not in b for b in rest)  # and stays there
     assert text.index("--measured-output") < text.index("`--u`")  # the descriptive spelling first
 

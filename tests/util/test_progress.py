@@ -42,12 +42,17 @@ def _lines(records):
     return [r.getMessage() for r in records if r.levelno == logging.INFO]
 
 
-def test_lines_at_start_every_tenth_and_end(captured):
+def _steps(label, n, seconds, **kwargs):
+    """Run a tracker over `n` steps of `seconds` each on a hand-moved clock."""
     clock = Clock()
-    with Progress("study", total=20, unit="runs", interval=0, clock=clock) as p:
-        for _ in range(20):
-            clock.now += 3.0
+    with Progress(label, clock=clock, **kwargs) as p:
+        for _ in range(n):
+            clock.now += seconds
             p.advance()
+
+
+def test_lines_at_start_every_tenth_and_end(captured):
+    _steps("study", 20, 3.0, total=20, unit="runs", interval=0)
     lines = _lines(captured)
     # 0 %, the ten tenths (2, 4, ..., 20 runs): 11 lines; every other update is DEBUG
     assert len(lines) == 11
@@ -59,11 +64,7 @@ def test_lines_at_start_every_tenth_and_end(captured):
 
 def test_interval_limits_the_lines(captured):
     """A fast loop: a tenth every 1.25 s, lines at most every 5 s (the start and the end always)."""
-    clock = Clock()
-    with Progress("fast", total=100, unit="runs", interval=5.0, clock=clock) as p:
-        for _ in range(100):
-            clock.now += 0.125
-            p.advance()
+    _steps("fast", 100, 0.125, total=100, unit="runs", interval=5.0)
     assert _lines(captured) == [
         "fast: 0/100 runs (0 %), 0.0 s elapsed",
         "fast: 40/100 runs (40 %), 5.0 s elapsed, about 7.5 s left",
@@ -73,20 +74,12 @@ def test_interval_limits_the_lines(captured):
 
 
 def test_delay_keeps_a_short_loop_quiet(captured):
-    clock = Clock()
-    with Progress("short", total=3, delay=2.0, clock=clock) as p:
-        for _ in range(3):
-            clock.now += 0.5
-            p.advance()
+    _steps("short", 3, 0.5, total=3, delay=2.0)
     assert _lines(captured) == []
 
 
 def test_delay_then_lines_for_a_long_loop_without_total(captured):
-    clock = Clock()
-    with Progress("search", unit="candidates", delay=2.0, interval=10.0, clock=clock) as p:
-        for _ in range(8):
-            clock.now += 1.5
-            p.advance()
+    _steps("search", 8, 1.5, unit="candidates", delay=2.0, interval=10.0)
     lines = _lines(captured)
     # first line once 2 s have passed (at 3 s, 2 candidates), then every 10 s, and one at the end
     assert lines == ["search: 2 candidates, 3.0 s elapsed",
