@@ -13,10 +13,10 @@ Commands::
     ffid apply MODEL.json REFERENCE [--column C] [--out FF.csv]
     ffid show MODEL.json [--plot FIG]
     ffid report DATA... --measured-output COL --reference COL --n-ac N --n-c N [kernel options] [--validate FILE] --out REPORT.html
-
-(``--u`` and ``--y`` are the older spellings of ``--measured-output`` and ``--reference``.)
     ffid reproduce case1 [--runs R] [--seed S] [--out DIR [--force]] [--jobs J | --scheduler ADDRESS] [--quick]
     ffid reproduce case2 [--seed S] [--out DIR [--force]]
+
+``--u`` and ``--y`` are the older spellings of ``--measured-output`` and ``--reference``.
 
 Nothing heavy (numpy, scipy, matplotlib) is imported at the top of this
 module, so that ``ffid --version`` and argument errors answer fast; each
@@ -313,7 +313,7 @@ def _same_column(path: str, a: str, b: str) -> bool:
     if a.strip() == b.strip():
         return True
     if not (a.strip().isdigit() or b.strip().isdigit()):
-        return False  # two different names: read_columns refuses a name given twice in the header
+        return False  # two different names are two columns (a name twice in a header is refused as ambiguous)
     from ffid.io.datafiles import list_columns
 
     names = list_columns(path)
@@ -686,15 +686,16 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"ffid: error: {message}{_hint(message)}\n")
 
 
-#: Options whose value may start with '-' (a negative number first), with an example.
-_DASH_VALUES = {"--poles": "--poles=-0.5,0.3", "--scale": "--scale=1e-3", "--corr": "--corr=-0.5"}
+#: Options whose value may start with '-' but is no plain negative number (which argparse takes
+#: as a value), with an example.
+_DASH_VALUES = {"--poles": "--poles=-0.5,0.3"}
 
 
 def _hint(message: str) -> str:
     """The hint for an argparse message: a value starting with '-' must be attached with '='."""
     for option, example in _DASH_VALUES.items():
         if message.startswith(f"argument {option}: expected one argument"):
-            return (f" (a value that starts with '-' must be attached with '=', like {example})")
+            return f" (a value that starts with '-' must be attached with '=', like {example})"
     if "expected one argument" in message:
         option = message.split(":", 1)[0].removeprefix("argument ").split("/")[0]
         return f" (if the value starts with '-', attach it with '=': {option}=VALUE)"
@@ -786,8 +787,8 @@ def _fit_options(p: argparse.ArgumentParser) -> None:
                         "('auto': found in --u); they are averaged and the model is fitted on the average")
     v = p.add_argument_group("validation")
     v.add_argument("--validate", action="append", default=None, metavar="FILE",
-                   help="score the model (fit %%, R^2, RMSE) on this data file, read with the same --measured-output and --reference "
-                        "columns; repeat for several records (docs/validation.md)")
+                   help="score the model (fit %%, R^2, RMSE) on this data file, read with the same "
+                        "--measured-output and --reference columns; repeat for several records (docs/validation.md)")
 
 
 def build_parser() -> argparse.ArgumentParser:
