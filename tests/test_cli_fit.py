@@ -284,7 +284,7 @@ MORE_BAD = [
     (["fit", "d.csv", "--u", "u", "--n-ac", "1", "--n-c", "3"], "the following arguments are required: --reference/--y"),
     (["fit", "d.csv", *FIT, "--edges", "wrap"], "argument --edges: invalid choice: 'wrap'"),
     (["fit", "d.csv", "--u", "u", "--y", "y", "--n-ac", "200", "--n-c", "200"],
-     "cannot fit d.csv: noise_variance='estimate' needs more regression rows than coefficients"),
+     "cannot fit d.csv: --noise-variance estimate needs more regression rows than coefficients"),
     (["fit", "d.csv", "--u", "u", "--y", "y", "--n-ac", "200", "--n-c", "200", "--edges", "valid"],
      "'d.csv': has 300 samples; --edges valid with --n-ac 200 --n-c 200 needs at least 401"),
     (["fit", "d.csv", *FIT, "--plot", "fig.bmp"], "--plot: unsupported file type '.bmp'"),

@@ -66,7 +66,7 @@ def test_periodic_fit_from_a_daisy_file(work):
     ("period without periodic", "--period applies to --edges periodic; got --edges zero"),
     ("periods without period", "--noise-variance periods needs --period"),
     ("bad period", "argument --period: must be a positive integer (samples) or 'auto'; got '0'"),
-    ("not whole periods", "u must hold whole periods: its length 160 is not a multiple of period=30"),
+    ("not whole periods", "u must hold whole periods: its length 160 is not a multiple of --period 30"),
 ])
 def test_bad_periodic_and_daisy_options_are_one_line(work, name, message):
     proc = work[3][name]

@@ -56,7 +56,18 @@ def _reproduce_with_stderr_to_file(tmp_path, monkeypatch, args):
         monkeypatch.setattr(sys, "stderr", err)
         status = main(args)
     monkeypatch.undo()
+    _detach_cli_handlers()
     return status, log.read_text()
+
+
+def _detach_cli_handlers():
+    """The CLI's log handler on the file just closed would fail in later tests: take it off."""
+    import logging
+
+    logger = logging.getLogger("ffid")
+    for handler in list(logger.handlers):
+        if getattr(handler, "_ffid_cli", False):
+            logger.removeHandler(handler)
 
 
 def test_reproduce_writes_progress_lines_to_a_log(tmp_path, monkeypatch, capsys):

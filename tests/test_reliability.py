@@ -267,7 +267,7 @@ BAD = [
         r"the lag window \(n_ac=10000000, n_c=3\) must be small enough for the factor R of \[Phi y\] "
         r"\(10000005 x 10000005 numbers\) to fit in memory; it needs 728 TiB",
         ["fit", "good.csv", "--u", "u", "--y", "y", "--n-ac", "10000000", "--n-c", "3"],
-        r"cannot fit good.csv: the lag window \(n_ac=10000000, n_c=3\) must be small enough .* it needs 728 TiB"),
+        r"cannot fit good.csv: the lag window \(--n-ac 10000000, --n-c 3\) must be small enough .* it needs 728 TiB"),
     Bad("data of magnitude 1e200", _fit(u=U * 1e200), ValidationError,
         r"u must have a sum of squares below 1.8e\+305 .*; rescale the data",
         ["fit", "huge.npz", *FIT], r"cannot fit huge.npz: u must have a sum of squares below"),
@@ -282,7 +282,7 @@ BAD = [
     Bad("OBF prior zero on the window", _fit(n_c=0, kernel=OBF([0.5]), noise_variance=0.1), ValidationError,
         r"kernel must not be zero on the lag window: an OBF kernel with only causal poles and n_inf=0",
         ["fit", "good.csv", "--u", "u", "--y", "y", "--n-ac", "1", "--n-c", "0", "--kernel", "obf", "--poles", "0.5"],
-        r"cannot fit good.csv: kernel must not be zero on the lag window"),
+        r"cannot fit good.csv: --kernel must not be zero on the lag window"),
     Bad("restarts without tuning", _fit(kernel=TC(), n_restarts=2), ValidationError,
         r"n_restarts applies to tune='ml' or 'gcv' \(or kernel='obf-auto' or 'auto'\); got n_restarts=2 with tune=None",
         ["fit", "good.csv", *FIT, "--kernel", "tc", "--restarts", "2"], r"--restarts applies to --tune ml/gcv"),

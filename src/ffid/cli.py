@@ -364,7 +364,7 @@ def _fit(args: argparse.Namespace) -> tuple[Any, list[Any], list[Any]]:
     try:
         result = fit_fir(us if many else us[0], ys if many else ys[0], **kwargs)
     except ValidationError as exc:
-        raise _BadInput(f"cannot fit {', '.join(args.data)}: {exc}") from None
+        raise _BadInput(f"cannot fit {', '.join(args.data)}: {_cli_message(str(exc))}") from None
     if result.period is not None:
         log.info("averaged over %d periods of %d samples%s", result.n_periods, result.period,
                  " (period found in --u)" if args.period == "auto" else "")
@@ -418,7 +418,8 @@ def _validate(args: argparse.Namespace, result: Any) -> tuple[Any, list[Any], li
     try:
         score = result.score(us, ys)
     except ValidationError as exc:
-        raise _BadInput(f"--validate: cannot score the model on {', '.join(args.validate)}: {exc}") from None
+        raise _BadInput(f"--validate: cannot score the model on {', '.join(args.validate)}: "
+                        f"{_cli_message(str(exc))}") from None
     log.info("validation on %s: %s", ", ".join(args.validate), score)
     return score, us, ys
 
@@ -886,7 +887,7 @@ def _configure_logging(level: int) -> None:
 
 
 def _one_line(exc: BaseException) -> str:
-    return _cli_message(" ".join(str(exc).split())) or type(exc).__name__
+    return " ".join(str(exc).split()) or type(exc).__name__
 
 
 #: Python argument names of the library and the options the CLI spells them with.
@@ -901,13 +902,15 @@ _OPTIONS = {
 _VALUES = {("kernel", "obf-auto"): "obf --poles auto", ("kernel", "None"): "none", ("tune", "None"): "none"}
 _ASSIGNMENT = re.compile(r"\b(" + "|".join(_OPTIONS) + r")=(\"[^\"]*\"|'[^']*'|[\w.+-]*)")
 _LEADING = re.compile(r"(^|: )(" + "|".join(_OPTIONS) + r")(?= must\b)")
-_BARE = re.compile(r"(?<![\w-])(" + "|".join(n for n in _OPTIONS if "_" in n) + r")\b(?!=)")
+_BARE = re.compile(r"(?<![\w'-])(" + "|".join(n for n in _OPTIONS if "_" in n) + r")\b(?!=)")
 
 
 def _cli_message(text: str) -> str:
     """A library message with the CLI's spellings: ``noise_variance='estimate'`` -> ``--noise-variance estimate``.
 
-    Messages of the library name Python arguments; one that says both ("Python:
+    Used on the errors and warnings of a fit (not on those about files, whose
+    field names are not options). Messages of the library name Python
+    arguments; one that says both ("Python:
     ...; CLI: ...") keeps its CLI part. An argument that is given a value
     (``name=value``) becomes ``--option value``, ``name=None`` becomes "no
     --option" (``--kernel none``, ``--tune none``); a bare argument name with

@@ -86,18 +86,14 @@ def _on_cluster(
     seed: int,
     progress: Callable[[int, int], None],
 ) -> list[T]:
-    from distributed import as_completed
-
     futures = client.map(_run_one, [task] * runs, [seed] * runs, range(runs), pure=False)
-    done = 0
+    results: list[T] = []
     try:
-        for future in as_completed(futures):
-            future.result()  # a failed run raises here, as soon as it fails
-            done += 1
-            progress(done, runs)
-        results: list[T] = [future.result() for future in futures]
+        for i, future in enumerate(futures):
+            results.append(future.result())
+            progress(i + 1, runs)
     finally:
-        if done < runs:  # a run failed or we were interrupted: drop the rest
+        if len(results) < runs:  # a run failed or we were interrupted: drop the rest
             client.cancel(futures)
     return results
 
@@ -136,8 +132,7 @@ def monte_carlo(
         (``pip install "ffid[dask]"``). An address that does not answer within
         10 s raises :class:`ConnectionError`.
     progress : callable(done, total), optional
-        Called as runs complete (locally in run order; on a cluster as they
-        finish, with the count done).
+        Called as runs complete, in order.
     label : str
         Starts the progress lines of the study (``"case1"``): counts, elapsed
         time and the time left go to the ``ffid.progress`` logger

@@ -101,8 +101,13 @@ def test_a_tracker_inside_another_is_silent(captured):
     assert _lines(captured)[-1].startswith("after: 1/1")
 
 
-def test_quiet_without_logging_configuration(capsys):
+def test_quiet_without_logging_configuration(capsys, monkeypatch):
     """A library user who configured no logging sees nothing (Python's default: warnings only)."""
+    for name in ("ffid", LOGGER_NAME):  # as in a fresh process (an in-process CLI test may have set them)
+        logger = logging.getLogger(name)
+        monkeypatch.setattr(logger, "handlers", [])
+        monkeypatch.setattr(logger, "level", logging.NOTSET)
+        monkeypatch.setattr(logger, "propagate", True)
     with Progress("lib", total=2, interval=0) as p:
         p.advance()
         p.advance()
