@@ -123,6 +123,9 @@ def test_table_and_files(study, tmp_path):
     md = case2_markdown(study)
     for name in (NO_FF, LS, RELS_OBF, ZPETC_NAME, EXACT):
         assert f"| {name} |" in md
+    # kernels as text (poles by side, scale), not as raw dicts
+    assert f"- {RELS_OBF}: kernel OBF(causal poles " in md and "anti-causal poles" in md
+    assert "{'name'" not in md and "'fixed'" not in md
     d = study.to_dict()
     json.dumps(d, allow_nan=False)
     assert d["summary"][study.setup.estimation_task.name][LS]["norm2"] == study.norm2(
