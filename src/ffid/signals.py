@@ -26,6 +26,7 @@ fit of coefficients against true ones).
 
 from __future__ import annotations
 
+import decimal
 import functools
 from dataclasses import dataclass, field
 from typing import Any, Callable, Protocol, runtime_checkable
@@ -36,7 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 from ffid.util.validation import (ValidationError, as_nonneg_int, as_positive_float, as_real_array, as_signal,
                                   readonly)
 
-__all__ = ["FeedforwardSignal", "NonCausalFilter", "apply_fir", "as_fir", "convolution_std", "fit_percent"]
+__all__ = ["FeedforwardSignal", "NonCausalFilter", "apply_fir", "as_fir", "convolution_std", "fit_percent", "sample_times"]
 
 #: Memory for one block of convolved factor columns in :func:`convolution_std`.
 _BLOCK_BYTES = 32 * 2**20
@@ -171,8 +172,8 @@ class FeedforwardSignal:
         return self.values[self.t >= self.n_samples]
 
     def time(self, *, dt: float) -> NDArray[np.float64]:
-        """Times ``t * dt`` in seconds (the reference starts at 0)."""
-        return self.t * as_positive_float(dt, "dt")
+        """Times ``t * dt`` in seconds (the reference starts at 0), as :func:`sample_times` gives them."""
+        return sample_times(self.t, dt)
 
     def on(self, t: ArrayLike) -> NDArray[np.float64]:
         """Values at the sample indices `t` (zero outside the stored axis)."""
@@ -445,3 +446,38 @@ def fit_percent(reference: ArrayLike, estimate: ArrayLike, *, centred: bool = Tr
     if den == 0.0:
         return None
     return float(100.0 * (1.0 - np.linalg.norm(ref - est) / den))
+
+
+def sample_times(t: ArrayLike, dt: float) -> NDArray[np.float64]:
+    """Times ``t * dt`` in seconds of the sample indices `t`, to the decimals of `dt`.
+
+    The product in floating point gives ``-199 * 0.05 = -9.950000000000001``; the
+    times here are the doubles nearest to the decimal products (``-9.95``), so
+    that files print them as written. The difference is below one unit in the
+    last place.
+
+    Parameters
+    ----------
+    t : array_like of int
+        Sample indices.
+    dt : float
+        Sampling time in seconds, > 0.
+
+    Returns
+    -------
+    ndarray of float
+        The times; ``t * dt`` unchanged where the decimal product has more than
+        15 decimals or does not fit in 15 significant digits.
+
+    Examples
+    --------
+    >>> sample_times([-199, 0, 3], 0.05).tolist()
+    [-9.95, 0.0, 0.15]
+    """
+    dt = as_positive_float(dt, "dt")
+    times = np.asarray(t) * dt
+    exponent = decimal.Decimal(repr(dt)).as_tuple().exponent
+    decimals = max(0, -int(exponent))
+    if decimals > 15 or times.size == 0 or np.max(np.abs(times)) * 10.0**decimals >= 1e15:
+        return times
+    return np.round(times, decimals) + 0.0  # + 0.0: no negative zeros
