@@ -2,8 +2,8 @@
 
 For each data set and estimator, over seeded runs: the fraction of the true coefficients
 inside ``coef +- 1.96 std``; of the true frequency response at a few frequencies inside the
-band of :meth:`ffid.estimation.FIRResult.frequency_band` (magnitude, phase, and the complex
-value inside the 95 % ellipse); and of the true feedforward signal ``F0 r`` of a test
+band of :meth:`ffid.estimation.FIRResult.frequency_band` (magnitude and phase at 1.96
+standard deviations, and the complex value inside the 95 % ellipse, 2.45 standard deviations); and of the true feedforward signal ``F0 r`` of a test
 reference inside ``F r +- 1.96 std`` (:attr:`ffid.signals.FeedforwardSignal.std`). Each
 figure is pooled over taps (frequencies, samples) and runs; the median and the lowest run
 are printed beside it. Also the median coefficient fit, the mean seconds per fit
@@ -49,6 +49,8 @@ from ffid.signals import apply_fir, fit_percent
 from ffid.systems import two_sided_impulse_response
 
 Z95 = 1.959963984540054
+#: Half-width in standard deviations of the 95 % ellipse of a complex Gaussian (chi-square, 2 dof).
+Z95_2D = float(np.sqrt(scipy.stats.chi2.ppf(0.95, 2)))
 
 
 def _estimators(set_name, loop=None):
@@ -114,9 +116,9 @@ def _coverages(res, theta0, window, r, w):
     if res.cov is None:
         return None
     taps = np.abs(res.coef - theta0) <= Z95 * res.std
-    band = res.frequency_band(w, band=Z95)
     h0 = np.exp(-1j * np.outer(w, window.lags)) @ theta0
-    mag_in, phase_in, complex_in = band.contains(h0)
+    mag_in, phase_in, _ = res.frequency_band(w, band=Z95).contains(h0)
+    complex_in = res.frequency_band(w, band=Z95_2D).contains(h0)[2]
     ff = apply_fir(res, r)
     ff0 = np.convolve(r, theta0)
     ff_in = np.abs(ff.values - ff0) <= Z95 * ff.std
