@@ -383,3 +383,19 @@ def test_the_noise_estimate_is_resolved_once_per_tuning():
         warnings.simplefilter("always")
         tune_kernel(data, TC())
     assert sum("rank deficient" in str(w.message) for w in caught) == 1
+
+
+def test_tuning_reports_its_starts_on_the_progress_logger(monkeypatch, caplog):
+    import logging
+
+    import ffid.estimation.tuning as tuning_module
+    from ffid.estimation.tuning import tune_kernel as tune
+    from ffid.kernels import TC as TCKernel
+    from tests.estimation.common import fir_data
+
+    monkeypatch.setattr(tuning_module, "_PROGRESS_DELAY", 0.0)
+    data = fir_data(3)[0]
+    with caplog.at_level(logging.INFO, logger="ffid.progress"):
+        tune(data, TCKernel(), n_restarts=2, rng=0)
+    lines = [r.getMessage() for r in caplog.records if r.name == "ffid.progress"]
+    assert lines[0].startswith("tuning (ml): 0/3 starts") and lines[-1].startswith("tuning (ml): 3/3 starts")

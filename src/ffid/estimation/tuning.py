@@ -80,6 +80,7 @@ from ffid.kernels.obf import OBF
 from ffid.regression.compression import RegressionData
 from ffid.regression.folds import Folds
 from ffid.util.blas import one_blas_thread
+from ffid.util.progress import Progress
 from ffid.util.validation import ValidationError, as_choice, as_nonneg_int, as_rng, renamed_keyword, require_excitation
 
 __all__ = [
@@ -99,6 +100,8 @@ _ANGLE_MARGIN = 1e-4
 #: Smallest basis-parameter radius a tuner (and a repeated pole's start) uses.
 RADIUS_FLOOR = 1e-4
 _FD_STEP = 1e-6
+#: Seconds a tuning runs before it reports its progress (``ffid.progress`` logger).
+_PROGRESS_DELAY = 2.0
 _TINY = np.finfo(float).tiny
 #: A start kernel whose prior output power differs from ``y^T y`` by more than this
 #: factor has its free scale hyperparameters moved to the data first (see tune_kernel).
@@ -1154,8 +1157,11 @@ def _optimise_starts(evaluations: _StartEvaluations, par: _Parametrisation, star
         if best["i"] < 0 or f_end < best["f"]:
             best.update(x=x_end, f=f_end, i=len(records) - 1)
 
-    for k, x_start in enumerate(starts):
-        run(x_start, "given" if k == 0 else "random")
+    # progress lines when the starts take long (silent inside a pole search or a Monte Carlo run)
+    with Progress(f"tuning ({criterion})", total=len(starts), unit="starts", delay=_PROGRESS_DELAY) as progress:
+        for k, x_start in enumerate(starts):
+            run(x_start, "given" if k == 0 else "random")
+            progress.advance()
     for _ in range(2):
         x_ray = _ray_start(par, data, best["x"], criterion, evaluations, best["f"])
         if x_ray is None:
