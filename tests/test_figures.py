@@ -153,7 +153,7 @@ def test_plot_bode_refuses_an_unknown_phase_reference():
 
 
 def test_every_panel_of_the_report_has_both_axis_labels(monkeypatch):
-    """All figures of ``fit_report`` but the feedforward panel (engineer G rewrites it)."""
+    """All figures of ``fit_report``, the feedforward panel with its band included."""
     import ffid.report as report
 
     figures = []
@@ -172,11 +172,8 @@ def test_every_panel_of_the_report_has_both_axis_labels(monkeypatch):
     checked = 0
     for fig in figures:
         for ax in fig.axes:
-            legend = ax.get_legend()
-            if legend is not None and "pre-actuation (t < 0)" in [t.get_text() for t in legend.get_texts()]:
-                continue  # the feedforward panel
             assert ax.get_ylabel(), f"no y label on a panel titled {ax.get_title()!r}"
             if ax.get_xlabel() == "":  # shared x: the label is on the lowest panel of the column
                 assert any(o.get_xlabel() for o in fig.axes if o is not ax)
             checked += 1
-    assert checked >= 8
+    assert checked >= 9

@@ -455,6 +455,7 @@ def plot_feedforward(
         xr, _ = _xaxis(np.arange(len(reference)), dt)
         ax.plot(xr, reference, color="black", lw=0.7, alpha=0.6, label="reference r")
     ax.set_xlabel(("sample t" if dt is None else "time") + unit)
+    ax.set_ylabel("feedforward F(q) r, reference r")
     ax.grid(True, lw=0.3)
     ax.legend(loc="upper right", fontsize=8)
     return fig
