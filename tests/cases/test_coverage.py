@@ -11,7 +11,7 @@ import pytest
 
 from ffid import RegressionData
 from ffid.cases.case1 import Case1Setup, case1_inverse_system, case1_kernel, simulate_case1
-from ffid.estimation import estimate
+from ffid.estimation import estimate, fit_fir
 from ffid.kernels import TC, TwoSided
 from ffid.signals import apply_fir
 from ffid.systems import two_sided_impulse_response
@@ -29,7 +29,7 @@ def case1_fits():
     estimators = {
         "obf-auto": lambda d: estimate(d, kernel="obf-auto"),
         "tc-ml": lambda d: estimate(d, kernel=TwoSided(causal=TC(), anticausal=TC()), tune="ml"),
-        "auto": lambda d: estimate(d, kernel="auto"),
+        "auto": "auto",   # through fit_fir on the signals, which builds the cross-validation folds
         "obf-paper": lambda d: estimate(d, kernel=case1_kernel()),
     }
     fits = {name: [] for name in estimators}
@@ -39,7 +39,8 @@ def case1_fits():
             y, r = simulate_case1(np.random.default_rng([31337, i]), setup, h)
             data = RegressionData.from_signals(y, r, setup.window)
             for name, fn in estimators.items():
-                fits[name].append(fn(data))
+                fits[name].append(fit_fir(y, r, n_ac=setup.n_ac, n_c=setup.n_c, kernel="auto") if fn == "auto"
+                                  else fn(data))
     return fits, theta0
 
 
