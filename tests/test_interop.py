@@ -153,9 +153,10 @@ def test_series_and_one_column_frames_are_signals():
     ref = fit_fir(U, Y, n_ac=2, n_c=3)
     np.testing.assert_array_equal(fit_fir(df["y_meas"], df["r"], n_ac=2, n_c=3).coef, ref.coef)
     np.testing.assert_array_equal(fit_fir(df[["y_meas"]], df[["r"]], n_ac=2, n_c=3).coef, ref.coef)
-    with pytest.raises(ValidationError, match=r"u must be one signal; got a DataFrame with 2 columns "
-                                              r"\['y_meas', 'r'\]; pass one column, e.g. u=df\['y_meas'\]"):
-        fit_fir(df, df["r"], n_ac=2, n_c=3)
+    # a frame of several columns is several channels (docs/mimo.md)
+    two = fit_fir(df, df["r"], n_ac=2, n_c=3)
+    assert two.coef.shape == (1, 2, 6)
+    np.testing.assert_allclose(two.predict(df), two.predict(df.to_numpy()), rtol=0, atol=0)
     bad = df["r"].copy()
     bad.iloc[5] = np.nan
     with pytest.raises(ValidationError, match=r"y \(column 'r'\) must be finite; got nan at index 5 \(index label 105\)"):

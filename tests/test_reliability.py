@@ -149,7 +149,8 @@ BAD = [
         ["fit", "unequal.npz", *FIT], r"--u 'u' has 120 samples but --y 'y' has 119; they must have equal lengths"),
     Bad("empty signals", _fit(u=np.zeros(0), y=np.zeros(0)), ValidationError, r"u must have at least 1 samples; got 0",
         ["fit", "empty.npz", *FIT], r"'empty.npz': array 'u' is empty"),
-    Bad("2-D u", _fit(u=np.column_stack([U, U])), ValidationError, r"u must be 1-D; got an array of shape \(120, 2\)",
+    Bad("2-D u", _fit(u=np.column_stack([U, U])[:, :, None]), ValidationError,
+        r"u must be 1-D \(N,\) or 2-D \(N, channels\); got an array of shape \(120, 2, 1\)",
         ["fit", "two_d.npz", *FIT], r"array 'u' must be 1-D; got shape 120x2"),
     Bad("complex u", _fit(u=U + 0.5j), ValidationError, r"u must be real-valued; got complex dtype complex128",
         ["fit", "complex.npz", *FIT], r"array 'u' must be real-valued; got complex numbers"),
@@ -225,7 +226,7 @@ BAD = [
         ["show", "hp.json"], r"kernel TC has no parameter 'rate'"),
     # --- names of kernels and options
     Bad("unknown kernel name", lambda d: kernel_from_dict({"name": "RBF"}), ModelFileError,
-        r"unknown kernel name 'RBF'; expected one of DC, OBF",
+        r"unknown kernel name 'RBF'; expected one of BlockDiagonal, DC, OBF",
         ["fit", "good.csv", *FIT, "--kernel", "rbf"], r"argument --kernel: invalid choice: 'rbf'"),
     Bad("misspelt option", _fit(kernal=TC()), TypeError, r"unexpected keyword argument 'kernal'",
         ["fit", "good.csv", *FIT, "--kernal", "tc"], r"unrecognized arguments: --kernal"),

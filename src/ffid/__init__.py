@@ -32,10 +32,12 @@ from ffid.estimation import (
     ConvergenceWarning,
     FIRResult,
     KernelFIR,
+    MIMOResult,
     KernelSelection,
     PoleSearch,
     SpareRowsWarning,
     WindowWarning,
+    coefficient_fit,
     compare,
     cross_validation,
     estimate,
@@ -47,7 +49,7 @@ from ffid.estimation import (
 )
 from ffid.feedforward import ClosedLoopNoiseWarning, closed_loop, simulate, stable_inverse, zpetc
 from ffid.io import SavedModel, load_model, save_model
-from ffid.kernels import DC, OBF, SS, TC, Kernel, Ridge, Sum, TwoSided
+from ffid.kernels import DC, OBF, SS, TC, BlockDiagonal, Kernel, Repeated, Ridge, Sum, TwoSided
 from ffid.frequency_band import FrequencyBand, frequency_band
 from ffid.periodic import detect_period, period_average
 from ffid.regression import LagWindow, RegressionData, regressor
@@ -74,6 +76,8 @@ __all__ = [
     "PoleSearch",
     "KernelSelection",
     "FIRResult",
+    "MIMOResult",
+    "coefficient_fit",
     "compare",
     "Comparison",
     "WindowWarning",
@@ -89,6 +93,8 @@ __all__ = [
     "Ridge",
     "TwoSided",
     "Sum",
+    "Repeated",
+    "BlockDiagonal",
     "apply_fir",
     "FeedforwardSignal",
     "stable_inverse",

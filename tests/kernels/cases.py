@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 from hypothesis import strategies as st
 
-from ffid.kernels import DC, OBF, SS, TC, Kernel, Ridge, Sum, TwoSided
+from ffid.kernels import DC, OBF, SS, TC, BlockDiagonal, Kernel, Repeated, Ridge, Sum, TwoSided
 from ffid.kernels.factors import Diagonalised, FactorForm, LowRank, UpperTriangular
 from ffid.kernels.standard import OneSided
 from ffid.regression import LagWindow
@@ -128,13 +128,26 @@ _CASES = [
          "a part fourteen decades below the other", True),
     Case("sum-obf-tc", OBF(pair(0.8, 0.5), n_inf=1) + TC(0.5, 0.9), *_LOW_RANK, "a sum: [L1 L2]"),
     Case("sum-ridge-obf", Ridge(0.1) + OBF(OBF_POLES_5[:3], n_inf=2), *_LOW_RANK, "a sum with a ridge part"),
+    Case("repeated-tc", Repeated(TC(scale=1.5, decay=0.8), 2), *_TC,
+         "one output row of two inputs, TC hyperparameters shared by the pairs"),
+    Case("block-tc-per-pair", BlockDiagonal((TC(1.0, 0.9), TC(0.4, 0.6), TC(2.0, 0.7))), *_TC,
+         "three inputs, TC hyperparameters per pair"),
+    Case("repeated-dc", Repeated(DC(1.0, 0.8, 0.5), 2), *_UPPER, "shared DC: the upper-triangular factors stacked"),
+    Case("repeated-obf", Repeated(OBF(pair(0.8, 0.4) + [1.4], n_inf=1, scale=0.7), 2), *_SCALED,
+         "shared OBF poles and scale: one scale for the row (a low-rank factor with B fixed)"),
+    Case("block-obf-per-pair", BlockDiagonal((OBF([0.6, 1.3], scale=0.5), OBF([0.6, 1.3], scale=2.0))),
+         *_LOW_RANK, "shared OBF poles, a scale per pair"),
+    Case("block-tc-dc", BlockDiagonal((TC(1.0, 0.8), DC(0.5, 0.7, 0.3))), *_UPPER,
+         "TC and DC per input: their upper-triangular factors stacked"),
+    Case("block-obf-tc", BlockDiagonal((OBF([0.6, 1.3], scale=0.5), TC(1.0, 0.8))), *_LOW_RANK,
+         "different factor structures per input: the blocks' factors side by side, low rank"),
 ]
 
 #: Every registered case by id.
 CASES: dict[str, Case] = {c.id: c for c in _CASES}
 assert len(CASES) == len(_CASES), "case ids must be unique"
-#: Every registered kernel by case id.
-KERNELS: dict[str, Kernel] = {c.id: c.kernel for c in _CASES}
+#: Every registered kernel of one input by case id (block kernels: CASES, cases(blocks=True)).
+KERNELS: dict[str, Kernel] = {c.id: c.kernel for c in _CASES if not hasattr(c.kernel, "n_blocks")}
 
 #: The windows of the contract: one-sided, direct term only, both sides.
 WINDOWS = {
@@ -160,25 +173,33 @@ def blocks(window: LagWindow) -> tuple[np.ndarray, np.ndarray]:
     return window.anticausal, window.causal
 
 
-def cases(*ids: str, where=None) -> list[Case]:
-    """The cases named by `ids` (every case when none is named), those that satisfy `where`."""
-    chosen = [CASES[i] for i in ids] if ids else list(CASES.values())
+def is_block(case: Case) -> bool:
+    """The kernel is the prior of a row of several inputs (ffid.kernels.Repeated, BlockDiagonal):
+    its matrix is n_blocks * n_theta square, so it fits only data of that many inputs."""
+    return hasattr(case.kernel, "n_blocks")
+
+
+def cases(*ids: str, where=None, blocks: bool = False) -> list[Case]:
+    """The cases named by `ids` (every case when none is named), those that satisfy `where`;
+    block kernels (:func:`is_block`) only with ``blocks=True`` (the tests of one-input data
+    leave them out)."""
+    chosen = [CASES[i] for i in ids] if ids else [c for c in CASES.values() if blocks or not is_block(c)]
     return [c for c in chosen if where is None or where(c)]
 
 
-def kernels(*ids: str, where=None) -> list[Kernel]:
-    return [c.kernel for c in cases(*ids, where=where)]
+def kernels(*ids: str, where=None, blocks: bool = False) -> list[Kernel]:
+    return [c.kernel for c in cases(*ids, where=where, blocks=blocks)]
 
 
-def case_params(*ids: str, where=None, name: str = "case"):
+def case_params(*ids: str, where=None, name: str = "case", blocks: bool = False):
     """``pytest.mark.parametrize`` over the cases (ids as test ids)."""
-    chosen = cases(*ids, where=where)
+    chosen = cases(*ids, where=where, blocks=blocks)
     return pytest.mark.parametrize(name, chosen, ids=[c.id for c in chosen])
 
 
-def kernel_params(*ids: str, where=None, name: str = "kernel"):
+def kernel_params(*ids: str, where=None, name: str = "kernel", blocks: bool = False):
     """``pytest.mark.parametrize`` over the cases' kernels (case ids as test ids)."""
-    chosen = cases(*ids, where=where)
+    chosen = cases(*ids, where=where, blocks=blocks)
     return pytest.mark.parametrize(name, [c.kernel for c in chosen], ids=[c.id for c in chosen])
 
 

@@ -25,14 +25,21 @@ from tests.kernels.cases import kernel_params as _kernel_params
 
 
 KINDS = {"positive", "unit", "correlation", "poles"}
-kernel_params = _kernel_params()
+
+
+def _size(kernel: Kernel, window: LagWindow) -> int:
+    """The kernel matrix's size: n_theta, times the number of inputs of a block kernel
+    (ffid.kernels.Repeated, BlockDiagonal)."""
+    return getattr(kernel, "n_blocks", 1) * window.n_theta
+kernel_params = _kernel_params(blocks=True)
 
 
 @kernel_params
 @window_params
 def test_matrix_symmetric_psd(kernel: Kernel, window: LagWindow) -> None:
     d = kernel.matrix(window)
-    assert d.shape == (window.n_theta, window.n_theta)
+    n = _size(kernel, window)
+    assert d.shape == (n, n)
     assert d.dtype == np.float64
     assert_symmetric_psd(d)
 
@@ -42,7 +49,7 @@ def test_matrix_symmetric_psd(kernel: Kernel, window: LagWindow) -> None:
 def test_factor_reproduces_matrix(kernel: Kernel, window: LagWindow) -> None:
     d = kernel.matrix(window)
     f = kernel.factor(window)
-    assert f.ndim == 2 and f.shape[0] == window.n_theta
+    assert f.ndim == 2 and f.shape[0] == _size(kernel, window)
     assert np.all(np.isfinite(f))
     assert np.linalg.norm(f @ f.T - d) <= 1e-10 * np.linalg.norm(d)
 
@@ -109,7 +116,7 @@ windows = st.builds(LagWindow, st.integers(0, 12), st.integers(0, 12))
 @given(kernel=redrawn_kernels(), window=windows)
 def test_property_standard_kernels_symmetric_psd(kernel: Kernel, window: LagWindow) -> None:
     d = kernel.matrix(window)
-    assert d.shape == (window.n_theta, window.n_theta)
+    assert d.shape == (_size(kernel, window),) * 2
     assert_symmetric_psd(d)
     ac, c = blocks(window)
     if not isinstance(kernel, Ridge):
@@ -136,7 +143,7 @@ def test_property_round_trip_and_scale(kernel: Kernel, window: LagWindow, factor
 @given(k=redrawn_kernels(ranges={"unit": (0.05, 0.98)}), w=windows)
 def test_every_kernel_matrix_is_symmetric_psd_and_factored(k, w):
     d = k.matrix(w)
-    assert d.shape == (w.n_theta, w.n_theta)
+    assert d.shape == (_size(k, w),) * 2
     assert np.all(np.isfinite(d))
     np.testing.assert_allclose(d, d.T, rtol=0, atol=1e-14 * max(1.0, np.abs(d).max()))
     eig = np.linalg.eigvalsh((d + d.T) / 2)
@@ -148,7 +155,7 @@ def test_every_kernel_matrix_is_symmetric_psd_and_factored(k, w):
 # ------------------------------------------------------------------ factor forms and routes
 
 
-case_params = _case_params()
+case_params = _case_params(blocks=True)
 
 
 def _moved(kernel: Kernel) -> dict[str, float]:
@@ -186,9 +193,9 @@ def test_factor_form_is_the_registered_one_and_reproduces_the_matrix(case: Case,
     moved = kernel.with_params(**_moved(kernel)).factor_form(window)
     if isinstance(form, UpperTriangular):
         assert not np.any(np.tril(form.matrix(), -1))
-        assert form.n == window.n_theta
+        assert form.n == _size(kernel, window)
     if isinstance(form, Diagonalised):
-        assert form.weights.shape == (window.n_theta,) and np.all(form.weights >= 0)
+        assert form.weights.shape == (_size(kernel, window),) and np.all(form.weights >= 0)
         assert np.linalg.norm(form.f @ np.diag(form.weights) @ form.f.T - d) <= 1e-10 * np.linalg.norm(d)
         np.testing.assert_array_equal(moved.f, form.f)
         assert not np.array_equal(moved.weights, form.weights)

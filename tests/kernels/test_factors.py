@@ -2,30 +2,32 @@
 
 import numpy as np
 import pytest
+import scipy.linalg
 
 import ffid
 from ffid import LagWindow, ValidationError, fit_fir
-from ffid.kernels import OBF, Ridge
+from ffid.kernels import OBF, Repeated, Ridge
 from ffid.kernels.factors import Dense, Diagonalised, LowRank, UpperTriangular, eig_factor
 from tests.common import U, Y
-from tests.kernels.cases import KERNELS, ExplicitKernel, case_params, cases, has_upper, kernels
+from tests.kernels.cases import CASES, KERNELS, ExplicitKernel, case_params, cases, has_upper, kernels
 
 
 @pytest.mark.parametrize("n_ac, n_c", [(0, 0), (0, 4), (3, 0), (5, 7), (40, 30)])
-@pytest.mark.parametrize("name", [c.id for c in cases(where=has_upper)])
+@pytest.mark.parametrize("name", [c.id for c in cases(where=has_upper, blocks=True)])
 def test_upper_factor_reproduces_the_kernel_matrix(n_ac, n_c, name):
     """The UpperTriangular factor form: upper triangular, L L^T = D (closed forms against kernel.matrix)."""
-    kernel = KERNELS[name]
+    kernel = CASES[name].kernel
     w = LagWindow(n_ac, n_c)
     upper = _upper_form(kernel, w)
     factor = upper.matrix()
     d = kernel.matrix(w)
     assert np.array_equal(np.tril(factor, -1), np.zeros_like(d))
     np.testing.assert_allclose(factor @ factor.T, d, rtol=1e-12, atol=1e-15 * np.abs(d).max())
-    x = np.random.default_rng(4).standard_normal((w.n_theta, 3))
+    n = d.shape[0]
+    x = np.random.default_rng(4).standard_normal((n, 3))
     np.testing.assert_allclose(upper.left_multiply(x), factor @ x, rtol=1e-12,
                                atol=1e-14 * np.abs(factor @ x).max())
-    a = np.asfortranarray(x.T @ np.eye(w.n_theta))
+    a = np.asfortranarray(x.T @ np.eye(n))
     upper.right_multiply(a)
     np.testing.assert_allclose(a, x.T @ factor, rtol=1e-12, atol=1e-14 * np.abs(x.T @ factor).max())
 
@@ -211,13 +213,17 @@ def test_eig_factor_of_an_empty_matrix():
     assert eig_factor(np.zeros((0, 0))).shape == (0, 0)
 
 
-@case_params(where=lambda c: c.form is LowRank)
+@case_params(where=lambda c: c.form is LowRank, blocks=True)
 def test_low_rank_scale_of_and_unit(case):
     """OBF and Ridge: D = scale B B^T with B the basis (the identity); sums and block factors: no scale."""
     w = LagWindow(4, 6)
     kernel = case.kernel
     form = kernel.factor_form(w)
-    if isinstance(kernel, (OBF, Ridge)):
+    if isinstance(kernel, Repeated) and isinstance(kernel.kernel, (OBF, Ridge)):
+        assert form.scale_of == "scale"  # one scale shared by the blocks: D = scale blkdiag(B, B) blkdiag(B, B)^T
+        np.testing.assert_array_equal(form.unit, scipy.linalg.block_diag(*[kernel.kernel.factor_form(w).unit] * 2))
+        np.testing.assert_allclose(form.factor, np.sqrt(kernel.kernel.scale) * form.unit, rtol=1e-15, atol=0)
+    elif isinstance(kernel, (OBF, Ridge)):
         assert form.scale_of == "scale"
         unit = kernel.basis(w) if isinstance(kernel, OBF) else np.eye(w.n_theta)
         np.testing.assert_array_equal(form.unit, unit)

@@ -13,7 +13,8 @@
   :mod:`~ffid.estimation.polesearch` -- OBF poles and order from data;
 * :mod:`~ffid.estimation.selection` -- the prior chosen by cross-validated prediction
   error (``kernel="auto"``);
-* :mod:`~ffid.estimation.fit` -- :func:`fit_fir`, :func:`estimate`, :class:`KernelFIR`;
+* :mod:`~ffid.estimation.fit` -- :func:`fit_fir`, :func:`estimate`, :func:`estimate_channels`, :class:`KernelFIR`;
+* :mod:`~ffid.estimation.mimo` -- :class:`MIMOResult`, a matrix of filters (several inputs and outputs);
 * :mod:`~ffid.estimation.uncertainty` -- the tuned hyperparameters' share of the
   covariance (Laplace), the least-squares covariance, and a check of the prior;
 * :mod:`~ffid.estimation.validation` -- scores on held-out data, comparisons, residual
@@ -24,7 +25,8 @@ May import :mod:`ffid.util`, :mod:`ffid.systems`, :mod:`ffid.signals`,
 """
 
 from ffid.estimation.evidence import cross_validation, gcv, log_marginal_likelihood
-from ffid.estimation.fit import AUTO, AUTO_OBF, KernelFIR, estimate, fit_fir
+from ffid.estimation.fit import AUTO, AUTO_OBF, KernelFIR, estimate, estimate_channels, fit_fir
+from ffid.estimation.mimo import NOISE_COVARIANCES, MIMOResult, NonCausalEntry, coefficient_fit
 from ffid.estimation.frf import FRFEstimate, fit_rational_frf, frf_estimate
 from ffid.estimation.polesearch import find_obf_kernel, select_obf_structure
 from ffid.estimation.realization import era_poles, hankel_singular_values, impulse_response_poles
@@ -47,6 +49,11 @@ from ffid.estimation.validation import (Comparison, ResidualAnalysis, Score, Win
 from ffid.util.validation import NumericalWarning
 
 __all__ = [
+    "MIMOResult",
+    "NonCausalEntry",
+    "NOISE_COVARIANCES",
+    "coefficient_fit",
+    "estimate_channels",
     "HyperparameterUncertainty",
     "PriorCheck",
     "PriorWarning",

@@ -26,8 +26,10 @@ from typing import Any, Callable, Literal, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ffid.estimation.channel_poles import find_shared_obf
 from ffid.estimation.frf import FRFEstimate, welch_frf
 from ffid.estimation.least_squares import ls_solution
+from ffid.estimation.mimo import NOISE_COVARIANCES, MIMOResult, rows_to_coef
 from ffid.estimation.noise import resolve_noise_variance
 from ffid.estimation.polesearch import find_obf_kernel
 from ffid.estimation.results import FIRResult, PoleSearch, TuningResult
@@ -38,11 +40,12 @@ from ffid.estimation.uncertainty import (HyperparameterUncertainty, PriorCheck, 
                                          least_squares_covariance, prior_check)
 from ffid.estimation.validation import score
 from ffid.kernels.base import Kernel
+from ffid.kernels.blocks import block_kernel
 from ffid.kernels.obf import OBF
 from ffid.periodic import PeriodAverage, detect_period, period_average
-from ffid.regression.compression import RegressionData
+from ffid.regression.compression import ChannelData, RegressionData
 from ffid.regression.folds import Folds
-from ffid.regression.records import Records
+from ffid.regression.records import ChannelRecords, Records
 from ffid.regression.window import LagWindow
 from ffid.util.validation import (ValidationError, as_choice, as_nonneg_int, readonly, renamed_keyword,
                                   require_excitation)
@@ -53,6 +56,7 @@ __all__ = [
     "KernelFIR",
     "NotFittedError",
     "estimate",
+    "estimate_channels",
     "fit_fir",
 ]
 
@@ -150,6 +154,10 @@ def estimate(
         )
     if isinstance(kernel, OBF):
         _check_obf_on_window(kernel, data.window)
+    if isinstance(kernel, Kernel) and getattr(kernel, "n_blocks", 1) != data.n_inputs:
+        raise ValidationError(
+            f"kernel must have one block per input: the data have {data.n_inputs} input(s) and {kernel.name} "
+            f"has {getattr(kernel, 'n_blocks', 1)} (ffid.kernels.block_kernel(kernel, {data.n_inputs}) makes one)")
     require_excitation(data.R_phi, "u")
     common = dict(
         lags=readonly(data.window.lags),
@@ -311,8 +319,10 @@ def fit_fir(
     candidates: Sequence[str] | str | None = None,
     cv_folds: int | None = None,
     cv_split: Literal["auto", "blocked", "records"] = "auto",
+    noise_covariance: Literal["diagonal", "full"] | ArrayLike = "diagonal",
+    per_pair: bool = False,
     **deprecated: Any,
-) -> FIRResult:
+) -> Any:
     """Estimate a non-causal FIR model ``y = F(q) u + v`` on lags ``-n_ac..n_c``.
 
     For the inverse model of the paper, `u` is the measured closed-loop output
@@ -321,7 +331,10 @@ def fit_fir(
     Parameters
     ----------
     u, y : array_like or list of array_like
-        One record, or a list of records (experiments) of equal lengths pairwise.
+        One record, or a list of records (experiments) of equal lengths pairwise. 1-D
+        signals: one input and one output (a :class:`FIRResult`). Signals of shape ``(N, m)``
+        and ``(N, p)``: ``m`` inputs and ``p`` outputs, ``y_i = sum_j F_ij(q) u_j + v_i``, a
+        :class:`~ffid.estimation.mimo.MIMOResult` (``docs/mimo.md``).
     n_ac, n_c : int
         Anti-causal (preview) and strictly causal lags.
     kernel : Kernel, "obf-auto", "auto" or None
@@ -383,10 +396,20 @@ def fit_fir(
         ``"auto"`` leaves one record out when there are several records and `cv_folds` is
         not given (:class:`ffid.regression.folds.Folds`). The folds are compressed by QR,
         whatever `compression` says.
+    noise_covariance : {"diagonal", "full"} or array_like (p, p)
+        Several outputs only. ``"diagonal"``: each output row has its own noise variance
+        (`noise_variance`), rows independent. ``"full"``: the covariance across outputs from
+        the least-squares residuals, ``E^T E / (N - m n_theta)``; a matrix: that covariance.
+        With a full covariance the outputs are rotated to its eigenvectors and each rotated
+        row is estimated with its eigenvalue as noise variance (``docs/mimo.md``).
+    per_pair : bool
+        Several inputs only: a kernel given once is put on every filter of a row with its
+        hyperparameters shared by the row's pairs (False, :class:`ffid.kernels.Repeated`) or
+        per pair (True, :class:`ffid.kernels.BlockDiagonal`); tuning is per output row.
 
     Returns
     -------
-    FIRResult
+    FIRResult or MIMOResult
 
     Examples
     --------
@@ -401,6 +424,22 @@ def fit_fir(
     """
     compression = renamed_keyword(deprecated, "method", "compression", compression, "auto", where="fit_fir")
     window = LagWindow(n_ac, n_c)
+    if _has_channels(u) or _has_channels(y):
+        unsupported = dict(pole_route=(pole_route, "impulse"), period=(period, None), candidates=(candidates, None),
+                           cv_folds=(cv_folds, None), cv_split=(cv_split, "auto"))
+        for name, (value, default) in unsupported.items():
+            if value != default:
+                raise ValidationError(f"{name} applies to one input and one output (1-D u and y); got {name}={value!r} "
+                                      "with signals of several columns")
+        data = ChannelData.from_records(ChannelRecords.from_signals(u, y), window, edges=edges,
+                                        compression=compression)
+        return estimate_channels(data, kernel=kernel, noise_variance=noise_variance,
+                                 noise_covariance=noise_covariance, per_pair=per_pair, tune=tune,
+                                 n_restarts=n_restarts, rng=rng)
+    if not (isinstance(noise_covariance, str) and noise_covariance == "diagonal"):
+        raise ValidationError("noise_covariance applies to several outputs (y of shape (N, p)); got it with 1-D y")
+    if per_pair:
+        raise ValidationError("per_pair applies to several inputs (u of shape (N, m)); got per_pair=True with 1-D u")
     route = as_choice(pole_route, "pole_route", POLE_ROUTES)
     if route != "impulse" and kernel != AUTO_OBF:
         raise ValidationError(f"pole_route applies to kernel={AUTO_OBF!r}; got kernel={kernel!r}")
@@ -432,6 +471,122 @@ def fit_fir(
     if averaged is None:
         return result
     return _with_periods(result, averaged, from_periods=from_periods)
+
+
+def _has_channels(x: Any) -> bool:
+    """Whether `x` is a record of shape (N, c) or a list of them (several channels)."""
+    x = getattr(x, "values", x) if type(x).__name__ == "DataFrame" and getattr(x, "shape", (0, 1))[1] != 1 else x
+    if isinstance(x, (list, tuple)) and x and all(np.ndim(r) >= 1 for r in x):
+        return any(np.ndim(getattr(r, "values", r)) >= 2 and type(r).__name__ != "Series" for r in x)
+    return isinstance(x, np.ndarray) and x.ndim >= 2
+
+
+def estimate_channels(
+    data: ChannelData,
+    *,
+    kernel: Kernel | None = None,
+    noise_variance: float | Literal["auto", "estimate", "tune"] = "auto",
+    noise_covariance: Literal["diagonal", "full"] | ArrayLike = "diagonal",
+    per_pair: bool = False,
+    tune: Literal["ml", "gcv", "cv"] | None = None,
+    n_restarts: int = 0,
+    rng: np.random.Generator | int | None = None,
+) -> MIMOResult:
+    """Estimate a matrix of non-causal FIR filters from regression data of several inputs and
+    outputs (:class:`~ffid.regression.compression.ChannelData`), one output row at a time.
+
+    Each row is :func:`estimate` on :meth:`ChannelData.output` (or on a rotated output, with a
+    full `noise_covariance`) with the prior ``block_kernel(kernel, m, per_pair=per_pair)``;
+    the options are those of :func:`fit_fir`. With ``noise_covariance="full"`` or a matrix,
+    `noise_variance` must stay ``"auto"`` (each rotated row's variance is an eigenvalue).
+    """
+    if not isinstance(data, ChannelData):
+        raise TypeError(f"data must be a ffid.regression.ChannelData; got {type(data).__name__}")
+    if isinstance(kernel, str) and kernel != AUTO_OBF:
+        raise ValidationError(
+            f"kernel={kernel!r} applies to one input and one output today; with several columns give a "
+            f"ffid.kernels.Kernel (e.g. ffid.TC()), {AUTO_OBF!r} (poles shared by every entry) or None")
+    if isinstance(kernel, str) and tune not in (None, "ml"):
+        raise ValidationError(f"kernel={AUTO_OBF!r} is tuned by marginal likelihood; got tune={tune!r} (give 'ml' or None)")
+    if kernel is not None and not isinstance(kernel, (Kernel, str)):
+        raise TypeError(f"kernel must be a ffid.kernels.Kernel or None; got {type(kernel).__name__}")
+    if not isinstance(per_pair, (bool, np.bool_)):
+        raise ValidationError(f"per_pair must be True or False; got {per_pair!r}")
+    m, p = data.n_inputs, data.n_outputs
+    sigma, method = _noise_covariance(data, noise_covariance, noise_variance)
+    if kernel == AUTO_OBF:
+        return _estimate_shared_obf(data, sigma, method, per_pair=bool(per_pair), noise_variance=noise_variance)
+    prior = None if kernel is None else block_kernel(kernel, m, per_pair=bool(per_pair))  # type: ignore[arg-type]
+    if sigma is None:
+        rotation = np.eye(p)
+        rows = [estimate(data.output(i), kernel=prior, noise_variance=noise_variance, tune=tune,
+                         n_restarts=n_restarts, rng=rng) for i in range(p)]
+        variances = np.array([r.noise_variance for r in rows])
+        sigma = np.diag(variances)
+    else:
+        lam, rotation = np.linalg.eigh(sigma)
+        rows = [estimate(data.combination(rotation[:, k]), kernel=prior, noise_variance=float(lam[k]), tune=tune,
+                         n_restarts=n_restarts, rng=rng) for k in range(p)]
+    coef = rows_to_coef([r.coef for r in rows], rotation, m)
+    return MIMOResult(lags=readonly(data.window.lags), coef=readonly(coef), noise_covariance=readonly(sigma),
+                      noise_covariance_method=method, rows=tuple(rows), rotation=readonly(rotation),
+                      n_samples=data.n_samples, n_records=data.n_records, edges=data.edges)
+
+
+def _estimate_shared_obf(data: ChannelData, sigma: Any, method: str, *, per_pair: bool,
+                         noise_variance: Any) -> MIMOResult:
+    """``kernel="obf-auto"`` with several channels: OBF poles shared by every entry
+    (:func:`ffid.estimation.channel_poles.find_shared_obf`), rows at their tuned scales."""
+    p = data.n_outputs
+    if sigma is None:
+        rotation, rotated, variances = np.eye(p), data, noise_variance
+    else:
+        lam, rotation = np.linalg.eigh(sigma)
+        rotated, variances = data.rotated(rotation), [float(x) for x in lam]
+    search = find_shared_obf(rotated, per_pair=per_pair, noise_variance=variances)
+    rows = []
+    for k, tuning in enumerate(search.rows):
+        row = rotated.output(k)
+        common = dict(lags=readonly(data.window.lags), n_samples=data.n_samples, n_records=data.n_records,
+                      edges=data.edges)
+        rows.append(_tuned_result(row, common, tuning))
+    if sigma is None:
+        sigma = np.diag([r.noise_variance for r in rows])
+    coef = rows_to_coef([r.coef for r in rows], rotation, data.n_inputs)
+    return MIMOResult(lags=readonly(data.window.lags), coef=readonly(coef), noise_covariance=readonly(sigma),
+                      noise_covariance_method=method, rows=tuple(rows), rotation=readonly(rotation),
+                      n_samples=data.n_samples, n_records=data.n_records, edges=data.edges, pole_search=search)
+
+
+def _noise_covariance(data: ChannelData, noise_covariance: Any, noise_variance: Any) -> tuple[Any, str]:
+    """``(Sigma, method)`` for a full noise covariance, ``(None, "diagonal")`` for independent rows."""
+    if isinstance(noise_covariance, str):
+        choice = as_choice(noise_covariance, "noise_covariance", NOISE_COVARIANCES)
+        if choice == "diagonal":
+            return None, "diagonal"
+        spare = data.n_samples - data.n_params
+        if spare < max(20, data.n_params // 2):
+            raise ValidationError(
+                f"noise_covariance='full' estimates the covariance from the least-squares residuals and needs "
+                f"N - m n_theta >= max(20, m n_theta / 2) spare rows; got {spare} (N={data.n_samples}, "
+                f"m n_theta={data.n_params}); give it as a matrix, or use 'diagonal'")
+        sigma = data.residual_cross_products / spare
+        method = "full-ls-residuals"
+    else:
+        sigma = np.asarray(noise_covariance, dtype=float)
+        p = data.n_outputs
+        if sigma.shape != (p, p) or not np.all(np.isfinite(sigma)):
+            raise ValidationError(f"noise_covariance must be a finite ({p}, {p}) matrix; got shape {sigma.shape}")
+        if not np.allclose(sigma, sigma.T, rtol=1e-10, atol=0.0):
+            raise ValidationError("noise_covariance must be symmetric")
+        method = "full-given"
+    if not (isinstance(noise_variance, str) and noise_variance == "auto"):
+        raise ValidationError(
+            f"noise_variance applies to noise_covariance='diagonal'; got noise_variance={noise_variance!r} with a full "
+            "noise covariance (each rotated output's noise variance is its eigenvalue)")
+    if np.linalg.eigvalsh(sigma)[0] <= 0:
+        raise ValidationError("noise_covariance must be positive definite; got a matrix with an eigenvalue <= 0")
+    return readonly(sigma), method
 
 
 def _average_periods(records: Records, period: Any, edges: str) -> PeriodAverage:

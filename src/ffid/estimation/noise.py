@@ -56,7 +56,7 @@ def enough_spare_rows(data: RegressionData) -> bool:
     the rows that the least-squares fit absorbs, ``n_theta / N``, below two thirds (see
     ``docs/tuning.md`` for the measurements).
     """
-    n = data.window.n_theta
+    n = data.n_params
     dof = data.n_samples - n
     return dof >= max(MIN_SPARE_ROWS, 0.5 * n)
 
@@ -86,7 +86,7 @@ def estimated_noise_variance(data: RegressionData, *, warn: bool = True) -> floa
 
     With `warn`, a :class:`SpareRowsWarning` when :func:`enough_spare_rows` is false.
     """
-    n = data.window.n_theta
+    n = data.n_params
     dof = data.n_samples - n
     if dof <= 0:
         raise ValidationError(
@@ -156,8 +156,8 @@ def resolve_noise_variance(data: RegressionData, option: Any, *, criterion: str 
             "noise_variance='tune' needs a y that is not identically zero on the regression "
             "rows; got an all-zero y (give noise_variance as a number)"
         )
-    if data.n_samples > data.window.n_theta and data.rss_ls > 0:
-        start = data.rss_ls / (data.n_samples - data.window.n_theta)
+    if data.n_samples > data.n_params and data.rss_ls > 0:
+        start = data.rss_ls / (data.n_samples - data.n_params)
     else:
         start = max(data.yty / max(data.n_samples, 1), 1e-300)
     return NoiseVariance(start, "tuned")

@@ -34,6 +34,9 @@ __all__ = [
     "two_sided_parts",
     "pole_locations",
     "as_max_radius",
+    "block_hankel_singular_values",
+    "block_era_poles",
+    "channel_parts",
 ]
 
 #: Smallest basis-parameter radius an extracted pole is given (see module docstring).
@@ -203,3 +206,77 @@ def as_max_radius(max_radius: Any) -> float:
     if not MIN_RADIUS < r < 1.0:
         raise ValidationError(f"max_radius must lie in ({MIN_RADIUS:g}, 1); got {r:g}")
     return r
+
+
+#: Largest number of block rows (or columns) times channels of a block Hankel matrix (its SVD
+#: is the cost of a realisation with several channels).
+BLOCK_HANKEL_SIZE = 600
+
+
+def _block_markov(markov: ArrayLike, name: str, length: int | None) -> NDArray[np.float64]:
+    g = np.asarray(markov, dtype=float)
+    if g.ndim != 3 or not np.all(np.isfinite(g)):
+        raise ValidationError(f"{name} must be a finite array of shape (L, p, m); got shape {g.shape}")
+    return g if length is None else g[: as_nonneg_int(length, "hankel_length")]
+
+
+def _block_hankels(g: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Block Hankel matrices ``H0[i, j] = g[i + j]`` and ``H1[i, j] = g[i + j + 1]`` (blocks p x m)."""
+    length, p, m = g.shape
+    rows = min(length // 2, max(1, BLOCK_HANKEL_SIZE // p))
+    cols = min(length - rows, max(1, BLOCK_HANKEL_SIZE // m))
+
+    def hankel(shift: int) -> NDArray[np.float64]:
+        h = np.empty((rows * p, cols * m))
+        for i in range(rows):
+            h[i * p:(i + 1) * p] = np.concatenate(g[i + shift: i + shift + cols], axis=1)
+        return h
+
+    return hankel(0), hankel(1)
+
+
+def block_hankel_singular_values(markov: ArrayLike, *, hankel_length: int | None = HANKEL_LENGTH
+                                 ) -> NDArray[np.float64]:
+    """Singular values of the block Hankel matrix of matrix Markov parameters ``g_k`` (p x m).
+
+    `markov` has shape ``(L, p, m)``, ``markov[0]`` is ``g_1``; a sequence of an order-``n``
+    system (McMillan degree ``n``) has ``n`` non-zero singular values.
+    """
+    g = _block_markov(markov, "markov", hankel_length)
+    if g.shape[0] < 3:
+        raise ValidationError(f"markov needs at least 3 samples for a Hankel matrix; got {g.shape[0]}")
+    return scipy.linalg.svdvals(_block_hankels(g)[0])
+
+
+def block_era_poles(markov: ArrayLike, order: int, *, hankel_length: int | None = HANKEL_LENGTH
+                    ) -> NDArray[np.complex128]:
+    """Poles of an order-`order` realisation of matrix Markov parameters (ERA with block Hankel
+    matrices; :func:`era_poles` for one channel): one set of poles for all the entries.
+
+    `markov` has shape ``(L, p, m)``; ``A = S^{-1/2} U^T H1 V S^{-1/2}`` from the truncated SVD
+    of the block Hankel matrix ``H0``. Exact (to rounding) for a sequence of a system of
+    McMillan degree `order`.
+    """
+    order = as_nonneg_int(order, "order")
+    if order < 1:
+        raise ValidationError(f"order must be >= 1; got {order}")
+    g = _block_markov(markov, "markov", hankel_length)
+    h0, h1 = _block_hankels(g)
+    u, sv, vt = scipy.linalg.svd(h0, full_matrices=False)
+    if sv.size < order or not sv[order - 1] > sv[0] * RANK_RTOL:
+        raise ValidationError(
+            f"the sequence has numerical rank below order={order} (block Hankel singular values "
+            f"{np.array2string(sv[: order], precision=3)}); choose a lower order")
+    w = 1.0 / np.sqrt(sv[:order])
+    a = (u[:, :order] * w).T @ h1 @ (vt[:order].T * w)
+    return np.linalg.eigvals(a).astype(np.complex128)
+
+
+def channel_parts(coef: ArrayLike, window: LagWindow) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Of coefficients ``(p, m, n_theta)``: the causal Markov parameters ``theta_1..theta_nc``
+    and the time-reversed anti-causal ones ``theta_0, theta_-1, ...``, each ``(L, p, m)``."""
+    theta = np.asarray(coef, dtype=float)
+    if theta.ndim != 3 or theta.shape[2] != window.n_theta:
+        raise ValidationError(f"coef must have shape (p, m, {window.n_theta}) for {window}; got {theta.shape}")
+    zero = window.n_ac
+    return np.moveaxis(theta[:, :, zero + 1:], 2, 0), np.moveaxis(theta[:, :, zero::-1], 2, 0)

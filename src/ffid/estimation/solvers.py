@@ -319,7 +319,7 @@ class TriangularData:
     """
 
     def __init__(self, data: RegressionData, f: NDArray[np.float64]) -> None:
-        n = data.window.n_theta
+        n = data.n_params
         if f.shape != (n, n):
             raise ValueError(f"F must be {n} x {n} for this window; got {f.shape}")
         first = np.argmax(f != 0.0, axis=1)

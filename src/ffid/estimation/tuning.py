@@ -663,7 +663,7 @@ class _Units:
 
     @classmethod
     def of(cls, data: RegressionData) -> "_Units":
-        a = _rms(data.R_phi, data.window.n_theta)
+        a = _rms(data.R_phi, data.n_params)
         b = _rms(data.R[:, -1], data.n_samples)
         return cls(a, b, data.n_samples)
 
@@ -738,8 +738,12 @@ def _rescaled(kernel: Kernel, mantissa: float, exponent: int) -> Kernel:
         part = getattr(kernel, f.name)
         if isinstance(part, Kernel):
             changes[f.name] = _rescaled(part, mantissa, exponent)
+        elif isinstance(part, tuple) and part and all(isinstance(k, Kernel) for k in part):
+            changes[f.name] = tuple(_rescaled(k, mantissa, exponent) for k in part)
     for h in kernel.hyperparameters:
         if h.kind != "positive" or "__" in h.name:  # prefixed: a part's, moved with the part
+            continue
+        if changes and not hasattr(kernel, f"{h.name}_bounds"):  # a part's, shared (ffid.kernels.Repeated)
             continue
         if not hasattr(kernel, f"{h.name}_bounds"):  # pragma: no cover - every kernel declares them
             raise ValidationError(f"cannot move hyperparameter {h.name!r} of {kernel.name} to other units")

@@ -199,7 +199,7 @@ def hyperparameter_uncertainty(
                                                                              tune_noise=tune_noise)
         free = [i for i, label in enumerate(labels)
                 if label not in hold and min(x[i] - lower[i], upper[i] - x[i]) > 2 * step]
-        n_theta = data.window.n_theta
+        n_theta = data.n_params
         hess = np.zeros((len(free), len(free)))
         jac = np.zeros((n_theta, len(free)))
         if exact is not None and free:

@@ -7,6 +7,8 @@
 * :mod:`~ffid.kernels.obf` -- :class:`OBF`, the paper's non-causal kernel (eq. 7);
 * :mod:`~ffid.kernels.standard` -- :class:`TC`, :class:`DC`, :class:`SS`, :class:`Ridge`;
 * :mod:`~ffid.kernels.twosided` -- :class:`TwoSided`, separate causal and anti-causal blocks;
+* :mod:`~ffid.kernels.blocks` -- :class:`Repeated`, :class:`BlockDiagonal`: the prior of one output
+  row of a model with several inputs;
 * :mod:`~ffid.kernels.serialize` -- kernels to and from JSON-ready data;
 * :mod:`~ffid.kernels.text` -- kernels as a reader writes them (poles by side, scales, decays).
 
@@ -20,6 +22,7 @@ May import :mod:`ffid.util` and :mod:`ffid.regression`.
 """
 
 from ffid.kernels.base import Hyperparameter, Kernel, Sum
+from ffid.kernels.blocks import BlockDiagonal, Repeated, block_kernel
 from ffid.kernels.basis import orthonormal_basis, split_poles
 from ffid.kernels.factors import Dense, Diagonalised, FactorForm, LowRank, UpperTriangular
 from ffid.kernels.obf import OBF
@@ -38,6 +41,9 @@ __all__ = [
     "Ridge",
     "TwoSided",
     "Sum",
+    "Repeated",
+    "BlockDiagonal",
+    "block_kernel",
     "FactorForm",
     "LowRank",
     "Dense",

@@ -216,6 +216,8 @@ class Kernel(ABC):
             value = getattr(self, f.name)
             if isinstance(value, Kernel):
                 out[f.name] = value.to_dict()
+            elif isinstance(value, tuple) and value and all(isinstance(v, Kernel) for v in value):
+                out[f.name] = [v.to_dict() for v in value]
             elif f.name == "poles":
                 out[f.name] = pole_pairs(value)
             else:

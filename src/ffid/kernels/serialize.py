@@ -13,6 +13,7 @@ import json
 from typing import Any
 
 from ffid.kernels.base import Kernel, Sum
+from ffid.kernels.blocks import BlockDiagonal, Repeated
 from ffid.kernels.obf import OBF
 from ffid.kernels.standard import DC, SS, TC, Ridge
 from ffid.kernels.twosided import TwoSided
@@ -22,7 +23,7 @@ __all__ = ["KERNELS", "KernelDictError", "kernel_to_dict", "kernel_from_dict"]
 
 #: Kernel classes by the ``name`` written to a file.
 KERNELS: dict[str, type[Kernel]] = {
-    cls.__name__: cls for cls in (OBF, TC, DC, SS, Ridge, TwoSided, Sum)
+    cls.__name__: cls for cls in (OBF, TC, DC, SS, Ridge, TwoSided, Sum, Repeated, BlockDiagonal)
 }
 
 
@@ -88,6 +89,8 @@ def kernel_from_dict(data: Any, *, where: str = "kernel") -> Kernel:
             continue
         if isinstance(value, dict):
             kwargs[key] = kernel_from_dict(value, where=f"{where}.{key}")
+        elif isinstance(value, list) and value and all(isinstance(v, dict) for v in value):
+            kwargs[key] = tuple(kernel_from_dict(v, where=f"{where}.{key}[{i}]") for i, v in enumerate(value))
         elif key == "poles":
             kwargs[key] = _poles(value, f"{where}.poles")
         else:

@@ -12,14 +12,18 @@
 May import :mod:`ffid.util`, :mod:`ffid.systems` and :mod:`ffid.interop`.
 """
 
-from ffid.regression.compression import COMPRESSIONS, RegressionData
+from ffid.regression.compression import COMPRESSIONS, ChannelData, RegressionData
 from ffid.regression.folds import Folds
-from ffid.regression.gram import regression_statistics
-from ffid.regression.records import Records, as_records
+from ffid.regression.gram import channel_statistics, regression_statistics
+from ffid.regression.records import ChannelRecords, Records, as_channel_records, as_records
 from ffid.regression.regressor import regressor
 from ffid.regression.window import EDGES, Edges, LagWindow, row_times
 
 __all__ = [
+    "ChannelData",
+    "ChannelRecords",
+    "as_channel_records",
+    "channel_statistics",
     "LagWindow",
     "EDGES",
     "Edges",

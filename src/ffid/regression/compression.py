@@ -11,6 +11,7 @@ of :mod:`ffid.regression.gram` and a Cholesky factor (long records).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import warnings
 from dataclasses import dataclass, field
@@ -20,14 +21,14 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
-from ffid.regression.gram import records_statistics
-from ffid.regression.records import Records
-from ffid.regression.regressor import regression_block
+from ffid.regression.gram import channel_statistics, records_statistics
+from ffid.regression.records import ChannelRecords, Records
+from ffid.regression.regressor import channel_block, regression_block
 from ffid.regression.window import Edges, LagWindow, n_rows
 from ffid.util.blas import one_blas_thread
 from ffid.util.validation import NumericalWarning, as_choice, renamed_keyword
 
-__all__ = ["RegressionData", "COMPRESSIONS", "QR_MEMORY_BUDGET", "GRAM_MAX_CONDITION"]
+__all__ = ["ChannelData", "RegressionData", "COMPRESSIONS", "QR_MEMORY_BUDGET", "GRAM_MAX_CONDITION"]
 
 Compression = Literal["auto", "qr", "gram"]
 #: The values of the ``compression`` argument of :meth:`RegressionData.from_records`.
@@ -136,6 +137,10 @@ class RegressionData:
         factorisation (0 unless the Gram path had to regularise):
         ``R_phi^T R_phi = Phi^T Phi + delta I``, i.e. every estimate from this
         data carries an extra ridge penalty ``delta ||theta||^2``.
+    n_inputs : int
+        Number of inputs ``m``: ``Phi = [Phi(u_1) ... Phi(u_m)]`` (one output of a
+        :class:`ChannelData`, :meth:`ChannelData.output`), ``R`` of size
+        ``m n_theta + 1``; 1 for a single input.
     """
 
     window: LagWindow
@@ -145,6 +150,12 @@ class RegressionData:
     R: NDArray[np.float64] = field(repr=False)
     compression: str = "qr"
     jitter: float = 0.0
+    n_inputs: int = 1
+
+    @property
+    def n_params(self) -> int:
+        """Number of coefficients, ``n_inputs * window.n_theta`` (the size of ``R_phi``)."""
+        return int(self.R.shape[0] - 1)
 
     @property
     def method(self) -> str:
@@ -299,3 +310,144 @@ class RegressionData:
     def cross(self) -> NDArray[np.float64]:
         """``Phi^T y``."""
         return self.R_phi.T @ self.r_proj
+
+
+def _trailing_factor(s: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Upper-triangular ``T`` with ``T^T T = s`` for a symmetric PSD `s` (Cholesky, or, when it
+    is singular to rounding, the triangular factor of ``sqrt(max(w, 0)) V^T`` by QR)."""
+    try:
+        return scipy.linalg.cholesky(s, lower=False, check_finite=False)
+    except np.linalg.LinAlgError:
+        w, v = np.linalg.eigh((s + s.T) / 2)
+        return np.triu(scipy.linalg.qr(np.sqrt(np.maximum(w, 0.0))[:, None] * v.T, mode="r")[0])
+
+
+@dataclass(frozen=True)
+class ChannelData:
+    """Regression data of a system with ``m`` inputs and ``p`` outputs, compressed.
+
+    Holds the upper-triangular factor ``R`` of ``[Phi Y]``, ``Phi = [Phi(u_1) ... Phi(u_m)]``
+    (input ``j``'s lags in columns ``j n_theta, ..., (j + 1) n_theta - 1``) and ``Y`` the ``p``
+    outputs, all records stacked: ``R^T R = [Phi Y]^T [Phi Y]``. Output ``i`` alone is the
+    single-output :class:`RegressionData` of :meth:`output` (the same ``R_phi``), so that every
+    single-output estimator applies to each output row unchanged; a combination ``Y v`` of
+    the outputs is :meth:`combination` (used to decorrelate the noise across outputs).
+
+    Build with :meth:`from_records`.
+    """
+
+    window: LagWindow
+    edges: str
+    n_samples: int
+    n_records: int
+    n_inputs: int
+    n_outputs: int
+    R: NDArray[np.float64] = field(repr=False)
+    compression: str = "qr"
+    jitter: float = 0.0
+
+    @classmethod
+    def from_records(cls, records: ChannelRecords, window: LagWindow, *, edges: Edges = "zero",
+                     compression: Compression = "auto") -> "ChannelData":
+        """Compress validated records (:class:`~ffid.regression.records.ChannelRecords`).
+
+        ``compression`` as for :meth:`RegressionData.from_signals`: ``"qr"`` forms each
+        record's ``[Phi Y]`` and compresses it by Householder QR; ``"gram"`` computes
+        ``Phi^T Phi`` (every pair of inputs), ``Phi^T Y`` and ``Y^T Y`` by FFT without forming
+        ``Phi`` (:func:`ffid.regression.gram.channel_statistics`) and takes a Cholesky factor,
+        refused (with QR instead, and a ``NumericalWarning``) when ``cond_1(Phi^T Phi)`` exceeds
+        :data:`GRAM_MAX_CONDITION` and QR fits in memory; ``"auto"``: QR when ``[Phi Y]`` fits
+        in :data:`QR_MEMORY_BUDGET`.
+        """
+        if not isinstance(records, ChannelRecords):
+            raise TypeError(f"records must be a ffid.regression.records.ChannelRecords; got {type(records).__name__}")
+        edges = records.check_window(window, edges)  # type: ignore[assignment]
+        compression = as_choice(compression, "compression", COMPRESSIONS)  # type: ignore[assignment]
+        m, p = records.n_inputs, records.n_outputs
+        width = m * window.n_theta + p
+        rows = sum(n_rows(ui.shape[0], window, edges) for ui in records.u)
+        fits = rows * width * 8 <= QR_MEMORY_BUDGET
+        common = dict(window=window, edges=edges, n_samples=rows, n_records=records.n_records,
+                      n_inputs=m, n_outputs=p)
+
+        def by_qr() -> "ChannelData":
+            blocks = (channel_block(ui, yi, window, edges) for ui, yi in records)
+            return cls(R=triangular_factor(blocks, width), compression="qr", **common)  # type: ignore[arg-type]
+
+        if compression == "qr" or (compression == "auto" and fits):
+            return by_qr()
+        g, c, yty, _ = channel_statistics(records, window, edges)
+        r1, problem = _gram_factor(g, c[:, 0], float(yty[0, 0]), 0.0)
+        jitter = 0.0
+        if problem is not None:
+            if fits:
+                warnings.warn(
+                    f"the Gram matrix Phi^T Phi is {problem}; least squares from it would lose its digits "
+                    "(paper note 11), so the regression data are computed by QR of the formed regressor instead",
+                    NumericalWarning, stacklevel=3)
+                return by_qr()
+            base = np.finfo(float).eps * max(float(np.max(np.diag(g))), np.finfo(float).tiny)
+            for k in range(32):
+                jitter = base * 10.0**k
+                r1, again = _gram_factor(g, c[:, 0], float(yty[0, 0]), jitter)
+                if again is None:
+                    break
+            warnings.warn(
+                f"the Gram matrix Phi^T Phi is {problem} and the regressor is too large for QR; added "
+                f"jitter={jitter:.3g} to its diagonal (a ridge penalty on every estimate; ChannelData.jitter)",
+                NumericalWarning, stacklevel=3)
+        n = m * window.n_theta
+        chol = r1[:n, :n]
+        proj = scipy.linalg.solve_triangular(chol, c, trans="T", check_finite=False)
+        r = np.zeros((width, width))
+        r[:n, :n] = chol
+        r[:n, n:] = proj
+        r[n:, n:] = _trailing_factor(yty - proj.T @ proj)
+        return cls(R=r, compression="gram", jitter=jitter, **common)  # type: ignore[arg-type]
+
+    @property
+    def n_params(self) -> int:
+        """Coefficients per output, ``n_inputs * window.n_theta``."""
+        return self.n_inputs * self.window.n_theta
+
+    @property
+    def R_phi(self) -> NDArray[np.float64]:
+        return self.R[: self.n_params, : self.n_params]
+
+    def combination(self, v: ArrayLike) -> RegressionData:
+        """The single-output regression data of the output ``Y v`` (`v` of length ``p``)."""
+        v = np.asarray(v, dtype=float)
+        n = self.n_params
+        col = self.R[:, n:] @ v
+        r = np.zeros((n + 1, n + 1))
+        r[:n, :n] = self.R_phi
+        r[:n, n] = col[:n]
+        r[n, n] = float(np.linalg.norm(col[n:]))
+        return RegressionData(window=self.window, edges=self.edges, n_samples=self.n_samples,
+                              n_records=self.n_records, R=r, compression=self.compression,
+                              jitter=self.jitter, n_inputs=self.n_inputs)
+
+    def rotated(self, v: ArrayLike) -> "ChannelData":
+        """The data of the outputs ``Y V`` (`v` orthogonal, ``p x p``): the same ``R_phi``, the output
+        columns of ``R`` times `v`, re-triangularised."""
+        v = np.asarray(v, dtype=float)
+        n, p = self.n_params, self.n_outputs
+        if v.shape != (p, p):
+            raise ValueError(f"v must be {p} x {p}; got {v.shape}")
+        r = np.array(self.R)
+        r[:n, n:] = self.R[:n, n:] @ v
+        r[n:, n:] = np.triu(scipy.linalg.qr(self.R[n:, n:] @ v, mode="r")[0])
+        return dataclasses.replace(self, R=r)
+
+    def output(self, i: int) -> RegressionData:
+        """The single-output regression data of output `i` (``y_i`` on all ``m`` inputs)."""
+        if not 0 <= int(i) < self.n_outputs:
+            raise IndexError(f"output index must be in 0..{self.n_outputs - 1}; got {i}")
+        return self.combination(np.eye(self.n_outputs)[int(i)])
+
+    @property
+    def residual_cross_products(self) -> NDArray[np.float64]:
+        """``E^T E`` of the least-squares residuals of all outputs (``p x p``), when ``Phi`` has
+        full column rank: the trailing block of ``R``."""
+        t = self.R[self.n_params:, self.n_params:]
+        return t.T @ t

@@ -58,11 +58,11 @@ import scipy.fft
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
-from ffid.regression.records import Records
+from ffid.regression.records import ChannelRecords, Records
 from ffid.regression.window import Edges, LagWindow
 from ffid.util.progress import Progress
 
-__all__ = ["regression_statistics", "records_statistics"]
+__all__ = ["regression_statistics", "records_statistics", "channel_statistics"]
 
 
 def _correlate(fa: NDArray[np.complex128], na: int, fb: NDArray[np.complex128], nb: int,
@@ -114,23 +114,31 @@ def _one_record(u: NDArray[np.float64], y: NDArray[np.float64], window: LagWindo
     c = _correlate(scipy.fft.rfft(yw, nfft), yw.size, fu, n, nfft, t0 + n_ac - j)
 
     # Boundary samples b_i = U(t0 - 1 - k_i), e_i = U(t1 - 1 - k_i), i = 0..n_theta-2.
-    def boundary(start: int) -> NDArray[np.float64]:
-        idx = start + n_ac - j[:-1]
-        vals = np.zeros(idx.size)
-        ok = (idx >= 0) & (idx < n)
-        vals[ok] = u[idx[ok]]
-        return vals
+    b, e = _boundary(u, t0 - 1, n_ac, j), _boundary(u, t1 - 1, n_ac, j)
+    # the same operations in the same order for (i, j) and (j, i): G stays exactly symmetric
+    return _recursion(first, first, b, b, e, e), c, float(yw @ yw), n_rows
 
-    b, e = boundary(t0 - 1), boundary(t1 - 1)
+
+def _boundary(u: NDArray[np.float64], start: int, n_ac: int, j: NDArray[np.int64]) -> NDArray[np.float64]:
+    """``U(start - k_i)`` for ``i = 0..n_theta-2`` (zero outside the record)."""
+    idx = start + n_ac - j[:-1]
+    vals = np.zeros(idx.size)
+    ok = (idx >= 0) & (idx < u.size)
+    vals[ok] = u[idx[ok]]
+    return vals
+
+
+def _recursion(row: NDArray[np.float64], col: NDArray[np.float64], ba: NDArray[np.float64],
+               bb: NDArray[np.float64], ea: NDArray[np.float64], eb: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``G`` from its first row and column by ``G[i+1, j+1] = G[i, j] + ba_i bb_j - ea_i eb_j``."""
+    n_theta = row.size
     g = np.empty((n_theta, n_theta))
-    g[0] = first
-    g[:, 0] = first
+    g[0] = row
+    g[:, 0] = col
     for i in range(n_theta - 1):
-        # G[i+1, j+1] = G[i, j] + b_i b_j - e_i e_j; the same operations in the same order
-        # for (i, j) and (j, i), so G stays exactly symmetric.
-        np.add(g[i, :-1], b[i] * b, out=g[i + 1, 1:])
-        g[i + 1, 1:] -= e[i] * e
-    return g, c, float(yw @ yw), n_rows
+        np.add(g[i, :-1], ba[i] * bb, out=g[i + 1, 1:])
+        g[i + 1, 1:] -= ea[i] * eb
+    return g
 
 
 def regression_statistics(
@@ -208,4 +216,79 @@ def records_statistics(
             yty += yi2
             n_rows += ni
             progress.advance()
+    return g, c, yty, n_rows
+
+
+def _cross_record(ua: NDArray[np.float64], ub: NDArray[np.float64], ys: NDArray[np.float64],
+                  window: LagWindow, edges: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``Phi(ua)^T Phi(ub)`` and ``Phi(ua)^T ys`` (``ys`` (N, p)) of one record, without Phi.
+
+    As :func:`_one_record` for two inputs: the first row and the first column of the
+    (not symmetric) block by FFT cross-correlations, the rest by the rank-2 recursion
+    ``G[i+1, j+1] = G[i, j] + ba_i bb_j - ea_i eb_j`` (module docstring)."""
+    n = ua.size
+    n_ac, n_theta = window.n_ac, window.n_theta
+    j = np.arange(n_theta, dtype=np.int64)
+    if edges == "periodic":
+        fa, fb = scipy.fft.rfft(ua), scipy.fft.rfft(ub)
+        r = scipy.fft.irfft(np.conj(fa) * fb, n)        # r(m) = sum_s ua(s) ub(s + m mod n)
+        g = scipy.linalg.toeplitz(r[j % n], r[(-j) % n])  # G[i, l] = r(i - l)
+        c = np.stack([scipy.fft.irfft(np.conj(scipy.fft.rfft(y)) * fa, n)[(-window.lags) % n]
+                      for y in ys.T], axis=1)
+        return g, c
+    t0, t1 = (0, n) if edges == "zero" else (window.n_c, n - n_ac)
+    a_lo, a_hi = max(t0 + n_ac, 0), min(t1 - 1 + n_ac, n - 1)
+    wa = ua[a_lo: a_hi + 1] if a_hi >= a_lo else ua[:0]
+    wb = ub[a_lo: a_hi + 1] if a_hi >= a_lo else ub[:0]
+    yw = ys[t0:t1]
+    nfft = scipy.fft.next_fast_len(n + max(wa.size, yw.shape[0]) - 1, real=True)
+    fa, fb = scipy.fft.rfft(ua, nfft), scipy.fft.rfft(ub, nfft)
+    # G[0, l] = sum_p wa(p) ub(p + A - l); G[i, 0] = sum_p wb(p) ua(p + A - i)
+    row = _correlate(scipy.fft.rfft(wa, nfft), wa.size, fb, n, nfft, a_lo - j)
+    col = _correlate(scipy.fft.rfft(wb, nfft), wb.size, fa, n, nfft, a_lo - j)
+    c = np.stack([_correlate(scipy.fft.rfft(y, nfft), y.size, fa, n, nfft, t0 + n_ac - j) for y in yw.T], axis=1)
+
+    ba, ea = _boundary(ua, t0 - 1, n_ac, j), _boundary(ua, t1 - 1, n_ac, j)
+    bb, eb = _boundary(ub, t0 - 1, n_ac, j), _boundary(ub, t1 - 1, n_ac, j)
+    return _recursion(row, col, ba, bb, ea, eb), c
+
+
+def channel_statistics(
+    records: ChannelRecords, window: LagWindow, edges: str
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], int]:
+    """``Phi^T Phi``, ``Phi^T Y``, ``Y^T Y`` and the number of rows for several inputs and
+    outputs, ``Phi = [Phi(u_1) ... Phi(u_m)]``, without forming Phi (records already validated
+    and checked against the window).
+
+    Returns ``G`` (m n_theta, m n_theta), exactly symmetric; ``C`` (m n_theta, p);
+    ``Y^T Y`` (p, p) over the regression rows; the number of rows of all records. Each pair of
+    inputs costs one :func:`regression_statistics`-like pass (FFT cross-correlations and the
+    rank-2 recursion), ``O(m^2 (N log N + n_theta^2))`` in all, memory ``O(N + (m n_theta)^2)``.
+    """
+    n, m, p = window.n_theta, records.n_inputs, records.n_outputs
+    g = np.zeros((m * n, m * n))
+    c = np.zeros((m * n, p))
+    yty = np.zeros((p, p))
+    n_rows = 0
+    with Progress("Gram statistics", total=records.n_records * m * (m + 1) // 2, unit="input pairs",
+                  delay=2.0) as progress:
+        for u, y in records:
+            if edges == "periodic":
+                rows = np.arange(u.shape[0])
+            else:
+                t0, t1 = (0, u.shape[0]) if edges == "zero" else (window.n_c, u.shape[0] - window.n_ac)
+                rows = np.arange(t0, t1)
+            yr = y[rows]
+            yty += yr.T @ yr
+            n_rows += rows.size
+            for a in range(m):
+                for b in range(a, m):
+                    gab, cab = _cross_record(u[:, a], u[:, b], y, window, edges)
+                    g[a * n:(a + 1) * n, b * n:(b + 1) * n] += gab
+                    if b != a:
+                        g[b * n:(b + 1) * n, a * n:(a + 1) * n] += gab.T
+                    else:
+                        c[a * n:(a + 1) * n] += cab
+                    progress.advance()
+    g = (g + g.T) / 2  # the diagonal blocks' recursion is symmetric to rounding; make it exact
     return g, c, yty, n_rows

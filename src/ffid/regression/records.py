@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 from ffid.regression.window import EDGES, LagWindow
 from ffid.util.validation import ValidationError, as_choice, as_signal, require_memory
 
-__all__ = ["Records", "as_records"]
+__all__ = ["ChannelRecords", "Records", "as_channel_records", "as_records"]
 
 
 def as_records(x: ArrayLike | Sequence[ArrayLike], name: str) -> list[NDArray[np.float64]]:
@@ -108,4 +108,92 @@ class Records:
                     f"u{label} must have at least {minimum} samples for edges={edges!r}{why} with "
                     f"n_ac={window.n_ac}, n_c={window.n_c}; got {ui.size}"
                 )
+        return edges
+
+
+def as_channel_records(x: ArrayLike | Sequence[ArrayLike], name: str) -> list[NDArray[np.float64]]:
+    """Interpret `x` as one record of shape ``(N,)`` or ``(N, c)``, or a list of them, each
+    returned as a finite real float64 array of shape ``(N_i, c)`` (one column per channel,
+    the same number of channels in every record)."""
+    if isinstance(x, (list, tuple)) and len(x) > 0 and all(np.ndim(r) >= 1 for r in x):
+        items, labels = list(x), [f"{name}[{i}]" for i in range(len(x))]
+    else:
+        items, labels = [x], [name]
+    out = []
+    for item, label in zip(items, labels):
+        arr = getattr(item, "values", item)  # a pandas DataFrame by its values
+        arr = np.asarray(arr) if not isinstance(arr, (str, bytes)) else arr
+        if isinstance(arr, np.ndarray) and arr.ndim == 2:
+            if arr.shape[1] == 0:
+                raise ValidationError(f"{label} must have at least one column (channel); got shape {arr.shape}")
+            cols = [as_signal(arr[:, j], f"{label}[:, {j}]") for j in range(arr.shape[1])]
+            out.append(np.ascontiguousarray(np.stack(cols, axis=1)))
+        elif isinstance(arr, np.ndarray) and arr.ndim > 2:
+            raise ValidationError(f"{label} must be 1-D (N,) or 2-D (N, channels); got an array of shape {arr.shape}")
+        else:
+            out.append(as_signal(item, label)[:, None])
+    widths = {r.shape[1] for r in out}
+    if len(widths) > 1:
+        raise ValidationError(
+            f"every record of {name} must have the same number of columns (channels); got "
+            + ", ".join(str(r.shape[1]) for r in out))
+    return out
+
+
+@dataclass(frozen=True)
+class ChannelRecords:
+    """Validated records of a system with several inputs and outputs.
+
+    ``u[i]`` has shape ``(N_i, m)`` and ``y[i]`` shape ``(N_i, p)``: finite, real float64,
+    equal lengths pairwise, the same ``m`` and ``p`` in every record. Build with
+    :meth:`from_signals`; a 1-D signal is one channel.
+    """
+
+    u: tuple[NDArray[np.float64], ...]
+    y: tuple[NDArray[np.float64], ...]
+
+    @classmethod
+    def from_signals(cls, u: ArrayLike | Sequence[ArrayLike], y: ArrayLike | Sequence[ArrayLike]) -> "ChannelRecords":
+        """Validate one record (arrays ``(N,)`` or ``(N, channels)``) or several (lists of them)."""
+        us, ys = as_channel_records(u, "u"), as_channel_records(y, "y")
+        if len(us) != len(ys):
+            raise ValidationError(
+                f"u and y must hold the same number of records; got {len(us)} and {len(ys)}")
+        for i, (ui, yi) in enumerate(zip(us, ys)):
+            label = "" if len(us) == 1 else f"[{i}]"
+            if ui.shape[0] != yi.shape[0]:
+                raise ValidationError(
+                    f"u{label} and y{label} must have equal lengths (rows); got {ui.shape[0]} and {yi.shape[0]}")
+        for j in range(us[0].shape[1]):
+            _check_magnitude([r[:, j] for r in us], f"u[:, {j}]")
+        for j in range(ys[0].shape[1]):
+            _check_magnitude([r[:, j] for r in ys], f"y[:, {j}]")
+        return cls(tuple(us), tuple(ys))
+
+    @property
+    def n_inputs(self) -> int:
+        return int(self.u[0].shape[1])
+
+    @property
+    def n_outputs(self) -> int:
+        return int(self.y[0].shape[1])
+
+    @property
+    def n_records(self) -> int:
+        return len(self.u)
+
+    def __iter__(self) -> Iterator[tuple[NDArray[np.float64], NDArray[np.float64]]]:
+        return iter(zip(self.u, self.y))
+
+    def channel(self, j: int, i: int) -> Records:
+        """The single-channel records of input `j` and output `i` (views, not copies)."""
+        return Records(tuple(np.ascontiguousarray(r[:, j]) for r in self.u),
+                       tuple(np.ascontiguousarray(r[:, i]) for r in self.y))
+
+    def check_window(self, window: LagWindow, edges: str) -> str:
+        """As :meth:`Records.check_window`, with the factor of ``[Phi_1 ... Phi_m Y]``."""
+        edges = self.channel(0, 0).check_window(window, edges)
+        size = self.n_inputs * window.n_theta + self.n_outputs
+        require_memory((size, size), f"the lag window (n_ac={window.n_ac}, n_c={window.n_c}) with "
+                       f"{self.n_inputs} inputs", "the factor R of [Phi Y]")
         return edges

@@ -14,7 +14,7 @@ from numpy.typing import ArrayLike, NDArray
 from ffid.regression.window import EDGES, Edges, LagWindow, n_rows, row_times
 from ffid.util.validation import as_choice, as_signal, require_memory
 
-__all__ = ["regressor", "regression_block"]
+__all__ = ["regressor", "regression_block", "channel_block"]
 
 
 def _padded(u: NDArray[np.float64], window: LagWindow, edges: str) -> NDArray[np.float64]:
@@ -75,4 +75,24 @@ def regression_block(u: NDArray[np.float64], y: NDArray[np.float64], window: Lag
         start = window.n_c - int(k)
         block[:, j] = padded[start + rows[0]: start + rows[0] + rows.size]
     block[:, -1] = y[rows]
+    return block
+
+
+def channel_block(u: NDArray[np.float64], y: NDArray[np.float64], window: LagWindow,
+                  edges: str) -> NDArray[np.float64]:
+    """``[Phi_1 ... Phi_m Y]`` of one record with inputs ``u`` (N, m) and outputs ``y`` (N, p),
+    in Fortran order: input ``j``'s regressor in columns ``j n_theta .. (j + 1) n_theta - 1``,
+    then the ``p`` outputs."""
+    rows = row_times(u.shape[0], window, edges)  # type: ignore[arg-type]
+    n, m, p = window.n_theta, u.shape[1], y.shape[1]
+    require_memory((rows.size, m * n + p),
+                   f"the lag window (n_ac={window.n_ac}, n_c={window.n_c}) with {u.shape[0]} samples and {m} inputs",
+                   "the regressor [Phi Y] (compression='qr')")
+    block = np.empty((rows.size, m * n + p), order="F")
+    for j in range(m):
+        padded = _padded(u[:, j], window, edges)
+        for col, k in enumerate(window.lags):
+            start = window.n_c - int(k)
+            block[:, j * n + col] = padded[start + rows[0]: start + rows[0] + rows.size]
+    block[:, m * n:] = y[rows]
     return block
