@@ -162,3 +162,14 @@ def test_a_kernel_with_the_wrong_number_of_blocks_is_refused():
     data = RegressionData.from_signals(U[:, 0], Y[:, 0], W)
     with pytest.raises(ValidationError, match=r"kernel must have one block per input: the data have 1 input\(s\)"):
         ffid.estimate(data, kernel=Repeated(TC(), 2), noise_variance=0.1)
+
+
+def test_prior_check_and_hyperparameter_share_per_row():
+    res = _fit(kernel=TC(), tune="ml")
+    checks = res.prior_check(warn=False)
+    assert len(checks) == P and all(0 <= c.fit_pvalue <= 1 for c in checks)
+    assert all(r.band_method == "posterior+hyperparameters" for r in res.rows)
+    # the hyperparameter share is added to each row's covariance
+    for i, r in enumerate(res.rows):
+        np.testing.assert_allclose(res.cov[i], r.cov_conditional + r.hyperparameter_uncertainty.term, rtol=1e-12)
+    assert _fit().prior_check() is None

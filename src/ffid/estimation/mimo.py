@@ -28,6 +28,7 @@ from ffid.estimation.results import FIRResult
 from ffid.regression.records import ChannelRecords
 from ffid.regression.regressor import regressor
 from ffid.regression.window import EDGES, LagWindow
+from ffid.signals import fit_percent
 from ffid.systems import fir_frequency_response
 from ffid.util.validation import ValidationError, as_choice, readonly
 
@@ -42,10 +43,10 @@ def coefficient_fit(coef: ArrayLike, true: ArrayLike) -> float:
     c, t = np.asarray(coef, dtype=float), np.asarray(true, dtype=float)
     if c.shape != t.shape:
         raise ValidationError(f"coef and true must have the same shape; got {c.shape} and {t.shape}")
-    norm = float(np.linalg.norm(t))
-    if norm == 0:
+    value = fit_percent(t.ravel(), c.ravel(), centred=False)
+    if value is None:
         raise ValidationError("true must not be all zero (the fit is relative to its norm)")
-    return 100.0 * (1.0 - float(np.linalg.norm(c - t)) / norm)
+    return value
 
 
 @dataclass(frozen=True)
@@ -161,6 +162,13 @@ class MIMOResult:
             return None
         d = np.clip(np.diagonal(cov, axis1=1, axis2=2), 0.0, None)
         return np.sqrt(d).reshape(self.coef.shape)
+
+    def prior_check(self, *, level: float = 0.01, warn: bool = True) -> tuple[Any, ...] | None:
+        """The prior check of every row of :attr:`rows` (:meth:`FIRResult.prior_check`; the score
+        tests add the same variance to every input's filter of a row); None for least squares."""
+        if self.kernel is None:
+            return None
+        return tuple(r.prior_check(level=level, warn=warn) for r in self.rows)
 
     def entry(self, i: int, j: int) -> "NonCausalEntry":
         """The filter ``F_ij`` (output `i`, input `j`) with its coefficients and standard deviations."""

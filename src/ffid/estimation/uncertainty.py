@@ -416,6 +416,8 @@ def prior_check(data: RegressionData, kernel: Kernel, noise_variance: float, *,
         m, big = sol.gradient_terms()
         names, pvals, zs = [], [], []
         for name, r in _alternatives(data.window):
+            if data.n_inputs > 1:  # the same added variance on every input's filter of the row
+                r = scipy.linalg.block_diag(*[r] * data.n_inputs)
             a = big @ r
             t1 = float(np.trace(a))
             t2 = float(np.sum(a * a.T))
