@@ -173,3 +173,18 @@ def test_prior_check_and_hyperparameter_share_per_row():
     for i, r in enumerate(res.rows):
         np.testing.assert_allclose(res.cov[i], r.cov_conditional + r.hyperparameter_uncertainty.term, rtol=1e-12)
     assert _fit().prior_check() is None
+
+
+@pytest.mark.parametrize("edges", ["zero", "valid", "periodic"])
+def test_several_records_stack_their_rows(edges):
+    parts = [slice(0, 80), slice(80, N)]
+    us, ys = [U[s] for s in parts], [Y[s] for s in parts]
+    res = fit_fir(us, ys, n_ac=W.n_ac, n_c=W.n_c, edges=edges, compression="gram")
+    phi, target = [], []
+    for u, y in zip(us, ys):
+        rows = np.arange(u.shape[0]) if edges != "valid" else np.arange(W.n_c, u.shape[0] - W.n_ac)
+        phi.append(np.hstack([regressor(u[:, j], W, edges=edges) for j in range(M)]))
+        target.append(y[rows])
+    want = np.linalg.lstsq(np.vstack(phi), np.vstack(target), rcond=None)[0].T.reshape(P, M, -1)
+    np.testing.assert_allclose(res.coef, want, rtol=0, atol=1e-9)
+    assert res.n_records == 2 and res.n_samples == sum(t.shape[0] for t in target)
