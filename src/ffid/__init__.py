@@ -45,13 +45,15 @@ from ffid.estimation import (
     gcv,
     log_marginal_likelihood,
 )
-from ffid.feedforward import ClosedLoopNoiseWarning, closed_loop, simulate, stable_inverse, zpetc
+from ffid.feedforward import (ClosedLoopNoiseWarning, closed_loop, mimo_closed_loop, mimo_stable_inverse, simulate,
+                              stable_inverse, zpetc)
 from ffid.io import SavedModel, load_model, save_model
 from ffid.kernels import DC, OBF, SS, TC, Kernel, Ridge, Sum, TwoSided
 from ffid.frequency_band import FrequencyBand, frequency_band
 from ffid.periodic import detect_period, period_average
 from ffid.regression import LagWindow, RegressionData, regressor
 from ffid.signals import FeedforwardSignal, apply_fir
+from ffid.systems import MIMOSystem, mimo_system
 from ffid.util.validation import NumericalWarning, ValidationError
 
 _compat.install()
@@ -95,6 +97,10 @@ __all__ = [
     "zpetc",
     "closed_loop",
     "simulate",
+    "MIMOSystem",
+    "mimo_system",
+    "mimo_stable_inverse",
+    "mimo_closed_loop",
     "ClosedLoopNoiseWarning",
     "LagWindow",
     "RegressionData",

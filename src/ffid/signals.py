@@ -37,7 +37,8 @@ from numpy.typing import ArrayLike, NDArray
 from ffid.util.validation import (ValidationError, as_nonneg_int, as_positive_float, as_real_array, as_signal,
                                   readonly)
 
-__all__ = ["FeedforwardSignal", "NonCausalFilter", "apply_fir", "as_fir", "convolution_std", "fit_percent", "sample_times"]
+__all__ = ["FeedforwardSignal", "NonCausalFilter", "apply_fir", "as_fir", "as_mimo_fir", "convolution_std", "fit_percent",
+           "sample_times"]
 
 #: Memory for one block of convolved factor columns in :func:`convolution_std`.
 _BLOCK_BYTES = 32 * 2**20
@@ -226,7 +227,7 @@ class FeedforwardSignal:
 def _on_axis(axis: NDArray[np.int64], values: NDArray[np.float64], t: ArrayLike) -> NDArray[np.float64]:
     """`values` (given on the contiguous `axis`) at the indices `t`, zero outside."""
     t = np.asarray(t, dtype=np.int64)
-    out = np.zeros(t.shape)
+    out = np.zeros(t.shape + values.shape[1:])
     idx = t - int(axis[0])
     ok = (idx >= 0) & (idx < axis.size)
     out[ok] = values[idx[ok]]
@@ -300,10 +301,12 @@ def convolution_std(
 
     Parameters
     ----------
-    r : array_like, shape (N,)
-        The signal (zero outside its record).
-    cov : array_like, shape (n_theta, n_theta)
-        Covariance of the coefficients ``theta`` (lag order), symmetric positive
+    r : array_like, shape (N,) or (N, m)
+        The signal (zero outside its record); ``m`` columns for one output of a MIMO
+        filter, ``sum_j r_j * theta_j``.
+    cov : array_like, shape (n_theta, n_theta) or (m n_theta, m n_theta)
+        Covariance of the coefficients ``theta`` (lag order; for ``m`` columns the
+        coefficients of the ``m`` inputs stacked input by input), symmetric positive
         semi-definite.
     rtol : float, optional
         Eigenvalues of `cov` below ``rtol`` times the largest are dropped. By default a
@@ -328,6 +331,18 @@ def convolution_std(
     ``Phi_r cov Phi_r^T`` (``N x N``) and the ``(N + n_theta - 1) x n_theta``
     regressor are never formed.
     """
+    if np.ndim(r) == 2:
+        x = as_real_array(r, "r")
+        if x.shape[0] < 1 or x.shape[1] < 1:
+            raise ValidationError(f"r must have shape (N, m) with N, m >= 1; got shape {x.shape}")
+        cov = _as_covariance(cov, "cov")
+        if cov.shape[0] % x.shape[1]:
+            raise ValidationError(
+                f"cov must be (m n_theta) x (m n_theta) for r with m = {x.shape[1]} columns; got shape {cov.shape}"
+            )
+        if rtol is not None:
+            rtol = as_positive_float(rtol, "rtol")
+        return _mimo_std_from_factor(x, _covariance_factor(cov, "cov", rtol=rtol))
     r = as_signal(r, "r")
     cov = _as_covariance(cov, "cov")
     if rtol is not None:
@@ -365,9 +380,13 @@ def apply_fir(
     ----------
     filt : FIRResult, StableInverse, ZPETC or array_like
         The filter: an object with ``lags`` (``-n_ac..n_c``) and ``coef``, or
-        the coefficients in lag order (then give `n_ac`).
-    r : array_like, shape (N,)
-        Reference on ``t = 0..N-1``, zero outside its record.
+        the coefficients in lag order (then give `n_ac`). Coefficients of shape
+        ``(p, m, n_theta)`` are a MIMO filter (entry ``[i, j]`` the FIR from input
+        ``j`` to output ``i``; :class:`ffid.feedforward.MIMOStableInverse`, a MIMO
+        ``FIRResult``): see Notes.
+    r : array_like, shape (N,) or (N, m)
+        Reference on ``t = 0..N-1``, zero outside its record; one column per input
+        of a MIMO filter.
     n_ac : int, optional
         Anti-causal lags of an array `filt` (not allowed with an object).
     clip : bool
@@ -393,6 +412,15 @@ def apply_fir(
     ``var(t) = phi_t^T Cov phi_t`` with ``phi_t`` holding ``r(t - k)``,
     ``k = -n_ac..n_c`` (:func:`convolution_std`).
 
+    **MIMO.** With ``coef`` of shape ``(p, m, n_theta)`` and ``r`` of shape ``(N, m)``,
+    ``r_tilde_i(t) = sum_j sum_k theta_{ij,k} r_j(t - k)`` for ``i = 0..p-1``: the signal's
+    ``values`` have shape ``(N + n_ac + n_c, p)`` on the same extended axis (every output
+    with its pre-actuation), each column the sum of SISO :func:`apply_fir` of the entries of
+    its row. `cov` is then one covariance per output, shape ``(p, m n_theta, m n_theta)``,
+    of that output's coefficients stacked input by input (``[theta_i0; theta_i1; ...]``,
+    each in lag order), and ``std`` has the shape of ``values``. A ``(1, 1, n_theta)``
+    filter on an ``(N, 1)`` reference gives the SISO numbers in one column.
+
     Examples
     --------
     >>> import numpy as np
@@ -400,10 +428,12 @@ def apply_fir(
     >>> ff.t.tolist(), ff.values.tolist()
     ([-1, 0, 1, 2], [1.0, 2.5, 1.0, 0.0])
     """
-    coef, n_ac_, n_c = as_fir(filt, n_ac=n_ac)
-    r = as_signal(r, "r")
     if not isinstance(clip, (bool, np.bool_)):
         raise TypeError(f"clip must be a bool; got {type(clip).__name__}")
+    if _is_mimo(filt):
+        return _apply_mimo_fir(filt, r, n_ac=n_ac, clip=bool(clip), cov=cov)
+    coef, n_ac_, n_c = as_fir(filt, n_ac=n_ac)
+    r = as_signal(r, "r")
     values = np.convolve(r, coef)
     t = np.arange(-n_ac_, r.size + n_c, dtype=np.int64)
     out = FeedforwardSignal(readonly(t), readonly(values), r.size, n_ac_, n_c, _std_source(filt, r, cov, coef.size))
@@ -426,6 +456,140 @@ def _std_source(filt: Any, r: NDArray[np.float64], cov: ArrayLike | None, n_thet
         return _std_from_factor(r, _covariance_factor(_as_covariance(c, "filter cov", n_theta), "filter cov"))
 
     return from_filter
+
+
+def _is_mimo(filt: Any) -> bool:
+    """True when `filt` (an object with ``coef``, or an array) holds a 3-D coefficient array."""
+    coef = filt.coef if hasattr(filt, "lags") and hasattr(filt, "coef") else filt
+    try:
+        return np.ndim(coef) == 3
+    except Exception:  # ragged input: as_fir gives the message
+        return False
+
+
+def as_mimo_fir(filt: Any, *, n_ac: int | None = None) -> tuple[NDArray[np.float64], int, int]:
+    """Return ``(coef, n_ac, n_c)`` of a MIMO non-causal FIR, ``coef`` of shape ``(p, m, n_theta)``.
+
+    Parameters
+    ----------
+    filt : object with ``lags`` and ``coef``, or array_like
+        ``coef[i, j]`` is the FIR from input ``j`` to output ``i`` on the lags
+        ``-n_ac..n_c`` (``docs/conventions.md``), the same window for every entry.
+    n_ac : int, optional
+        Required (and only allowed) when `filt` is an array, as for :func:`as_fir`.
+    """
+    is_object = hasattr(filt, "lags") and hasattr(filt, "coef")
+    coef = as_real_array(filt.coef if is_object else filt, "filter coef" if is_object else "coef")
+    if coef.ndim != 3 or 0 in coef.shape:
+        raise ValidationError(f"MIMO filter coef must have shape (p, m, n_theta), none of them 0; got {coef.shape}")
+    if is_object:
+        if n_ac is not None:
+            raise ValidationError(
+                "n_ac must not be given with a filter object (its lags fix the window); "
+                f"got n_ac={n_ac!r}"
+            )
+        lags = np.asarray(filt.lags)
+        if lags.shape != coef.shape[-1:] or lags.dtype.kind not in "iu":
+            raise ValidationError(
+                f"filter lags must be integers, one per tap ({coef.shape[-1]}); got dtype {lags.dtype} and "
+                f"shape {lags.shape}"
+            )
+        lo, hi = int(lags[0]), int(lags[-1])
+        if lo > 0 or hi < 0 or not np.array_equal(lags, np.arange(lo, hi + 1)):
+            raise ValidationError(
+                "filter lags must be the contiguous window -n_ac..n_c (n_ac, n_c >= 0); got "
+                f"lags from {lo} to {hi} ({lags.size} values)"
+            )
+        return coef, -lo, hi
+    if n_ac is None:
+        raise ValidationError(
+            "n_ac must be given when the filter is an array of coefficients (lag order "
+            "-n_ac..n_c, docs/conventions.md); got n_ac=None"
+        )
+    n_ac = as_nonneg_int(n_ac, "n_ac")
+    if n_ac > coef.shape[-1] - 1:
+        raise ValidationError(f"n_ac must be at most n_theta - 1 = {coef.shape[-1] - 1}; got {n_ac}")
+    return coef, n_ac, coef.shape[-1] - 1 - n_ac
+
+
+def _as_mimo_signal(r: ArrayLike, name: str, m: int) -> NDArray[np.float64]:
+    """`r` as a finite real ``(N, m)`` array, ``N >= 1``."""
+    arr = as_real_array(r, name)
+    if arr.ndim != 2 or arr.shape[1] != m or arr.shape[0] < 1:
+        raise ValidationError(
+            f"{name} must have shape (N, {m}) (one column per input of the filter, N >= 1); got shape {arr.shape}"
+        )
+    return arr
+
+
+def _apply_mimo_fir(filt: Any, r: ArrayLike, *, n_ac: int | None, clip: bool, cov: ArrayLike | None) -> FeedforwardSignal:
+    """:func:`apply_fir` for a ``(p, m, n_theta)`` filter on an ``(N, m)`` reference."""
+    coef, n_ac_, n_c = as_mimo_fir(filt, n_ac=n_ac)
+    p, m, n_theta = coef.shape
+    x = _as_mimo_signal(r, "r", m)
+    n = x.shape[0]
+    values = np.zeros((n + n_theta - 1, p))
+    for i in range(p):
+        for j in range(m):
+            values[:, i] += np.convolve(x[:, j], coef[i, j])
+    t = np.arange(-n_ac_, n + n_c, dtype=np.int64)
+    source = _mimo_std_source(filt, x, cov, (p, m * n_theta))
+    out = FeedforwardSignal(readonly(t), readonly(values), n, n_ac_, n_c, source)
+    return out.clip() if clip else out
+
+
+def _as_mimo_covariances(cov: ArrayLike, name: str, shape: tuple[int, int]) -> NDArray[np.float64]:
+    """One symmetric covariance per output: shape ``(p, m n_theta, m n_theta)``."""
+    p, size = shape
+    arr = as_real_array(cov, name)
+    if arr.shape != (p, size, size):
+        raise ValidationError(
+            f"{name} must have shape ({p}, {size}, {size}) (one covariance per output of the coefficients stacked "
+            f"input by input); got shape {arr.shape}"
+        )
+    return np.stack([_as_covariance(c, f"{name}[{i}]", size) for i, c in enumerate(arr)])
+
+
+def _mimo_std_source(filt: Any, x: NDArray[np.float64], cov: ArrayLike | None, shape: tuple[int, int]) -> Any:
+    """As :func:`_std_source` for a MIMO filter: the std of every output, shape ``(n_t, p)``."""
+
+    def from_covariances(covs: NDArray[np.float64], name: str) -> NDArray[np.float64]:
+        return np.column_stack([_mimo_std_from_factor(x, _covariance_factor(c, f"{name}[{i}]"))
+                                for i, c in enumerate(covs)])
+
+    if cov is not None:
+        covs = _as_mimo_covariances(cov, "cov", shape)
+        return lambda: from_covariances(covs, "cov")
+    if not (hasattr(filt, "lags") and hasattr(filt, "coef")):
+        return None
+
+    def from_filter() -> NDArray[np.float64] | None:
+        c = getattr(filt, "cov", None)  # read only now, as for SISO
+        if c is None:
+            return None
+        return from_covariances(_as_mimo_covariances(c, "filter cov", shape), "filter cov")
+
+    return from_filter
+
+
+def _mimo_std_from_factor(x: NDArray[np.float64], factor: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``sqrt(sum_c (sum_j x_j * c_j)^2)`` over the columns ``c`` of `factor` (``m n_theta`` rows,
+    input by input), in blocks of columns."""
+    n, m = x.shape
+    rows, q = factor.shape
+    n_theta = rows // m
+    length = n + n_theta - 1
+    var = np.zeros(length)
+    if q == 0 or not np.any(x):
+        return var
+    import scipy.signal  # imported here, as in _std_from_factor
+
+    blocks = factor.reshape(m, n_theta, q)
+    block = int(max(1, min(q, _BLOCK_BYTES // (8 * 4 * length))))
+    for start in range(0, q, block):
+        part = sum(scipy.signal.oaconvolve(x[:, j:j + 1], blocks[j, :, start:start + block], axes=0) for j in range(m))
+        var += np.einsum("ij,ij->i", part, part)
+    return np.sqrt(var)
 
 
 def fit_percent(reference: ArrayLike, estimate: ArrayLike, *, centred: bool = True) -> float | None:

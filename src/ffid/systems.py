@@ -16,9 +16,19 @@ paper (see ``docs/paper-notes.md``, "Conventions").
 
 Frequencies are in radians per sample: ``w = 2 * pi * f * dt`` for a
 frequency ``f`` in Hz and a sampling time ``dt`` in seconds.
+
+Several inputs and outputs: :class:`MIMOSystem` is a discrete state-space model
+``x(t+1) = A x(t) + B u(t)``, ``y(t) = C x(t) + D u(t)`` with ``m`` inputs and ``p``
+outputs (:func:`mimo_system`, :meth:`MIMOSystem.from_transfer_functions`); its frequency
+response has shape ``(len(w), p, m)``, its impulse response the coefficient layout
+``(p, m, n)`` of a MIMO FIR (entry ``[i, j]`` from input ``j`` to output ``i``), and its
+transmission zeros are the finite generalised eigenvalues of the Rosenbrock pencil.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -41,6 +51,10 @@ __all__ = [
     "two_sided_impulse_response",
     "impulse_response_dtft",
     "fir_frequency_response",
+    "MIMOSystem",
+    "mimo_system",
+    "as_mimo_system",
+    "minimal_realization",
 ]
 
 #: Leading coefficients of a discretised numerator with |c| <= this times
@@ -275,11 +289,20 @@ def fir_frequency_response(
 
     The one FIR frequency response of ffid (estimates, model-based inverses,
     reports): :func:`impulse_response_dtft` with `w` in rad/sample, or in Hz
-    when the sampling frequency `fs` is given.
+    when the sampling frequency `fs` is given. MIMO coefficients of shape
+    ``(p, m, n_theta)`` give an array of shape ``w.shape + (p, m)``.
     """
     w = as_real_array(w, "w")
     if fs is not None:
         w = 2 * np.pi * w / as_positive_float(fs, "fs")
+    if np.ndim(coef) == 3:
+        # MIMO coefficients (p, m, n_theta): F[..., i, j] = sum_k theta_{ij,k} e^{-i w k}
+        taps = as_real_array(coef, "coef")
+        lag_arr = np.asarray(lags)
+        if lag_arr.shape != taps.shape[-1:]:
+            raise ValidationError(f"lags must have one entry per tap ({taps.shape[-1]}); got shape {lag_arr.shape}")
+        out = dtft_matrix(lag_arr, w.ravel()) @ taps.reshape(-1, taps.shape[-1]).T
+        return out.reshape(w.shape + taps.shape[:2])
     return impulse_response_dtft(coef, lags, w)
 
 
@@ -399,6 +422,301 @@ def two_sided_impulse_response(
             "ill-conditioned"
         )
     return h.real.copy()
+
+
+# ---------------------------------------------------------------------------
+# MIMO state-space systems
+# ---------------------------------------------------------------------------
+
+#: Relative tolerance (to the largest singular value) of the rank decisions of
+#: :func:`minimal_realization` and of a row of Markov parameters being zero.
+_RANK_RTOL = 1e-10
+
+
+@dataclass(frozen=True, eq=False)
+class MIMOSystem:
+    """A discrete-time LTI system in state space, ``m`` inputs and ``p`` outputs.
+
+    ``x(t+1) = A x(t) + B u(t)``, ``y(t) = C x(t) + D u(t)``. Build one with
+    :func:`mimo_system`, :meth:`from_transfer_functions` or :meth:`diagonal`.
+
+    Attributes
+    ----------
+    A, B, C, D : ndarray
+        Shapes ``(n, n)``, ``(n, m)``, ``(p, n)``, ``(p, m)`` (``n = 0`` is a static gain).
+    dt : float or None
+        Sampling time in seconds, when known.
+    """
+
+    A: NDArray[np.float64]
+    B: NDArray[np.float64]
+    C: NDArray[np.float64]
+    D: NDArray[np.float64]
+    dt: float | None = None
+
+    @property
+    def order(self) -> int:
+        """Number of states ``n``."""
+        return int(self.A.shape[0])
+
+    @property
+    def n_inputs(self) -> int:
+        return int(self.B.shape[1])
+
+    @property
+    def n_outputs(self) -> int:
+        return int(self.C.shape[0])
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(p, m)``: outputs, inputs (as the coefficient layout of a MIMO FIR)."""
+        return self.n_outputs, self.n_inputs
+
+    @property
+    def poles(self) -> NDArray[np.complex128]:
+        """Eigenvalues of ``A``."""
+        return np.linalg.eigvals(self.A) if self.order else np.zeros(0, complex)
+
+    @property
+    def is_stable(self) -> bool:
+        """All poles strictly inside the unit circle."""
+        return bool(np.all(np.abs(self.poles) < 1.0))
+
+    @classmethod
+    def from_transfer_functions(cls, entries: Sequence[Sequence[Any]], *, dt: float | None = None,
+                                minimal: bool = True) -> "MIMOSystem":
+        """A system from a ``p x m`` matrix of transfer functions ``(num, den)`` (descending powers of z).
+
+        Each entry is realised on its own (:func:`scipy.signal.tf2ss`), the realisations
+        are stacked, and with `minimal` (default) reduced to a minimal one
+        (:func:`minimal_realization`), so that :meth:`transmission_zeros` holds no
+        decoupling zeros of the stacking. Every entry must be proper.
+        """
+        rows = [list(row) for row in entries]
+        if not rows or not rows[0] or any(len(row) != len(rows[0]) for row in rows):
+            raise ValidationError("entries must be a non-empty p x m nested sequence of (num, den) pairs, every row "
+                                  f"of the same length; got rows of lengths {[len(r) for r in rows]}")
+        import scipy.signal  # imported here: see c2d_zoh
+
+        p, m = len(rows), len(rows[0])
+        blocks = []
+        for i, row in enumerate(rows):
+            for j, entry in enumerate(row):
+                try:
+                    num, den = entry
+                except (TypeError, ValueError):
+                    raise ValidationError(f"entries[{i}][{j}] must be a (num, den) pair; got {type(entry).__name__}") from None
+                num, den = as_transfer_function(num, den, name=f"entries[{i}][{j}]", proper=True)
+                if den.size == 1 or not np.any(num):  # a static gain (or zero): no states
+                    gain = float(num[0] / den[0]) if num.size == den.size else 0.0
+                    blocks.append((i, j, np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), gain))
+                    continue
+                a, b, c, d = (np.atleast_2d(np.asarray(x, dtype=float)) for x in scipy.signal.tf2ss(num, den))
+                blocks.append((i, j, a, b.reshape(-1, 1), c.reshape(1, -1), float(d.ravel()[0])))
+        n = sum(blk[2].shape[0] for blk in blocks)
+        a_all, b_all, c_all, d_all = np.zeros((n, n)), np.zeros((n, m)), np.zeros((p, n)), np.zeros((p, m))
+        start = 0
+        for i, j, a, b, c, d in blocks:
+            k = a.shape[0]
+            a_all[start:start + k, start:start + k] = a
+            b_all[start:start + k, j] = b[:, 0]
+            c_all[i, start:start + k] = c[0]
+            d_all[i, j] = d
+            start += k
+        out = mimo_system(a_all, b_all, c_all, d_all, dt=dt)
+        return minimal_realization(out) if minimal else out
+
+    @classmethod
+    def diagonal(cls, tfs: Sequence[Any], *, dt: float | None = None) -> "MIMOSystem":
+        """The diagonal system ``diag(G_0, G_1, ...)`` of SISO transfer functions ``(num, den)``."""
+        tfs = list(tfs)
+        if not tfs:
+            raise ValidationError("tfs must hold at least one (num, den) pair; got none")
+        zero = (np.zeros(1), np.ones(1))
+        entries = [[tf if i == j else zero for j in range(len(tfs))] for i, tf in enumerate(tfs)]
+        return cls.from_transfer_functions(entries, dt=dt, minimal=False)
+
+    def frequency_response(self, w: ArrayLike) -> NDArray[np.complex128]:
+        """``G(e^{iw}) = C (e^{iw} I - A)^{-1} B + D``, shape ``(len(w), p, m)`` (`w` in rad/sample, 1-D).
+
+        Raises
+        ------
+        ValidationError
+            If `w` is not 1-D, or hits a pole on the unit circle.
+        """
+        w = as_real_array(w, "w")
+        if w.ndim != 1:
+            raise ValidationError(f"w must be 1-D; got an array of shape {w.shape}")
+        z = np.exp(1j * w)
+        out = np.empty((w.size, self.n_outputs, self.n_inputs), dtype=np.complex128)
+        eye = np.eye(self.order)
+        for k, zk in enumerate(z):
+            if self.order:
+                try:
+                    x = np.linalg.solve(zk * eye - self.A, self.B)
+                except np.linalg.LinAlgError:
+                    raise ValidationError(f"w must not hit a pole of the system on the unit circle; got w = {w[k]}") from None
+                out[k] = self.C @ x + self.D
+            else:
+                out[k] = self.D
+        return out
+
+    def impulse_response(self, n: int) -> NDArray[np.float64]:
+        """Markov parameters ``D, CB, CAB, ...`` at lags ``0..n-1``: shape ``(p, m, n)`` (the MIMO FIR layout)."""
+        n = as_nonneg_int(n, "n")
+        out = np.zeros((self.n_outputs, self.n_inputs, n))
+        if n == 0:
+            return out
+        out[:, :, 0] = self.D
+        x = self.B.copy()
+        for k in range(1, n):
+            out[:, :, k] = self.C @ x
+            x = self.A @ x
+        return out
+
+    def transmission_zeros(self) -> NDArray[np.complex128]:
+        """Finite transmission (invariant) zeros of a square system: the Rosenbrock pencil.
+
+        The finite generalised eigenvalues ``z`` of ``[[A, B], [C, D]] - z [[I, 0], [0, 0]]``
+        (:func:`scipy.linalg.eig`). For a minimal realisation these are the transmission
+        zeros; a non-minimal one adds its decoupling zeros (see :func:`minimal_realization`).
+
+        Raises
+        ------
+        ValidationError
+            If the system is not square (``p != m``).
+        """
+        p, m = self.shape
+        if p != m:
+            raise ValidationError(f"the system must be square for its transmission zeros; got p = {p} outputs and "
+                                  f"m = {m} inputs")
+        n = self.order
+        if n == 0:
+            return np.zeros(0, complex)
+        import scipy.linalg
+
+        pencil = np.block([[self.A, self.B], [self.C, self.D]])
+        mass = np.zeros_like(pencil)
+        mass[:n, :n] = np.eye(n)
+        alpha, beta = scipy.linalg.eig(pencil, mass, right=False, homogeneous_eigvals=True)
+        scale = np.linalg.norm(pencil, 1) + 1.0
+        finite = np.abs(beta) * 1e8 * scale > np.abs(alpha)
+        finite &= np.abs(beta) > 1e3 * np.finfo(float).eps * np.hypot(np.abs(alpha), np.abs(beta))
+        zeros = alpha[finite] / beta[finite]
+        return zeros[np.argsort(np.abs(zeros))]
+
+    def simulate(self, u: ArrayLike, *, x0: ArrayLike | None = None) -> NDArray[np.float64]:
+        """Output ``y`` (shape ``(N, p)``) for the input `u` (shape ``(N, m)``), from rest or from `x0`."""
+        u = as_real_array(u, "u")
+        if u.ndim != 2 or u.shape[1] != self.n_inputs:
+            raise ValidationError(f"u must have shape (N, {self.n_inputs}) (one column per input); got shape {u.shape}")
+        x = np.zeros(self.order) if x0 is None else as_real_array(x0, "x0")
+        if x.shape != (self.order,):
+            raise ValidationError(f"x0 must have shape ({self.order},); got shape {x.shape}")
+        states = np.empty((u.shape[0], self.order))
+        bu = u @ self.B.T
+        a = self.A
+        for t in range(u.shape[0]):
+            states[t] = x
+            x = a @ x + bu[t]
+        return states @ self.C.T + u @ self.D.T
+
+    def to_dlti(self) -> Any:
+        """This system as a :class:`scipy.signal.StateSpace` (discrete; ``dt=True`` when unknown)."""
+        import scipy.signal
+
+        return scipy.signal.StateSpace(self.A, self.B, self.C, self.D, dt=True if self.dt is None else self.dt)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"A": self.A.tolist(), "B": self.B.tolist(), "C": self.C.tolist(), "D": self.D.tolist(), "dt": self.dt}
+
+
+def mimo_system(A: ArrayLike, B: ArrayLike, C: ArrayLike, D: ArrayLike | None = None, *,
+                dt: float | None = None) -> MIMOSystem:
+    """Validate a discrete state-space model ``(A, B, C, D)`` and return it as a :class:`MIMOSystem`.
+
+    Parameters
+    ----------
+    A, B, C : array_like
+        Real, finite; shapes ``(n, n)``, ``(n, m)``, ``(p, n)`` (``n = 0`` allowed with
+        ``B`` of shape ``(0, m)`` and ``C`` of shape ``(p, 0)``).
+    D : array_like, optional
+        ``(p, m)``; zeros when left out.
+    dt : float, optional
+        Sampling time in seconds.
+    """
+    a = as_real_array(A, "A")
+    b = as_real_array(B, "B")
+    c = as_real_array(C, "C")
+    if a.ndim != 2 or a.shape[0] != a.shape[1]:
+        raise ValidationError(f"A must be a square matrix; got shape {a.shape}")
+    n = a.shape[0]
+    if b.ndim != 2 or b.shape[0] != n or b.shape[1] < 1:
+        raise ValidationError(f"B must have shape ({n}, m) with m >= 1 (n = {n} states of A); got shape {b.shape}")
+    if c.ndim != 2 or c.shape[1] != n or c.shape[0] < 1:
+        raise ValidationError(f"C must have shape (p, {n}) with p >= 1 (n = {n} states of A); got shape {c.shape}")
+    p, m = c.shape[0], b.shape[1]
+    d = np.zeros((p, m)) if D is None else as_real_array(D, "D")
+    if d.shape != (p, m):
+        raise ValidationError(f"D must have shape ({p}, {m}) (outputs of C, inputs of B); got shape {d.shape}")
+    dt_ = None if dt is None else as_positive_float(dt, "dt")
+    return MIMOSystem(*(_readonly_copy(x) for x in (a, b, c, d)), dt=dt_)
+
+
+def _readonly_copy(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """A read-only float64 copy of `x` (the matrices of a :class:`MIMOSystem` are never shared)."""
+    out = np.array(x, dtype=np.float64)
+    out.flags.writeable = False
+    return out
+
+
+def as_mimo_system(system: Any, name: str = "system") -> MIMOSystem:
+    """A :class:`MIMOSystem` from one, from ``(A, B, C, D)``, or from an object with ``A, B, C, D``
+    (a discrete :class:`scipy.signal.StateSpace`: its ``dt`` is kept unless it is ``True``)."""
+    if isinstance(system, MIMOSystem):
+        return system
+    if all(hasattr(system, x) for x in "ABCD"):
+        dt = getattr(system, "dt", None)
+        if dt is None:
+            raise ValidationError(f"{name} must be a discrete-time system; got a continuous-time {type(system).__name__}")
+        return mimo_system(system.A, system.B, system.C, system.D, dt=None if dt is True else dt)
+    if isinstance(system, (tuple, list)) and len(system) == 4:
+        return mimo_system(*system)
+    raise TypeError(f"{name} must be a MIMOSystem, an (A, B, C, D) tuple or a discrete scipy.signal.StateSpace; "
+                    f"got {type(system).__name__}")
+
+
+def _orth(x: NDArray[np.float64], tol: float) -> NDArray[np.float64]:
+    """Orthonormal basis of the range of `x` (singular values above ``tol * max``)."""
+    if x.size == 0:
+        return np.zeros((x.shape[0], 0))
+    u, sv, _ = np.linalg.svd(x, full_matrices=False)
+    keep = sv > tol * sv[0] if sv.size and sv[0] > 0 else np.zeros(sv.size, bool)
+    return u[:, keep]
+
+
+def minimal_realization(system: Any, *, rtol: float = _RANK_RTOL) -> MIMOSystem:
+    """A minimal realisation: the controllable part, then its observable part.
+
+    The controllable subspace is the range of ``[B, AB, ..., A^{n-1} B]`` and the
+    observable one that of ``[C; CA; ...]^T`` (orthonormal bases by SVD, rank decided at
+    `rtol` times the largest singular value); both projections are exact for an
+    invariant subspace, so the transfer function is unchanged. Meant for the small
+    orders of the systems built here (the Krylov matrices lose accuracy for large ``n``).
+    """
+    sys = as_mimo_system(system)
+    rtol = as_positive_float(rtol, "rtol")
+    a, b, c = sys.A, sys.B, sys.C
+    for _ in range(2):
+        n = a.shape[0]
+        krylov = [b]
+        for _k in range(1, n):
+            krylov.append(a @ krylov[-1])
+        basis = _orth(np.hstack(krylov) if n else np.zeros((0, b.shape[1])), rtol)
+        a, b, c = basis.T @ a @ basis, basis.T @ b, c @ basis
+        # the dual: observability, by the same step on (A^T, C^T, B^T)
+        a, b, c = a.T, c.T, b.T
+    return mimo_system(a, b, c, sys.D, dt=sys.dt)
 
 
 # ---------------------------------------------------------------------------

@@ -20,6 +20,12 @@ Both are returned as non-causal FIR filters on a lag window ``-n_ac..n_c``
 relative energy of the omitted tails, and can be applied with
 :func:`ffid.signals.apply_fir`.
 
+* :func:`mimo_stable_inverse` -- the same for a square MIMO system (``m`` inputs and
+  outputs) given in state space: the poles of ``P^{-1}`` are the transmission zeros of
+  ``P``, split into a causal (inside) and an anti-causal (outside) part shared by all
+  entries; or from the frequency response, inverted frequency by frequency
+  (:func:`inverse_fir_from_frf`). Coefficients ``(m, m, n_theta)``.
+
 Transfer functions are ``(num, den)`` in descending powers of ``z``.
 """
 
@@ -33,9 +39,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from ffid.interop import as_discrete_tf
 from ffid.regression.window import NonCausalFIR
-from ffid.systems import as_transfer_function, two_sided_impulse_response
+from ffid.systems import MIMOSystem, as_mimo_system, as_transfer_function, two_sided_impulse_response
 from ffid.util.validation import (
     ValidationError,
+    as_choice,
     as_nonneg_int,
     as_positive_float,
     check_roots_off_circle,
@@ -45,7 +52,8 @@ from ffid.util.validation import (
 
 _ZERO_ON_CIRCLE = "T^-1 would have a pole there"
 
-__all__ = ["StableInverse", "ZPETC", "stable_inverse", "zpetc", "relative_degree"]
+__all__ = ["StableInverse", "ZPETC", "stable_inverse", "zpetc", "relative_degree", "MIMOStableInverse",
+           "mimo_stable_inverse", "inverse_fir_from_frf"]
 
 #: Longest one-sided window tried when the window is chosen from a tolerance.
 MAX_HALF_LENGTH = 1 << 18
@@ -398,3 +406,289 @@ def zpetc(
         unacceptable_zeros=readonly(zu.astype(np.complex128)),
         omitted_energy=omitted,
     )
+
+
+# ------------------------------------------------------------------- MIMO
+
+
+@dataclass(frozen=True)
+class MIMOStableInverse(NonCausalFIR):
+    """The bounded two-sided inverse ``P^{-1}`` of a square MIMO system, on a lag window.
+
+    Attributes
+    ----------
+    lags : ndarray of int
+        ``-n_ac..n_c``.
+    coef : ndarray, shape (m, m, n_theta)
+        ``coef[i, j]``: the taps from input ``j`` to output ``i`` of ``P^{-1}`` (input ``j``
+        of the inverse is output ``j`` of ``P``), lag order.
+    poles : ndarray of complex
+        Poles of ``P^{-1}`` (the transmission zeros of ``P``; for the state-space route
+        also the ``sum(preview)`` poles at 0 that the improper part leaves); empty for the
+        frequency-response route.
+    preview : tuple of int
+        Per output ``i`` of ``P`` its relative degree ``d_i``: column ``i`` of ``P^{-1}``
+        has taps down to lag ``-d_i`` from the improper part (state-space route; zeros for
+        the frequency-response route).
+    omitted_energy : float
+        Energy of the taps outside the window relative to the total (over all entries).
+    method : str
+        ``"state-space"`` or ``"frf"``.
+    """
+
+    poles: NDArray[np.complex128]
+    preview: tuple[int, ...]
+    omitted_energy: float
+    method: str
+
+    @property
+    def anticausal_poles(self) -> NDArray[np.complex128]:
+        """Poles outside the unit circle: the non-minimum-phase transmission zeros of ``P``."""
+        return self.poles[np.abs(self.poles) > 1]
+
+    @property
+    def causal_poles(self) -> NDArray[np.complex128]:
+        """Poles inside the unit circle."""
+        return self.poles[np.abs(self.poles) < 1]
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return int(self.coef.shape[0]), int(self.coef.shape[1])
+
+    def entry(self, i: int, j: int) -> NonCausalFIR:
+        """The SISO filter from input `j` to output `i` (for :func:`ffid.signals.apply_fir` or plots)."""
+        return NonCausalFIR(lags=self.lags, coef=readonly(self.coef[i, j].copy()))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "kind": "mimo_stable_inverse",
+            "lags": self.lags.tolist(),
+            "coef": self.coef.tolist(),
+            "poles": pole_pairs(self.poles),
+            "preview": list(self.preview),
+            "omitted_energy": self.omitted_energy,
+            "method": self.method,
+        }
+
+
+def _square(system: Any) -> MIMOSystem:
+    sys = as_mimo_system(system)
+    p, m = sys.shape
+    if p != m:
+        raise ValidationError(f"system must be square to be inverted; got p = {p} outputs and m = {m} inputs")
+    return sys
+
+
+def _decoupled(sys: MIMOSystem) -> tuple[tuple[int, ...], NDArray[np.float64], NDArray[np.float64]]:
+    """Row relative degrees ``d_i``, and ``C~``, ``E`` of ``diag(z^{d_i}) P = (A, B, C~, E)``.
+
+    Row ``i`` of the Markov parameters ``M_0 = D``, ``M_k = C A^{k-1} B`` is zero for
+    ``k < d_i``; then ``z^{d_i} P_i(z) = C_i A^{d_i} (zI - A)^{-1} B + C_i A^{d_i - 1} B``.
+    """
+    a, b, c, d = sys.A, sys.B, sys.C, sys.D
+    n, m = sys.order, sys.n_inputs
+    scale = max(float(np.max(np.abs(sys.impulse_response(n + 1)))), np.finfo(float).tiny)
+    degrees = []
+    c_new = np.zeros((m, n))
+    e = np.zeros((m, m))
+    for i in range(m):
+        row, ci = d[i], c[i]
+        k = 0
+        while np.max(np.abs(row)) <= 1e-12 * scale:
+            if k >= n:
+                raise ValidationError(
+                    f"system output {i} does not depend on the inputs (zero Markov parameters up to lag {n}); "
+                    "the system is not invertible"
+                )
+            row = ci @ b
+            ci = ci @ a
+            k += 1
+        degrees.append(k)
+        c_new[i] = ci
+        e[i] = row
+    return tuple(degrees), c_new, e
+
+
+def _two_sided_markov(a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np.float64], d: NDArray[np.float64],
+                      lo: int, hi: int) -> NDArray[np.float64]:
+    """Taps on lags ``lo..hi`` (``lo <= 0 <= hi``) of the bounded response of ``(A, B, C, D)``.
+
+    A real Schur form ordered inside/outside the unit circle, block-diagonalised by a
+    Sylvester equation, splits ``A`` into ``A_1`` (inside: ``h_k = C_1 A_1^{k-1} B_1``,
+    ``k >= 1``) and ``A_2`` (outside: ``h_{-n} = -C_2 A_2^{-(n+1)} B_2``, ``n >= 0``), plus
+    ``D`` at lag 0. Shape ``(p, m, hi - lo + 1)``.
+    """
+    import scipy.linalg
+
+    p, m = d.shape
+    out = np.zeros((p, m, hi - lo + 1))
+    out[:, :, -lo] += d
+    n = a.shape[0]
+    if n == 0:
+        return out
+    t, z, n1 = scipy.linalg.schur(a, output="real", sort="iuc")
+    t11, t12, t22 = t[:n1, :n1], t[:n1, n1:], t[n1:, n1:]
+    x = scipy.linalg.solve_sylvester(t11, -t22, -t12) if 0 < n1 < n else np.zeros((n1, n - n1))
+    bz, cz = z.T @ b, c @ z
+    b1 = bz[:n1] - x @ bz[n1:]
+    b2 = bz[n1:]
+    c1 = cz[:, :n1]
+    c2 = cz[:, :n1] @ x + cz[:, n1:]
+    state = b1.copy()                   # A_1^{k-1} B_1
+    for k in range(1, hi + 1):
+        out[:, :, k - lo] += c1 @ state
+        state = t11 @ state
+    if n1 < n:
+        state = np.linalg.solve(t22, b2)  # A_2^{-(n+1)} B_2 for n = 0
+        for k in range(0, -lo + 1):
+            out[:, :, -k - lo] -= c2 @ state
+            state = np.linalg.solve(t22, state)
+    return out
+
+
+def mimo_stable_inverse(
+    system: Any,
+    *,
+    n_ac: int,
+    n_c: int,
+    method: str = "state-space",
+    n_fft: int | None = None,
+) -> MIMOStableInverse:
+    """Exact stable inversion of a square MIMO system: the bounded non-causal ``P^{-1}``.
+
+    Parameters
+    ----------
+    system : MIMOSystem, (A, B, C, D) or scipy.signal.StateSpace
+        Square (``m`` inputs, ``m`` outputs), discrete time. No transmission zero on the
+        unit circle (the inverse would have an undamped pole there).
+    n_ac, n_c : int
+        The lag window ``-n_ac..n_c`` of the coefficients.
+    method : {"state-space", "frf"}
+        ``"state-space"`` (exact, see Notes); ``"frf"``: the frequency response on
+        ``n_fft`` points inverted frequency by frequency (:func:`inverse_fir_from_frf`),
+        which needs no decoupling structure but aliases tails longer than ``n_fft / 2``.
+    n_fft : int, optional
+        Points of the frequency grid for ``method="frf"`` (default: the smallest power of
+        two >= ``max(4096, 8 (n_ac + n_c + 1))``).
+
+    Returns
+    -------
+    MIMOStableInverse
+        ``coef`` of shape ``(m, m, n_ac + n_c + 1)``.
+
+    Notes
+    -----
+    State-space route. Let ``d_i`` be the relative degree of output ``i`` (the first
+    nonzero row ``i`` of the Markov parameters ``D, CB, CAB, ...``) and ``E`` the matrix of
+    those rows (the decoupling matrix). If ``E`` is invertible,
+    ``diag(z^{d_i}) P = (A, B, C~, E)`` with ``C~_i = C_i A^{d_i}`` is biproper, its inverse
+    is ``(A - B E^{-1} C~, B E^{-1}, -E^{-1} C~, E^{-1})``, whose poles are the finite
+    transmission zeros of ``P`` (and ``sum d_i`` at 0), and
+    ``P^{-1} = (diag(z^{d_i}) P)^{-1} diag(z^{d_i})``: column ``i`` is shifted ``d_i`` lags
+    into preview. The bounded response of the biproper inverse follows from its state
+    matrix split at the unit circle (an ordered real Schur form): eigenvalues inside give
+    the causal taps, outside the anti-causal ones, shared by every entry of the inverse
+    (the SISO rule of paper eq. 1, :func:`stable_inverse`). A singular ``E`` (no such row
+    structure) is refused: use ``method="frf"``.
+    """
+    sys = _square(system)
+    n_ac = as_nonneg_int(n_ac, "n_ac")
+    n_c = as_nonneg_int(n_c, "n_c")
+    method = as_choice(method, "method", ("state-space", "frf"))
+    n_theta = n_ac + n_c + 1
+    if method == "frf":
+        size = _fft_size(n_fft, n_theta)
+        frf = sys.frequency_response(2 * np.pi * np.arange(size) / size)
+        coef = inverse_fir_from_frf(frf, n_ac=n_ac, n_c=n_c)
+        wide = inverse_fir_from_frf(frf, n_ac=size // 2 - 1, n_c=size // 2)
+        total = float(np.sum(wide ** 2))
+        omitted = max(0.0, (total - float(np.sum(coef ** 2))) / total) if total > 0 else 0.0
+        return MIMOStableInverse(lags=readonly(np.arange(-n_ac, n_c + 1, dtype=np.int64)), coef=readonly(coef),
+                                 poles=readonly(np.zeros(0, complex)), preview=(0,) * sys.n_inputs,
+                                 omitted_energy=omitted, method="frf")
+    degrees, c_new, e = _decoupled(sys)
+    if np.linalg.cond(e) > 1e12:
+        raise ValidationError(
+            "system has a singular decoupling matrix (rows C_i A^(d_i - 1) B of its Markov parameters, relative "
+            f"degrees {list(degrees)}): the state-space route cannot invert it; use method='frf'"
+        )
+    e_inv = np.linalg.inv(e)
+    a_i = sys.A - sys.B @ e_inv @ c_new
+    poles = np.linalg.eigvals(a_i) if sys.order else np.zeros(0, complex)
+    check_roots_off_circle(poles, "the transmission zeros of system", why="P^-1 would have a pole there")
+    b_i, c_i = sys.B @ e_inv, -e_inv @ c_new
+    d_max = max(degrees)
+
+    def taps(lo: int, hi: int) -> NDArray[np.float64]:
+        # F[:, i] at lag k is the biproper inverse's column i at lag k + d_i
+        h = _two_sided_markov(a_i, b_i, c_i, e_inv, lo, hi + d_max)
+        out = np.empty((sys.n_inputs, sys.n_inputs, hi - lo + 1))
+        for i, d_i in enumerate(degrees):
+            out[:, i, :] = h[:, i, d_i:d_i + hi - lo + 1]
+        return out
+
+    coef = taps(-n_ac, n_c)
+    wide = taps(-(4 * n_ac + 64), 4 * n_c + 64)
+    total = float(np.sum(wide ** 2))
+    omitted = max(0.0, (total - float(np.sum(coef ** 2))) / total) if total > 0 else 0.0
+    return MIMOStableInverse(lags=readonly(np.arange(-n_ac, n_c + 1, dtype=np.int64)), coef=readonly(coef),
+                             poles=readonly(poles), preview=degrees, omitted_energy=omitted, method="state-space")
+
+
+def _fft_size(n_fft: int | None, n_theta: int) -> int:
+    if n_fft is None:
+        return 1 << int(np.ceil(np.log2(max(4096, 8 * n_theta))))
+    size = as_nonneg_int(n_fft, "n_fft")
+    if size < n_theta:
+        raise ValidationError(f"n_fft must be at least n_ac + n_c + 1 = {n_theta}; got {size}")
+    return size
+
+
+def inverse_fir_from_frf(frf: ArrayLike, *, n_ac: int, n_c: int) -> NDArray[np.float64]:
+    """Two-sided impulse response of ``G^{-1}`` from ``G`` on a uniform frequency grid.
+
+    Parameters
+    ----------
+    frf : array_like of complex, shape (L, m, m)
+        ``G(e^{i w_k})`` at ``w_k = 2 pi k / L``, ``k = 0..L-1`` (the full circle, as
+        :meth:`ffid.systems.MIMOSystem.frequency_response` gives it on that grid).
+    n_ac, n_c : int
+        The lag window; ``n_ac + n_c + 1 <= L``.
+
+    Returns
+    -------
+    ndarray, shape (m, m, n_ac + n_c + 1)
+        ``h_k = (1/L) sum_l G^{-1}(e^{i w_l}) e^{i w_l k}``, ``k = -n_ac..n_c`` (the inverse
+        DFT): the bounded two-sided inverse up to aliasing of the taps beyond ``L/2``
+        lags, which decays as the inverse's slowest pole.
+
+    Raises
+    ------
+    ValidationError
+        If `frf` has the wrong shape, is singular at a frequency, or its inverse has a
+        non-negligible imaginary impulse response (not a real system).
+    """
+    g = np.asarray(frf)
+    if g.ndim != 3 or g.shape[1] != g.shape[2] or g.shape[0] < 1 or g.shape[1] < 1:
+        raise ValidationError(f"frf must have shape (L, m, m) (a square response on L frequencies); got {g.shape}")
+    if not np.all(np.isfinite(g)):
+        raise ValidationError("frf must be finite; got a non-finite value")
+    n_ac = as_nonneg_int(n_ac, "n_ac")
+    n_c = as_nonneg_int(n_c, "n_c")
+    size = g.shape[0]
+    if n_ac + n_c + 1 > size:
+        raise ValidationError(f"n_ac + n_c + 1 must be at most the number of frequencies L = {size}; "
+                              f"got {n_ac + n_c + 1}")
+    cond = np.linalg.cond(g)
+    if np.any(~np.isfinite(cond)) or np.max(cond) > 1e14:
+        k = int(np.argmax(np.where(np.isfinite(cond), cond, np.inf)))
+        raise ValidationError(f"frf must be invertible at every frequency; got condition number {cond[k]:.3g} at "
+                              f"w = 2 pi {k}/{size}")
+    h = np.fft.ifft(np.linalg.inv(g), axis=0)          # lag k at index k mod L
+    lags = np.arange(-n_ac, n_c + 1)
+    taps = h[lags % size]                                 # (n_theta, m, m)
+    scale = float(np.max(np.abs(h)))
+    if float(np.max(np.abs(taps.imag))) > 1e-8 * max(scale, np.finfo(float).tiny):
+        raise ValidationError("frf must be the response of a real system (conjugate symmetric in w); its inverse "
+                              f"has an imaginary impulse response of {float(np.max(np.abs(taps.imag))):.3g}")
+    return np.ascontiguousarray(np.moveaxis(taps.real, 0, -1))

@@ -34,6 +34,13 @@ in one of two noise settings:
   Instrumental variables (the reference as instrument, paper refs. [11, 12])
   remove this bias; they are not part of ffid.
 
+Several axes: :func:`mimo_closed_loop` builds the loop of a square plant ``P`` (``m`` inputs
+and outputs) and a full or diagonal controller ``C``, with ``T = (I + PC)^{-1} PC``,
+``S = (I + PC)^{-1}`` and ``PS = (I + PC)^{-1} P`` in state space; :func:`simulate` runs it
+with a MIMO feedforward ``F`` (coefficients ``(m, m, n_theta)``) added to the reference
+(``F ~ T^{-1}``, as for one axis) or at the plant input (``F ~ P^{-1}``), and returns a
+:class:`MIMOTrackingResult` with the tracking error of every axis.
+
 Transfer functions are ``(num, den)`` in descending powers of ``z``.
 """
 
@@ -51,19 +58,22 @@ from ffid.estimation.fit import fit_fir
 from ffid.estimation.results import FIRResult
 from ffid.interop import as_discrete_tf
 from ffid.signals import FeedforwardSignal, apply_fir, convolution_std
-from ffid.systems import frequency_response
-from ffid.util.validation import (ValidationError, as_choice, as_nonneg_int, as_positive_float, as_rng, as_signal,
-                                  readonly)
+from ffid.systems import MIMOSystem, as_mimo_system, frequency_response, mimo_system
+from ffid.util.validation import (ValidationError, as_choice, as_nonneg_int, as_positive_float, as_real_array, as_rng,
+                                  as_signal, readonly)
 
 __all__ = [
     "ClosedLoop",
     "ClosedLoopExperiment",
     "ClosedLoopNoiseWarning",
+    "MIMOClosedLoop",
+    "MIMOTrackingResult",
     "TrackingResult",
     "UnstableLoopError",
     "closed_loop",
     "closed_loop_experiment",
     "fit_inverse_model",
+    "mimo_closed_loop",
     "simulate",
     "tracking_measures",
 ]
@@ -403,12 +413,15 @@ def simulate(
     v: ArrayLike | None = None,
     noise_variance: float = 0.0,
     rng: np.random.Generator | int | None = None,
-) -> TrackingResult:
+    at: str = "reference",
+) -> Any:
     """Track a finite reference with serial feedforward (paper Fig. 1).
 
     Parameters
     ----------
-    loop : ClosedLoop
+    loop : ClosedLoop or MIMOClosedLoop
+        A MIMO loop gives a :class:`MIMOTrackingResult` (`r` of shape ``(N, m)``, a MIMO
+        filter as `feedforward`, `v` of shape ``(n_t, m)``; see :func:`mimo_closed_loop`).
     r : array_like, shape (N,)
         Reference on ``t = 0..N-1`` (zero outside).
     feedforward : FIRResult, StableInverse, ZPETC, FeedforwardSignal or None
@@ -425,10 +438,13 @@ def simulate(
         Alternatively, white Gaussian output noise of this variance, drawn
         from `rng` (``y = T r_tilde + S v``).
     rng : Generator, int or None
+    at : {"reference", "input"}
+        Where the feedforward enters: ``"reference"`` (serial, ``y = T F r``); ``"input"``
+        (MIMO loops only: added to the controller output, ``y = T r + PS F r``).
 
     Returns
     -------
-    TrackingResult
+    TrackingResult or MIMOTrackingResult
 
     Notes
     -----
@@ -445,8 +461,14 @@ def simulate(
     :attr:`TrackingResult.e_std`. It is the spread over the coefficients for
     the given disturbance; the disturbance's own spread is not in it.
     """
+    if isinstance(loop, MIMOClosedLoop):
+        return _simulate_mimo(loop, r, feedforward=feedforward, at=at, settle=settle, v=v,
+                              noise_variance=noise_variance, rng=rng)
     if not isinstance(loop, ClosedLoop):
-        raise TypeError(f"loop must be a ClosedLoop (see closed_loop); got {type(loop).__name__}")
+        raise TypeError(f"loop must be a ClosedLoop or a MIMOClosedLoop (see closed_loop, mimo_closed_loop); got "
+                        f"{type(loop).__name__}")
+    if at != "reference":
+        raise ValidationError(f"at must be 'reference' for a SISO loop (serial feedforward); got {at!r}")
     r = as_signal(r, "r")
     settle = as_nonneg_int(settle, "settle")
     if feedforward is None:
@@ -512,6 +534,223 @@ def _band_sources(loop: ClosedLoop, r: NDArray[np.float64], filt: Any, ff: Feedf
         return convolution_std(r_t, cov)[: t.size]
 
     return r_ff_std, e_std
+
+
+# ------------------------------------------------------------ MIMO loops
+
+
+@dataclass(frozen=True, eq=False)
+class MIMOClosedLoop:
+    """A stable closed loop of a square MIMO plant and controller (``m`` axes).
+
+    Build one with :func:`mimo_closed_loop`. ``y = T r + PS w + S v`` with ``r`` the
+    reference, ``w`` an input added to the controller output (the plant input) and ``v``
+    a disturbance at the plant output; ``e = r - y``.
+
+    Attributes
+    ----------
+    plant, controller : MIMOSystem
+    T : MIMOSystem
+        ``(I + PC)^{-1} PC``, from ``r`` to ``y``.
+    S : MIMOSystem
+        ``(I + PC)^{-1}``, from ``v`` to ``y``.
+    PS : MIMOSystem
+        ``(I + PC)^{-1} P``, from ``w`` to ``y``.
+    system : MIMOSystem
+        The whole interconnection: inputs ``[r, w, v]`` (``3 m``), outputs ``[y, u]``
+        (``2 m``, ``u`` the controller output).
+    """
+
+    plant: MIMOSystem
+    controller: MIMOSystem
+    T: MIMOSystem
+    S: MIMOSystem
+    PS: MIMOSystem
+    system: MIMOSystem
+
+    @property
+    def n_axes(self) -> int:
+        return self.plant.n_inputs
+
+    @property
+    def poles(self) -> NDArray[np.complex128]:
+        return self.system.poles
+
+    def T_response(self, w: ArrayLike) -> NDArray[np.complex128]:
+        """``T(e^{iw})``, shape ``(len(w), m, m)``."""
+        return self.T.frequency_response(w)
+
+
+def _as_controller(controller: Any, m: int) -> MIMOSystem:
+    """A MIMO controller: a system, or a sequence of ``m`` SISO ``(num, den)`` (a diagonal one)."""
+    if isinstance(controller, (list, tuple)) and len(controller) == m and not (
+            len(controller) == 4 and all(np.ndim(x) == 2 for x in controller)):
+        return MIMOSystem.diagonal([_as_tf(c, f"controller[{i}]") for i, c in enumerate(controller)])
+    return as_mimo_system(controller, "controller")
+
+
+def mimo_closed_loop(plant: Any, controller: Any) -> MIMOClosedLoop:
+    """The closed loop of a square MIMO plant and a full or diagonal controller.
+
+    Parameters
+    ----------
+    plant : MIMOSystem, (A, B, C, D) or scipy.signal.StateSpace
+        Discrete, ``m`` inputs and ``m`` outputs.
+    controller : MIMOSystem, (A, B, C, D), scipy.signal.StateSpace, or a sequence of m SISO systems
+        A sequence of ``m`` transfer functions ``(num, den)`` (or scipy / python-control
+        systems) is the diagonal (decentralised) controller ``diag(C_0, ..., C_{m-1})``.
+
+    Returns
+    -------
+    MIMOClosedLoop
+
+    Raises
+    ------
+    UnstableLoopError
+        If the closed loop has a pole on or outside the unit circle.
+
+    Notes
+    -----
+    With ``P = (A_p, B_p, C_p, D_p)``, ``C = (A_c, B_c, C_c, D_c)``, ``u = C e``, ``e = r - y``,
+    ``y = P (u + w) + v``: ``(I + D_c D_p) u = C_c x_c - D_c C_p x_p + D_c (r - D_p w - v)``
+    (well posed when ``I + D_c D_p`` is invertible), and the loop's state ``[x_p; x_c]``
+    follows; ``T``, ``PS`` and ``S`` are its columns for ``r``, ``w`` and ``v``. The
+    realisation is not reduced (``S`` and ``T`` share its poles).
+    """
+    p_sys = as_mimo_system(plant, "plant")
+    if p_sys.n_inputs != p_sys.n_outputs:
+        raise ValidationError(f"plant must be square (as many inputs as outputs); got shape {p_sys.shape}")
+    m = p_sys.n_inputs
+    c_sys = _as_controller(controller, m)
+    if c_sys.shape != (m, m):
+        raise ValidationError(f"controller must be {m} x {m} (the plant has {m} axes); got shape {c_sys.shape}")
+    ap, bp, cp, dp = p_sys.A, p_sys.B, p_sys.C, p_sys.D
+    ac, bc, cc, dc = c_sys.A, c_sys.B, c_sys.C, c_sys.D
+    np_, nc = ap.shape[0], ac.shape[0]
+    eye = np.eye(m)
+    well = eye + dc @ dp
+    if np.linalg.cond(well) > 1e12:
+        raise ValidationError("the loop must be well posed (I + D_c D_p invertible); got a singular I + D_c D_p")
+    inv = np.linalg.inv(well)
+    zero = np.zeros((m, m))
+    # u = Ku x + Lu [r; w; v]
+    ku = inv @ np.hstack([-dc @ cp, cc])
+    lu = inv @ np.hstack([dc, -dc @ dp, -dc])
+    sel_w = np.hstack([zero, eye, zero])
+    sel_v = np.hstack([zero, zero, eye])
+    sel_r = np.hstack([eye, zero, zero])
+    uw_x, uw_in = ku, lu + sel_w                       # u + w
+    y_x = np.hstack([cp, np.zeros((m, nc))]) + dp @ uw_x
+    y_in = dp @ uw_in + sel_v
+    a = np.vstack([np.hstack([ap, np.zeros((np_, nc))]) + bp @ uw_x, np.hstack([np.zeros((nc, np_)), ac]) - bc @ y_x])
+    b = np.vstack([bp @ uw_in, bc @ (sel_r - y_in)])
+    whole = mimo_system(a, b, np.vstack([y_x, ku]), np.vstack([y_in, lu]), dt=p_sys.dt or c_sys.dt)
+    if whole.order and not whole.is_stable:
+        bad = complex(whole.poles[np.argmax(np.abs(whole.poles))])
+        raise UnstableLoopError(f"the closed loop must be stable (all poles inside the unit circle); got a pole at "
+                                f"{bad:.6g} with |p| = {abs(bad):.6g}")
+
+    def part(k: int) -> MIMOSystem:
+        cols = slice(k * m, (k + 1) * m)
+        return mimo_system(a, b[:, cols], y_x, y_in[:, cols], dt=whole.dt)
+
+    return MIMOClosedLoop(plant=p_sys, controller=c_sys, T=part(0), S=part(2), PS=part(1), system=whole)
+
+
+@dataclass(frozen=True)
+class MIMOTrackingResult:
+    """One run of a MIMO closed loop on the extended time axis (:func:`simulate`).
+
+    Attributes
+    ----------
+    t : ndarray of int
+        Sample indices ``-n_ac .. N - 1 + n_c + settle``.
+    r, r_ff, y, e : ndarray, shape (len(t), m)
+        Reference (zero outside ``0..N-1``), feedforward signal ``F r``, output, tracking
+        error ``r - y``; one column per axis.
+    v : ndarray or None
+        Output disturbance, if any.
+    at : str
+        Where the feedforward entered: ``"reference"`` or ``"input"``.
+    """
+
+    t: NDArray[np.int64]
+    r: NDArray[np.float64]
+    r_ff: NDArray[np.float64]
+    y: NDArray[np.float64]
+    e: NDArray[np.float64]
+    v: NDArray[np.float64] | None = None
+    at: str = "reference"
+
+    @property
+    def n_axes(self) -> int:
+        return int(self.r.shape[1])
+
+    def axis(self, i: int) -> TrackingResult:
+        """Axis `i` as a SISO :class:`TrackingResult` (its measures, its plot)."""
+        if not isinstance(i, (int, np.integer)) or not 0 <= i < self.n_axes:
+            raise ValidationError(f"i must be an axis index 0..{self.n_axes - 1}; got {i!r}")
+        col = slice(int(i), int(i) + 1)
+        return TrackingResult(t=self.t, r=readonly(self.r[:, col].ravel()), r_ff=readonly(self.r_ff[:, col].ravel()),
+                              y=readonly(self.y[:, col].ravel()), e=readonly(self.e[:, col].ravel()),
+                              v=None if self.v is None else readonly(self.v[:, col].ravel()))
+
+    @property
+    def norm2(self) -> NDArray[np.float64]:
+        """``||e_i||_2`` of every axis over the whole axis."""
+        return np.linalg.norm(self.e, axis=0)
+
+    def measures(self) -> list[dict[str, float]]:
+        """:meth:`TrackingResult.measures` of every axis (its motion from its own reference)."""
+        return [self.axis(i).measures() for i in range(self.n_axes)]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"t": self.t.tolist(), "r": self.r.tolist(), "r_ff": self.r_ff.tolist(), "y": self.y.tolist(),
+                "e": self.e.tolist(), "at": self.at, "measures": self.measures()}
+
+
+def _simulate_mimo(loop: MIMOClosedLoop, r: ArrayLike, *, feedforward: Any, at: str, settle: int,
+                   v: ArrayLike | None, noise_variance: float, rng: Any) -> MIMOTrackingResult:
+    m = loop.n_axes
+    at = as_choice(at, "at", ("reference", "input"))
+    x = as_real_array(r, "r")
+    if x.ndim != 2 or x.shape[1] != m or x.shape[0] < 1:
+        raise ValidationError(f"r must have shape (N, {m}) (one column per axis of the loop); got shape {x.shape}")
+    settle = as_nonneg_int(settle, "settle")
+    n = x.shape[0]
+    if feedforward is None:
+        ff = FeedforwardSignal(np.arange(n), x if at == "reference" else np.zeros_like(x), n, 0, 0)
+    elif isinstance(feedforward, FeedforwardSignal):
+        ff = feedforward
+        if ff.n_samples != n or np.shape(ff.values)[1:] != (m,):
+            raise ValidationError(f"feedforward must be the full (unclipped) MIMO signal of a reference of shape "
+                                  f"({n}, {m}); got one of shape ({ff.n_samples}, ...) with values {np.shape(ff.values)}")
+    else:
+        ff = apply_fir(feedforward, x)
+        if np.ndim(ff.values) != 2 or ff.values.shape[1] != m:
+            raise ValidationError(f"feedforward must be a MIMO filter with {m} outputs (coef of shape ({m}, {m}, "
+                                  f"n_theta)); got a signal of shape {np.shape(ff.values)}")
+    t = np.arange(int(ff.t[0]), n + ff.n_c + settle, dtype=np.int64)
+    r_ext = np.zeros((t.size, m))
+    r_ext[(t >= 0) & (t < n)] = x
+    r_ff = ff.on(t)
+    v_arr = None
+    if v is not None:
+        if noise_variance:
+            raise ValidationError("give v or noise_variance, not both")
+        v_arr = as_real_array(v, "v")
+        if v_arr.shape != (t.size, m):
+            raise ValidationError(f"v must have shape ({t.size}, {m}) (one sample per simulation step and axis); got "
+                                  f"shape {v_arr.shape}")
+    elif noise_variance:
+        if not noise_variance > 0:
+            raise ValidationError(f"noise_variance must be >= 0; got {noise_variance}")
+        v_arr = np.sqrt(float(noise_variance)) * as_rng(rng).standard_normal((t.size, m))
+    ref, w = (r_ff, np.zeros_like(r_ff)) if at == "reference" else (r_ext, r_ff)
+    inputs = np.hstack([ref, w, np.zeros_like(ref) if v_arr is None else v_arr])
+    y = loop.system.simulate(inputs)[:, :m]
+    return MIMOTrackingResult(t=readonly(t), r=readonly(r_ext), r_ff=readonly(r_ff), y=readonly(y),
+                              e=readonly(r_ext - y), v=None if v_arr is None else readonly(v_arr), at=at)
 
 
 # ------------------------------------------------- closed-loop experiments
