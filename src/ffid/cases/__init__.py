@@ -5,6 +5,8 @@
 * :mod:`ffid.cases.case2` -- section VI-B, feedforward for a printer-like
   motion system (:mod:`ffid.cases.printer`, a documented stand-in for the
   paper's industrial printer; ``docs/printer.md``).
+* :mod:`ffid.cases.twoaxis` -- a coupled two-axis stand-in with a non-minimum-phase
+  transmission zero, its exact inverse and MIMO identification data (``docs/twoaxis.md``).
 """
 
 from ffid.cases.case1 import (
@@ -19,6 +21,7 @@ from ffid.cases.case1 import (
 )
 from ffid.cases.case2 import Case2Setup, Case2Study, run_case2, write_case2
 from ffid.cases.printer import PrinterParameters, printer_loop
+from ffid.cases.twoaxis import TwoAxisExperiment, TwoAxisParameters, twoaxis_experiment, twoaxis_loop
 
 __all__ = [
     "CASE1_KERNEL_POLES",
@@ -35,4 +38,8 @@ __all__ = [
     "write_case2",
     "PrinterParameters",
     "printer_loop",
+    "TwoAxisParameters",
+    "TwoAxisExperiment",
+    "twoaxis_experiment",
+    "twoaxis_loop",
 ]
