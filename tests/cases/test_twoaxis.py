@@ -123,3 +123,59 @@ def test_bad_parameters() -> None:
 def test_docs_page_holds_the_computed_tables() -> None:
     text = (DOCS / "twoaxis.md").read_text()
     assert twoaxis_markdown() in text
+
+
+def _tc_block(scale: float, decay: float, index: np.ndarray) -> np.ndarray:
+    return scale * decay ** np.maximum.outer(index, index)
+
+
+def _two_sided_tc(h: np.ndarray, n_side: int) -> np.ndarray:
+    """Block-diagonal prior of one output row: per input a two-sided TC (anti-causal block on
+    lags -n..0 with index 1 - k, causal block on 1..n with index k), log-scale / logit-decay."""
+    blocks = []
+    for j in range(h.size // 4):
+        sa, la, sc, lc = np.exp(h[4 * j]), 1 / (1 + np.exp(-h[4 * j + 1])), np.exp(h[4 * j + 2]), 1 / (1 + np.exp(-h[4 * j + 3]))
+        k = np.zeros((2 * n_side + 1, 2 * n_side + 1))
+        k[: n_side + 1, : n_side + 1] = _tc_block(sa, la, np.arange(n_side + 1, 0, -1))
+        k[n_side + 1:, n_side + 1:] = _tc_block(sc, lc, np.arange(1, n_side + 1))
+        blocks.append(k)
+    import scipy.linalg
+
+    return scipy.linalg.block_diag(*blocks)
+
+
+@pytest.mark.slow
+def test_reference_tc_ml_fit_of_the_experiment() -> None:
+    """An independent TC-ML (numpy/scipy, not ffid's estimators): per output row, a two-sided TC
+    per pair with its own hyperparameters, maximising the marginal likelihood (Gram form) with the
+    noise variance from the LS residuals. Seed 0: the reference MIMO fits are to be checked against."""
+    import scipy.linalg
+    import scipy.optimize
+
+    ex = twoaxis_experiment(0)
+    window = LagWindow(100, 100)
+    phi = np.hstack([regressor(ex.y[:, j], window) for j in range(2)])
+    n = phi.shape[0]
+    gram = phi.T @ phi
+    est = np.zeros_like(ex.theta)
+    for i in range(2):
+        target = ex.r_measured[:, i]
+        theta_ls = np.linalg.lstsq(phi, target, rcond=None)[0]
+        s2 = float(np.sum((target - phi @ theta_ls) ** 2) / (n - phi.shape[1]))
+        b, yy = phi.T @ target, float(target @ target)
+
+        def nll(h: np.ndarray) -> float:
+            k = _two_sided_tc(h, 100)
+            try:
+                lk = np.linalg.cholesky(k + 1e-12 * np.max(np.diag(k)) * np.eye(k.shape[0]))
+                lm = np.linalg.cholesky(np.eye(k.shape[0]) + lk.T @ gram @ lk / s2)
+            except np.linalg.LinAlgError:
+                return 1e20
+            c = scipy.linalg.solve_triangular(lm, lk.T @ b, lower=True)
+            return 0.5 * (yy / s2 - (c @ c) / s2**2 + 2 * np.sum(np.log(np.diag(lm))) + n * np.log(s2))
+
+        start = np.array([np.log(np.mean(theta_ls**2)), np.log(9.0)] * 4)
+        h = scipy.optimize.minimize(nll, start, method="L-BFGS-B").x
+        k = _two_sided_tc(h, 100)
+        est[i] = (k @ np.linalg.solve(gram @ k + s2 * np.eye(k.shape[0]), b)).reshape(2, 201)
+    assert ex.coefficient_fit(est) > 89.0

@@ -107,3 +107,20 @@ def test_non_square_and_bad_frf() -> None:
         inverse_fir_from_frf(np.zeros((8, 1, 1)), n_ac=1, n_c=1)
     with pytest.raises(ValidationError, match="at most the number of frequencies"):
         inverse_fir_from_frf(np.ones((8, 1, 1)), n_ac=4, n_c=4)
+
+
+def test_frf_route_inverts_where_the_decoupling_matrix_is_singular() -> None:
+    # both rows start with the Markov row [1, 1], yet det P = (z - 0.5)^-3: P^-1 is the polynomial
+    # [[(z-.5)^2 + (z-.5), -(z-.5)^2], [-(z-.5)^2, (z-.5)^2]] (taps down to lag -2)
+    g = ([1.0], [1.0, -0.5])
+    g2 = ([1.0, 0.5], [1.0, -1.0, 0.25])    # 1/(z-.5) + 1/(z-.5)^2 = (z + 0.5)/(z-.5)^2
+    sys = MIMOSystem.from_transfer_functions([[g, g], [g, g2]])
+    with pytest.raises(ValidationError, match="singular decoupling matrix"):
+        mimo_stable_inverse(sys, n_ac=4, n_c=4)
+    inv = mimo_stable_inverse(sys, n_ac=4, n_c=4, method="frf")
+    # (z - .5)^2 = z^2 - z + .25: lags -2, -1, 0; plus (z - .5) on entry [0, 0]
+    lag = {k: i for i, k in enumerate(inv.lags)}
+    np.testing.assert_allclose(inv.coef[1, 1, [lag[-2], lag[-1], lag[0]]], [1.0, -1.0, 0.25], atol=1e-12)
+    np.testing.assert_allclose(inv.coef[0, 0, [lag[-2], lag[-1], lag[0]]], [1.0, 0.0, -0.25], atol=1e-12)
+    np.testing.assert_allclose(inv.coef[0, 1, [lag[-2], lag[-1], lag[0]]], [-1.0, 1.0, -0.25], atol=1e-12)
+    assert inv.omitted_energy < 1e-20
