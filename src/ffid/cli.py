@@ -15,6 +15,7 @@ Commands::
     ffid report DATA... --measured-output COL --reference COL --n-ac N --n-c N [kernel options] [--validate FILE] --out REPORT.html
     ffid reproduce case1 [--runs R] [--seed S] [--out DIR [--force]] [--jobs J | --scheduler ADDRESS] [--quick]
     ffid reproduce case2 [--seed S] [--out DIR [--force]]
+    ffid reproduce mimo [--seed S] [--out DIR [--force]]
 
 ``--u`` and ``--y`` are the older spellings of ``--measured-output`` and ``--reference``.
 
@@ -691,7 +692,19 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
             log.info("wrote %s", path)
         _emit({"case": "case2", "summary": study.summary(), "files": [str(p) for p in written]})
         return 0
-    raise _BadInput(f"case must be one of 'case1', 'case2'; got {args.case!r}")  # pragma: no cover
+    if args.case == "mimo":
+        from ffid.cases.mimo import MIMO_FILES, run_mimo, write_mimo
+
+        out = Path(args.out or "results/mimo")
+        _check_output_folder(out, MIMO_FILES, args.force)
+        log.info("mimo: seed %d (the two-axis stand-in, docs/twoaxis.md)", args.seed)
+        study = run_mimo(seed=args.seed)
+        written = write_mimo(study, out)
+        for path in written:
+            log.info("wrote %s", path)
+        _emit({"case": "mimo", "summary": study.summary(), "files": [str(p) for p in written]})
+        return 0
+    raise _BadInput(f"case must be one of 'case1', 'case2', 'mimo'; got {args.case!r}")  # pragma: no cover
 
 
 # --------------------------------------------------------------------- parser
@@ -861,9 +874,9 @@ def build_parser() -> argparse.ArgumentParser:
     rpt.set_defaults(func=_cmd_report)
 
     rep = sub.add_parser("reproduce", help="reproduce a case study of the paper (figures, tables, report.html)")
-    rep.add_argument("case", choices=["case1", "case2"],
-                     help="which case study (case2 is one seeded experiment; --runs, --jobs, --scheduler, "
-                          "--quick apply to case1)")
+    rep.add_argument("case", choices=["case1", "case2", "mimo"],
+                     help="which case study (case2 and mimo, the two-axis stand-in, are one seeded experiment each; "
+                          "--runs, --jobs, --scheduler, --quick apply to case1)")
     rep.add_argument("--runs", type=_positive_int, default=200, help="Monte Carlo runs (default 200)")
     rep.add_argument("--seed", type=_nonneg_int, default=0, help="seed; run i uses default_rng([seed, i])")
     rep.add_argument("--out", default=None, help="output folder (default results/CASE)")

@@ -64,6 +64,10 @@ def _describe(d: dict[str, Any]) -> str:
     name = d.get("name", "kernel")
     if name == "Sum":
         return " + ".join(_describe(v) for k, v in d.items() if isinstance(v, dict))
+    if name == "Repeated":
+        return f"{_describe(d['kernel'])} on each of {d['n_blocks']} inputs (shared)"
+    if name == "BlockDiagonal":
+        return "per input: " + " | ".join(f"input {j}: {_describe(b)}" for j, b in enumerate(d["blocks"]))
     parts = []
     for key, value in d.items():
         if key == "name" or value is None:
