@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ffid.systems import dtft_matrix
+from ffid.util.blas import blas_threads
 from ffid.util.validation import ValidationError, as_positive_float, as_real_array, readonly
 
 __all__ = ["FrequencyBand", "frequency_band", "response_covariance"]
@@ -188,11 +189,12 @@ def response_covariance(
         raise ValidationError(f"w must be 1-D; got an array of shape {w.shape}")
     a = dtft_matrix(lags, w)
     re, im = a.real, a.imag
-    re_c = re @ cov
+    with blas_threads("frequency_response"):
+        re_c, im_c = re @ cov, im @ cov
     out = np.empty((w.size, 2, 2))
     out[:, 0, 0] = np.einsum("ij,ij->i", re_c, re)
     out[:, 0, 1] = out[:, 1, 0] = np.einsum("ij,ij->i", re_c, im)
-    out[:, 1, 1] = np.einsum("ij,ij->i", im @ cov, im)
+    out[:, 1, 1] = np.einsum("ij,ij->i", im_c, im)
     return out
 
 

@@ -34,6 +34,7 @@ from typing import Any, Callable, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ffid.util.blas import blas_threads
 from ffid.util.validation import (ValidationError, as_nonneg_int, as_positive_float, as_real_array, as_signal,
                                   readonly)
 
@@ -257,10 +258,12 @@ def _covariance_factor(cov: NDArray[np.float64], name: str, *, rtol: float | Non
     sym = 0.5 * (cov + cov.T)
     if rtol is None:
         try:
-            return np.linalg.cholesky(sym)
+            with blas_threads("factor"):
+                return np.linalg.cholesky(sym)
         except np.linalg.LinAlgError:
             pass  # singular or nearly: keep only the directions that carry variance
-    w, v = np.linalg.eigh(sym)
+    with blas_threads("factor"):
+        w, v = np.linalg.eigh(sym)
     top = float(w[-1])
     if top <= 0.0:
         if w[0] < 0.0:

@@ -28,6 +28,7 @@ from ffid.kernels.obf import OBF
 from ffid.regression.regressor import regressor
 from ffid.regression.window import EDGES, NonCausalFIR
 from ffid.signals import apply_fir
+from ffid.util.blas import blas_threads
 from ffid.util.validation import ValidationError, as_choice, pole_pairs, readonly
 
 #: What the covariance of a result holds (:attr:`FIRResult.band_method`).
@@ -136,7 +137,8 @@ class FIRResult(NonCausalFIR):
         """Covariance of ``theta`` given the kernel and noise variance (the posterior of
         Remark 2; least squares: ``s (Phi^T Phi)^{-1}``), formed on first access."""
         source = self.cov_source
-        return readonly(source() if callable(source) else source)
+        with blas_threads("covariance"):
+            return readonly(source() if callable(source) else source)
 
     @functools.cached_property
     def hyperparameter_uncertainty(self) -> Any:

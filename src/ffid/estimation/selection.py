@@ -61,7 +61,7 @@ from ffid.kernels.standard import DC, TC, Ridge
 from ffid.kernels.twosided import TwoSided
 from ffid.regression.compression import RegressionData
 from ffid.regression.folds import Folds
-from ffid.util.blas import one_blas_thread
+from ffid.util.blas import blas_threads
 from ffid.util.validation import ValidationError, as_choice, as_nonneg_int, as_rng
 
 __all__ = [
@@ -516,7 +516,7 @@ def select_kernel(
     for name in names:
         start = time.perf_counter()
         # one BLAS thread, as tuning runs: the fold solves then do not depend on the thread count
-        with warnings.catch_warnings(record=True) as caught, one_blas_thread():
+        with warnings.catch_warnings(record=True) as caught, blas_threads("solve"):
             warnings.simplefilter("always")
             fitted = start
             try:

@@ -44,7 +44,7 @@ from numpy.typing import NDArray
 from ffid.kernels.base import Kernel
 from ffid.kernels.factors import Diagonalised, FactorForm, LowRank, UpperTriangular
 from ffid.regression.compression import RegressionData
-from ffid.util.blas import one_blas_thread
+from ffid.util.blas import blas_threads
 
 __all__ = [
     "Route",
@@ -249,8 +249,9 @@ def solve(data: RegressionData, form: FactorForm, noise_variance: float) -> "Fac
 
 
 def kernel_solve(data: RegressionData, kernel: Kernel, noise_variance: float) -> "FactoredSolve":
-    """:func:`solve` for `kernel` on the data's window."""
-    return solve(data, kernel.factor_form(data.window), noise_variance)
+    """:func:`solve` for `kernel` on the data's window, on the ``solve`` policy's BLAS threads."""
+    with blas_threads("solve"):
+        return solve(data, kernel.factor_form(data.window), noise_variance)
 
 
 # ----------------------------------------------- triangular route for D = F diag(w) F^T
@@ -514,7 +515,7 @@ def upper_solve(data: RegressionData, factor: UpperTriangular, noise_variance: f
     lower[:, :n] = data.R_phi
     lower[:, n] = data.r_proj
     lf.right_multiply(lower[:, :n])
-    with one_blas_thread():  # faster on one (ffid.util.blas)
+    with blas_threads("solve"):  # faster on one (ffid.util.blas)
         rb, beta, rho2 = _diagonal_on_triangle_qr(s, lower)
     return UpperSolve(data, s, rb, beta, rho2, lf)
 

@@ -79,7 +79,7 @@ from ffid.kernels.factors import Diagonalised, FactorForm, LowRank
 from ffid.kernels.obf import OBF
 from ffid.regression.compression import RegressionData
 from ffid.regression.folds import Folds
-from ffid.util.blas import one_blas_thread
+from ffid.util.blas import blas_threads
 from ffid.util.progress import Progress
 from ffid.util.validation import ValidationError, as_choice, as_nonneg_int, as_rng, renamed_keyword, require_excitation
 
@@ -868,7 +868,7 @@ def tune_kernel(
     norm = units.normalised(data)
     nv, fixed_noise = _noise_in_units(data, norm, units, noise_variance, criterion)
     sign = -1.0 if criterion == "ml" else 1.0  # stored values: log ML (higher better), GCV, CV (lower better)
-    with one_blas_thread():  # the training sets of the folds: one QR each, as the tuning runs
+    with blas_threads("solve"):  # the training sets of the folds: one QR each, as the tuning runs
         cv = _CVData.of(folds, units) if criterion == "cv" else None  # type: ignore[arg-type]
     with _tuning_problem(norm, units.kernel_to(kernel), criterion, nv.value, nv.tuned, cv) as (par, evaluations):
         start_value = sign * evaluations.value(par.x0)
@@ -985,7 +985,7 @@ def _tuning_problem(data: RegressionData, kernel: Kernel, criterion: str, noise_
     # coefficients with 1 and 2 threads (issue 18). One thread is also the faster here (the
     # blocks are n_theta-sized: two-sided TC at Case II size tuned in 1.16 s with 2 OpenBLAS
     # threads, 0.36 s with one; an OBF evaluation with its pole gradient 22 ms and 10 ms).
-    with one_blas_thread():
+    with blas_threads("solve"):
         free = [c.hp for c in _Parametrisation(kernel, noise_start, tune_noise).coords]
         route, form = tuning_route(data, kernel, criterion, free)
         tri = TriangularData(data, form.f) if route == "triangular" and criterion == "ml" else None  # type: ignore[attr-defined]

@@ -72,7 +72,7 @@ from ffid.estimation.tuning import ml_coordinates
 from ffid.kernels.base import Kernel
 from ffid.regression.compression import RegressionData
 from ffid.regression.window import LagWindow
-from ffid.util.blas import one_blas_thread
+from ffid.util.blas import blas_threads
 from ffid.util.validation import ValidationError, as_positive_float
 
 __all__ = [
@@ -194,7 +194,7 @@ def hyperparameter_uncertainty(
         raise TypeError(f"data must be a RegressionData; got {type(data).__name__}")
     step = as_positive_float(step, "step")
     max_std = as_positive_float(max_std, "max_std")
-    with one_blas_thread():
+    with blas_threads("hessian"):
         x, labels, lower, upper, kernel_at, gradient, exact = ml_coordinates(data, kernel, noise_variance,
                                                                              tune_noise=tune_noise)
         free = [i for i, label in enumerate(labels)
@@ -224,7 +224,7 @@ def hyperparameter_uncertainty(
     floor = 1.0 / max_std**2
     eff = np.maximum(np.abs(curv), floor)
     cov = (vecs / eff) @ vecs.T if free else np.zeros((0, 0))
-    with one_blas_thread():
+    with blas_threads("hessian"):
         term = _sigma_point_term(data, x, free, lower, upper, kernel_at, vecs / np.sqrt(eff))
     return HyperparameterUncertainty(
         labels=tuple(labels[i] for i in free),
@@ -408,7 +408,7 @@ def prior_check(data: RegressionData, kernel: Kernel, noise_variance: float, *,
     level = as_positive_float(level, "level")
     if not level < 1:
         raise ValidationError(f"level must be in (0, 1); got {level!r}")
-    with one_blas_thread():
+    with blas_threads("solve"):
         sol = kernel_solve(data, kernel, noise_variance)
         n = data.n_samples
         fit = float((data.rss_ls + sol.rho2) / sol.noise_variance)

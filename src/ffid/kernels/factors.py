@@ -28,6 +28,7 @@ from typing import Callable, Optional
 import numpy as np
 from numpy.typing import NDArray
 
+from ffid.util.blas import blas_threads
 from ffid.util.validation import NumericalWarning, ValidationError
 
 __all__ = [
@@ -61,7 +62,8 @@ def eig_factor(d: NDArray[np.float64]) -> NDArray[np.float64]:
         return np.zeros((d.shape[0], 0))
     if not np.all(np.isfinite(d)):
         raise ValidationError("the kernel matrix must be finite; got NaN or inf entries")
-    w, v = np.linalg.eigh(d)
+    with blas_threads("factor"):
+        w, v = np.linalg.eigh(d)
     if w[0] < -NOT_PSD_RTOL * max(abs(w[0]), abs(w[-1])):
         warnings.warn(
             f"the kernel matrix is not positive semi-definite (eigenvalue {w[0]:.3g} against a "

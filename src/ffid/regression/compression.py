@@ -24,7 +24,7 @@ from ffid.regression.gram import records_statistics
 from ffid.regression.records import Records
 from ffid.regression.regressor import regression_block
 from ffid.regression.window import Edges, LagWindow, n_rows
-from ffid.util.blas import one_blas_thread
+from ffid.util.blas import blas_threads
 from ffid.util.validation import NumericalWarning, as_choice, renamed_keyword
 
 __all__ = ["RegressionData", "COMPRESSIONS", "QR_MEMORY_BUDGET", "GRAM_MAX_CONDITION"]
@@ -44,13 +44,13 @@ GRAM_MAX_CONDITION: float = 1e12
 def triangular_factor(blocks: Iterable[NDArray[np.float64]], width: int) -> NDArray[np.float64]:
     """Square upper-triangular R with R^T R = sum of B^T B over the blocks (QR, no Gram).
 
-    On one BLAS thread (:func:`ffid.util.blas.one_blas_thread`): with two, LAPACK's blocked
+    On the BLAS threads of the ``qr`` policy (:func:`ffid.util.blas.blas_threads`, one by default): with two, LAPACK's blocked
     Householder QR sums in another order and ``R`` differs in its last digits (2.6e-16
     relative, 3000 x 1002), which the tuners' decisions can amplify (issue 18); and it is
     not slower (measured, 2 cores, 3000 x 1002: 0.15-0.16 s on one thread, 0.15-0.18 s on
     two when idle, and 0.7-6 s on two against 0.15 s on one under a competing load).
     """
-    with one_blas_thread():
+    with blas_threads("qr"):
         return _triangular_factor_here(blocks, width)
 
 
@@ -234,7 +234,8 @@ class RegressionData:
         common = dict(window=window, edges=edges, n_samples=rows, n_records=records.n_records)
         if compression == "qr" or (compression == "auto" and fits):
             return cls(R=_qr_factor(records, window, edges), compression="qr", **common)  # type: ignore[arg-type]
-        g, c, yty, _ = records_statistics(records, window, edges)
+        with blas_threads("gram"):
+            g, c, yty, _ = records_statistics(records, window, edges)
         r, problem = _gram_factor(g, c, yty, 0.0)
         if problem is None:
             return cls(R=r, compression="gram", **common)  # type: ignore[arg-type]
