@@ -110,8 +110,10 @@ class FactoredSolve:
         return scipy.linalg.solve_triangular(self.rb, np.eye(self.rank), check_finite=False)
 
     def covariance(self) -> NDArray[np.float64]:
-        """Posterior covariance ``s (L Rb^{-1})(L Rb^{-1})^T`` (Remark 2)."""
-        return self.covariance_function()()
+        """Posterior covariance ``s (L Rb^{-1})(L Rb^{-1})^T`` (Remark 2), on the ``covariance``
+        policy's BLAS threads (as :attr:`FIRResult.cov <ffid.estimation.FIRResult.cov>`)."""
+        with blas_threads("covariance"):
+            return self.covariance_function()()
 
     def covariance_function(self) -> Callable[[], NDArray[np.float64]]:
         """A function of no arguments that gives :meth:`covariance`, holding only what it

@@ -1,2 +1,2 @@
 """Helpers every layer may import: input validation (:mod:`~ffid.util.validation`) and the
-BLAS thread limit of the compressed solvers (:mod:`~ffid.util.blas`). Imports nothing of ffid."""
+BLAS threads per operation (:mod:`~ffid.util.blas`, docs/threads.md). Imports nothing of ffid."""
