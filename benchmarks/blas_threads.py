@@ -26,24 +26,13 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from _load import competing_load, load_average
-
-
-def case2_record() -> tuple[np.ndarray, np.ndarray, object, object]:
-    """``(u, y, window, loop)`` of the Case II estimation experiment (seed 0)."""
-    from ffid.cases.case2 import Case2Setup
-    from ffid.cases.printer import printer_loop
-    from ffid.feedforward.loop import closed_loop_experiment
-
-    setup = Case2Setup()
-    loop = printer_loop(setup.printer)
-    exp = closed_loop_experiment(loop, setup.estimation_task.reference(setup.dt), noise="reference",
-                                 noise_variance=setup.noise_variance, rng=np.random.default_rng([0, 0]))
-    return exp.y, exp.r_measured, setup.window, loop
+from realistic import printer_record
 
 
 def operations() -> list[tuple[str, str, Callable[[], object]]]:
     """``(policy operation, label, call)`` of each measured operation, on the Case II data."""
-    from ffid.cases.case2 import case2_kernel
+    from ffid.cases.case2 import Case2Setup, case2_kernel
+    from ffid.cases.printer import printer_loop
     from ffid.estimation.solvers import TriangularData, kernel_solve
     from ffid.estimation.uncertainty import hyperparameter_uncertainty
     from ffid.frequency_band import frequency_band
@@ -53,7 +42,8 @@ def operations() -> list[tuple[str, str, Callable[[], object]]]:
     from ffid.regression.gram import regression_statistics
     from ffid.systems import fir_frequency_response
 
-    u, y, window, loop = case2_record()
+    u, y, window = printer_record()
+    loop = printer_loop(Case2Setup().printer)
     s = 1e-3
     data = RegressionData.from_signals(u, y, window, compression="qr")
     tc = TwoSided(causal=TC(), anticausal=TC())

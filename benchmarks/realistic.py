@@ -26,7 +26,10 @@ Estimators (each line one ``ffid.fit_fir`` call from the signals, compression in
 Floor of a tuned line: QR + (evaluations) x (one solve of its route at the optimum, without
 gradients), the evaluations counted from ``result.tuning`` (and the pole search's
 candidates); it is a lower bound of what the tuning could cost. A peer's time includes forming
-Phi and ``Phi L``. ``diff`` is ``||theta_peer - theta_ffid|| / ||theta_ffid||``.
+Phi and ``Phi L`` and runs on the process's BLAS threads. ``diff`` is
+``||theta_peer - theta_ffid|| / ||theta_ffid||``; a note gives ffid's value before the
+peer's (for LS the residual sums of squares: on the printer record Phi is singular to double
+precision, so the two least-squares solutions differ while fitting alike).
 
 The table is measured twice: on the machine as it is (its 1-minute load average is printed;
 the machine may be shared) and under a synthetic competing load (two busy processes this
@@ -125,8 +128,10 @@ def measure(u: np.ndarray, y: np.ndarray, window: Any, *, repeat: int, obf_auto:
     # LS
     t, res = _median_time(lambda: ffid.fit_fir(u, y, **win), repeat)
     tp, peer = _median_time(lambda: np.linalg.lstsq(regressor(u, window), y, rcond=None)[0], repeat)
+    phi = regressor(u, window)
+    rss = [float(np.sum((y - phi @ c) ** 2)) for c in (res.coef, peer)]
     rows.append(dict(estimator="LS", ffid=t, floor=t_qr, floor_what="QR", peer=tp, peer_name="numpy lstsq",
-                     diff=_rel(peer, res.coef)))
+                     diff=_rel(peer, res.coef), note=f"rss {rss[0]:.4g} / {rss[1]:.4g}"))
 
     # TC at given hyperparameters (one shared TC on both sides), the LS noise variance
     tc = ffid.TC()
@@ -162,14 +167,15 @@ def measure(u: np.ndarray, y: np.ndarray, window: Any, *, repeat: int, obf_auto:
         lf = eig_factor(d0)
         x = regressor(u, window) @ lf
         br = lm.BayesianRidge(fit_intercept=False, tol=1e-10, max_iter=1000).fit(x, y)
-        return lf @ br.coef_, 1.0 / br.lambda_, 1.0 / br.alpha_
+        return lf @ br.coef_, 1.0 / br.lambda_, 1.0 / br.alpha_, br.n_iter_
 
-    tp, (peer, scale, noise) = _median_time(bayesian_ridge, repeat)
+    tp, (peer, scale, noise, n_iter) = _median_time(bayesian_ridge, repeat)
     n_eval = _evaluations(res)
     rows.append(dict(estimator="TC shape, ML (scale, noise)", ffid=t, floor=t_qr + n_eval * t_eval,
                      floor_what=f"QR + {n_eval} x {1e3 * t_eval:.1f} ms", peer=tp,
                      peer_name="sklearn BayesianRidge on Phi L", diff=_rel(peer, res.coef),
-                     note=f"scale {res.kernel.scale:.4g} / {scale:.4g}, noise {res.noise_variance:.4g} / {noise:.4g}"))
+                     note=f"scale {res.kernel.scale:.4g} / {scale:.4g}, noise {res.noise_variance:.4g} / "
+                          f"{noise:.4g}; BayesianRidge {n_iter} iterations"))
 
     # two-sided TC by ML, default start
     two = ffid.TwoSided(causal=ffid.TC(), anticausal=ffid.TC())
