@@ -377,7 +377,8 @@ class ChannelData:
 
         if compression == "qr" or (compression == "auto" and fits):
             return by_qr()
-        g, c, yty, _ = channel_statistics(records, window, edges)
+        with blas_threads("gram"):
+            g, c, yty, _ = channel_statistics(records, window, edges)
         r1, problem = _gram_factor(g, c[:, 0], float(yty[0, 0]), 0.0)
         jitter = 0.0
         if problem is not None:
