@@ -23,6 +23,7 @@ $(STAMP): pyproject.toml
 demo: venv
 	$(BIN)/ffid reproduce case1 --runs $(RUNS) --jobs 2 --out $(OUT)/case1 --force
 	$(BIN)/ffid reproduce case2 --out $(OUT)/case2 --force
+	$(BIN)/ffid reproduce mimo --out $(OUT)/mimo --force
 
 ## The default test run (fast tests).
 test: venv
