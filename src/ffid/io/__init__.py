@@ -8,7 +8,7 @@ May import everything below it (:mod:`ffid.util` to :mod:`ffid.estimation`).
 """
 
 from ffid.io.datafiles import DataFileError, list_columns, read_column, read_columns, write_csv
-from ffid.io.modelfile import ModelFileError, SavedModel, load_model, model_from_dict, model_to_dict, save_model
+from ffid.io.modelfile import ModelFileError, SavedMIMOModel, SavedModel, load_model, model_from_dict, model_to_dict, save_model
 
 __all__ = [
     "DataFileError",
@@ -18,6 +18,7 @@ __all__ = [
     "write_csv",
     "ModelFileError",
     "SavedModel",
+    "SavedMIMOModel",
     "load_model",
     "save_model",
     "model_to_dict",
