@@ -17,7 +17,8 @@ from numpy.typing import NDArray
 
 from ffid.estimation.results import FIRResult
 from ffid.estimation.validation import Comparison, ResidualAnalysis
-from ffid.frequency_band import FrequencyBand
+from ffid.frequency_band import FrequencyBand, frequency_band
+from ffid.systems import dtft_matrix
 from ffid.util.validation import ValidationError
 
 __all__ = [
@@ -32,6 +33,8 @@ __all__ = [
     "plot_compare",
     "plot_residual_analysis",
     "plot_tracking",
+    "plot_impulse_grid",
+    "plot_bode_grid",
     "COLOURS",
     "LINESTYLES",
     "estimator_style",
@@ -580,6 +583,154 @@ def plot_tracking(result: Any, *, dt: float | None = None, title: str | None = N
     ax_e.set_xlabel(("sample t" if dt is None else "time") + unit)
     legend_outside(ax_y)
     legend_outside(ax_e)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return fig
+
+
+# ------------------------------------------------------------ several axes
+
+
+def _grid_labels(result: Any, inputs: Sequence[str] | None, outputs: Sequence[str] | None
+                 ) -> tuple[list[str], list[str]]:
+    p, m = np.shape(result.coef)[:2]
+    ins = [f"u{j}" for j in range(m)] if inputs is None else [str(n) for n in inputs]
+    outs = [f"y{i}" for i in range(p)] if outputs is None else [str(n) for n in outputs]
+    if len(ins) != m or len(outs) != p:
+        raise ValidationError(f"inputs and outputs must name the {m} inputs and {p} outputs; got {len(ins)} and "
+                              f"{len(outs)} names")
+    return ins, outs
+
+
+def _grid(p: int, m: int, *, width: float = 3.2, height: float = 2.2) -> tuple[Figure, NDArray[Any]]:
+    fig = Figure(figsize=(0.6 + width * m, 0.5 + height * p), layout="constrained")
+    axes = np.asarray(fig.subplots(p, m, squeeze=False, sharex=True))
+    return fig, axes
+
+
+def plot_impulse_grid(
+    result: Any,
+    *,
+    std: NDArray[np.float64] | None = None,
+    dt: float | None = None,
+    band: float = 2.0,
+    truth: NDArray[np.float64] | None = None,
+    inputs: Sequence[str] | None = None,
+    outputs: Sequence[str] | None = None,
+    title: str | None = None,
+) -> Figure:
+    """The ``p x m`` grid of impulse responses of a MIMO model, each with its ``band``-sigma band.
+
+    Parameters
+    ----------
+    result : MIMOResult
+        Or anything with ``lags`` and ``coef`` of shape (p, m, n_theta) (a model read from a file).
+    std : ndarray, shape (p, m, n_theta), optional
+        Standard deviations of the coefficients (default ``result.std``; none: no bands).
+    dt : float, optional
+        Sampling time; the axes are then time ``k * dt`` in s.
+    band : float
+        Width of the bands in standard deviations (0: none).
+    truth : ndarray, shape (p, m, n_theta), optional
+        True coefficients, drawn in black.
+    inputs, outputs : sequence of str, optional
+        Names of the inputs (columns) and outputs (rows) of the grid.
+    title : str, optional
+
+    Returns
+    -------
+    Figure
+        Row ``i``, column ``j``: ``F_ij``, the filter from input ``j`` to output ``i``.
+    """
+    coef = np.asarray(result.coef, dtype=float)
+    if coef.ndim != 3:
+        raise ValidationError(f"result.coef must have shape (p, m, n_theta); got {coef.shape}")
+    std = getattr(result, "std", None) if std is None else np.asarray(std, dtype=float)
+    if std is not None and np.shape(std) != coef.shape:
+        raise ValidationError(f"std must have the shape of result.coef {coef.shape}; got {np.shape(std)}")
+    if truth is not None and np.shape(truth) != coef.shape:
+        raise ValidationError(f"truth must have the shape of result.coef {coef.shape}; got {np.shape(truth)}")
+    ins, outs = _grid_labels(result, inputs, outputs)
+    p, m, _ = coef.shape
+    fig, axes = _grid(p, m)
+    x = np.asarray(result.lags) * (1.0 if dt is None else dt)
+    for i in range(p):
+        for j in range(m):
+            ax = axes[i, j]
+            if band and std is not None:
+                ax.fill_between(x, coef[i, j] - band * std[i, j], coef[i, j] + band * std[i, j],
+                                color="tab:blue", alpha=0.25, lw=0, label=f"{band:g}-sigma band")
+            ax.plot(x, coef[i, j], color="tab:blue", lw=1.0, label="estimate")
+            if truth is not None:
+                ax.plot(x, truth[i, j], color="black", lw=1.0, label="true")
+            ax.axvline(0.0, color="0.6", lw=0.6)
+            ax.set_title(f"{ins[j]} -> {outs[i]}", fontsize=9)
+            if i == p - 1:
+                ax.set_xlabel("lag k" if dt is None else "time [s]")
+            if j == 0:
+                ax.set_ylabel("theta_k")
+    axes[0, 0].legend(loc="upper right", fontsize=7)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return fig
+
+
+def plot_bode_grid(
+    result: Any,
+    w: NDArray[np.float64],
+    *,
+    dt: float | None = None,
+    band: float = 2.0,
+    inputs: Sequence[str] | None = None,
+    outputs: Sequence[str] | None = None,
+    title: str | None = None,
+) -> Figure:
+    """The ``p x m`` grid of Bode magnitudes ``|F_ij(e^{iw})|`` in dB, with ``band``-sigma bands
+    where ``result.cov`` is known (:func:`ffid.frequency_band.frequency_band` on each entry's
+    block of the covariance).
+
+    Parameters
+    ----------
+    result : MIMOResult
+        Or anything with ``lags``, ``coef`` (p, m, n_theta) and ``cov`` (p, m n, m n) or None.
+    w : ndarray
+        Frequencies in rad/sample (the axis is in Hz with `dt`).
+    dt : float, optional
+    band : float
+        Half-width of the bands in standard deviations (0: none).
+    inputs, outputs : sequence of str, optional
+    title : str, optional
+    """
+    coef = np.asarray(result.coef, dtype=float)
+    if coef.ndim != 3:
+        raise ValidationError(f"result.coef must have shape (p, m, n_theta); got {coef.shape}")
+    w = np.asarray(w, dtype=float)
+    ins, outs = _grid_labels(result, inputs, outputs)
+    p, m, n = coef.shape
+    cov = getattr(result, "cov", None)
+    fig, axes = _grid(p, m)
+    freq = w if dt is None else w / (2 * np.pi * dt)
+    floor = np.finfo(float).tiny
+    for i in range(p):
+        for j in range(m):
+            ax = axes[i, j]
+            if band and cov is not None:
+                block = np.asarray(cov[i])[j * n:(j + 1) * n, j * n:(j + 1) * n]
+                fb = frequency_band(result.lags, coef[i, j], block, w, band=band)
+                h = fb.response
+                ax.fill_between(freq, 20 * np.log10(np.maximum(fb.mag_lower, floor)),
+                                20 * np.log10(np.maximum(fb.mag_upper, floor)),
+                                color="tab:blue", alpha=0.25, lw=0, label=f"{band:g}-sigma band")
+            else:
+                h = dtft_matrix(np.asarray(result.lags, dtype=float), w) @ coef[i, j]
+            ax.semilogx(freq, 20 * np.log10(np.maximum(np.abs(h), floor)), color="tab:blue", lw=1.0,
+                        label="estimate")
+            ax.set_title(f"{ins[j]} -> {outs[i]}", fontsize=9)
+            if i == p - 1:
+                ax.set_xlabel("frequency [rad/sample]" if dt is None else "frequency [Hz]")
+            if j == 0:
+                ax.set_ylabel("magnitude [dB]")
+    axes[0, 0].legend(loc="lower left", fontsize=7)
     if title:
         fig.suptitle(title, fontsize=10)
     return fig

@@ -7,7 +7,10 @@
 * :func:`fit_report` is the page of ``ffid report``: the data, the fitted
   model, its uncertainty, a residual analysis (and, with held-out data, the
   validation scores), its frequency response and the feedforward it gives on
-  the data's reference.
+  the data's reference;
+* :func:`mimo_summary` and :func:`mimo_report` are the same for a model of several
+  inputs and outputs (:class:`~ffid.estimation.mimo.MIMOResult`): a table per output
+  row and the ``p x m`` grids of impulse responses and Bode magnitudes.
 
 Compute and draw stay separate: the figures come from :mod:`ffid.plotting`.
 """
@@ -50,6 +53,9 @@ __all__ = [
     "html_page",
     "fit_report",
     "write_report",
+    "mimo_summary",
+    "mimo_figures",
+    "mimo_report",
 ]
 
 
@@ -579,3 +585,157 @@ def write_report(
 ) -> Path:
     """Write an HTML page atomically, refusing to overwrite any of `inputs`."""
     return atomic_write_text(path, page, inputs=inputs)
+
+
+# ------------------------------------------------------------ several axes
+
+
+def _row_label(result: Any, k: int) -> str:
+    """Row `k` of ``result.rows``: output `k`, or the rotated output ``Y V[:, k]`` (full noise)."""
+    return f"output {k}" if result.noise_covariance_method == "diagonal" else f"rotated output {k} (Y V[:, {k}])"
+
+
+def mimo_summary(result: Any, *, std: NDArray[np.float64] | None = None, dt: float | None = None) -> dict[str, Any]:
+    """JSON-ready summary of a model of several inputs and outputs: window, noise covariance,
+    each output row's prior and likelihood, and each entry's peak, DC gain and anti-causal share.
+
+    `result` is a :class:`~ffid.estimation.mimo.MIMOResult` (fitted, or read from a file);
+    `std` (p, m, n_theta) overrides ``result.std`` (a model read without its covariances).
+    """
+    std = result.std if std is None else std
+    coef = np.asarray(result.coef, dtype=float)
+    p, m, n = coef.shape
+    rows = []
+    for k, row in enumerate(result.rows):
+        tuning = getattr(row, "tuning", None)
+        rows.append({"row": _row_label(result, k), "kernel": kernel_text(row.kernel),
+                     "noise_variance": float(row.noise_variance), "noise_variance_method": row.noise_variance_method,
+                     "log_marginal_likelihood": row.log_marginal_likelihood,
+                     "tuning": None if tuning is None else tuning.to_dict(brief=True)})
+    entries = []
+    for i in range(p):
+        for j in range(m):
+            c = coef[i, j]
+            peak = int(np.argmax(np.abs(c)))
+            entries.append({"output": i, "input": j, "peak": {"lag": int(result.lags[peak]), "coef": float(c[peak]),
+                                                             "std": None if std is None else float(std[i, j, peak])},
+                            "dc_gain": float(np.sum(c)), "anticausal_share": anticausal_share(result.lags, c),
+                            "max_std": None if std is None else float(np.max(std[i, j]))})
+    search = getattr(result, "pole_search", None)
+    return {
+        "n_inputs": m, "n_outputs": p, "n_ac": result.n_ac, "n_c": result.n_c, "n_theta": n, "dt": dt,
+        "estimator": result.rows[0].estimator,
+        "noise_covariance": np.asarray(result.noise_covariance, dtype=float).tolist(),
+        "noise_covariance_method": result.noise_covariance_method,
+        "log_marginal_likelihood": result.log_marginal_likelihood,
+        "n_samples": result.n_samples, "n_records": result.n_records, "edges": result.edges,
+        "rows": rows, "entries": entries,
+        "pole_search": None if search is None else {"poles": [[z.real, z.imag] for z in search.poles],
+                                                    "n_inf": search.n_inf},
+    }
+
+
+def mimo_figures(result: Any, *, std: NDArray[np.float64] | None = None, dt: float | None = None,
+                 band: float = 2.0, inputs: Sequence[str] | None = None, outputs: Sequence[str] | None = None,
+                 title: str | None = None) -> tuple[Any, Any]:
+    """The ``p x m`` grids of impulse responses (with bands from `std`, default ``result.std``)
+    and of Bode magnitudes (with bands where ``result.cov`` is known), on :func:`frequency_grid`."""
+    from ffid.plotting import plot_bode_grid, plot_impulse_grid
+
+    impulse = plot_impulse_grid(result, std=std, dt=dt, band=band, inputs=inputs, outputs=outputs, title=title)
+    bode = plot_bode_grid(result, frequency_grid(), dt=dt, band=band, inputs=inputs, outputs=outputs, title=title)
+    return impulse, bode
+
+
+def mimo_report(
+    result: Any,
+    *,
+    u: Sequence[ArrayLike],
+    y: Sequence[ArrayLike],
+    dt: float | None = None,
+    sources: Sequence[str] = (),
+    columns: tuple[Sequence[str], Sequence[str]] | None = None,
+    command: str | None = None,
+    band: float = 2.0,
+) -> str:
+    """The HTML page of ``ffid report`` for a model of several inputs and outputs.
+
+    Parameters
+    ----------
+    result : MIMOResult
+        The model fitted on the records `u` (each (N, m)) and `y` (each (N, p)).
+    u, y : sequence of array_like
+    dt : float, optional
+    sources : sequence of str
+        Names of the data files, one per record.
+    columns : (input names, output names), optional
+        Names of the u and y columns (labels of the grids).
+    command : str, optional
+    band : float
+        Width of the credible bands in standard deviations.
+
+    Notes
+    -----
+    The page has the model's table, a table per output row (kernel, noise variance, log
+    marginal likelihood, tuning), a table per entry, the fit of each output on each record
+    and the two grids (:func:`mimo_figures`). It has no residual analysis, validation,
+    prior check or feedforward section (those of :func:`fit_report` are single-output).
+    """
+    ins, outs = (None, None) if columns is None else (list(columns[0]), list(columns[1]))
+    u = [np.asarray(r, dtype=float) for r in u]
+    y = [np.asarray(r, dtype=float) for r in y]
+    names = list(sources) or [f"record {i}" for i in range(len(u))]
+    summary = mimo_summary(result, dt=dt)
+    p, m = summary["n_outputs"], summary["n_inputs"]
+    out_names = outs or [f"y{i}" for i in range(p)]
+    in_names = ins or [f"u{j}" for j in range(m)]
+    fits = []
+    for name, ui, yi in zip(names, u, y):
+        rows = row_times(ui.shape[0], result.window, result.edges)
+        pred = result.predict(ui)
+        fits.append([name, *(_fmt(fit_percent(yi[rows, i], pred[:, i]), ".2f") for i in range(p))])
+    table = [
+        ("lag window", f"k = -{result.n_ac} .. {result.n_c} ({summary['n_theta']} coefficients per entry)"),
+        ("inputs (columns)", f"{m}: {', '.join(in_names)}"),
+        ("outputs (rows)", f"{p}: {', '.join(out_names)}"),
+        ("noise covariance", f"{result.noise_covariance_method}: "
+         + "; ".join(", ".join(f"{x:.4g}" for x in r) for r in summary["noise_covariance"])),
+        ("log marginal likelihood", _fmt(summary["log_marginal_likelihood"], ".10g") + " (sum over the rows)"),
+        ("regression rows", f"{result.n_samples} in {result.n_records} record(s), edges={result.edges!r}"),
+    ]
+    if dt is not None:
+        table.insert(1, ("sampling time", f"{dt:g} s"))
+    if summary["pole_search"] is not None:
+        poles = ", ".join(f"{complex(a, b):.4g}" for a, b in summary["pole_search"]["poles"])
+        table.append(("OBF poles shared by every entry", f"{poles} (n_inf {summary['pole_search']['n_inf']})"))
+    row_grid = [["row", "kernel", "noise variance", "log marginal likelihood", "tuning"]]
+    for r in summary["rows"]:
+        tu = r["tuning"]
+        tuned = "none" if tu is None else (f"{tu['criterion']} {tu['start_value']:.6g} -> {tu['value']:.6g}"
+                                           + (f"; on a bound: {', '.join(tu['at_bounds'])}" if tu["at_bounds"] else ""))
+        row_grid.append([r["row"], r["kernel"], f"{r['noise_variance']:.6g} ({r['noise_variance_method']})",
+                         _fmt(r["log_marginal_likelihood"], ".10g"), tuned])
+    entry_grid = [["entry", "peak lag", "peak", "DC gain", "anti-causal share", "largest std"]]
+    for e in summary["entries"]:
+        entry_grid.append([f"{in_names[e['input']]} -> {out_names[e['output']]}", str(e["peak"]["lag"]),
+                           f"{e['peak']['coef']:.6g}", f"{e['dc_gain']:.6g}", _fmt(e["anticausal_share"], ".4f"),
+                           _fmt(e["max_std"], ".3g")])
+    impulse, bode = mimo_figures(result, dt=dt, band=band, inputs=in_names, outputs=out_names)
+    sections = [
+        Section("Fitted model", table=table),
+        Section("Output rows", paragraphs=["Each row is one single-output estimate whose coefficients stack the "
+                                           "row's filters (docs/mimo.md)."], grid=row_grid),
+        Section("Entries F_ij", grid=entry_grid),
+        Section("Fit on the data", paragraphs=["Output fit in % (100 (1 - ||y - y_hat|| / ||y - mean y||)) of "
+                                               "each output on each record."],
+                grid=[["record", *out_names], *fits]),
+        Section("Impulse responses",
+                figures=[(f"The {p} x {m} grid of impulse responses F_ij (input j in column j, output i in row i) "
+                          f"with their {band:g}-sigma credible bands; negative lags are anti-causal (preview).",
+                          figure_png(impulse))]),
+        Section("Frequency responses",
+                figures=[(f"Bode magnitudes |F_ij| with {band:g}-sigma bands (where the covariance is known).",
+                          figure_png(bode))]),
+    ]
+    subtitle = f"written by ffid {__version__}" + (f" — {command}" if command else "")
+    return html_page("ffid report (several axes)", sections, subtitle=subtitle)
