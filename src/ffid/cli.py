@@ -17,6 +17,8 @@ Commands::
     ffid reproduce case2 [--seed S] [--out DIR [--force]]
 
 ``--u`` and ``--y`` are the older spellings of ``--measured-output`` and ``--reference``.
+Several columns, separated by commas (``--u a,b --y c,d``), fit a model of several inputs and
+outputs (docs/mimo.md); ``apply``, ``show`` and ``report`` take such models too.
 
 Nothing heavy (numpy, scipy, matplotlib) is imported at the top of this
 module, so that ``ffid --version`` and argument errors answer fast; each
@@ -332,6 +334,12 @@ def _fit(args: argparse.Namespace) -> tuple[Any, list[Any], list[Any]]:
     from ffid.estimation import fit_fir
     from ffid.util.validation import ValidationError
 
+    if _is_mimo(args):
+        return _fit_mimo(args)
+    for option, given in (("--per-pair", args.per_pair), ("--noise-covariance", args.noise_covariance)):
+        if given:
+            raise _BadInput(f"{option} applies to several --measured-output (--u) or --reference (--y) columns "
+                            f"(--u a,b --y c,d); got one of each")
     kernel = _build_kernel(args)
     select = kernel == "auto"  # --kernel auto: the prior chosen by cross-validation
     auto = isinstance(kernel, str) and not select  # --poles auto: tuned by marginal likelihood whatever --tune says
@@ -469,6 +477,8 @@ def _cmd_fit(args: argparse.Namespace) -> int:
         raise _BadInput("--validate-plot needs --validate FILE (the data the model is compared on)")
     _distinct_outputs(("--out", args.out), ("--plot", args.plot), ("--validate-plot", args.validate_plot))
     result, us, ys = _fit(args)
+    if _is_mimo(args):
+        return _fit_mimo_output(args, result, inputs)
     check = _window_check(result)
     validation = _validate(args, result)
     residuals = _residual_check(result, us, ys, validation)
@@ -506,11 +516,14 @@ def _cmd_fit(args: argparse.Namespace) -> int:
 def _cmd_apply(args: argparse.Namespace) -> int:
     inputs = [args.model, args.reference]
     _check_output(args.out, "--out", inputs, (".csv", ".npz"))
+    from ffid.estimation.results import FIRResult
     from ffid.io.datafiles import list_columns, read_column, write_csv
     from ffid.signals import apply_fir
     from ffid.io.modelfile import load_model
 
     model = load_model(args.model)
+    if not isinstance(model.result, FIRResult):
+        return _apply_mimo(args, model, inputs)
     if args.band is not None and not model.has_cov:
         why = ("it was saved without it; fit again with --save-cov" if model.std is not None
                else "it has no covariance at all (a rank-deficient least-squares fit)")
@@ -571,6 +584,8 @@ def _cmd_show(args: argparse.Namespace) -> int:
     from ffid.report import model_summary
 
     model = load_model(args.model)
+    if model.version == 2:
+        return _show_mimo(args, model)
     if args.plot:
         from ffid.io.atomic import atomic_savefig
 
@@ -596,7 +611,12 @@ def _cmd_show(args: argparse.Namespace) -> int:
 def _cmd_report(args: argparse.Namespace) -> int:
     inputs = _inputs(args)
     _check_output(args.out, "--out", inputs, (".html", ".htm"))
+    if _is_mimo(args) and args.feedforward_from is not None:
+        raise _BadInput("--feedforward-from applies to one --measured-output (--u) and one --reference (--y) column; "
+                        "the report of a model of several axes has no feedforward panel")
     result, us, ys = _fit(args)
+    if _is_mimo(args):
+        return _report_mimo(args, result, us, ys, inputs)
     check = _window_check(result)
     validation = _validate(args, result)
     residuals = _residual_check(result, us, ys, validation)
@@ -692,6 +712,281 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         _emit({"case": "case2", "summary": study.summary(), "files": [str(p) for p in written]})
         return 0
     raise _BadInput(f"case must be one of 'case1', 'case2'; got {args.case!r}")  # pragma: no cover
+
+
+# ------------------------------------------------------------ several axes
+
+
+def _column_list(spec: str, option: str, path: str) -> list[str]:
+    """The columns of a --u/--y/--column value: one, or several separated by commas (unless the
+    whole value is one column's name in `path`)."""
+    if "," not in spec:
+        return [spec]
+    from ffid.io.datafiles import list_columns
+
+    if spec in list_columns(path):
+        return [spec]
+    parts = [part.strip() for part in spec.split(",")]
+    if not all(parts):
+        raise _BadInput(f"{option}: {spec!r} has an empty column name; give columns separated by commas, like a,b")
+    return parts
+
+
+def _channels(args: argparse.Namespace) -> tuple[list[str], list[str]]:
+    """The --u and --y columns (one or several), resolved on the first DATA file."""
+    cached = getattr(args, "_channels", None)
+    if cached is None:
+        first = args.data[0]
+        cached = (_column_list(args.u, _spelled(args, "u"), first), _column_list(args.y, _spelled(args, "y"), first))
+        args._channels = cached
+    return cached
+
+
+def _is_mimo(args: argparse.Namespace) -> bool:
+    """Whether --u or --y names several columns (a model of several inputs or outputs)."""
+    ucols, ycols = _channels(args)
+    return len(ucols) > 1 or len(ycols) > 1
+
+
+def _read_channels(args: argparse.Namespace) -> tuple[list[Any], list[Any]]:
+    """The --u columns (N, m) and the --y columns (N, p) of each DATA file."""
+    import numpy as np
+
+    from ffid.io.datafiles import read_columns
+
+    ucols, ycols = _channels(args)
+    opt_u, opt_y = _spelled(args, "u"), _spelled(args, "y")
+    us, ys = [], []
+    for path in args.data:
+        named = [(opt_u, c) for c in ucols] + [(opt_y, c) for c in ycols]
+        for a in range(len(named)):
+            for b in range(a + 1, len(named)):
+                if _same_column(path, named[a][1], named[b][1]):
+                    raise _BadInput(f"{named[a][0]} {named[a][1]!r} and {named[b][0]} {named[b][1]!r} are the same "
+                                    f"column of {path!r}; every input and output must be a column of its own")
+        columns = read_columns(path, [*ucols, *ycols])
+        lengths = {c.size for c in columns}
+        if len(lengths) > 1:
+            shown = ", ".join(f"{o} {c!r} {a.size}" for (o, c), a in zip(named, columns))
+            raise _BadInput(f"{path!r}: the columns have different lengths ({shown} samples); they must be equal")
+        n = columns[0].size
+        minimum = args.n_ac + args.n_c + 1 if args.edges in ("valid", "periodic") else 1
+        if n < minimum:
+            raise _BadInput(f"{path!r}: has {n} samples; --edges {args.edges} with --n-ac {args.n_ac} --n-c "
+                            f"{args.n_c} needs at least {minimum}")
+        us.append(np.column_stack(columns[:len(ucols)]))
+        ys.append(np.column_stack(columns[len(ucols):]))
+        log.debug("read %s: %d samples of %d input and %d output columns", path, n, len(ucols), len(ycols))
+    return us, ys
+
+
+def _single_axis_options(args: argparse.Namespace) -> list[tuple[str, bool]]:
+    """The options of one input and one output (refused with several columns), each with whether it was given."""
+    return [
+        ("--kernel auto", args.kernel == "auto"),
+        ("--candidates", args.candidates is not None),
+        ("--period", args.period is not None),
+        ("--noise-variance periods", args.noise_variance == "periods"),
+        ("--tune cv", args.tune == "cv"),
+        ("--cv-folds", args.cv_folds is not None),
+        ("--pole-route frf", args.pole_route == "frf"),
+        ("--validate", bool(args.validate)),
+        ("--validate-plot", bool(getattr(args, "validate_plot", None))),
+    ]
+
+
+def _fit_mimo(args: argparse.Namespace) -> tuple[Any, list[Any], list[Any]]:
+    """Read the DATA files' columns and fit the model of several inputs and outputs."""
+    from ffid.estimation import fit_fir
+    from ffid.util.validation import ValidationError
+
+    ucols, ycols = _channels(args)
+    for option, given in _single_axis_options(args):
+        if given:
+            raise _BadInput(f"{option} applies to one --measured-output (--u) and one --reference (--y) column; "
+                            f"got {len(ucols)} and {len(ycols)} columns")
+    kernel = _build_kernel(args)
+    auto = isinstance(kernel, str)  # --poles auto: poles shared by every entry, tuned by marginal likelihood
+    if args.tune != "none" and kernel is None:
+        raise _BadInput(f"--tune {args.tune} needs a kernel (--kernel obf, tc, dc or ss); least squares has no "
+                        "hyperparameters")
+    if args.per_pair and kernel is None:
+        raise _BadInput("--per-pair needs a kernel (--kernel obf, tc, dc or ss): it gives each pair its own "
+                        "hyperparameters")
+    if args.noise_variance == "tune" and args.tune != "ml" and not auto:
+        raise _BadInput(f"--noise-variance tune needs --tune ml; got --tune {args.tune}")
+    if args.noise_covariance == "full" and args.noise_variance != "auto":
+        raise _BadInput(f"--noise-variance applies to --noise-covariance diagonal; got --noise-variance "
+                        f"{args.noise_variance} with --noise-covariance full (each rotated output's noise variance "
+                        "is an eigenvalue of the covariance)")
+    if not auto and args.tune == "none" and args.restarts:
+        raise _BadInput("--restarts applies to --tune ml/gcv; got --tune none")
+    us, ys = _read_channels(args)
+    kwargs: dict[str, Any] = dict(n_ac=args.n_ac, n_c=args.n_c, kernel=kernel, noise_variance=args.noise_variance,
+                                  edges=args.edges, noise_covariance=args.noise_covariance or "diagonal",
+                                  per_pair=args.per_pair)
+    if args.tune != "none" and not auto:
+        kwargs.update(tune=args.tune, n_restarts=args.restarts, rng=args.seed)
+    many = len(us) > 1
+    try:
+        result = fit_fir(us if many else us[0], ys if many else ys[0], **kwargs)
+    except ValidationError as exc:
+        raise _BadInput(f"cannot fit {', '.join(args.data)}: {_cli_message(str(exc))}") from None
+    if result.pole_search is not None:
+        poles = ", ".join(f"{z:.4g}" for z in result.pole_search.poles)
+        log.info("found OBF poles shared by every entry: %s (n_inf %d)", poles, result.pole_search.n_inf)
+    elif args.tune != "none":
+        log.info("tuned each output row by %s (%d start(s), seed %d)", args.tune, args.restarts + 1, args.seed)
+    log.info("fitted %d x %d filters of %d coefficients on %d rows (%s, noise covariance %s)",
+             result.n_outputs, result.n_inputs, result.lags.size, result.n_samples,
+             "least squares" if result.kernel is None else result.kernel.name, result.noise_covariance_method)
+    return result, us, ys
+
+
+def _mimo_figure(result: Any, std: Any, dt: float | None, title: str, labels: Any = (None, None)) -> Any:
+    from ffid.plotting import plot_impulse_grid
+
+    return plot_impulse_grid(result, std=std, dt=dt, inputs=labels[0], outputs=labels[1], title=title)
+
+
+def _fit_mimo_output(args: argparse.Namespace, result: Any, inputs: list[str]) -> int:
+    """The files and the JSON of ``ffid fit`` for a model of several axes."""
+    from ffid.io.atomic import atomic_savefig
+    from ffid.io.modelfile import model_to_dict, save_model
+    from ffid.report import mimo_summary
+
+    if args.plot:
+        fig = _mimo_figure(result, result.std, args.dt, f"ffid fit: {', '.join(args.data)}", _channels(args))
+        atomic_savefig(fig, args.plot, inputs=inputs)
+        log.info("wrote %s", args.plot)
+    if args.out is None:
+        _emit(model_to_dict(result, dt=args.dt, command=args.command_line, include_cov=args.save_cov))
+        return 0
+    save_model(result, args.out, dt=args.dt, command=args.command_line, include_cov=args.save_cov, inputs=inputs)
+    log.info("wrote %s", args.out)
+    ucols, ycols = _channels(args)
+    _emit({"command": "fit", "model": args.out, "plot": args.plot, "inputs": ucols, "outputs": ycols,
+           "summary": mimo_summary(result, dt=args.dt)})
+    return 0
+
+
+def _mimo_feedforward(coef: Any, r: Any, cov: Any = None) -> tuple[Any, Any]:
+    """``ff_i(t) = sum_j sum_k coef[i, j, k + n_ac] r_j(t - k)`` on the extended axis
+    ``t = -n_ac .. N-1+n_c`` (the full convolution of each pair, summed over the inputs), and
+    with the rows' covariances `cov` (p, m n, m n) its standard deviation at each sample.
+
+    Returns ``(ff, std)`` of shape ``(N + n_theta - 1, p)`` (std None without `cov`).
+    """
+    import numpy as np
+
+    coef, r = np.asarray(coef, dtype=float), np.asarray(r, dtype=float)
+    p, m, n = coef.shape
+    ff = np.stack([sum(np.convolve(r[:, j], coef[i, j]) for j in range(m)) for i in range(p)], axis=1)
+    if cov is None:
+        return ff, None
+    # the regressor of the extended axis: phi_t = [r_j(t - k)]_{j, k}, in coef[i].ravel() order
+    padded = np.pad(r, ((n - 1, n - 1), (0, 0)))
+    windows = np.lib.stride_tricks.sliding_window_view(padded, n, axis=0)[:, :, ::-1]  # (N + n - 1, m, n)
+    phi = windows.reshape(windows.shape[0], m * n)
+    var = np.stack([np.einsum("ta,ab,tb->t", phi, np.asarray(cov[i]), phi) for i in range(p)], axis=1)
+    return ff, np.sqrt(np.clip(var, 0.0, None))
+
+
+def _apply_mimo(args: argparse.Namespace, model: Any, inputs: list[str]) -> int:
+    """``ffid apply`` with a model of several axes: one feedforward column per output."""
+    import numpy as np
+
+    from ffid.io.datafiles import list_columns, read_columns, write_csv
+
+    result = model.result
+    m, p = result.n_inputs, result.n_outputs
+    if args.band is not None and not model.has_cov:
+        raise _BadInput(f"--band needs the model's covariance, and {args.model!r} has none: it was saved without "
+                        "it; fit again with --save-cov")
+    names = list_columns(args.reference)
+    if args.column is None:
+        if len(names) != m:
+            shown = ", ".join(repr(x) for x in names[:12])
+            raise _BadInput(f"{args.reference!r} has {len(names)} columns ({shown}) and the model has {m} inputs; "
+                            f"choose them with --column C1,C2,...")
+        cols = list(names)
+    else:
+        cols = _column_list(args.column, "--column", args.reference)
+        if len(cols) != m:
+            raise _BadInput(f"--column: the model {args.model!r} has {m} inputs; got {len(cols)} column(s) "
+                            f"{args.column!r}")
+    signals = read_columns(args.reference, cols)
+    if len({s.size for s in signals}) > 1:
+        raise _BadInput(f"{args.reference!r}: the --column columns have different lengths "
+                        f"({', '.join(str(s.size) for s in signals)} samples); they must be equal")
+    r = np.column_stack(signals)
+    ff, std = _mimo_feedforward(result.coef, r, result.cov if args.band is not None else None)
+    t = np.arange(-result.n_ac, r.shape[0] + result.n_c, dtype=np.int64)
+    log.info("feedforward: %d samples of %d axes, t = %d .. %d (%d of pre-actuation)", t.size, p, t[0], t[-1],
+             result.n_ac)
+    info: dict[str, Any] = {
+        "command": "apply", "model": args.model, "reference": args.reference, "columns": cols,
+        "n_reference": int(r.shape[0]), "n": int(t.size), "n_outputs": p,
+        "t_first": int(t[0]), "t_last": int(t[-1]), "preactuation_samples": result.n_ac, "dt": model.dt,
+        "max_abs": [float(np.abs(ff[:, i]).max()) for i in range(p)],
+    }
+    columns: dict[str, Any] = {"t": t}
+    if model.dt is not None:
+        columns["time"] = t * model.dt
+    for i in range(p):
+        columns[f"ff{i}"] = ff[:, i]
+    if std is not None:
+        for i in range(p):
+            columns[f"lower{i}"], columns[f"upper{i}"] = ff[:, i] - args.band * std[:, i], ff[:, i] + args.band * std[:, i]
+        info.update(band=args.band, max_std=[float(std[:, i].max()) for i in range(p)])
+    if args.out is None:
+        info.update({k: v.tolist() for k, v in columns.items()})
+        _emit(info)
+        return 0
+    if Path(args.out).suffix.lower() == ".npz":
+        import io
+
+        from ffid.io.atomic import atomic_write_bytes
+
+        buf = io.BytesIO()
+        np.savez(buf, **columns)
+        atomic_write_bytes(args.out, buf.getvalue(), inputs=inputs)
+    else:
+        write_csv(args.out, columns, inputs=inputs)
+    log.info("wrote %s", args.out)
+    info["out"] = args.out
+    _emit(info)
+    return 0
+
+
+def _show_mimo(args: argparse.Namespace, model: Any) -> int:
+    from ffid.report import mimo_summary
+
+    if args.plot:
+        from ffid.io.atomic import atomic_savefig
+
+        fig = _mimo_figure(model.result, model.std, model.dt, f"ffid show: {args.model}")
+        atomic_savefig(fig, args.plot, inputs=[args.model])
+        log.info("wrote %s", args.plot)
+    _emit({
+        "command": "show", "model": args.model, "version": model.version, "ffid_version": model.ffid_version,
+        "produced_by": model.command, "has_cov": model.has_cov, "tuning": list(model.tuning),
+        "pole_search": model.pole_search, "plot": args.plot,
+        "summary": mimo_summary(model.result, std=model.std, dt=model.dt),
+    })
+    return 0
+
+
+def _report_mimo(args: argparse.Namespace, result: Any, us: list[Any], ys: list[Any], inputs: list[str]) -> int:
+    from ffid.report import mimo_report, mimo_summary, write_report
+
+    page = mimo_report(result, u=us, y=ys, dt=args.dt, sources=args.data, columns=_channels(args),
+                       command=args.command_line)
+    write_report(args.out, page, inputs=inputs)
+    log.info("wrote %s", args.out)
+    _emit({"command": "report", "out": args.out, "figures": page.count("<img "),
+           "summary": mimo_summary(result, dt=args.dt)})
+    return 0
 
 
 # --------------------------------------------------------------------- parser
@@ -801,6 +1096,13 @@ def _fit_options(p: argparse.ArgumentParser) -> None:
     m.add_argument("--period", type=_period, default=None, metavar="SAMPLES|auto",
                    help="with --edges periodic: each record holds several periods of this many samples "
                         "('auto': found in --u); they are averaged and the model is fitted on the average")
+    x = p.add_argument_group("several axes", "with several --measured-output (--u) or --reference (--y) columns "
+                                             "(--u a,b --y c,d; docs/mimo.md)")
+    x.add_argument("--per-pair", action="store_true",
+                   help="hyperparameters per input-output pair (default: one set per output row)")
+    x.add_argument("--noise-covariance", choices=("diagonal", "full"), default=None,
+                   help="noise independent across outputs (diagonal, default) or a full covariance estimated "
+                        "from the least-squares residuals")
     v = p.add_argument_group("validation")
     v.add_argument("--validate", action="append", default=None, metavar="FILE",
                    help="score the model (fit %%, R^2, RMSE) on this data file, read with the same "
@@ -834,7 +1136,9 @@ def build_parser() -> argparse.ArgumentParser:
     app.add_argument("model", metavar="MODEL.json")
     app.add_argument("reference", metavar="REFERENCE",
                      help="data file with the reference (.csv, .tsv, .dat, .txt, .npz, .mat)")
-    app.add_argument("--column", default=None, metavar="C", help="column of the reference (needed if the file has several)")
+    app.add_argument("--column", default=None, metavar="C",
+                     help="column of the reference (needed if the file has several); for a model of several "
+                          "inputs, its columns separated by commas (C1,C2,...)")
     app.add_argument("--out", default=None, metavar="FF.csv", help="write t[, time], ff[, lower, upper] here (.csv or .npz)")
     app.add_argument("--band", type=_positive_float, nargs="?", const=1.96, default=None, metavar="K",
                      help="also write columns lower and upper, ff -/+ K posterior standard deviations "
