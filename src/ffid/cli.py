@@ -517,7 +517,7 @@ def _cmd_apply(args: argparse.Namespace) -> int:
     inputs = [args.model, args.reference]
     _check_output(args.out, "--out", inputs, (".csv", ".npz"))
     from ffid.estimation.results import FIRResult
-    from ffid.io.datafiles import list_columns, read_column, write_csv
+    from ffid.io.datafiles import list_columns, read_column
     from ffid.signals import apply_fir
     from ffid.io.modelfile import load_model
 
@@ -556,6 +556,13 @@ def _cmd_apply(args: argparse.Namespace) -> int:
     if args.band is not None:
         columns["lower"], columns["upper"] = signal.lower(args.band), signal.upper(args.band)
         info.update(band=args.band, max_std=float(signal.std.max()))
+    return _write_columns(args, info, columns, inputs)
+
+
+def _write_columns(args: argparse.Namespace, info: dict[str, Any], columns: dict[str, Any], inputs: list[str]) -> int:
+    """The signals of ``ffid apply``: into `info` on stdout without --out, else to the --out file (.csv or .npz)."""
+    from ffid.io.datafiles import write_csv
+
     if args.out is None:
         info.update({k: v.tolist() for k, v in columns.items()})
         _emit(info)
@@ -896,7 +903,7 @@ def _apply_mimo(args: argparse.Namespace, model: Any, inputs: list[str]) -> int:
     """``ffid apply`` with a model of several axes: one feedforward column per output."""
     import numpy as np
 
-    from ffid.io.datafiles import list_columns, read_columns, write_csv
+    from ffid.io.datafiles import list_columns, read_columns
 
     result = model.result
     m, p = result.n_inputs, result.n_outputs
@@ -939,24 +946,7 @@ def _apply_mimo(args: argparse.Namespace, model: Any, inputs: list[str]) -> int:
         for i in range(p):
             columns[f"lower{i}"], columns[f"upper{i}"] = ff[:, i] - args.band * std[:, i], ff[:, i] + args.band * std[:, i]
         info.update(band=args.band, max_std=[float(std[:, i].max()) for i in range(p)])
-    if args.out is None:
-        info.update({k: v.tolist() for k, v in columns.items()})
-        _emit(info)
-        return 0
-    if Path(args.out).suffix.lower() == ".npz":
-        import io
-
-        from ffid.io.atomic import atomic_write_bytes
-
-        buf = io.BytesIO()
-        np.savez(buf, **columns)
-        atomic_write_bytes(args.out, buf.getvalue(), inputs=inputs)
-    else:
-        write_csv(args.out, columns, inputs=inputs)
-    log.info("wrote %s", args.out)
-    info["out"] = args.out
-    _emit(info)
-    return 0
+    return _write_columns(args, info, columns, inputs)
 
 
 def _show_mimo(args: argparse.Namespace, model: Any) -> int:

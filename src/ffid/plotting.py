@@ -608,6 +608,22 @@ def _grid(p: int, m: int, *, width: float = 3.2, height: float = 2.2) -> tuple[F
     return fig, axes
 
 
+def _label_grid(fig: Figure, axes: NDArray[Any], ins: Sequence[str], outs: Sequence[str], xlabel: str, ylabel: str,
+                title: str | None, legend: str) -> Figure:
+    """Titles ``input -> output`` on every cell, axis labels on the outer cells, one legend."""
+    p, m = axes.shape
+    for i in range(p):
+        for j in range(m):
+            axes[i, j].set_title(f"{ins[j]} -> {outs[i]}", fontsize=9)
+        axes[i, 0].set_ylabel(ylabel)
+    for j in range(m):
+        axes[p - 1, j].set_xlabel(xlabel)
+    axes[0, 0].legend(loc=legend, fontsize=7)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return fig
+
+
 def plot_impulse_grid(
     result: Any,
     *,
@@ -664,15 +680,7 @@ def plot_impulse_grid(
             if truth is not None:
                 ax.plot(x, truth[i, j], color="black", lw=1.0, label="true")
             ax.axvline(0.0, color="0.6", lw=0.6)
-            ax.set_title(f"{ins[j]} -> {outs[i]}", fontsize=9)
-            if i == p - 1:
-                ax.set_xlabel("lag k" if dt is None else "time [s]")
-            if j == 0:
-                ax.set_ylabel("theta_k")
-    axes[0, 0].legend(loc="upper right", fontsize=7)
-    if title:
-        fig.suptitle(title, fontsize=10)
-    return fig
+    return _label_grid(fig, axes, ins, outs, "lag k" if dt is None else "time [s]", "theta_k", title, "upper right")
 
 
 def plot_bode_grid(
@@ -725,12 +733,5 @@ def plot_bode_grid(
                 h = dtft_matrix(np.asarray(result.lags, dtype=float), w) @ coef[i, j]
             ax.semilogx(freq, 20 * np.log10(np.maximum(np.abs(h), floor)), color="tab:blue", lw=1.0,
                         label="estimate")
-            ax.set_title(f"{ins[j]} -> {outs[i]}", fontsize=9)
-            if i == p - 1:
-                ax.set_xlabel("frequency [rad/sample]" if dt is None else "frequency [Hz]")
-            if j == 0:
-                ax.set_ylabel("magnitude [dB]")
-    axes[0, 0].legend(loc="lower left", fontsize=7)
-    if title:
-        fig.suptitle(title, fontsize=10)
-    return fig
+    xlabel = "frequency [rad/sample]" if dt is None else "frequency [Hz]"
+    return _label_grid(fig, axes, ins, outs, xlabel, "magnitude [dB]", title, "lower left")
