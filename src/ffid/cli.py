@@ -826,6 +826,9 @@ def _fit_mimo(args: argparse.Namespace) -> tuple[Any, list[Any], list[Any]]:
         raise _BadInput(f"--noise-variance applies to --noise-covariance diagonal; got --noise-variance "
                         f"{args.noise_variance} with --noise-covariance full (each rotated output's noise variance "
                         "is an eigenvalue of the covariance)")
+    if auto and args.restarts:
+        raise _BadInput("--restarts applies to --tune ml/gcv; --poles auto with several columns starts once "
+                        "from the realised poles")
     if not auto and args.tune == "none" and args.restarts:
         raise _BadInput("--restarts applies to --tune ml/gcv; got --tune none")
     us, ys = _read_channels(args)
