@@ -208,3 +208,20 @@ def test_apply_needs_columns_when_the_reference_has_others(work, capsys):
     assert "has 5 columns" in capsys.readouterr().err
     assert _main(["apply", "m.json", "d.csv", "--column", "a,b", "--out", "d.csv", "-q"]) == 2
     assert "also an input file" in capsys.readouterr().err
+
+
+def test_fit_with_poles_auto_shares_the_poles_of_fit_fir(work, capsys):
+    import warnings
+
+    from ffid.estimation.tuning import BoundaryWarning
+
+    _, u, y, _ = work
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BoundaryWarning)  # a scale may end on a bound at this size
+        assert _main(["fit", "d.csv", "--u", "a,b", "--y", "c,d", *WINDOW, "--kernel", "obf", "--poles", "auto",
+                      "--out", "m.json", "-q"]) == 0
+        res = ffid.fit_fir(u, y, n_ac=N_AC, n_c=N_C, kernel="obf-auto")
+    summary = json.loads(capsys.readouterr().out)["summary"]
+    m = load_model("m.json")
+    assert np.array_equal(m.result.coef, res.coef)
+    assert m.pole_search["poles"] == summary["pole_search"]["poles"] == [[z.real, z.imag] for z in res.pole_search.poles]
