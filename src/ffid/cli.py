@@ -893,28 +893,6 @@ def _fit_mimo_output(args: argparse.Namespace, result: Any, inputs: list[str]) -
     return 0
 
 
-def _mimo_feedforward(coef: Any, r: Any, cov: Any = None) -> tuple[Any, Any]:
-    """``ff_i(t) = sum_j sum_k coef[i, j, k + n_ac] r_j(t - k)`` on the extended axis
-    ``t = -n_ac .. N-1+n_c`` (the full convolution of each pair, summed over the inputs), and
-    with the rows' covariances `cov` (p, m n, m n) its standard deviation at each sample.
-
-    Returns ``(ff, std)`` of shape ``(N + n_theta - 1, p)`` (std None without `cov`).
-    """
-    import numpy as np
-
-    coef, r = np.asarray(coef, dtype=float), np.asarray(r, dtype=float)
-    p, m, n = coef.shape
-    ff = np.stack([sum(np.convolve(r[:, j], coef[i, j]) for j in range(m)) for i in range(p)], axis=1)
-    if cov is None:
-        return ff, None
-    # the regressor of the extended axis: phi_t = [r_j(t - k)]_{j, k}, in coef[i].ravel() order
-    padded = np.pad(r, ((n - 1, n - 1), (0, 0)))
-    windows = np.lib.stride_tricks.sliding_window_view(padded, n, axis=0)[:, :, ::-1]  # (N + n - 1, m, n)
-    phi = windows.reshape(windows.shape[0], m * n)
-    var = np.stack([np.einsum("ta,ab,tb->t", phi, np.asarray(cov[i]), phi) for i in range(p)], axis=1)
-    return ff, np.sqrt(np.clip(var, 0.0, None))
-
-
 def _apply_mimo(args: argparse.Namespace, model: Any, inputs: list[str]) -> int:
     """``ffid apply`` with a model of several axes: one feedforward column per output."""
     import numpy as np
@@ -943,7 +921,11 @@ def _apply_mimo(args: argparse.Namespace, model: Any, inputs: list[str]) -> int:
         raise _BadInput(f"{args.reference!r}: the --column columns have different lengths "
                         f"({', '.join(str(s.size) for s in signals)} samples); they must be equal")
     r = np.column_stack(signals)
-    ff, std = _mimo_feedforward(result.coef, r, result.cov if args.band is not None else None)
+    from ffid.signals import apply_fir
+
+    signal = apply_fir(result, r)  # every output with its pre-actuation (docs/mimo.md)
+    ff = signal.values
+    std = signal.std if args.band is not None else None
     t = np.arange(-result.n_ac, r.shape[0] + result.n_c, dtype=np.int64)
     log.info("feedforward: %d samples of %d axes, t = %d .. %d (%d of pre-actuation)", t.size, p, t[0], t[-1],
              result.n_ac)
