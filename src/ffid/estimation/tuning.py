@@ -537,6 +537,18 @@ def _matrix_derivatives(par: _Parametrisation, kernel: Kernel, x: NDArray[np.flo
     return d_mats
 
 
+def _pole_derivative(par: _Parametrisation, kernel: Kernel, c: _Coord,
+                     d_psi: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The derivative of the basis by the pole coordinate `c` (``logit |xi|`` or ``arg xi``
+    of group ``c.group``), from ``d_psi`` by ``|xi|`` and ``arg xi`` (:meth:`OBF.basis_derivatives`)."""
+    groups = par.pole_groups[c.hp]
+    row = sum(2 if g.pair else 1 for g in groups[: c.group])
+    if c.kind == "angle":
+        return d_psi[row + 1]
+    radius = abs(_start_xis(kernel.get_params()[c.hp])[c.group])
+    return d_psi[row] * (radius * (1.0 - radius))  # d|xi| / d logit|xi|
+
+
 def _chained(c: _Coord, g: dict[str, float], params: dict[str, Any]) -> float:
     """A criterion's derivative by coordinate `c`, from `g` (by hyperparameter for the scalar
     kinds, by the coordinate itself for the others)."""
@@ -549,9 +561,14 @@ def _general_objective(par: _Parametrisation, data: RegressionData, criterion: s
     def ml(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
         kernel, s = par.kernel_at(x)
         direct_obf = isinstance(kernel, OBF)
+        obf_poles = direct_obf and any(c.kind in ("radius", "angle") for c in par.coords)
         # the route of a fit (OBF: the low-rank QR with its factor; DC: the upper-triangular
         # route, one dtpqrt instead of an eigendecomposition and a dense QR)
-        sol = solve(data, kernel.factor_form(window), s)
+        if obf_poles:  # the basis and its derivatives by the pole coordinates in one pass
+            psi, d_psi = kernel.basis_derivatives(window)  # type: ignore[union-attr]
+            sol = solve(data, kernel.low_rank(psi), s)  # type: ignore[union-attr]
+        else:
+            sol = solve(data, kernel.factor_form(window), s)
         value = sol.log_ml
         if not np.isfinite(value):
             return 1e300, np.zeros(x.size)
@@ -560,16 +577,14 @@ def _general_objective(par: _Parametrisation, data: RegressionData, criterion: s
         d_mats: dict[str, NDArray[np.float64]] = {}
         d_facs: dict[str, NDArray[np.float64]] = {}
         if direct_obf:
-            # Low-rank route: derivatives of the factor sqrt(scale) * Psi, O(n r) each.
-            for i, c in enumerate(par.coords):
+            # Low-rank route: derivatives of the factor sqrt(scale) * Psi, O(n r) each; by the
+            # poles analytic (ffid.kernels.basis.basis_derivatives), chained to the coordinates
+            for c in par.coords:
                 if c.hp == "scale":
-                    d_facs[c.label] = sol.factor / (2.0 * kernel.scale)
+                    d_facs[c.label] = sol.factor / (2.0 * kernel.scale)  # type: ignore[union-attr]
                 elif c.kind in ("radius", "angle"):
-                    step = np.zeros(x.size)
-                    step[i] = _FD_STEP
-                    up = par.kernel_at(x + step)[0].factor(window)
-                    dn = par.kernel_at(x - step)[0].factor(window)
-                    d_facs[c.label] = (up - dn) / (2 * _FD_STEP)
+                    d_facs[c.label] = np.sqrt(kernel.scale) * _pole_derivative(  # type: ignore[union-attr]
+                        par, kernel, c, d_psi)
         else:
             d_mats = _matrix_derivatives(par, kernel, x, window)
         g = kernel_gradient(sol, d_mats) if d_mats else {}

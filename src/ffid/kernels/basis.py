@@ -67,7 +67,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ffid.util.validation import ValidationError, as_choice, as_nonneg_int, as_poles, renamed_keyword
 
-__all__ = ["split_poles", "orthonormal_basis"]
+__all__ = ["split_poles", "orthonormal_basis", "basis_derivatives"]
 
 Construction = Literal["statespace", "kautz"]
 CONSTRUCTIONS: tuple[str, ...] = ("statespace", "kautz")
@@ -321,6 +321,233 @@ def _kautz_responses(xi: NDArray[np.complex128], n: int) -> NDArray[np.float64]:
             j += 2
         signal = scipy.signal.lfilter(_zinv(allpass, den), den, signal)
     return out
+
+
+# --------------------------------------------------------------------------
+# Derivatives of the Kautz construction by the pole parameters
+# --------------------------------------------------------------------------
+
+
+def _section_filters(sec: tuple[float, ...]) -> tuple[NDArray[np.float64], list[NDArray[np.float64]], NDArray[np.float64]]:
+    """Denominator, the functions' numerators and the all-pass numerator of a section, in ``z^-1``
+    (as :func:`_kautz_responses` filters them)."""
+    if len(sec) == 2:
+        x, s = sec
+        den = np.array([1.0, -x])
+        return den, [_zinv(np.array([s]), den)], _zinv(np.array([-x, 1.0]), den)
+    b, c, sb, sc = sec
+    a1, a2 = b * (c - 1.0), -c
+    den = np.array([1.0, a1, a2])
+    nums = [_zinv(sc * np.array([1.0, -b]), den), _zinv(np.array([sc * sb]), den)]
+    return den, nums, _zinv(np.array([a2, a1, 1.0]), den)
+
+
+def _section_filter_derivatives(xi: complex, pair: bool) -> list[tuple[NDArray[np.float64], list[NDArray[np.float64]],
+                                                                        NDArray[np.float64]]]:
+    """Derivatives of :func:`_section_filters` by the section's parameters.
+
+    A real parameter ``xi`` has one, ``d/dxi``; a conjugate pair ``xi = rho e^{i phi}``
+    (upper member) two, ``d/drho`` and ``d/dphi``. Each is ``(d den, [d num], d allpass)``.
+
+    Notes
+    -----
+    First order: ``den = [1, -xi]``, ``num = [0, s]``, ``allpass = [-xi, 1]`` with
+    ``s = sqrt(1 - xi^2)``, ``ds/dxi = -xi / s``. Second order (paper note 5, as in
+    :func:`_sections`): ``b = 2 rho cos(phi) / (1 + rho^2)``, ``c = -rho^2``,
+    ``den = [1, -2 rho cos(phi), rho^2]``, ``num_1 = [0, sc, -sc b]``, ``num_2 = [0, 0, sc sb]``,
+    ``allpass = [rho^2, -2 rho cos(phi), 1]``, with ``sc = sqrt(1 - rho^4)`` and
+    ``sb = sqrt(q) / (1 + rho^2)``, ``q = (1 - rho^2)^2 + 4 rho^2 sin^2(phi)``.
+    """
+    if not pair:
+        x = float(xi.real)
+        s = float(np.sqrt((1.0 - x) * (1.0 + x)))
+        ds = -x / s
+        return [(np.array([0.0, -1.0]), [np.array([0.0, ds])], np.array([-1.0, 0.0]))]
+    rho, phi = abs(xi), abs(float(np.angle(xi)))  # the upper member's angle
+    cos, sin = np.cos(phi), np.sin(phi)
+    rho2 = rho * rho
+    one_m = (1.0 - rho) * (1.0 + rho)  # 1 - rho^2
+    b = 2.0 * rho * cos / (1.0 + rho2)
+    sc = float(np.sqrt(one_m * (1.0 + rho2)))
+    q = one_m * one_m + 4.0 * rho2 * sin * sin
+    sq = float(np.sqrt(q))
+    sb = sq / (1.0 + rho2)
+    # d/drho and d/dphi of (b, sc, sb, a1 = -2 rho cos(phi), a2 = rho^2)
+    db = (2.0 * cos * one_m / (1.0 + rho2) ** 2, -2.0 * rho * sin / (1.0 + rho2))
+    dsc = (-2.0 * rho2 * rho / sc, 0.0)
+    dq = (-4.0 * rho * one_m + 8.0 * rho * sin * sin, 8.0 * rho2 * sin * cos)
+    dsb = (dq[0] / (2.0 * sq) / (1.0 + rho2) - sq * 2.0 * rho / (1.0 + rho2) ** 2,
+           dq[1] / (2.0 * sq) / (1.0 + rho2))
+    da1 = (-2.0 * cos, 2.0 * rho * sin)
+    da2 = (2.0 * rho, 0.0)
+    out = []
+    for i in range(2):
+        d_den = np.array([0.0, da1[i], da2[i]])
+        d_nums = [np.array([0.0, dsc[i], -(dsc[i] * b + sc * db[i])]),
+                  np.array([0.0, 0.0, dsc[i] * sb + sc * dsb[i]])]
+        out.append((d_den, d_nums, np.array([da2[i], da1[i], 0.0])))
+    return out
+
+
+def _filter_derivative(d_num: NDArray[np.float64], d_den: NDArray[np.float64], den: NDArray[np.float64],
+                       x: NDArray[np.float64], y: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``dy`` of ``y = lfilter(num, den, x)`` for a change of the coefficients only (``x`` fixed).
+
+    From ``den(q) y = num(q) x``: ``den dy = d_num x - d_den y``, so
+    ``dy = lfilter(1, den, d_num * x - d_den * y)`` (``*``: convolution, truncated).
+    """
+    import scipy.signal
+
+    n = x.shape[0]
+    drive = np.convolve(d_num, x)[:n] - np.convolve(d_den, y)[:n]
+    return scipy.signal.lfilter([1.0], den, drive)
+
+
+def _kautz_responses_with_derivatives(xi: NDArray[np.complex128], n: int,
+                                      ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`_kautz_responses` and their derivatives by every section's parameters.
+
+    Returns ``out`` of shape ``(n, m)`` and ``d_out`` of shape ``(p, n, m)``, ``p`` the number
+    of section parameters in section order (a real ``xi``: ``d/dxi``; a pair: ``d/d|xi|``,
+    ``d/d arg xi``). Forward differentiation of the cascade: a section's own parameters
+    change its filters (:func:`_filter_derivative`), and the derivative of its all-pass
+    output is filtered by every later section like the signal itself, all derivatives
+    side by side in one :func:`scipy.signal.lfilter` call per filter.
+    """
+    import scipy.signal
+
+    m = xi.size
+    secs = _sections(xi)
+    n_par = sum(1 if len(sec) == 2 else 2 for sec in secs)
+    out = np.empty((n, m))
+    d_out = np.zeros((n_par, n, m))
+    if n == 0:
+        return out, d_out
+    signal = np.zeros(n + 1)
+    signal[0] = 1.0
+    d_signal = np.zeros((n + 1, n_par))
+    j = p = 0
+    i = 0
+    for sec in secs:
+        pair = len(sec) == 4
+        den, nums, allpass = _section_filters(sec)
+        derivs = _section_filter_derivatives(complex(xi[i]), pair)
+        own = len(derivs)
+        for f, num in enumerate(nums):
+            y = scipy.signal.lfilter(num, den, signal)
+            out[:, j + f] = y[1:]
+            if p:
+                d_out[:p, :, j + f] = scipy.signal.lfilter(num, den, d_signal[:, :p], axis=0)[1:].T
+            for k, (d_den, d_nums, _) in enumerate(derivs):
+                d_out[p + k, :, j + f] = _filter_derivative(d_nums[f], d_den, den, signal, y)[1:]
+        new = scipy.signal.lfilter(allpass, den, signal)
+        if p:
+            d_signal[:, :p] = scipy.signal.lfilter(allpass, den, d_signal[:, :p], axis=0)
+        for k, (d_den, _, d_ap) in enumerate(derivs):
+            d_signal[:, p + k] = _filter_derivative(d_ap, d_den, den, signal, new)
+        signal = new
+        j += len(nums)
+        p += own
+        i += 2 if pair else 1
+    return out, d_out
+
+
+def basis_derivatives(
+    poles: ArrayLike,
+    *,
+    n_ac: int,
+    n_c: int,
+    n_inf: int = 0,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The basis of :func:`orthonormal_basis` (Kautz construction) and its derivatives by the poles.
+
+    Parameters
+    ----------
+    poles : array_like of complex, shape (n,)
+        As in :func:`orthonormal_basis`.
+    n_ac, n_c, n_inf : int
+        As in :func:`orthonormal_basis`.
+
+    Returns
+    -------
+    Psi : ndarray of float64, shape (n_ac + n_c + 1, n_funcs)
+        ``orthonormal_basis(poles, ..., construction="kautz")``.
+    dPsi : ndarray of float64, shape (n_params, n_ac + n_c + 1, n_funcs)
+        Derivatives of ``Psi`` by the coordinates of the pole groups, groups in the order of
+        `poles` (a real pole, or a conjugate pair given as two consecutive entries): for a
+        pair, by the radius ``|xi|`` and then by the angle ``arg xi`` of its basis parameter in
+        the upper half plane; for a real pole, by the radius ``|xi|`` (``xi`` keeps its sign).
+        ``xi = p`` for a causal pole and ``xi = 1/conj(p)`` for an anti-causal one
+        (:func:`split_poles`), the coordinates the tuner moves
+        (:mod:`ffid.estimation.tuning`). The poles at infinity are not parameters.
+
+    Raises
+    ------
+    ValidationError
+        As :func:`orthonormal_basis`.
+
+    Notes
+    -----
+    Each section of the cascade (module docstring) is a first- or second-order filter
+    whose coefficients are explicit functions of its parameter;
+    ``d y = lfilter(1, den, d_num * x - d_den * y)`` for a filter ``y = lfilter(num, den, x)``
+    whose coefficients move, and a change of its input is filtered like the input. All
+    derivatives are carried through the cascade together, so the cost is a few times
+    that of the basis, whatever the number of poles; the derivatives are exact up to
+    rounding (tested against central differences).
+    """
+    p = as_poles(poles, "poles")
+    xi_s, xi_u = split_poles(p)
+    n_ac = as_nonneg_int(n_ac, "n_ac")
+    n_c = as_nonneg_int(n_c, "n_c")
+    n_inf = as_nonneg_int(n_inf, "n_inf")
+    xi_ac = np.concatenate([np.zeros(n_inf, dtype=np.complex128), xi_u])
+    if xi_ac.size + xi_s.size == 0:
+        raise ValidationError(
+            "poles and n_inf must give at least one basis function; got no poles and n_inf=0"
+        )
+    n_a, n_s = xi_ac.size, xi_s.size
+    n_theta = n_ac + n_c + 1
+    Psi = np.zeros((n_theta, n_a + n_s))
+    # derivatives of each side's responses, one row per section parameter, in section order
+    d_side: dict[bool, NDArray[np.float64]] = {}
+    if n_a:
+        resp, d_resp = _kautz_responses_with_derivatives(xi_ac, n_ac + 1)
+        Psi[: n_ac + 1, :n_a] = resp[::-1]
+        d_side[False] = d_resp[n_inf:, ::-1, :]  # the poles at infinity (first sections) are no parameters
+    else:
+        d_side[False] = np.zeros((0, n_ac + 1, 0))
+    if n_s and n_c:
+        resp, d_resp = _kautz_responses_with_derivatives(xi_s, n_c)
+        Psi[n_ac + 1 :, n_a:] = resp
+        d_side[True] = d_resp
+    else:
+        d_side[True] = np.zeros((2 * n_s, n_c, n_s))
+    # the groups of `poles` in their order, each mapped to its rows of d_side
+    rows: list[tuple[bool, int, bool]] = []  # (causal, first row, pair)
+    next_row = {True: 0, False: 0}
+    signs: list[float] = []
+    i = 0
+    while i < p.size:
+        causal = bool(abs(p[i]) < 1.0)
+        pair = p[i].imag != 0.0
+        xi = p[i] if causal else 1.0 / np.conj(p[i])
+        rows.append((causal, next_row[causal], pair))
+        signs.append(1.0 if pair or xi.real >= 0 else -1.0)
+        next_row[causal] += 2 if pair else 1
+        i += 2 if pair else 1
+    n_params = sum(2 if pair else 1 for _, _, pair in rows)
+    dPsi = np.zeros((n_params, n_theta, n_a + n_s))
+    k = 0
+    for (causal, first, pair), sign in zip(rows, signs):
+        d = d_side[causal]
+        for r in range(2 if pair else 1):
+            if causal:
+                dPsi[k, n_ac + 1 :, n_a:] = sign * d[first + r]
+            else:
+                dPsi[k, : n_ac + 1, n_inf:n_a] = sign * d[first + r][:, n_inf:]
+            k += 1
+    return Psi, dPsi
 
 
 # --------------------------------------------------------------------------

@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ffid.kernels.base import Bounds, Hyperparameter, Kernel, as_pair, as_scalar, check_bounds
-from ffid.kernels.basis import orthonormal_basis
+from ffid.kernels.basis import basis_derivatives, orthonormal_basis
 from ffid.kernels.factors import LowRank
 from ffid.regression.window import LagWindow
 from ffid.util.validation import ValidationError, as_nonneg_int, as_poles
@@ -104,6 +104,24 @@ class OBF(Kernel):
         """
         return orthonormal_basis(self.poles, n_ac=window.n_ac, n_c=window.n_c, n_inf=self.n_inf, construction="kautz")
 
+    def basis_derivatives(self, window: LagWindow) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The basis on `window` and its derivatives by the pole coordinates.
+
+        Returns
+        -------
+        Psi : ndarray, shape (n_theta, n_funcs)
+            :meth:`basis`.
+        dPsi : ndarray, shape (n_params, n_theta, n_funcs)
+            By the radius (and, for a conjugate pair, then the angle) of the basis parameter
+            of each pole group, groups in the order of :attr:`poles`
+            (:func:`ffid.kernels.basis.basis_derivatives`).
+        """
+        return basis_derivatives(self.poles, n_ac=window.n_ac, n_c=window.n_c, n_inf=self.n_inf)
+
+    def low_rank(self, psi: NDArray[np.float64]) -> LowRank:
+        """:meth:`factor_form` from a basis `psi` already computed (by :meth:`basis_derivatives`)."""
+        return LowRank(np.sqrt(self.scale) * psi, scale_of="scale", unit=psi)
+
     def matrix(self, window: LagWindow) -> NDArray[np.float64]:
         psi = self.basis(window)
         return self.scale * (psi @ psi.T)
@@ -113,8 +131,7 @@ class OBF(Kernel):
 
     def factor_form(self, window: LagWindow) -> LowRank:
         """Low rank, ``sqrt(scale) Psi``; ``D = scale Psi Psi^T`` with ``Psi`` fixed by the poles."""
-        psi = self.basis(window)
-        return LowRank(np.sqrt(self.scale) * psi, scale_of="scale", unit=psi)
+        return self.low_rank(self.basis(window))
 
     def matrix_gradient(self, window: LagWindow) -> dict[str, NDArray[np.float64]]:
         psi = self.basis(window)
