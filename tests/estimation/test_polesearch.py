@@ -27,20 +27,34 @@ def searched():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", BoundaryWarning)
             out[route] = find_obf_kernel(data, frf=frf, max_order=3, max_n_inf=1)
+            out[route, None] = find_obf_kernel(data, frf=frf, max_order=3, max_n_inf=1, screen=None)
     return u, y, data, truth, out
 
 
 @pytest.mark.parametrize("route", ["impulse", "frf"])
-def test_search_is_a_local_optimum_of_its_criterion_on_the_grid(searched, route):
+@pytest.mark.parametrize("screen", [3, None])
+def test_search_is_a_local_optimum_of_its_criterion_on_the_grid(searched, route, screen):
     *_, out = searched
-    s = out[route]
+    s = out[route] if screen else out[route, None]
     assert s.route == route and s.criterion == "bic"
     scores = [c.bic for c in s.candidates]
     assert scores == sorted(scores, reverse=True)
     best = s.best
     assert s.kernel is best.kernel and s.noise_variance == best.noise_variance
-    point = best.order + (best.n_inf,)
-    seen = {c.order + (c.n_inf,) for c in s.candidates}
+    # the greedy search ran on the screening criterion (screened) or on the tuned one (candidates)
+    searched_on = s.screened if screen else s.candidates
+    assert bool(s.screened) == bool(screen)
+    if screen:
+        # the orders tuned fully are the best screened ones, each at least as good tuned
+        assert len(s.candidates) == min(screen, len(s.screened))
+        top = {c.order + (c.n_inf,): c for c in s.screened[:screen]}
+        assert {c.order + (c.n_inf,) for c in s.candidates} == set(top)
+        for c in s.candidates:
+            assert c.log_marginal_likelihood >= top[c.order + (c.n_inf,)].log_marginal_likelihood - 1e-6
+            assert c.n_hyperparameters == top[c.order + (c.n_inf,)].n_hyperparameters
+    top_point = searched_on[0]
+    point = top_point.order + (top_point.n_inf,)
+    seen = {c.order + (c.n_inf,) for c in searched_on}
     # every admissible neighbour of the optimum was evaluated (the greedy search stops only there)
     steps = [(1, 0, 0), (2, 0, 0), (0, 1, 0), (0, 2, 0), (0, 0, 1)] if route == "impulse" else [(1, 0), (2, 0), (0, 1)]
     upper = (3, 3, 1) if route == "impulse" else (6, 1)
@@ -136,6 +150,10 @@ def test_obf_auto_and_search_reject_bad_options():
         find_obf_kernel(data, max_order=0)
     with pytest.raises(ValidationError, match="criterion"):
         find_obf_kernel(data, criterion="aic")
+    with pytest.raises(ValidationError, match="screen must be an integer >= 1 or None; got 0"):
+        find_obf_kernel(data, screen=0)
+    with pytest.raises(ValidationError, match="screen"):
+        find_obf_kernel(data, screen=1.5)
 
 
 def test_kernel_fir_passes_pole_route_through():

@@ -66,3 +66,20 @@ def test_realisation_and_fit_reject_bad_input():
         fit_rational_frf(w, np.ones(5), n_poles=0)
     with pytest.raises(ValidationError, match="weights"):
         fit_rational_frf(w, np.ones(5), n_poles=1, weights=-np.ones(5))
+
+
+def test_hankel_realisation_gives_era_poles_of_every_order_from_one_svd():
+    from ffid.estimation.realization import HankelRealisation, era_poles
+
+    rng = np.random.default_rng(11)
+    k = np.arange(1, 81)
+    g = 0.9**k * np.cos(0.4 * k) + 0.5 * (-0.6) ** k + 1e-3 * rng.standard_normal(k.size)
+    real = HankelRealisation(g, hankel_length=60)
+    for order in (1, 2, 3, 5):
+        assert np.array_equal(real.poles(order), era_poles(g, order, hankel_length=60))
+    with pytest.raises(ValidationError, match="order must be >= 1"):
+        real.poles(0)
+    with pytest.raises(ValidationError, match="at least 2\\*order \\+ 1"):
+        real.poles(40)
+    with pytest.raises(ValidationError, match="at least 3 samples"):
+        HankelRealisation([1.0, 2.0])

@@ -108,13 +108,15 @@ def kernel_gradient(sol: FactoredSolve, d_matrices: dict[str, NDArray[np.float64
 def factor_gradient(sol: FactoredSolve, d_factors: dict[str, NDArray[np.float64]]) -> dict[str, float]:
     """Gradient for derivatives of the factor: ``D_h = L_h L^T + L L_h^T``.
 
-    ``d log p / d h = (L_h^T m) . (L^T m) - tr(L_h^T M L)``. With ``A = R_phi L``,
-    ``A_h = R_phi L_h`` (one product with all the ``L_h`` side by side), the
-    residual ``e'`` in the column space and ``Q1 = A Rb^{-1}``:
-    ``L^T m = A^T e' / s``, ``L_h^T m = A_h^T e' / s`` and
-    ``tr(L_h^T M L) = sum(A_h * (A - Q1 (Q1^T A))) / s``, so the cost is one pass
-    over ``R_phi`` (``O(n_theta^2 r p)`` flops for ``p`` derivatives) plus
-    ``O(n_theta r^2)``; no ``n_theta``-vector or -matrix products with ``R_phi^T``.
+    ``d log p / d h = (L_h^T m) . (L^T m) - tr(L_h^T M L)``. With ``A = R_phi L``, the
+    residual ``e'`` in the column space and ``Q1 = A Rb^{-1}``: ``L^T m = A^T e' / s``,
+    ``L_h^T m = (R_phi L_h)^T e' / s`` and ``tr(L_h^T M L) = sum((R_phi L_h) * G)`` with
+    ``G = (A - Q1 (Q1^T A)) / s``, so that
+
+    ``d log p / d h = sum(L_h * W)``, ``W = R_phi^T (e' (L^T m)^T / s - G)``:
+
+    one product with ``R_phi^T`` (``O(n_theta^2 r)`` flops) for all derivatives together,
+    then ``O(n_theta r)`` per derivative.
     """
     names = list(d_factors)
     if not names:
@@ -123,20 +125,15 @@ def factor_gradient(sol: FactoredSolve, d_factors: dict[str, NDArray[np.float64]
     r = sol.data.R_phi
     a = sol.r_factor()
     rank = sol.rank
-    a_h = r @ np.hstack([d_factors[h] for h in names])
     e = sol.residual_in_column_space()
     lm = a.T @ e / s
-    lhm = a_h.T @ e / s
     if rank:
         q1 = scipy.linalg.solve_triangular(sol.rb, a.T, trans="T", check_finite=False).T
         g = (a - q1 @ (q1.T @ a)) / s
     else:
         g = a / s
-    out = {}
-    for i, h in enumerate(names):
-        cols = slice(i * rank, (i + 1) * rank)
-        out[h] = float(lhm[cols] @ lm - np.sum(a_h[:, cols] * g))
-    return out
+    w = r.T @ (np.outer(e / s, lm) - g)
+    return {h: float(np.sum(d_factors[h] * w)) for h in names}
 
 
 def noise_gradient(sol: FactoredSolve) -> float:

@@ -54,6 +54,7 @@ unit circle) is pulled in to `max_radius` along its angle, and one smaller than
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import itertools
 import logging
@@ -70,9 +71,10 @@ from ffid.estimation.realization import (
     HANKEL_LENGTH,
     MAX_RADIUS,
     RANK_RTOL,
+    HankelRealisation,
     as_max_radius,
     hankel_singular_values,
-    impulse_response_poles,
+    pole_locations,
     two_sided_parts,
 )
 from ffid.estimation.results import PoleCandidate, PoleSearch, StructureCandidate, StructureSelection, TuningResult
@@ -86,7 +88,7 @@ from ffid.regression.compression import RegressionData
 from ffid.util.progress import Progress
 from ffid.util.validation import ValidationError, as_choice, as_nonneg_int, as_poles, as_rng
 
-__all__ = ["find_obf_kernel", "select_obf_structure"]
+__all__ = ["SCREEN", "find_obf_kernel", "select_obf_structure"]
 
 log = logging.getLogger(__name__)
 
@@ -119,6 +121,8 @@ def _n_free(kernel: Kernel) -> int:
 
 #: Seconds a search runs before it writes progress lines (ffid.util.progress): short searches stay quiet.
 _PROGRESS_DELAY = 2.0
+#: Default number of orders :func:`find_obf_kernel` tunes fully after screening.
+SCREEN = 3
 
 
 def find_obf_kernel(
@@ -135,6 +139,7 @@ def find_obf_kernel(
     hankel_length: int | None = HANKEL_LENGTH,
     n_restarts: int = 0,
     rng: np.random.Generator | int | None = None,
+    screen: int | None = SCREEN,
 ) -> PoleSearch:
     """Find OBF poles and the model order from data; tune them by marginal likelihood.
 
@@ -174,17 +179,27 @@ def find_obf_kernel(
         Extra random starts of each candidate's tuning (:func:`ffid.estimation.tuning.tune_kernel`).
     rng : numpy.random.Generator, int or None
         Seed for the restarts.
+    screen : int or None
+        How many orders are tuned fully (default :data:`SCREEN`). The greedy search then
+        runs on the criterion of each order at its extracted poles with only the scale
+        (and the noise variance where it is tuned) tuned, one SVD per order, and the
+        `screen` best orders by it are tuned fully (poles free, starting from the scale of
+        their screening); the chosen order is the best of those. None: every order the
+        search visits is tuned fully (slower; the search before screening).
 
     Returns
     -------
     PoleSearch
         ``.kernel`` is the chosen OBF kernel (poles and scale tuned);
-        ``.candidates`` lists every order evaluated with its likelihood.
+        ``.candidates`` lists every order tuned fully with its likelihood,
+        ``.screened`` every order screened.
 
     Notes
     -----
     The search is greedy on the bounded grid (its moves are in the module
-    docstring). An order whose realisation fails is skipped.
+    docstring). An order whose realisation fails is skipped. The screening criterion
+    penalises an order by the hyperparameters of its full tuning, so that BIC compares
+    like with like.
     """
     if not isinstance(data, RegressionData):
         raise TypeError(f"data must be a RegressionData; got {type(data).__name__}")
@@ -193,11 +208,16 @@ def find_obf_kernel(
     settings = _SearchSettings.checked(max_order=max_order, max_n_inf=max_n_inf, criterion=criterion,
                                        noise_variance=noise_variance, max_radius=max_radius,
                                        hankel_length=hankel_length, n_restarts=n_restarts, rng=rng)
+    if screen is not None:
+        screen = as_nonneg_int(screen, "screen")
+        if screen < 1:
+            raise ValidationError(f"screen must be an integer >= 1 or None; got {screen}")
     route = _impulse_route(data, pilot, settings) if frf is None else _frf_route(frf, settings)
     begin = _start_point(start, route)
-    candidates = _Candidates(data, route, settings)
+    candidates = _Candidates(data, route, settings, screened=screen is not None)
     # progress lines when the search takes long (the number of candidates is not known beforehand)
-    with Progress("obf-auto pole search", unit="candidate orders tuned", delay=_PROGRESS_DELAY) as progress:
+    unit = "candidate orders screened" if screen is not None else "candidate orders tuned"
+    with Progress("obf-auto pole search", unit=unit, delay=_PROGRESS_DELAY) as progress:
         def score(point: tuple[int, ...]) -> float:
             value = candidates.score(point)
             progress.update(len(candidates.evaluated))
@@ -205,9 +225,15 @@ def find_obf_kernel(
 
         _greedy_search(score, tuple(begin), route.lower, route.upper, route.steps)
     ranked = candidates.ranked()
+    screened: tuple[PoleCandidate, ...] = ()
+    if screen is not None:
+        screened = tuple(ranked)
+        ranked = sorted((candidates.tuned_fully(c) for c in screened[:screen]),
+                        key=lambda c: -c.score(settings.criterion))
     best = ranked[0]
     _warn_on_bounds(f"the OBF kernel found from data (order {best.order}, n_inf={best.n_inf})", best.at_bounds)
-    return PoleSearch(route.name, settings.criterion, tuple(ranked), tuple(begin), route.pilot_info, route.hsv)
+    return PoleSearch(route.name, settings.criterion, tuple(ranked), tuple(begin), route.pilot_info, route.hsv,
+                      screened)
 
 
 @dataclass(frozen=True)
@@ -314,10 +340,20 @@ def _impulse_route(data: RegressionData, pilot: Kernel | None, settings: _Search
     # orders up to the numerical rank of each side, so that every order on the grid is realisable
     limits = [max(0, min(max_order, (v.size - 1) // 2, _numerical_rank(sv[k]))) for k, v in sides.items()]
 
+    # one Hankel SVD per side for all orders (impulse_response_poles would compute it per order)
+    eras = {k: HankelRealisation(v, hankel_length=hankel_length) for k, v in sides.items() if v.size >= 3}
+
+    def side_poles(side: str, order: int) -> NDArray[np.complex128]:
+        if not order:
+            return np.zeros(0, complex)
+        if side not in eras:
+            raise ValidationError(f"the {side} side of the pilot has {sides[side].size} taps; too few for order {order}")
+        return eras[side].poles(order)
+
     @functools.cache
     def realised(n_causal: int, n_anticausal: int) -> tuple[complex, ...]:
-        return impulse_response_poles(pilot_coef, window, n_causal=n_causal, n_anticausal=n_anticausal,
-                                      max_radius=settings.max_radius, hankel_length=hankel_length)
+        return pole_locations(side_poles("causal", n_causal), side_poles("anticausal", n_anticausal),
+                              settings.max_radius)
 
     return _Route(
         "impulse", [0, 0, 0], limits + [settings.max_n_inf],
@@ -369,10 +405,13 @@ def _start_point(start: Sequence[int] | None, route: _Route) -> list[int]:
 
 
 class _Candidates:
-    """The candidate orders of a pole search, each evaluated once: poles extracted, OBF kernel tuned."""
+    """The candidate orders of a pole search, each evaluated once: poles extracted, OBF kernel
+    tuned (with `screened`, only its scale: the poles stay where they were extracted)."""
 
-    def __init__(self, data: RegressionData, route: _Route, settings: _SearchSettings) -> None:
+    def __init__(self, data: RegressionData, route: _Route, settings: _SearchSettings, *,
+                 screened: bool = False) -> None:
         self.data, self.route, self.settings = data, route, settings
+        self.screened = screened
         #: every point evaluated; None where it is not admissible
         self.evaluated: dict[tuple[int, ...], PoleCandidate | None] = {}
 
@@ -402,14 +441,29 @@ class _Candidates:
         if poles is None or (not poles and n_inf == 0):
             return None
         kernel = OBF(poles, n_inf=n_inf, poles_bounds=None if poles else "fixed")
+        return self._tuned(tuple(order), n_inf, poles, kernel, fixed_poles=self.screened)
+
+    def _tuned(self, order: tuple[int, ...], n_inf: int, poles: tuple[complex, ...], kernel: OBF, *,
+               fixed_poles: bool) -> PoleCandidate:
+        """`kernel` tuned (with `fixed_poles`, only its scale), as the candidate of `order`;
+        its BIC counts the hyperparameters of `kernel` as given (poles free)."""
+        settings = self.settings
         t0 = time.perf_counter()
-        res = _tuned_quietly(self.data, kernel, settings.noise_variance, settings.n_restarts, settings.gen)
+        tuned = dataclasses.replace(kernel, poles_bounds="fixed") if fixed_poles else kernel
+        res = _tuned_quietly(self.data, tuned, settings.noise_variance, settings.n_restarts, settings.gen)
         n_hyper = _n_free(kernel) + (res.noise_variance_method == "tuned")  # "tune", or "auto" that tuned it
-        cand = PoleCandidate(tuple(order), n_inf, poles, res.kernel,  # type: ignore[arg-type]
+        cand = PoleCandidate(order, n_inf, poles, res.kernel,  # type: ignore[arg-type]
                              res.noise_variance, res.value, n_hyper, self.data.n_samples, res)
-        log.debug("pole search (%s): order %s, n_inf %d: log ML %.6g, BIC %.6g (%.2f s)", name,
-                  tuple(order), n_inf, res.value, cand.bic, time.perf_counter() - t0)
+        log.debug("pole search (%s): order %s, n_inf %d%s: log ML %.6g, BIC %.6g (%.2f s)", self.route.name,
+                  order, n_inf, " (screened)" if fixed_poles else "", res.value, cand.bic, time.perf_counter() - t0)
         return cand
+
+    def tuned_fully(self, screened: PoleCandidate) -> PoleCandidate:
+        """The screened candidate with its poles tuned too, from the scale of its screening."""
+        if not screened.initial_poles:  # only poles at infinity: nothing more to tune
+            return screened
+        kernel = OBF(screened.initial_poles, n_inf=screened.n_inf, scale=screened.kernel.scale, poles_bounds=None)
+        return self._tuned(screened.order, screened.n_inf, screened.initial_poles, kernel, fixed_poles=False)
 
 
 def _greedy_search(evaluate: Callable[[tuple[int, ...]], float], start: tuple[int, ...],

@@ -30,6 +30,7 @@ __all__ = [
     "HANKEL_LENGTH",
     "hankel_singular_values",
     "era_poles",
+    "HankelRealisation",
     "impulse_response_poles",
     "two_sided_parts",
     "pole_locations",
@@ -114,16 +115,52 @@ def era_poles(markov: ArrayLike, order: int, *, hankel_length: int | None = HANK
         raise ValidationError(
             f"markov needs at least 2*order + 1 = {2 * order + 1} samples for order {order}; got {s.size}"
         )
-    h0, h1 = _hankels(s)
-    u, sv, vt = scipy.linalg.svd(h0, full_matrices=False)
-    if not sv[order - 1] > sv[0] * RANK_RTOL:
-        raise ValidationError(
-            f"the sequence has numerical rank below order={order} (Hankel singular values "
-            f"{np.array2string(sv[: order], precision=3)}); choose a lower order"
-        )
-    w = 1.0 / np.sqrt(sv[:order])
-    a = (u[:, :order] * w).T @ h1 @ (vt[:order].T * w)
-    return np.linalg.eigvals(a).astype(np.complex128)
+    return HankelRealisation(s, hankel_length=None).poles(order)
+
+
+class HankelRealisation:
+    """The ERA of one sequence with its Hankel SVD computed once: the poles of every order.
+
+    ``HankelRealisation(markov).poles(order)`` equals ``era_poles(markov, order)``
+    (:func:`era_poles`, the same arithmetic); a pole search that realises one sequence
+    at several orders pays one SVD instead of one per order.
+
+    Parameters
+    ----------
+    markov : array_like, shape (M,)
+        ``g_1, ..., g_M``, ``M >= 3``.
+    hankel_length : int or None
+        Use at most this many samples (None: all).
+    """
+
+    def __init__(self, markov: ArrayLike, *, hankel_length: int | None = HANKEL_LENGTH) -> None:
+        s = _markov(markov, "markov", hankel_length)
+        if s.size < 3:
+            raise ValidationError(f"markov needs at least 3 samples for a Hankel matrix; got {s.size}")
+        self.n_markov = int(s.size)
+        self._h0, self._h1 = _hankels(s)
+        self._svd: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | None = None
+
+    def poles(self, order: int) -> NDArray[np.complex128]:
+        """Eigenvalues of the order-`order` realisation (as :func:`era_poles`)."""
+        order = as_nonneg_int(order, "order")
+        if order < 1:
+            raise ValidationError(f"order must be >= 1; got {order}")
+        if self.n_markov < 2 * order + 1:
+            raise ValidationError(
+                f"markov needs at least 2*order + 1 = {2 * order + 1} samples for order {order}; got {self.n_markov}"
+            )
+        if self._svd is None:
+            self._svd = scipy.linalg.svd(self._h0, full_matrices=False)
+        u, sv, vt = self._svd
+        if not sv[order - 1] > sv[0] * RANK_RTOL:
+            raise ValidationError(
+                f"the sequence has numerical rank below order={order} (Hankel singular values "
+                f"{np.array2string(sv[: order], precision=3)}); choose a lower order"
+            )
+        w = 1.0 / np.sqrt(sv[:order])
+        a = (u[:, :order] * w).T @ self._h1 @ (vt[:order].T * w)
+        return np.linalg.eigvals(a).astype(np.complex128)
 
 
 def _safe_xi(xi: NDArray[np.complex128], max_radius: float) -> NDArray[np.complex128]:

@@ -463,6 +463,10 @@ class PoleSearch:
         Impulse route: the normalised Hankel singular values of each side of the pilot.
     pilot : dict
         What the poles were extracted from (pilot kernel and its likelihood, or the FRF settings).
+    screened : tuple of PoleCandidate
+        With screening (:func:`~ffid.estimation.polesearch.find_obf_kernel`, ``screen``): every
+        order the search visited, at its extracted poles with only the scale tuned, best
+        first; ``candidates`` then holds the orders tuned fully. Empty without screening.
     """
 
     route: str
@@ -471,6 +475,7 @@ class PoleSearch:
     start: tuple[int, ...]
     pilot: dict[str, Any] = field(default_factory=dict)
     hankel_singular_values: dict[str, list[float]] | None = None
+    screened: tuple[PoleCandidate, ...] = ()
 
     @property
     def best(self) -> PoleCandidate:
@@ -517,6 +522,8 @@ class PoleSearch:
             "hankel_singular_values": self.hankel_singular_values,
             "candidates": [c.to_dict() for c in self.candidates],
         })
+        if self.screened:
+            out["screened"] = [c.to_dict() for c in self.screened]
         return out
 
     def summary(self) -> dict[str, Any]:
