@@ -85,6 +85,7 @@ from ffid.kernels.obf import OBF
 from ffid.kernels.standard import TC
 from ffid.kernels.twosided import TwoSided
 from ffid.regression.compression import RegressionData
+from ffid.util.blas import one_blas_thread
 from ffid.util.progress import Progress
 from ffid.util.validation import ValidationError, as_choice, as_nonneg_int, as_poles, as_rng
 
@@ -212,6 +213,15 @@ def find_obf_kernel(
         screen = as_nonneg_int(screen, "screen")
         if screen < 1:
             raise ValidationError(f"screen must be an integer >= 1 or None; got {screen}")
+    # one BLAS thread for the whole search, as in tuning: the pilot's Hankel SVDs (200 x 200)
+    # took 1-3 s on two threads of a loaded 2-core machine, against tens of ms on one
+    with one_blas_thread():
+        return _search(data, frf, pilot, settings, start, screen)
+
+
+def _search(data: RegressionData, frf: FRFEstimate | None, pilot: Kernel | None, settings: _SearchSettings,
+            start: Sequence[int] | None, screen: int | None) -> PoleSearch:
+    """:func:`find_obf_kernel` after its validation."""
     route = _impulse_route(data, pilot, settings) if frf is None else _frf_route(frf, settings)
     begin = _start_point(start, route)
     candidates = _Candidates(data, route, settings, screened=screen is not None)
@@ -231,7 +241,8 @@ def find_obf_kernel(
         ranked = sorted((candidates.tuned_fully(c) for c in screened[:screen]),
                         key=lambda c: -c.score(settings.criterion))
     best = ranked[0]
-    _warn_on_bounds(f"the OBF kernel found from data (order {best.order}, n_inf={best.n_inf})", best.at_bounds)
+    _warn_on_bounds(f"the OBF kernel found from data (order {best.order}, n_inf={best.n_inf})", best.at_bounds,
+                    stacklevel=4)  # _search, find_obf_kernel, its caller
     return PoleSearch(route.name, settings.criterion, tuple(ranked), tuple(begin), route.pilot_info, route.hsv,
                       screened)
 
@@ -279,10 +290,12 @@ def _tuned_quietly(data: RegressionData, kernel: Kernel, noise_variance: float |
                            n_restarts=n_restarts, rng=gen)
 
 
-def _warn_on_bounds(chosen: str, at_bounds: Sequence[str]) -> None:
-    """The :class:`BoundaryWarning` for the `chosen` candidate, pointing at the search's caller."""
+def _warn_on_bounds(chosen: str, at_bounds: Sequence[str], stacklevel: int = 3) -> None:
+    """The :class:`BoundaryWarning` for the `chosen` candidate, pointing at the search's caller
+    (`stacklevel` frames up from here)."""
     if at_bounds:
-        warnings.warn(f"{chosen} ended on a bound for {', '.join(at_bounds)}", BoundaryWarning, stacklevel=3)
+        warnings.warn(f"{chosen} ended on a bound for {', '.join(at_bounds)}", BoundaryWarning,
+                      stacklevel=stacklevel)
 
 
 # ------------------------------------------------------------- pole routes
