@@ -19,8 +19,9 @@ noise         ``log sigma^2``                      (1e-8, 1e8) times the start
 ``xi = p`` for a causal pole and ``xi = 1/conj(p)`` for an anti-causal one,
 so causal poles stay inside and anti-causal poles outside the unit circle
 (paper note 2). The marginal-likelihood gradient is analytic for scalar
-hyperparameters (:mod:`ffid.estimation.evidence`) and by central differences of the
-kernel matrix for pole coordinates; so is the gradient of ``log GCV``
+hyperparameters (:mod:`ffid.estimation.evidence`) and for the poles of an OBF kernel
+(:func:`ffid.kernels.basis.basis_derivatives`), by central differences of the kernel
+matrix for the pole coordinates of other kernels (sums); so is the gradient of ``log GCV``
 (:func:`ffid.estimation.evidence.gcv_gradient`; differences where a kernel has no
 ``matrix_gradient``); cross-validation uses finite differences.
 
@@ -522,11 +523,20 @@ def _matrix_derivatives(par: _Parametrisation, kernel: Kernel, x: NDArray[np.flo
                         window: Any) -> dict[str, NDArray[np.float64]]:
     """``dD / d(.)`` for every kernel coordinate of `par` at `x` (`kernel` is ``par.kernel_at(x)``):
     by the hyperparameter for the scalar ones (``matrix_gradient``, chained to the coordinate by
-    :func:`_chained`), by central differences of the kernel matrix in the coordinate itself for
-    the pole coordinates. The ML and the GCV gradients of the general route take them."""
+    :func:`_chained`); for the pole coordinates of an OBF kernel from the analytic derivatives of
+    its basis (:meth:`OBF.basis_derivatives`), of other kernels (sums) by central differences of
+    the kernel matrix in the coordinate itself. The ML and the GCV gradients of the general route
+    take them."""
     scalar = [c for c in par.coords if c.kind in _SCALAR_KINDS]
     all_grads = kernel.matrix_gradient(window) if scalar else {}
     d_mats = {c.label: all_grads[c.hp] for c in scalar}
+    poles = [c for c in par.coords if c.kind in ("radius", "angle")]
+    if poles and isinstance(kernel, OBF):  # D = scale Psi Psi^T: dD = scale (dPsi Psi^T + Psi dPsi^T)
+        psi, d_psi = kernel.basis_derivatives(window)
+        for c in poles:
+            half = kernel.scale * (_pole_derivative(par, kernel, c, d_psi) @ psi.T)
+            d_mats[c.label] = half + half.T
+        return d_mats
     for i, c in enumerate(par.coords):
         if c.kind in ("radius", "angle"):
             step = np.zeros(x.size)
@@ -929,8 +939,8 @@ def ml_coordinates(
         ``kernel_at(x) -> (kernel, noise_variance)``.
     gradient : callable
         ``gradient(x)``: the gradient of ``log p(y | kernel, noise_variance)`` by the
-        coordinates (analytic for the scalar hyperparameters, central differences of the
-        kernel matrix or factor for pole coordinates).
+        coordinates (analytic for the scalar hyperparameters and OBF poles, central
+        differences of the kernel matrix for the pole coordinates of sums).
     hessian : callable or None
         ``hessian(x)``: the Hessian of ``log p(y)`` by the coordinates, where the route has
         it (else None).
