@@ -50,7 +50,9 @@ def test_the_current_ffid_fits_the_same_models(path, tmp_path):
         assert new[key] == old[key], key
     # A tuned model's optimum moves with the tuner's stopping rules where the log ML is flat
     # (obf-auto: 4e-8 nats higher since the tuner stops on f - f(start), coefficients 4.5e-7
-    # off); its log ML is compared to 1e-10 below.
+    # off); its log ML is compared to 1e-10 below, or to 1e-5 nats for obf-auto, whose
+    # pole gradient is analytic now (issue 17) where it was central differences of the basis:
+    # the optimiser stops 2e-6 nats away on the flat optimum.
     tuned = old["tuning"] is not None
     rtol = 1e-5 if tuned else 1e-8
     np.testing.assert_allclose(new["coef"], old["coef"], rtol=0 if tuned else rtol,
@@ -65,8 +67,10 @@ def test_the_current_ffid_fits_the_same_models(path, tmp_path):
     if old["kernel"] is not None:
         assert new["kernel"].keys() == old["kernel"].keys()
         assert new["kernel"]["name"] == old["kernel"]["name"]
-        assert new["log_marginal_likelihood"] == pytest.approx(old["log_marginal_likelihood"], rel=1e-10)
+        assert new["log_marginal_likelihood"] == pytest.approx(old["log_marginal_likelihood"], rel=1e-10,
+                                                               abs=1e-5 if "obf_auto" in path.name else 0)
     if old["tuning"] is not None:
         assert new["tuning"].keys() == old["tuning"].keys()
         assert new["tuning"]["method"] == old["tuning"]["method"]
-        assert new["tuning"]["value"] == pytest.approx(old["tuning"]["value"], rel=1e-10)
+        assert new["tuning"]["value"] == pytest.approx(old["tuning"]["value"], rel=1e-10,
+                                                       abs=1e-5 if "obf_auto" in path.name else 0)

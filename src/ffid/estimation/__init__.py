@@ -27,7 +27,7 @@ from ffid.estimation.evidence import cross_validation, gcv, log_marginal_likelih
 from ffid.estimation.fit import AUTO, AUTO_OBF, KernelFIR, estimate, fit_fir
 from ffid.estimation.frf import FRFEstimate, fit_rational_frf, frf_estimate
 from ffid.estimation.polesearch import find_obf_kernel, select_obf_structure
-from ffid.estimation.realization import era_poles, hankel_singular_values, impulse_response_poles
+from ffid.estimation.realization import HankelRealisation, era_poles, hankel_singular_values, impulse_response_poles
 from ffid.estimation.results import (
     FIRResult,
     PoleCandidate,
@@ -82,6 +82,7 @@ __all__ = [
     "frf_estimate",
     "fit_rational_frf",
     "era_poles",
+    "HankelRealisation",
     "hankel_singular_values",
     "impulse_response_poles",
     "Score",

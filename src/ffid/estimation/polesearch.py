@@ -36,6 +36,13 @@ if that raises the criterion, and stops when none does. An order whose
 realisation fails (a side of numerical rank below it) is skipped. Every
 candidate it evaluated is kept with its likelihood.
 
+By default (``screen=3``) the search evaluates each order cheaply, at its extracted poles
+with only the scale tuned (one SVD of ``R_phi Psi``), and only the three best orders by that
+screening criterion are then tuned fully (poles and scale, from the screened scale); the
+chosen order is the best of those (``docs/tuning.md`` has the cost and the choices before
+and after on Case I, Case II and the printer stand-in). ``screen=None`` tunes every order
+the search visits.
+
 The orders are compared by BIC by default: the tuned log marginal likelihood
 less ``(k/2) log N`` for ``k`` tuned hyperparameters. Maximising the
 likelihood over the poles makes every extra pole look a little better: on

@@ -20,7 +20,7 @@ May import :mod:`ffid.util` and :mod:`ffid.regression`.
 """
 
 from ffid.kernels.base import Hyperparameter, Kernel, Sum
-from ffid.kernels.basis import orthonormal_basis, split_poles
+from ffid.kernels.basis import basis_derivatives, orthonormal_basis, split_poles
 from ffid.kernels.factors import Dense, Diagonalised, FactorForm, LowRank, UpperTriangular
 from ffid.kernels.obf import OBF
 from ffid.kernels.serialize import KERNELS, kernel_from_dict, kernel_to_dict
@@ -44,6 +44,7 @@ __all__ = [
     "Diagonalised",
     "UpperTriangular",
     "orthonormal_basis",
+    "basis_derivatives",
     "split_poles",
     "KERNELS",
     "kernel_to_dict",
