@@ -184,7 +184,7 @@ def test_monte_carlo_reports_its_runs(captured, jobs):
 
 
 def test_pole_search_reports_its_candidates(captured, monkeypatch):
-    """The obf-auto search (number of candidates not known beforehand) counts the orders it tuned."""
+    """The obf-auto search (number of candidates not known beforehand) counts the orders it screened."""
     import warnings
 
     import ffid.estimation.polesearch as polesearch
@@ -200,6 +200,6 @@ def test_pole_search_reports_its_candidates(captured, monkeypatch):
         search = polesearch.find_obf_kernel(RegressionData.from_signals(u, y, LagWindow(10, 20)),
                                             max_order=2, max_n_inf=1)
     lines = _lines(captured)
-    assert lines[0] == "obf-auto pole search: 0 candidate orders tuned, 0.0 s elapsed"
+    assert lines[0] == "obf-auto pole search: 0 candidate orders screened, 0.0 s elapsed"
     counts = [r.ffid_progress.done for r in captured]
-    assert counts == sorted(counts) and counts[-1] >= len(search.candidates)
+    assert counts == sorted(counts) and counts[-1] >= len(search.screened) >= len(search.candidates)
