@@ -29,7 +29,7 @@ from ffid.estimation.fit import AUTO, AUTO_OBF, KernelFIR, estimate, estimate_ch
 from ffid.estimation.mimo import NOISE_COVARIANCES, MIMOResult, NonCausalEntry, coefficient_fit
 from ffid.estimation.frf import FRFEstimate, fit_rational_frf, frf_estimate
 from ffid.estimation.polesearch import find_obf_kernel, select_obf_structure
-from ffid.estimation.realization import era_poles, hankel_singular_values, impulse_response_poles
+from ffid.estimation.realization import HankelRealisation, era_poles, hankel_singular_values, impulse_response_poles
 from ffid.estimation.results import (
     FIRResult,
     PoleCandidate,
@@ -89,6 +89,7 @@ __all__ = [
     "frf_estimate",
     "fit_rational_frf",
     "era_poles",
+    "HankelRealisation",
     "hankel_singular_values",
     "impulse_response_poles",
     "Score",

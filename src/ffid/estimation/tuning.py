@@ -19,8 +19,9 @@ noise         ``log sigma^2``                      (1e-8, 1e8) times the start
 ``xi = p`` for a causal pole and ``xi = 1/conj(p)`` for an anti-causal one,
 so causal poles stay inside and anti-causal poles outside the unit circle
 (paper note 2). The marginal-likelihood gradient is analytic for scalar
-hyperparameters (:mod:`ffid.estimation.evidence`) and by central differences of the
-kernel matrix for pole coordinates; so is the gradient of ``log GCV``
+hyperparameters (:mod:`ffid.estimation.evidence`) and for the poles of an OBF kernel
+(:func:`ffid.kernels.basis.basis_derivatives`), by central differences of the kernel
+matrix for the pole coordinates of other kernels (sums); so is the gradient of ``log GCV``
 (:func:`ffid.estimation.evidence.gcv_gradient`; differences where a kernel has no
 ``matrix_gradient``); cross-validation uses finite differences.
 
@@ -522,11 +523,20 @@ def _matrix_derivatives(par: _Parametrisation, kernel: Kernel, x: NDArray[np.flo
                         window: Any) -> dict[str, NDArray[np.float64]]:
     """``dD / d(.)`` for every kernel coordinate of `par` at `x` (`kernel` is ``par.kernel_at(x)``):
     by the hyperparameter for the scalar ones (``matrix_gradient``, chained to the coordinate by
-    :func:`_chained`), by central differences of the kernel matrix in the coordinate itself for
-    the pole coordinates. The ML and the GCV gradients of the general route take them."""
+    :func:`_chained`); for the pole coordinates of an OBF kernel from the analytic derivatives of
+    its basis (:meth:`OBF.basis_derivatives`), of other kernels (sums) by central differences of
+    the kernel matrix in the coordinate itself. The ML and the GCV gradients of the general route
+    take them."""
     scalar = [c for c in par.coords if c.kind in _SCALAR_KINDS]
     all_grads = kernel.matrix_gradient(window) if scalar else {}
     d_mats = {c.label: all_grads[c.hp] for c in scalar}
+    poles = [c for c in par.coords if c.kind in ("radius", "angle")]
+    if poles and isinstance(kernel, OBF):  # D = scale Psi Psi^T: dD = scale (dPsi Psi^T + Psi dPsi^T)
+        psi, d_psi = kernel.basis_derivatives(window)
+        for c in poles:
+            half = kernel.scale * (_pole_derivative(par, kernel, c, d_psi) @ psi.T)
+            d_mats[c.label] = half + half.T
+        return d_mats
     for i, c in enumerate(par.coords):
         if c.kind in ("radius", "angle"):
             step = np.zeros(x.size)
@@ -535,6 +545,18 @@ def _matrix_derivatives(par: _Parametrisation, kernel: Kernel, x: NDArray[np.flo
             k_dn, _ = par.kernel_at(x - step)
             d_mats[c.label] = (k_up.matrix(window) - k_dn.matrix(window)) / (2 * _FD_STEP)
     return d_mats
+
+
+def _pole_derivative(par: _Parametrisation, kernel: Kernel, c: _Coord,
+                     d_psi: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The derivative of the basis by the pole coordinate `c` (``logit |xi|`` or ``arg xi``
+    of group ``c.group``), from ``d_psi`` by ``|xi|`` and ``arg xi`` (:meth:`OBF.basis_derivatives`)."""
+    groups = par.pole_groups[c.hp]
+    row = sum(2 if g.pair else 1 for g in groups[: c.group])
+    if c.kind == "angle":
+        return d_psi[row + 1]
+    radius = abs(_start_xis(kernel.get_params()[c.hp])[c.group])
+    return d_psi[row] * (radius * (1.0 - radius))  # d|xi| / d logit|xi|
 
 
 def _chained(c: _Coord, g: dict[str, float], params: dict[str, Any]) -> float:
@@ -549,9 +571,14 @@ def _general_objective(par: _Parametrisation, data: RegressionData, criterion: s
     def ml(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
         kernel, s = par.kernel_at(x)
         direct_obf = isinstance(kernel, OBF)
+        obf_poles = direct_obf and any(c.kind in ("radius", "angle") for c in par.coords)
         # the route of a fit (OBF: the low-rank QR with its factor; DC: the upper-triangular
         # route, one dtpqrt instead of an eigendecomposition and a dense QR)
-        sol = solve(data, kernel.factor_form(window), s)
+        if obf_poles:  # the basis and its derivatives by the pole coordinates in one pass
+            psi, d_psi = kernel.basis_derivatives(window)  # type: ignore[union-attr]
+            sol = solve(data, kernel.low_rank(psi), s)  # type: ignore[union-attr]
+        else:
+            sol = solve(data, kernel.factor_form(window), s)
         value = sol.log_ml
         if not np.isfinite(value):
             return 1e300, np.zeros(x.size)
@@ -560,16 +587,14 @@ def _general_objective(par: _Parametrisation, data: RegressionData, criterion: s
         d_mats: dict[str, NDArray[np.float64]] = {}
         d_facs: dict[str, NDArray[np.float64]] = {}
         if direct_obf:
-            # Low-rank route: derivatives of the factor sqrt(scale) * Psi, O(n r) each.
-            for i, c in enumerate(par.coords):
+            # Low-rank route: derivatives of the factor sqrt(scale) * Psi, O(n r) each; by the
+            # poles analytic (ffid.kernels.basis.basis_derivatives), chained to the coordinates
+            for c in par.coords:
                 if c.hp == "scale":
-                    d_facs[c.label] = sol.factor / (2.0 * kernel.scale)
+                    d_facs[c.label] = sol.factor / (2.0 * kernel.scale)  # type: ignore[union-attr]
                 elif c.kind in ("radius", "angle"):
-                    step = np.zeros(x.size)
-                    step[i] = _FD_STEP
-                    up = par.kernel_at(x + step)[0].factor(window)
-                    dn = par.kernel_at(x - step)[0].factor(window)
-                    d_facs[c.label] = (up - dn) / (2 * _FD_STEP)
+                    d_facs[c.label] = np.sqrt(kernel.scale) * _pole_derivative(  # type: ignore[union-attr]
+                        par, kernel, c, d_psi)
         else:
             d_mats = _matrix_derivatives(par, kernel, x, window)
         g = kernel_gradient(sol, d_mats) if d_mats else {}
@@ -918,8 +943,8 @@ def ml_coordinates(
         ``kernel_at(x) -> (kernel, noise_variance)``.
     gradient : callable
         ``gradient(x)``: the gradient of ``log p(y | kernel, noise_variance)`` by the
-        coordinates (analytic for the scalar hyperparameters, central differences of the
-        kernel matrix or factor for pole coordinates).
+        coordinates (analytic for the scalar hyperparameters and OBF poles, central
+        differences of the kernel matrix for the pole coordinates of sums).
     hessian : callable or None
         ``hessian(x)``: the Hessian of ``log p(y)`` by the coordinates, where the route has
         it (else None).
