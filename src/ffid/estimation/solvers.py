@@ -54,6 +54,9 @@ __all__ = [
     "factored_solve",
     "kernel_solve",
     "TriangularData",
+    "TRIANGULAR_ROUTES",
+    "CHOLESKY_MIN_N",
+    "CHOLESKY_MAX_CONDITION",
     "TriangularSolve",
     "upper_solve",
     "UpperSolve",
@@ -291,6 +294,17 @@ def _p_inverse(rb: NDArray[np.float64]) -> NDArray[np.float64]:
     return p_inv
 
 
+#: ``TriangularData(route="auto")`` solves by the Cholesky of the Gram form from this many
+#: coefficients on (below it the QR, as before; the set-up of the Gram form pays only for
+#: large problems).
+CHOLESKY_MIN_N: int = 2000
+#: Largest LAPACK estimate of ``cond_1(P)`` for which the Cholesky route is taken; beyond
+#: it an evaluation falls back to the exact QR route.
+CHOLESKY_MAX_CONDITION: float = 1e8
+#: The values of ``TriangularData(route=...)``.
+TRIANGULAR_ROUTES: tuple[str, ...] = ("auto", "qr", "cholesky")
+
+
 class TriangularData:
     """Regression data arranged for kernels ``D = F diag(w) F^T`` with ``F`` fixed.
 
@@ -318,7 +332,9 @@ class TriangularData:
     and nothing else, so the likelihood is the same as with them dropped).
     """
 
-    def __init__(self, data: RegressionData, f: NDArray[np.float64]) -> None:
+    def __init__(self, data: RegressionData, f: NDArray[np.float64], *, route: str = "auto") -> None:
+        if route not in TRIANGULAR_ROUTES:
+            raise ValueError(f"route must be one of {TRIANGULAR_ROUTES}; got {route!r}")
         n = data.window.n_theta
         if f.shape != (n, n):
             raise ValueError(f"F must be {n} x {n} for this window; got {f.shape}")
@@ -352,12 +368,68 @@ class TriangularData:
             self.b = np.asfortranarray(np.triu(rp[:, :n] @ fp))
             self._fp = fp
         self._ones = ones
+        #: Per-evaluation route: "qr" (dtpqrt, always), "cholesky" (Gram form first) or
+        #: "auto" (the Gram form from CHOLESKY_MIN_N coefficients on).
+        self.route = route if route != "auto" else ("cholesky" if n >= CHOLESKY_MIN_N else "qr")
+        self._gram_form: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+        #: Evaluations by route: how many took the Cholesky of the Gram form, how many the QR.
+        self.counts = {"cholesky": 0, "qr": 0}
 
     @property
     def n(self) -> int:
         return self.b.shape[0]
 
+    def gram_form(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(B^T B, B^T r')``, formed once (``n^3`` flops, one BLAS ``syrk``)."""
+        if self._gram_form is None:
+            m = np.asfortranarray(self.b.T @ self.b)
+            self._gram_form = (m, self.b.T @ self.r_proj)
+        return self._gram_form
+
     def solve(self, w: NDArray[np.float64], s: float) -> "TriangularSolve":
+        """The factored solve for weights `w` (in the original coefficient order of ``F``'s
+        columns) and `s`: by the Cholesky of the Gram form where :attr:`route` is
+        ``"cholesky"`` and its measured condition allows (:meth:`cholesky_solve`), else
+        by the QR of a triangle on a diagonal (:meth:`qr_solve`)."""
+        if self.route == "cholesky":
+            sol = self.cholesky_solve(w, s)
+            if sol is not None:
+                self.counts["cholesky"] += 1
+                return sol
+        self.counts["qr"] += 1
+        return self.qr_solve(w, s)
+
+    def cholesky_solve(self, w: NDArray[np.float64], s: float) -> "TriangularSolve | None":
+        """The solve from the Cholesky factor of ``P = U B^T B U + s I`` (``U = diag(sqrt w)``),
+        or None where LAPACK's estimate of ``cond_1(P)`` exceeds :data:`CHOLESKY_MAX_CONDITION`.
+
+        ``Rb^T Rb = P`` is the same triangle as the QR's (up to the signs of its rows), in
+        ``n^3 / 3`` flops (LAPACK ``potrf``) instead of ``2/3 n^3``; forming ``P`` squares
+        the condition of the stacked matrix, so the estimate decides (``pocon``, ``O(n^2)``).
+        Then ``Rb^T qb = U B^T r'``, ``beta = Rb^{-1} qb``, and the residual
+        ``rho^2 = ||r' - A beta||^2 + s ||beta||^2`` directly (no cancellation).
+        """
+        m, c = self.gram_form()
+        n = self.n
+        u = np.sqrt(w)
+        p = np.empty((n, n), order="F")
+        np.multiply(m, u[:, None], out=p)
+        p *= u[None, :]
+        p[np.diag_indices(n)] += s
+        anorm = float(np.max(np.sum(np.abs(p), axis=0))) if n else 0.0
+        chol, info = scipy.linalg.lapack.dpotrf(p, lower=0, clean=1, overwrite_a=1)
+        if info != 0:
+            return None
+        rcond, info = scipy.linalg.lapack.dpocon(chol, anorm, uplo="U")
+        if info != 0 or not rcond * CHOLESKY_MAX_CONDITION >= 1.0:
+            return None
+        qb = scipy.linalg.solve_triangular(chol, u * c, trans="T", check_finite=False)
+        beta = scipy.linalg.solve_triangular(chol, qb, check_finite=False)
+        e = self.r_proj - self.b @ (u * beta)
+        rho2 = float(e @ e + s * (beta @ beta))
+        return TriangularSolve(self.data, float(s), chol, beta, rho2, self, u)
+
+    def qr_solve(self, w: NDArray[np.float64], s: float) -> "TriangularSolve":
         """The QR for weights `w` (in the original coefficient order of ``F``'s columns) and `s`."""
         n = self.n
         u = np.sqrt(w)

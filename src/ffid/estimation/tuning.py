@@ -72,6 +72,7 @@ from ffid.estimation.evidence import (
     noise_gradient,
 )
 from ffid.estimation.noise import NoiseVariance, enough_spare_rows, resolve_noise_variance
+from ffid.estimation.pilot import pilot_kernel
 from ffid.estimation.results import StartRecord, TuningResult
 from ffid.estimation.solvers import Route, TriangularData, choose_route, kernel_solve, solve
 from ffid.kernels.base import Kernel, check_bounds
@@ -87,6 +88,7 @@ __all__ = [
     "BoundaryWarning",
     "ConvergenceWarning",
     "CRITERIA",
+    "STARTS",
     "RADIUS_FLOOR",
     "tune_kernel",
     "ml_coordinates",
@@ -95,6 +97,8 @@ __all__ = [
 Criterion = Literal["ml", "gcv", "cv"]
 #: The tuning criteria: marginal likelihood (maximised), GCV and cross-validation (minimised).
 CRITERIA: tuple[str, ...] = ("ml", "gcv", "cv")
+#: The values of ``start`` (:func:`tune_kernel`): the better of the two, the kernel as given, the pilot.
+STARTS: tuple[str, ...] = ("auto", "given", "pilot")
 
 _ANGLE_MARGIN = 1e-4
 #: Smallest basis-parameter radius a tuner (and a repeated pole's start) uses.
@@ -802,6 +806,7 @@ def tune_kernel(
     rng: np.random.Generator | int | None = None,
     maxiter: int = 200,
     folds: Folds | None = None,
+    start: Literal["auto", "given", "pilot"] = "auto",
     **deprecated: Any,
 ) -> TuningResult:
     """Tune the free hyperparameters of `kernel` on `data`.
@@ -832,6 +837,13 @@ def tune_kernel(
         The cross-validation folds of the rows of `data` (``criterion="cv"`` only, and
         needed there): :meth:`ffid.regression.folds.Folds.from_records`, whose
         :attr:`~ffid.regression.folds.Folds.data` is `data`.
+    start : {"auto", "given", "pilot"}
+        Start 0 of the optimiser. ``"given"``: the kernel as given (its scales moved to the
+        data when far off). ``"pilot"``: for TC, DC and SS kernels (one- or two-sided) with
+        ``criterion="ml"``, the scale and decay read from a pilot estimate
+        (:func:`ffid.estimation.pilot.pilot_kernel`; the given kernel for other kernels).
+        ``"auto"`` (default): of the two, the one with the higher marginal likelihood (one
+        more evaluation; ``StartRecord.origin`` is ``"pilot"`` when that one is taken).
 
     Returns
     -------
@@ -859,6 +871,7 @@ def tune_kernel(
     if not isinstance(kernel, Kernel):
         raise TypeError(f"kernel must be a ffid.kernels.Kernel to tune; got {type(kernel).__name__}")
     criterion = as_choice(criterion, "tune", CRITERIA)  # type: ignore[assignment]
+    start = as_choice(start, "start", STARTS)  # type: ignore[assignment]
     _check_folds(folds, data, criterion)
     require_excitation(data.R_phi, "u")
     n_restarts = as_nonneg_int(n_restarts, "n_restarts")
@@ -870,13 +883,14 @@ def tune_kernel(
     sign = -1.0 if criterion == "ml" else 1.0  # stored values: log ML (higher better), GCV, CV (lower better)
     with one_blas_thread():  # the training sets of the folds: one QR each, as the tuning runs
         cv = _CVData.of(folds, units) if criterion == "cv" else None  # type: ignore[arg-type]
-    with _tuning_problem(norm, units.kernel_to(kernel), criterion, nv.value, nv.tuned, cv) as (par, evaluations):
+    with _tuning_problem(norm, units.kernel_to(kernel), criterion, nv.value, nv.tuned, cv,
+                         start) as (par, evaluations, origin):
         start_value = sign * evaluations.value(par.x0)
         best_x, best_f, records, best_i = par.x0, sign * start_value, (), None
         if par.x0.size:
             starts = [par.x0] + [gen.uniform(par.lower, par.upper) for _ in range(n_restarts)]
             best_x, best_f, records, best_i = _optimise_starts(evaluations, par, starts, norm, criterion=criterion,
-                                                               sign=sign, maxiter=maxiter)
+                                                               sign=sign, maxiter=maxiter, origin=origin)
     on = _bound_report(par, best_x, criterion) if par.x0.size else ()
     params, s = par.values(best_x)
     records = tuple(dataclasses.replace(
@@ -973,11 +987,15 @@ def _noise_in_units(data: RegressionData, norm: RegressionData, units: "_Units",
 
 @contextlib.contextmanager
 def _tuning_problem(data: RegressionData, kernel: Kernel, criterion: str, noise_start: float,
-                    tune_noise: bool, cv: _CVData | None = None) -> Iterator[tuple[_Parametrisation, _StartEvaluations]]:
-    """The parametrisation and objective of a tuning, and the BLAS threads it runs on.
+                    tune_noise: bool, cv: _CVData | None = None,
+                    start: str = "given") -> Iterator[tuple[_Parametrisation, _StartEvaluations, str]]:
+    """The parametrisation and objective of a tuning, the origin of start 0, and the BLAS
+    threads it runs on.
 
     The kernel's free scales are first moved to the data where they are far
-    off (:func:`_matched_scale`).
+    off (:func:`_matched_scale`); with `start` ``"pilot"`` or ``"auto"`` the pilot start
+    (:func:`ffid.estimation.pilot.pilot_kernel`) replaces it (``"auto"``: where its
+    objective is lower).
     """
     # Every route runs on one BLAS thread, set-up included. Threaded BLAS sums in an order that
     # depends on the thread count, and the optimisers' decisions (line-search acceptance,
@@ -991,7 +1009,15 @@ def _tuning_problem(data: RegressionData, kernel: Kernel, criterion: str, noise_
         tri = TriangularData(data, form.f) if route == "triangular" and criterion == "ml" else None  # type: ignore[attr-defined]
         kernel = _matched_scale(data, kernel, tri)
         par = _Parametrisation(kernel, noise_start, tune_noise)
-        yield par, _StartEvaluations(_objective(par, data, criterion, tri, cv))
+        evaluations = _StartEvaluations(_objective(par, data, criterion, tri, cv))
+        origin = "given"
+        pilot = pilot_kernel(data, kernel) if start != "given" and criterion == "ml" and par.x0.size else None
+        if pilot is not None:
+            par_p = _Parametrisation(pilot, noise_start, tune_noise)
+            evaluations_p = _StartEvaluations(_objective(par_p, data, criterion, tri, cv))
+            if start == "pilot" or evaluations_p.value(par_p.x0) < evaluations.value(par.x0):
+                par, evaluations, origin = par_p, evaluations_p, "pilot"
+        yield par, evaluations, origin
 
 
 class _StartEvaluations:
@@ -1109,8 +1135,8 @@ def _stationary(pg: float, criterion: str) -> bool:
 
 
 def _optimise_starts(evaluations: _StartEvaluations, par: _Parametrisation, starts: list[NDArray[np.float64]],
-                     data: RegressionData, *, criterion: str, sign: float,
-                     maxiter: int) -> tuple[NDArray[np.float64], float, tuple[StartRecord, ...], int]:
+                     data: RegressionData, *, criterion: str, sign: float, maxiter: int,
+                     origin: str = "given") -> tuple[NDArray[np.float64], float, tuple[StartRecord, ...], int]:
     """Minimise from every start; the best point, its objective value, a record per start and
     the index of the best record.
 
@@ -1160,7 +1186,7 @@ def _optimise_starts(evaluations: _StartEvaluations, par: _Parametrisation, star
     # progress lines when the starts take long (silent inside a pole search or a Monte Carlo run)
     with Progress(f"tuning ({criterion})", total=len(starts), unit="starts", delay=_PROGRESS_DELAY) as progress:
         for k, x_start in enumerate(starts):
-            run(x_start, "given" if k == 0 else "random")
+            run(x_start, origin if k == 0 else "random")
             progress.advance()
     for _ in range(2):
         x_ray = _ray_start(par, data, best["x"], criterion, evaluations, best["f"])
