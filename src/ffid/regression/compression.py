@@ -23,9 +23,9 @@ from numpy.typing import ArrayLike, NDArray
 from ffid.regression.gram import records_statistics
 from ffid.regression.records import Records
 from ffid.regression.regressor import regression_block
-from ffid.regression.window import Edges, LagWindow, n_rows
+from ffid.regression.window import EDGES, Edges, LagWindow, n_rows
 from ffid.util.blas import one_blas_thread
-from ffid.util.validation import NumericalWarning, as_choice, renamed_keyword
+from ffid.util.validation import NumericalWarning, ValidationError, as_choice, as_nonneg_int, renamed_keyword
 
 __all__ = ["RegressionData", "COMPRESSIONS", "QR_MEMORY_BUDGET", "GRAM_MAX_CONDITION"]
 
@@ -103,6 +103,19 @@ def _gram_factor(g: NDArray[np.float64], c: NDArray[np.float64], yty: float,
     r[:n, n] = proj
     r[n, n] = np.sqrt(max(yty - float(proj @ proj), 0.0))
     return r, None
+
+
+def _jittered_factor(g: NDArray[np.float64], c: NDArray[np.float64], yty: float) -> tuple[NDArray[np.float64], float]:
+    """:func:`_gram_factor` with the smallest ``jitter = 10^m eps max(diag G)`` that makes it succeed."""
+    base = np.finfo(float).eps * max(float(np.max(np.diag(g))), np.finfo(float).tiny)
+    # Terminates: once jitter exceeds about 1e-12 * max eigenvalue, G + jitter I has
+    # cond <= 1e12; that is at most ~5 decades above eps * max(diag G).
+    for m in range(32):
+        jitter = base * 10.0**m
+        r, again = _gram_factor(g, c, yty, jitter)
+        if again is None:
+            break
+    return r, jitter
 
 
 @dataclass(frozen=True)
@@ -248,14 +261,7 @@ class RegressionData:
             )
             return cls(R=_qr_factor(records, window, edges), compression="qr", **common)  # type: ignore[arg-type]
         del r
-        base = np.finfo(float).eps * max(float(np.max(np.diag(g))), np.finfo(float).tiny)
-        # Terminates: once jitter exceeds about 1e-12 * max eigenvalue, G + jitter I has
-        # cond <= 1e12; that is at most ~5 decades above eps * max(diag G).
-        for m in range(32):
-            jitter = base * 10.0**m
-            r, again = _gram_factor(g, c, yty, jitter)
-            if again is None:
-                break
+        r, jitter = _jittered_factor(g, c, yty)
         warnings.warn(
             f"the Gram matrix Phi^T Phi is {problem} and the regressor is too large for QR "
             f"({rows * width * 8 / 2**20:.0f} MiB > {QR_MEMORY_BUDGET / 2**20:.0f} MiB); added "
@@ -263,6 +269,60 @@ class RegressionData:
             "estimate; recorded as RegressionData.jitter)",
             NumericalWarning,
             stacklevel=3,
+        )
+        return cls(R=r, compression="gram", jitter=jitter, **common)  # type: ignore[arg-type]
+
+    @classmethod
+    def from_statistics(
+        cls,
+        gram: ArrayLike,
+        cross: ArrayLike,
+        yty: float,
+        n_rows: int,
+        window: LagWindow,
+        *,
+        edges: Edges = "zero",
+        n_records: int = 1,
+    ) -> "RegressionData":
+        """Regression data from Gram statistics ``Phi^T Phi``, ``Phi^T y``, ``y^T y`` and the
+        number of rows, as :func:`ffid.regression.gram.regression_statistics` and
+        :func:`ffid.regression.chunks.chunked_statistics` give them (records longer than
+        memory, ``docs/long-records.md``): the Cholesky factor of the Gram path
+        (``compression="gram"``), with the jitter of :meth:`from_signals` (Notes, case 2)
+        where ``Phi^T Phi`` is too badly conditioned; there are no signals for a QR fallback.
+
+        Warns
+        -----
+        NumericalWarning
+            When jitter is added.
+        """
+        if not isinstance(window, LagWindow):
+            raise TypeError(f"window must be a ffid.regression.LagWindow; got {type(window).__name__}")
+        edges = as_choice(edges, "edges", EDGES)  # type: ignore[assignment]
+        n = window.n_theta
+        g = np.array(gram, dtype=float)
+        c = np.array(cross, dtype=float)
+        if g.shape != (n, n) or c.shape != (n,):
+            raise ValidationError(f"gram and cross must have shapes ({n}, {n}) and ({n},) for this window; "
+                                  f"got {g.shape} and {c.shape}")
+        if not (np.all(np.isfinite(g)) and np.all(np.isfinite(c)) and np.isfinite(yty) and yty >= 0):
+            raise ValidationError("gram, cross and yty must be finite (and yty >= 0)")
+        if not np.array_equal(g, g.T):
+            raise ValidationError("gram must be symmetric")
+        n_rows = as_nonneg_int(n_rows, "n_rows")
+        n_records = as_nonneg_int(n_records, "n_records")
+        if n_rows < 1 or n_records < 1:
+            raise ValidationError(f"n_rows and n_records must be >= 1; got {n_rows} and {n_records}")
+        common = dict(window=window, edges=edges, n_samples=n_rows, n_records=n_records)
+        r, problem = _gram_factor(g, c, float(yty), 0.0)
+        if problem is None:
+            return cls(R=r, compression="gram", **common)  # type: ignore[arg-type]
+        r, jitter = _jittered_factor(g, c, float(yty))
+        warnings.warn(
+            f"the Gram matrix Phi^T Phi is {problem}; added jitter={jitter:.3g} to its diagonal (a ridge "
+            "penalty jitter * ||theta||^2 on every estimate; recorded as RegressionData.jitter)",
+            NumericalWarning,
+            stacklevel=2,
         )
         return cls(R=r, compression="gram", jitter=jitter, **common)  # type: ignore[arg-type]
 

@@ -62,7 +62,7 @@ from ffid.regression.records import Records
 from ffid.regression.window import Edges, LagWindow
 from ffid.util.progress import Progress
 
-__all__ = ["regression_statistics", "records_statistics"]
+__all__ = ["regression_statistics", "records_statistics", "segment_statistics"]
 
 
 def _correlate(fa: NDArray[np.complex128], na: int, fb: NDArray[np.complex128], nb: int,
@@ -131,6 +131,16 @@ def _one_record(u: NDArray[np.float64], y: NDArray[np.float64], window: LagWindo
         np.add(g[i, :-1], b[i] * b, out=g[i + 1, 1:])
         g[i + 1, 1:] -= e[i] * e
     return g, c, float(yw @ yw), n_rows
+
+
+def segment_statistics(
+    u: NDArray[np.float64], y: NDArray[np.float64], window: LagWindow
+) -> tuple[NDArray[np.float64], NDArray[np.float64], float, int]:
+    """The statistics of the ``"valid"`` rows of one segment (validated float64 arrays of equal
+    length, at least ``n_theta``): the rows ``t = n_c, ..., len - 1 - n_ac``, whose lags all
+    fall inside the segment. A longer record's statistics are the sum over segments that
+    overlap by ``n_theta - 1`` samples (:mod:`ffid.regression.chunks`)."""
+    return _one_record(u, y, window, "valid")
 
 
 def regression_statistics(
