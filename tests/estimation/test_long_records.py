@@ -90,6 +90,8 @@ def test_start_pilot_and_validation():
     forced = tune_kernel(data, TC(), start="pilot")
     assert forced.starts[0].origin == "pilot"
     ridge = tune_kernel(data, Ridge(), start="pilot")  # no pilot for Ridge: the given start
+    assert tune_kernel(data, SS()).starts[0].origin == "given"  # "auto": a pilot for TC, DC only
+    assert tune_kernel(data, SS(), start="pilot").starts[0].origin == "pilot"
     assert ridge.starts[0].origin == "given"
     with pytest.raises(ValidationError, match="start"):
         tune_kernel(data, TC(), start="pilots")
@@ -128,7 +130,7 @@ def test_cholesky_route_falls_back_when_badly_conditioned(monkeypatch):
     monkeypatch.setattr(solvers, "CHOLESKY_MAX_CONDITION", 1.0)  # no P is that well conditioned
     b = tc.solve(form.weights, 0.3)
     assert tc.counts == {"cholesky": 0, "qr": 1}
-    assert b.log_ml == tq.solve(form.weights, 0.3).log_ml
+    assert b.log_ml == pytest.approx(tq.solve(form.weights, 0.3).log_ml, rel=1e-12)
 
 
 def test_tuning_by_the_cholesky_route_reaches_the_qr_optimum(monkeypatch):

@@ -96,9 +96,13 @@ def _envelope(parts: list[tuple[NDArray[np.float64], NDArray[np.float64]]],
         if best is None or res.fun < best.fun:
             best = res
     logc, z, _ = best.x  # type: ignore[union-attr]
+    # On a grid of 1e-3 in log c and logit r: the same data in other units (equal up to
+    # rounding once normalised) then give the same start, not one that differs in the last
+    # digits the optimiser's stopping amplifies (tuning is equivariant under units, issue 18).
+    z = round(float(z), 3)
     r = float(1.0 / (1.0 + np.exp(-z)))
     shift = float(np.concatenate([p[0] for p in parts]).min())
-    c = float(np.exp(logc)) * mean / r**shift  # level at m = 0
+    c = float(np.exp(round(float(logc + np.log(mean) - shift * np.log(r)), 3)))  # level at m = 0
     return c, r
 
 

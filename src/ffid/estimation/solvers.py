@@ -349,28 +349,35 @@ class TriangularData:
         rp = np.empty((n, n + 1), order="F")
         rp[:, :n] = data.R_phi[:, perm]
         rp[:, n] = data.r_proj
-        if q:
+        ones = UpperTriangular.all_ones(fp)
+        #: Per-evaluation route: "qr" (dtpqrt, always), "cholesky" (Gram form first) or
+        #: "auto" (the Gram form from CHOLESKY_MIN_N coefficients on).
+        self.route = route if route != "auto" else ("cholesky" if n >= CHOLESKY_MIN_N else "qr")
+        # The Cholesky route needs only B^T B and B^T r', which the re-triangularisation (an
+        # orthogonal transformation of the first q rows of [B r']) does not change: for
+        # all-ones blocks it is deferred to the first evaluation by the QR (if any).
+        defer = bool(q) and ones is not None and self.route == "cholesky"
+        if q and not defer:
             head = np.asfortranarray(rp[:q])
             head = scipy.linalg.qr(head, mode="r", overwrite_a=True, check_finite=False)[0]
             rp[:q] = np.triu(head)
+        self._pending = q if defer else 0
         self.data = data
         self.perm = perm
         self.inverse_perm = np.empty_like(perm)
         self.inverse_perm[perm] = np.arange(n)
         self.f = f  # in the lag order: L = P^T F' diag(sqrt w) = F diag(sqrt w)
-        self.r_proj = rp[:, n].copy()
-        ones = UpperTriangular.all_ones(fp)
         if ones is not None:
+            self._rp = rp
             self.b = rp[:, :n]
+            self.r_proj = rp[:, n]
             ones.right_multiply(self.b)  # column cumulative sums
             self._fp = None
         else:
+            self.r_proj = rp[:, n].copy()
             self.b = np.asfortranarray(np.triu(rp[:, :n] @ fp))
             self._fp = fp
         self._ones = ones
-        #: Per-evaluation route: "qr" (dtpqrt, always), "cholesky" (Gram form first) or
-        #: "auto" (the Gram form from CHOLESKY_MIN_N coefficients on).
-        self.route = route if route != "auto" else ("cholesky" if n >= CHOLESKY_MIN_N else "qr")
         self._gram_form: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
         #: Evaluations by route: how many took the Cholesky of the Gram form, how many the QR.
         self.counts = {"cholesky": 0, "qr": 0}
@@ -429,8 +436,18 @@ class TriangularData:
         rho2 = float(e @ e + s * (beta @ beta))
         return TriangularSolve(self.data, float(s), chol, beta, rho2, self, u)
 
+    def _triangular(self) -> None:
+        """Bring ``[B r']`` to upper-triangular form where that was deferred (see ``__init__``)."""
+        q = self._pending
+        if q:
+            head = np.asfortranarray(self._rp[:q])
+            head = scipy.linalg.qr(head, mode="r", overwrite_a=True, check_finite=False)[0]
+            self._rp[:q] = np.triu(head)
+            self._pending = 0
+
     def qr_solve(self, w: NDArray[np.float64], s: float) -> "TriangularSolve":
         """The QR for weights `w` (in the original coefficient order of ``F``'s columns) and `s`."""
+        self._triangular()
         n = self.n
         u = np.sqrt(w)
         # Fortran order, so that LAPACK works in place (no copies of the two n x n blocks)

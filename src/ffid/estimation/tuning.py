@@ -309,11 +309,18 @@ def _structured_objective(par: _Parametrisation, tri: TriangularData) -> Callabl
         params = kernel.get_params()
         return np.array([dw[co.hp] * _SCALAR_KINDS[co.kind](params[co.hp]) for co in coords])
 
+    last: dict[str, Any] = {}
+
     def evaluate(x: NDArray[np.float64], hessian: bool) -> tuple[Any, ...]:
         kernel, s = par.kernel_at(x)
         form = _diagonalised(kernel, window)
         w, dw = form.weights, form.gradients
-        sol = tri.solve(w, s)
+        # the last factorisation is kept: Newton's end point is evaluated again for its gradient
+        # (the stationarity check), which then costs no second O(n^3) factorisation
+        key = np.asarray(x, dtype=float).tobytes()
+        if last.get("key") != key:
+            last.update(key=key, sol=tri.solve(w, s))
+        sol = last["sol"]
         value = sol.log_ml
         if not np.isfinite(value):
             if hessian:
@@ -842,8 +849,9 @@ def tune_kernel(
         data when far off). ``"pilot"``: for TC, DC and SS kernels (one- or two-sided) with
         ``criterion="ml"``, the scale and decay read from a pilot estimate
         (:func:`ffid.estimation.pilot.pilot_kernel`; the given kernel for other kernels).
-        ``"auto"`` (default): of the two, the one with the higher marginal likelihood (one
-        more evaluation; ``StartRecord.origin`` is ``"pilot"`` when that one is taken).
+        ``"auto"`` (default): for TC and DC kernels (one- or two-sided) tuned by ML, of the
+        two, the one with the higher marginal likelihood (one more evaluation;
+        ``StartRecord.origin`` is ``"pilot"`` when that one is taken); else the given start.
 
     Returns
     -------
@@ -1011,7 +1019,11 @@ def _tuning_problem(data: RegressionData, kernel: Kernel, criterion: str, noise_
         par = _Parametrisation(kernel, noise_start, tune_noise)
         evaluations = _StartEvaluations(_objective(par, data, criterion, tri, cv))
         origin = "given"
-        pilot = pilot_kernel(data, kernel) if start != "given" and criterion == "ml" and par.x0.size else None
+        # "auto" reads a pilot for the kernels with a triangular factor (TC, DC: the long-record
+        # routes); SS (a formed factor, L-BFGS-B) only when asked for: from a start near its
+        # flat optimum L-BFGS-B ends less reproducibly (1e-9 relative across units of the data)
+        wanted = start == "pilot" or (start == "auto" and route in ("triangular", "upper"))
+        pilot = pilot_kernel(data, kernel) if wanted and criterion == "ml" and par.x0.size else None
         if pilot is not None:
             par_p = _Parametrisation(pilot, noise_start, tune_noise)
             evaluations_p = _StartEvaluations(_objective(par_p, data, criterion, tri, cv))

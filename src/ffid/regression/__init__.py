@@ -7,12 +7,15 @@
 * :mod:`~ffid.regression.compression` -- :class:`RegressionData`, the triangular factor of
   ``[Phi y]`` that every estimator works from;
 * :mod:`~ffid.regression.folds` -- :class:`Folds`, cross-validation folds of the rows, each
-  compressed the same way.
+  compressed the same way;
+* :mod:`~ffid.regression.chunks` -- the Gram statistics of records longer than memory (blocks,
+  memory-mapped arrays, dask arrays).
 
 May import :mod:`ffid.util`, :mod:`ffid.systems` and :mod:`ffid.interop`.
 """
 
 from ffid.regression.compression import COMPRESSIONS, RegressionData
+from ffid.regression.chunks import block_statistics, chunked_regression_data, chunked_statistics
 from ffid.regression.folds import Folds
 from ffid.regression.gram import regression_statistics
 from ffid.regression.records import Records, as_records
@@ -28,6 +31,9 @@ __all__ = [
     "as_records",
     "regressor",
     "regression_statistics",
+    "chunked_statistics",
+    "block_statistics",
+    "chunked_regression_data",
     "RegressionData",
     "COMPRESSIONS",
     "Folds",
