@@ -138,3 +138,17 @@ def test_from_statistics_checks_its_input():
         RegressionData.from_statistics(g, c, yty, 0, w)
     data = RegressionData.from_statistics(g, c, yty, n, w)
     np.testing.assert_allclose(data.R, RegressionData.from_signals(u, y, w, compression="gram").R, atol=1e-12)
+
+
+def test_from_statistics_adds_jitter_to_a_singular_gram():
+    from ffid.util.validation import NumericalWarning
+
+    u = np.zeros(50)
+    u[10] = 1.0  # one impulse: Phi^T Phi is the identity, made singular below
+    y = np.random.default_rng(11).standard_normal(50)
+    w = LagWindow(2, 2)
+    g, c, yty, n = regression_statistics(u, y, w)
+    g[0, :] = g[:, 0] = 0.0
+    with pytest.warns(NumericalWarning, match="jitter"):
+        data = RegressionData.from_statistics(g, c, yty, n, w)
+    assert data.jitter > 0 and data.compression == "gram"

@@ -294,7 +294,8 @@ class StartRecord:
     in the optimiser's coordinates (``projected_gradient``; for GCV and CV of the log
     criterion: analytic for GCV, by central differences for CV) is below the tuner's tolerance
     (:mod:`ffid.estimation.tuning`). ``origin`` says where the start came from:
-    ``"given"`` (the kernel as given), ``"random"`` (a restart) or ``"ray"`` (the best
+    ``"given"`` (the kernel as given), ``"pilot"`` (its scale and decay read from a pilot
+    estimate, :mod:`ffid.estimation.pilot`), ``"random"`` (a restart) or ``"ray"`` (the best
     point along the common scale of the kernel and the noise variance through the best
     optimum found, a data-driven restart).
     """

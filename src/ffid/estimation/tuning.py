@@ -1223,7 +1223,8 @@ def _warn_convergence(records: list[StartRecord], best: int, criterion: str, n_r
     gap = _nats(sign * given.value, criterion, n_rows) - _nats(sign * top.value, criterion, n_rows)
     if gap > _DISAGREE_NATS:
         warnings.warn(
-            f"tuning ({criterion}): the start from the kernel as given stopped at a local optimum {gap:.3g} nats "
+            f"tuning ({criterion}): the start from the kernel as given"
+            f"{' (its pilot start)' if given.origin == 'pilot' else ''} stopped at a local optimum {gap:.3g} nats "
             f"worse than the best start (start {best}, {top.origin}); the best is kept. The criterion has "
             "several optima: more restarts (n_restarts, CLI --restarts) may find a better one",
             ConvergenceWarning, stacklevel=4,
