@@ -18,8 +18,9 @@ resident memory, ``ru_maxrss``, is that task's; it includes the interpreter and 
   one process (the Cholesky of the Gram form, with its one-off ``B^T B``, and the exact QR),
   minimum and median: the floor of each route in the same run.
 * ``chunks``: :func:`ffid.regression.chunks.chunked_statistics` of a memory-mapped ``.npy``
-  record of ``--chunk-n`` samples (default 1e8; written to a temporary directory first,
-  not timed), window ``--chunk-side`` (default 200 each side).
+  record of ``--chunk-n`` samples (default 1e8, white noise; written to a temporary
+  directory first by another process, not timed), window ``--chunk-side`` (default 200
+  each side); the peak is that of the process that reads the record.
 
 Run::
 
@@ -167,42 +168,46 @@ def _routes(data):
     return out
 
 
-def _chunks(n, side):
+def _write_record(directory, n):
+    """``u.npy`` and ``y.npy`` of `n` samples in `directory`, written in pieces (its own process,
+    so that the pages it dirties do not count in the statistics' peak)."""
+    rng = np.random.default_rng(1)
+    for name in ("u", "y"):
+        arr = np.lib.format.open_memmap(os.path.join(directory, f"{name}.npy"), mode="w+",
+                                        dtype=np.float64, shape=(n,))
+        step = 10**7
+        for i in range(0, n, step):
+            arr[i: i + step] = rng.standard_normal(min(step, n - i))
+        arr.flush()
+        del arr
+
+
+def _chunks(directory, side):
     from ffid import LagWindow
     from ffid.regression.chunks import chunked_statistics
 
     w = LagWindow(side, side)
-    with tempfile.TemporaryDirectory() as tmp:
-        rng = np.random.default_rng(1)
-        paths = []
-        for name in ("u", "y"):
-            path = os.path.join(tmp, f"{name}.npy")
-            arr = np.lib.format.open_memmap(path, mode="w+", dtype=np.float64, shape=(n,))
-            step = 10**7
-            for i in range(0, n, step):
-                arr[i: i + step] = rng.standard_normal(min(step, n - i))
-            arr.flush()
-            del arr
-            paths.append(path)
-        base = _peak()
-        u = np.load(paths[0], mmap_mode="r")
-        y = np.load(paths[1], mmap_mode="r")
-        t0 = time.perf_counter()
-        g, c, yty, rows = chunked_statistics(u, y, w)
-        seconds = time.perf_counter() - t0
-        return {"seconds": seconds, "rows": rows, "check": float(np.trace(g)),
-                "peak_before": base, "n_theta": w.n_theta}
+    base = _peak()
+    u = np.load(os.path.join(directory, "u.npy"), mmap_mode="r")
+    y = np.load(os.path.join(directory, "y.npy"), mmap_mode="r")
+    t0 = time.perf_counter()
+    g, c, yty, rows = chunked_statistics(u, y, w)
+    seconds = time.perf_counter() - t0
+    return {"seconds": seconds, "rows": rows, "check": float(np.trace(g)), "peak_before": base,
+            "n_theta": w.n_theta, "n": int(u.shape[0])}
 
 
-def _child(task, n, side, chunk_n, chunk_side):
+def _child(task, n, side, chunk_n, chunk_side, directory=None):
     import ffid
     from ffid import RegressionData
     from ffid.estimation.tuning import BoundaryWarning
 
     warnings.simplefilter("ignore", BoundaryWarning)
     out = {"task": task, "ffid": ffid.__version__}
-    if task == "chunks":
-        out.update(_chunks(chunk_n, chunk_side), n=chunk_n)
+    if task == "chunks-write":
+        _write_record(directory, chunk_n)
+    elif task == "chunks":
+        out.update(_chunks(directory, chunk_side))
     else:
         u, y, w = _data(n, side)
         t0 = time.perf_counter()
@@ -222,8 +227,18 @@ def _child(task, n, side, chunk_n, chunk_side):
 
 
 def _run(args, task):
+    if task == "chunks":
+        with tempfile.TemporaryDirectory() as tmp:
+            first = _run_child(args, "chunks-write", tmp)
+            return first if "error" in first else _run_child(args, "chunks", tmp)
+    return _run_child(args, task)
+
+
+def _run_child(args, task, directory=None):
     cmd = [sys.executable, os.path.abspath(__file__), "--child", task, "--n", str(args.n), "--side", str(args.side),
            "--chunk-n", str(args.chunk_n), "--chunk-side", str(args.chunk_side)]
+    if directory is not None:
+        cmd += ["--dir", directory]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         return {"task": task, "error": proc.stderr.strip().splitlines()[-1][:100]}
@@ -238,9 +253,10 @@ def main():
     parser.add_argument("--chunk-n", type=int, default=100_000_000)
     parser.add_argument("--chunk-side", type=int, default=200)
     parser.add_argument("--child", help=argparse.SUPPRESS)
+    parser.add_argument("--dir", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
-        _child(args.child, args.n, args.side, args.chunk_n, args.chunk_side)
+        _child(args.child, args.n, args.side, args.chunk_n, args.chunk_side, args.dir)
         return
     print(f"{os.cpu_count()} CPUs; load average at start {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     print(f"{'task':12} {'N':>10} {'n_th':>5} {'build s':>8} {'task s':>8} {'floor s':>8} {'peak MiB':>9}  details")
