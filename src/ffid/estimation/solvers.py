@@ -38,6 +38,7 @@ from typing import Any, Literal
 
 import numpy as np
 import scipy.linalg
+import scipy.linalg.blas
 import scipy.linalg.lapack
 from numpy.typing import NDArray
 
@@ -54,6 +55,9 @@ __all__ = [
     "factored_solve",
     "kernel_solve",
     "TriangularData",
+    "TRIANGULAR_ROUTES",
+    "CHOLESKY_MIN_N",
+    "CHOLESKY_MAX_CONDITION",
     "TriangularSolve",
     "upper_solve",
     "UpperSolve",
@@ -294,6 +298,17 @@ def _p_inverse(rb: NDArray[np.float64]) -> NDArray[np.float64]:
     return p_inv
 
 
+#: ``TriangularData(route="auto")`` solves by the Cholesky of the Gram form from this many
+#: coefficients on (below it the QR, as before; the set-up of the Gram form pays only for
+#: large problems).
+CHOLESKY_MIN_N: int = 2000
+#: Largest LAPACK estimate of ``cond_1(P)`` for which the Cholesky route is taken; beyond
+#: it an evaluation falls back to the exact QR route.
+CHOLESKY_MAX_CONDITION: float = 1e8
+#: The values of ``TriangularData(route=...)``.
+TRIANGULAR_ROUTES: tuple[str, ...] = ("auto", "qr", "cholesky")
+
+
 class TriangularData:
     """Regression data arranged for kernels ``D = F diag(w) F^T`` with ``F`` fixed.
 
@@ -321,7 +336,9 @@ class TriangularData:
     and nothing else, so the likelihood is the same as with them dropped).
     """
 
-    def __init__(self, data: RegressionData, f: NDArray[np.float64]) -> None:
+    def __init__(self, data: RegressionData, f: NDArray[np.float64], *, route: str = "auto") -> None:
+        if route not in TRIANGULAR_ROUTES:
+            raise ValueError(f"route must be one of {TRIANGULAR_ROUTES}; got {route!r}")
         n = data.n_params
         if f.shape != (n, n):
             raise ValueError(f"F must be {n} x {n} for this window; got {f.shape}")
@@ -336,32 +353,108 @@ class TriangularData:
         rp = np.empty((n, n + 1), order="F")
         rp[:, :n] = data.R_phi[:, perm]
         rp[:, n] = data.r_proj
-        if q:
+        ones = UpperTriangular.all_ones(fp)
+        #: Per-evaluation route: "qr" (dtpqrt, always), "cholesky" (Gram form first) or
+        #: "auto" (the Gram form from CHOLESKY_MIN_N coefficients on).
+        self.route = route if route != "auto" else ("cholesky" if n >= CHOLESKY_MIN_N else "qr")
+        # The Cholesky route needs only B^T B and B^T r', which the re-triangularisation (an
+        # orthogonal transformation of the first q rows of [B r']) does not change: for
+        # all-ones blocks it is deferred to the first evaluation by the QR (if any).
+        defer = bool(q) and ones is not None and self.route == "cholesky"
+        if q and not defer:
             head = np.asfortranarray(rp[:q])
             head = scipy.linalg.qr(head, mode="r", overwrite_a=True, check_finite=False)[0]
             rp[:q] = np.triu(head)
+        self._pending = q if defer else 0
         self.data = data
         self.perm = perm
         self.inverse_perm = np.empty_like(perm)
         self.inverse_perm[perm] = np.arange(n)
         self.f = f  # in the lag order: L = P^T F' diag(sqrt w) = F diag(sqrt w)
-        self.r_proj = rp[:, n].copy()
-        ones = UpperTriangular.all_ones(fp)
         if ones is not None:
+            self._rp = rp
             self.b = rp[:, :n]
+            self.r_proj = rp[:, n]
             ones.right_multiply(self.b)  # column cumulative sums
             self._fp = None
         else:
+            self.r_proj = rp[:, n].copy()
             self.b = np.asfortranarray(np.triu(rp[:, :n] @ fp))
             self._fp = fp
         self._ones = ones
+        self._gram_form: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+        #: Evaluations by route: how many took the Cholesky of the Gram form, how many the QR.
+        self.counts = {"cholesky": 0, "qr": 0}
 
     @property
     def n(self) -> int:
         return self.b.shape[0]
 
+    def gram_form(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(B^T B, B^T r')``, formed once (``n^3`` flops, one BLAS ``syrk`` on the upper
+        triangle, then mirrored; measured at ``n = 4001``, one thread, under load: 2.8 s, against
+        8.1 s for ``b.T @ b`` on this Fortran-ordered view)."""
+        if self._gram_form is None:
+            m = scipy.linalg.blas.dsyrk(1.0, self.b, trans=1, lower=0)
+            m += np.triu(m, 1).T
+            self._gram_form = (np.asfortranarray(m), self.b.T @ self.r_proj)
+        return self._gram_form
+
     def solve(self, w: NDArray[np.float64], s: float) -> "TriangularSolve":
+        """The factored solve for weights `w` (in the original coefficient order of ``F``'s
+        columns) and `s`: by the Cholesky of the Gram form where :attr:`route` is
+        ``"cholesky"`` and its measured condition allows (:meth:`cholesky_solve`), else
+        by the QR of a triangle on a diagonal (:meth:`qr_solve`)."""
+        if self.route == "cholesky":
+            sol = self.cholesky_solve(w, s)
+            if sol is not None:
+                self.counts["cholesky"] += 1
+                return sol
+        self.counts["qr"] += 1
+        return self.qr_solve(w, s)
+
+    def cholesky_solve(self, w: NDArray[np.float64], s: float) -> "TriangularSolve | None":
+        """The solve from the Cholesky factor of ``P = U B^T B U + s I`` (``U = diag(sqrt w)``),
+        or None where LAPACK's estimate of ``cond_1(P)`` exceeds :data:`CHOLESKY_MAX_CONDITION`.
+
+        ``Rb^T Rb = P`` is the same triangle as the QR's (up to the signs of its rows), in
+        ``n^3 / 3`` flops (LAPACK ``potrf``) instead of ``2/3 n^3``; forming ``P`` squares
+        the condition of the stacked matrix, so the estimate decides (``pocon``, ``O(n^2)``).
+        Then ``Rb^T qb = U B^T r'``, ``beta = Rb^{-1} qb``, and the residual
+        ``rho^2 = ||r' - A beta||^2 + s ||beta||^2`` directly (no cancellation).
+        """
+        m, c = self.gram_form()
+        n = self.n
+        u = np.sqrt(w)
+        p = np.empty((n, n), order="F")
+        np.multiply(m, u[:, None], out=p)
+        p *= u[None, :]
+        p[np.diag_indices(n)] += s
+        anorm = float(np.max(np.sum(np.abs(p), axis=0))) if n else 0.0
+        chol, info = scipy.linalg.lapack.dpotrf(p, lower=0, clean=1, overwrite_a=1)
+        if info != 0:
+            return None
+        rcond, info = scipy.linalg.lapack.dpocon(chol, anorm, uplo="U")
+        if info != 0 or not rcond * CHOLESKY_MAX_CONDITION >= 1.0:
+            return None
+        qb = scipy.linalg.solve_triangular(chol, u * c, trans="T", check_finite=False)
+        beta = scipy.linalg.solve_triangular(chol, qb, check_finite=False)
+        e = self.r_proj - self.b @ (u * beta)
+        rho2 = float(e @ e + s * (beta @ beta))
+        return TriangularSolve(self.data, float(s), chol, beta, rho2, self, u)
+
+    def _triangular(self) -> None:
+        """Bring ``[B r']`` to upper-triangular form where that was deferred (see ``__init__``)."""
+        q = self._pending
+        if q:
+            head = np.asfortranarray(self._rp[:q])
+            head = scipy.linalg.qr(head, mode="r", overwrite_a=True, check_finite=False)[0]
+            self._rp[:q] = np.triu(head)
+            self._pending = 0
+
+    def qr_solve(self, w: NDArray[np.float64], s: float) -> "TriangularSolve":
         """The QR for weights `w` (in the original coefficient order of ``F``'s columns) and `s`."""
+        self._triangular()
         n = self.n
         u = np.sqrt(w)
         # Fortran order, so that LAPACK works in place (no copies of the two n x n blocks)

@@ -73,6 +73,7 @@ from ffid.estimation.evidence import (
     noise_gradient,
 )
 from ffid.estimation.noise import NoiseVariance, enough_spare_rows, resolve_noise_variance
+from ffid.estimation.pilot import pilot_kernel
 from ffid.estimation.results import StartRecord, TuningResult
 from ffid.estimation.solvers import Route, TriangularData, choose_route, kernel_solve, solve
 from ffid.kernels.base import Kernel, check_bounds
@@ -88,6 +89,7 @@ __all__ = [
     "BoundaryWarning",
     "ConvergenceWarning",
     "CRITERIA",
+    "STARTS",
     "RADIUS_FLOOR",
     "tune_kernel",
     "ml_coordinates",
@@ -96,6 +98,8 @@ __all__ = [
 Criterion = Literal["ml", "gcv", "cv"]
 #: The tuning criteria: marginal likelihood (maximised), GCV and cross-validation (minimised).
 CRITERIA: tuple[str, ...] = ("ml", "gcv", "cv")
+#: The values of ``start`` (:func:`tune_kernel`): the better of the two, the kernel as given, the pilot.
+STARTS: tuple[str, ...] = ("auto", "given", "pilot")
 
 _ANGLE_MARGIN = 1e-4
 #: Smallest basis-parameter radius a tuner (and a repeated pole's start) uses.
@@ -306,11 +310,18 @@ def _structured_objective(par: _Parametrisation, tri: TriangularData) -> Callabl
         params = kernel.get_params()
         return np.array([dw[co.hp] * _SCALAR_KINDS[co.kind](params[co.hp]) for co in coords])
 
+    last: dict[str, Any] = {}
+
     def evaluate(x: NDArray[np.float64], hessian: bool) -> tuple[Any, ...]:
         kernel, s = par.kernel_at(x)
         form = _diagonalised(kernel, window)
         w, dw = form.weights, form.gradients
-        sol = tri.solve(w, s)
+        # the last factorisation is kept: Newton's end point is evaluated again for its gradient
+        # (the stationarity check), which then costs no second O(n^3) factorisation
+        key = np.asarray(x, dtype=float).tobytes()
+        if last.get("key") != key:
+            last.update(key=key, sol=tri.solve(w, s))
+        sol = last["sol"]
         value = sol.log_ml
         if not np.isfinite(value):
             if hessian:
@@ -831,6 +842,7 @@ def tune_kernel(
     rng: np.random.Generator | int | None = None,
     maxiter: int = 200,
     folds: Folds | None = None,
+    start: Literal["auto", "given", "pilot"] = "auto",
     **deprecated: Any,
 ) -> TuningResult:
     """Tune the free hyperparameters of `kernel` on `data`.
@@ -861,6 +873,14 @@ def tune_kernel(
         The cross-validation folds of the rows of `data` (``criterion="cv"`` only, and
         needed there): :meth:`ffid.regression.folds.Folds.from_records`, whose
         :attr:`~ffid.regression.folds.Folds.data` is `data`.
+    start : {"auto", "given", "pilot"}
+        Start 0 of the optimiser. ``"given"``: the kernel as given (its scales moved to the
+        data when far off). ``"pilot"``: for TC, DC and SS kernels (one- or two-sided) with
+        ``criterion="ml"``, the scale and decay read from a pilot estimate
+        (:func:`ffid.estimation.pilot.pilot_kernel`; the given kernel for other kernels).
+        ``"auto"`` (default): for TC and DC kernels (one- or two-sided) tuned by ML, of the
+        two, the one with the higher marginal likelihood (one more evaluation;
+        ``StartRecord.origin`` is ``"pilot"`` when that one is taken); else the given start.
 
     Returns
     -------
@@ -888,6 +908,7 @@ def tune_kernel(
     if not isinstance(kernel, Kernel):
         raise TypeError(f"kernel must be a ffid.kernels.Kernel to tune; got {type(kernel).__name__}")
     criterion = as_choice(criterion, "tune", CRITERIA)  # type: ignore[assignment]
+    start = as_choice(start, "start", STARTS)  # type: ignore[assignment]
     _check_folds(folds, data, criterion)
     require_excitation(data.R_phi, "u")
     n_restarts = as_nonneg_int(n_restarts, "n_restarts")
@@ -899,13 +920,14 @@ def tune_kernel(
     sign = -1.0 if criterion == "ml" else 1.0  # stored values: log ML (higher better), GCV, CV (lower better)
     with blas_threads("solve"):  # the training sets of the folds: one QR each, as the tuning runs
         cv = _CVData.of(folds, units) if criterion == "cv" else None  # type: ignore[arg-type]
-    with _tuning_problem(norm, units.kernel_to(kernel), criterion, nv.value, nv.tuned, cv) as (par, evaluations):
+    with _tuning_problem(norm, units.kernel_to(kernel), criterion, nv.value, nv.tuned, cv,
+                         start) as (par, evaluations, origin):
         start_value = sign * evaluations.value(par.x0)
         best_x, best_f, records, best_i = par.x0, sign * start_value, (), None
         if par.x0.size:
             starts = [par.x0] + [gen.uniform(par.lower, par.upper) for _ in range(n_restarts)]
             best_x, best_f, records, best_i = _optimise_starts(evaluations, par, starts, norm, criterion=criterion,
-                                                               sign=sign, maxiter=maxiter)
+                                                               sign=sign, maxiter=maxiter, origin=origin)
     on = _bound_report(par, best_x, criterion) if par.x0.size else ()
     params, s = par.values(best_x)
     records = tuple(dataclasses.replace(
@@ -1002,11 +1024,15 @@ def _noise_in_units(data: RegressionData, norm: RegressionData, units: "_Units",
 
 @contextlib.contextmanager
 def _tuning_problem(data: RegressionData, kernel: Kernel, criterion: str, noise_start: float,
-                    tune_noise: bool, cv: _CVData | None = None) -> Iterator[tuple[_Parametrisation, _StartEvaluations]]:
-    """The parametrisation and objective of a tuning, and the BLAS threads it runs on.
+                    tune_noise: bool, cv: _CVData | None = None,
+                    start: str = "given") -> Iterator[tuple[_Parametrisation, _StartEvaluations, str]]:
+    """The parametrisation and objective of a tuning, the origin of start 0, and the BLAS
+    threads it runs on.
 
     The kernel's free scales are first moved to the data where they are far
-    off (:func:`_matched_scale`).
+    off (:func:`_matched_scale`); with `start` ``"pilot"`` or ``"auto"`` the pilot start
+    (:func:`ffid.estimation.pilot.pilot_kernel`) replaces it (``"auto"``: where its
+    objective is lower).
     """
     # Every route runs on one BLAS thread, set-up included. Threaded BLAS sums in an order that
     # depends on the thread count, and the optimisers' decisions (line-search acceptance,
@@ -1020,7 +1046,19 @@ def _tuning_problem(data: RegressionData, kernel: Kernel, criterion: str, noise_
         tri = TriangularData(data, form.f) if route == "triangular" and criterion == "ml" else None  # type: ignore[attr-defined]
         kernel = _matched_scale(data, kernel, tri)
         par = _Parametrisation(kernel, noise_start, tune_noise)
-        yield par, _StartEvaluations(_objective(par, data, criterion, tri, cv))
+        evaluations = _StartEvaluations(_objective(par, data, criterion, tri, cv))
+        origin = "given"
+        # "auto" reads a pilot for the kernels with a triangular factor (TC, DC: the long-record
+        # routes); SS (a formed factor, L-BFGS-B) only when asked for: from a start near its
+        # flat optimum L-BFGS-B ends less reproducibly (1e-9 relative across units of the data)
+        wanted = start == "pilot" or (start == "auto" and route in ("triangular", "upper"))
+        pilot = pilot_kernel(data, kernel) if wanted and criterion == "ml" and par.x0.size else None
+        if pilot is not None:
+            par_p = _Parametrisation(pilot, noise_start, tune_noise)
+            evaluations_p = _StartEvaluations(_objective(par_p, data, criterion, tri, cv))
+            if start == "pilot" or evaluations_p.value(par_p.x0) < evaluations.value(par.x0):
+                par, evaluations, origin = par_p, evaluations_p, "pilot"
+        yield par, evaluations, origin
 
 
 class _StartEvaluations:
@@ -1138,8 +1176,8 @@ def _stationary(pg: float, criterion: str) -> bool:
 
 
 def _optimise_starts(evaluations: _StartEvaluations, par: _Parametrisation, starts: list[NDArray[np.float64]],
-                     data: RegressionData, *, criterion: str, sign: float,
-                     maxiter: int) -> tuple[NDArray[np.float64], float, tuple[StartRecord, ...], int]:
+                     data: RegressionData, *, criterion: str, sign: float, maxiter: int,
+                     origin: str = "given") -> tuple[NDArray[np.float64], float, tuple[StartRecord, ...], int]:
     """Minimise from every start; the best point, its objective value, a record per start and
     the index of the best record.
 
@@ -1189,7 +1227,7 @@ def _optimise_starts(evaluations: _StartEvaluations, par: _Parametrisation, star
     # progress lines when the starts take long (silent inside a pole search or a Monte Carlo run)
     with Progress(f"tuning ({criterion})", total=len(starts), unit="starts", delay=_PROGRESS_DELAY) as progress:
         for k, x_start in enumerate(starts):
-            run(x_start, "given" if k == 0 else "random")
+            run(x_start, origin if k == 0 else "random")
             progress.advance()
     for _ in range(2):
         x_ray = _ray_start(par, data, best["x"], criterion, evaluations, best["f"])
@@ -1214,7 +1252,8 @@ def _warn_convergence(records: list[StartRecord], best: int, criterion: str, n_r
     gap = _nats(sign * given.value, criterion, n_rows) - _nats(sign * top.value, criterion, n_rows)
     if gap > _DISAGREE_NATS:
         warnings.warn(
-            f"tuning ({criterion}): the start from the kernel as given stopped at a local optimum {gap:.3g} nats "
+            f"tuning ({criterion}): the start from the kernel as given"
+            f"{' (its pilot start)' if given.origin == 'pilot' else ''} stopped at a local optimum {gap:.3g} nats "
             f"worse than the best start (start {best}, {top.origin}); the best is kept. The criterion has "
             "several optima: more restarts (n_restarts, CLI --restarts) may find a better one",
             ConvergenceWarning, stacklevel=4,
