@@ -188,3 +188,19 @@ def test_several_records_stack_their_rows(edges):
     want = np.linalg.lstsq(np.vstack(phi), np.vstack(target), rcond=None)[0].T.reshape(P, M, -1)
     np.testing.assert_allclose(res.coef, want, rtol=0, atol=1e-9)
     assert res.n_records == 2 and res.n_samples == sum(t.shape[0] for t in target)
+
+
+def test_score_on_held_out_records_per_output():
+    res = fit_fir(U[:100], Y[:100], n_ac=W.n_ac, n_c=W.n_c, kernel=TC(), tune="ml")
+    scores = res.score(U[100:], Y[100:])
+    assert len(scores) == P
+    pred = res.predict(U[100:])
+    for i, sc in enumerate(scores):
+        np.testing.assert_allclose(sc.fit_percent, ffid.signals.fit_percent(Y[100:, i], pred[:, i]), rtol=1e-12)
+        assert sc.n_rows == 50 and sc.n_records == 1
+    # one input and one output as columns: the SISO score
+    siso = fit_fir(U[:100, 0], Y[:100, 0], n_ac=W.n_ac, n_c=W.n_c)
+    one = fit_fir(U[:100, :1], Y[:100, :1], n_ac=W.n_ac, n_c=W.n_c)
+    assert one.score(U[100:, :1], Y[100:, :1])[0] == siso.score(U[100:, 0], Y[100:, 0])
+    with pytest.raises(ValidationError, match="u and y must have 2 and 3 columns"):
+        res.score(U[100:, :1], Y[100:])

@@ -25,9 +25,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ffid.estimation.results import FIRResult
+from ffid.estimation.validation import Score
 from ffid.regression.records import ChannelRecords
 from ffid.regression.regressor import regressor
-from ffid.regression.window import EDGES, LagWindow
+from ffid.regression.window import EDGES, LagWindow, row_times
 from ffid.signals import fit_percent
 from ffid.systems import fir_frequency_response
 from ffid.util.validation import ValidationError, as_choice, readonly
@@ -189,6 +190,32 @@ class MIMOResult:
             out = part if out is None else out + part
         assert out is not None
         return out
+
+    def score(self, u: ArrayLike | Sequence[ArrayLike], y: ArrayLike | Sequence[ArrayLike], *,
+              edges: str | None = None) -> tuple[Score, ...]:
+        """Fit %, R^2 and RMSE of :meth:`predict` against each output of `y` on (held-out) records
+        (``u`` (N, m), ``y`` (N, p), or lists of them): one :class:`~ffid.estimation.validation.Score`
+        per output, the rows of all records stacked (as :func:`ffid.estimation.validation.score`)."""
+        e = self.edges if edges is None else as_choice(edges, "edges", EDGES)
+        records = ChannelRecords.from_signals(u, y)
+        if records.n_inputs != self.n_inputs or records.n_outputs != self.n_outputs:
+            raise ValidationError(
+                f"u and y must have {self.n_inputs} and {self.n_outputs} columns (the model's inputs and outputs); "
+                f"got {records.n_inputs} and {records.n_outputs}")
+        records.check_window(self.window, e)
+        ys, preds = [], []
+        for ui, yi in records:
+            ys.append(yi[row_times(ui.shape[0], self.window, e)])  # type: ignore[arg-type]
+            preds.append(self.predict(ui, edges=e))
+        yy, pp = np.concatenate(ys), np.concatenate(preds)
+        out = []
+        for i in range(self.n_outputs):
+            err, dev = yy[:, i] - pp[:, i], yy[:, i] - yy[:, i].mean()
+            den, sse = float(dev @ dev), float(err @ err)
+            out.append(Score(fit_percent=fit_percent(yy[:, i], pp[:, i]), r2=None if den == 0.0 else 1.0 - sse / den,
+                             rmse=float(np.sqrt(sse / yy.shape[0])), n_rows=int(yy.shape[0]),
+                             n_records=records.n_records, edges=e))
+        return tuple(out)
 
     def frequency_response(self, w: ArrayLike, *, fs: float | None = None) -> NDArray[np.complex128]:
         """``F(e^{i w})`` of every pair, shape ``(len(w), p, m)`` (`w` in rad/sample, or Hz with `fs`)."""
