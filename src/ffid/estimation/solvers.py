@@ -342,16 +342,20 @@ class TriangularData:
         n = data.n_params
         if f.shape != (n, n):
             raise ValueError(f"F must be {n} x {n} for this window; got {f.shape}")
-        first = np.argmax(f != 0.0, axis=1)
+        nonzero = f != 0.0
+        first = np.argmax(nonzero, axis=1)
         perm = np.argsort(first, kind="stable")
         fp = f[perm]
-        if np.any(np.tril(fp, -1)):
+        # upper triangular after the permutation: every non-zero row i starts at column >= i
+        # (O(n) from `first`, instead of forming the lower triangle of an n x n matrix)
+        if np.any(nonzero.any(axis=1)[perm] & (first[perm] < np.arange(n))):
             raise ValueError("F has no row order in which it is upper triangular")
         moved = np.nonzero(perm != np.arange(n))[0]
         q = int(moved.max()) + 1 if moved.size else 0
-        # Fortran order throughout: the QR works in place and solve() scales contiguous columns
+        # Fortran order throughout: the QR works in place and solve() scales contiguous columns.
+        # The columns of R_phi in the order perm, gathered as contiguous rows of its transpose.
         rp = np.empty((n, n + 1), order="F")
-        rp[:, :n] = data.R_phi[:, perm]
+        rp[:, :n] = np.ascontiguousarray(data.R_phi.T)[perm].T
         rp[:, n] = data.r_proj
         ones = UpperTriangular.all_ones(fp)
         #: Per-evaluation route: "qr" (dtpqrt, always), "cholesky" (Gram form first) or

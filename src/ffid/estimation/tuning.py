@@ -77,7 +77,7 @@ from ffid.estimation.pilot import pilot_kernel
 from ffid.estimation.results import StartRecord, TuningResult
 from ffid.estimation.solvers import Route, TriangularData, choose_route, kernel_solve, solve
 from ffid.kernels.base import Kernel, check_bounds
-from ffid.kernels.factors import Diagonalised, FactorForm, LowRank
+from ffid.kernels.factors import Diagonalised, FactorForm, LowRank, UpperTriangular
 from ffid.kernels.obf import OBF
 from ffid.regression.compression import RegressionData
 from ffid.regression.folds import Folds
@@ -1286,6 +1286,9 @@ def _ray_start(par: _Parametrisation, data: RegressionData, x: NDArray[np.float6
     if not scales and not noise:
         return None
     k_x, s_x = par.kernel_at(x)
+    n = data.n_params
+    if isinstance(k_x.factor_form(data.window), (Diagonalised, UpperTriangular)) and n ** 3 > _RAY_MAX_WORK:
+        return None  # a full-rank factor (TC, DC) too large for the SVD: decided before forming it
     factor = k_x.factor(data.window)
     n, r = factor.shape
     if r == 0 or n * r * min(n, r) > _RAY_MAX_WORK:

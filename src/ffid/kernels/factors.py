@@ -199,10 +199,11 @@ class UpperTriangular(FactorForm):
             if k == n or f[k - 1, k] == 0.0:
                 spans.append((start, k))
                 start = k
-        pattern = np.zeros_like(f)
-        for a, b in spans:
-            pattern[a:b, a:b] = np.triu(np.ones((b - a, b - a)))
-        if not np.array_equal(f, pattern):
+        # f[i, j] must be 1 where i <= j in the same span and 0 elsewhere (boolean n x n, no float copies)
+        span = np.repeat(np.arange(len(spans)), [b - a for a, b in spans])
+        idx = np.arange(n)
+        expected = (span[:, None] == span[None, :]) & (idx[:, None] <= idx[None, :])
+        if not (np.array_equal(f == 1.0, expected) and np.all((f == 0.0) | expected)):
             return None
         return cls([(a, b, None, np.ones(b - a), np.ones(b - a)) for a, b in spans])
 
