@@ -3,6 +3,8 @@ triangular solves give the same optimum as the given start and the exact QR rout
 
 import numpy as np
 import pytest
+
+import ffid
 import scipy.signal
 
 import ffid.estimation.pilot as pilot_mod
@@ -72,9 +74,11 @@ def test_ridge_pilot_is_the_ridge_estimate(monkeypatch):
 
 
 @pytest.mark.parametrize("kernel", [TC(), TwoSided(TC(), TC()), DC()], ids=lambda k: k.name)
-def test_pilot_start_reaches_the_same_optimum(kernel):
+def test_pilot_start_reaches_the_same_optimum(kernel, monkeypatch):
     data, _ = _two_sided()
     given = tune_kernel(data, kernel, start="given")
+    assert tune_kernel(data, kernel).starts[0].origin == "given"  # "auto" below CHOLESKY_MIN_N
+    monkeypatch.setattr(ffid.estimation.tuning, "CHOLESKY_MIN_N", data.n_params)  # a long window
     auto = tune_kernel(data, kernel)
     assert auto.starts[0].origin == "pilot" and given.starts[0].origin == "given"
     assert auto.converged and given.converged

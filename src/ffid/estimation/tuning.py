@@ -75,7 +75,7 @@ from ffid.estimation.evidence import (
 from ffid.estimation.noise import NoiseVariance, enough_spare_rows, resolve_noise_variance
 from ffid.estimation.pilot import pilot_kernel
 from ffid.estimation.results import StartRecord, TuningResult
-from ffid.estimation.solvers import Route, TriangularData, choose_route, kernel_solve, solve
+from ffid.estimation.solvers import CHOLESKY_MIN_N, Route, TriangularData, choose_route, kernel_solve, solve
 from ffid.kernels.base import Kernel, check_bounds
 from ffid.kernels.factors import Diagonalised, FactorForm, LowRank, UpperTriangular
 from ffid.kernels.obf import OBF
@@ -878,9 +878,11 @@ def tune_kernel(
         data when far off). ``"pilot"``: for TC, DC and SS kernels (one- or two-sided) with
         ``criterion="ml"``, the scale and decay read from a pilot estimate
         (:func:`ffid.estimation.pilot.pilot_kernel`; the given kernel for other kernels).
-        ``"auto"`` (default): for TC and DC kernels (one- or two-sided) tuned by ML, of the
+        ``"auto"`` (default): for TC and DC kernels (one- or two-sided) tuned by ML on windows
+        of at least :data:`ffid.estimation.solvers.CHOLESKY_MIN_N` coefficients, of the
         two, the one with the higher marginal likelihood (one more evaluation;
-        ``StartRecord.origin`` is ``"pilot"`` when that one is taken); else the given start.
+        ``StartRecord.origin`` is ``"pilot"`` when that one is taken); else the given start
+        (a better start need not lead to the better optimum: on Case II it did not).
 
     Returns
     -------
@@ -1051,7 +1053,11 @@ def _tuning_problem(data: RegressionData, kernel: Kernel, criterion: str, noise_
         # "auto" reads a pilot for the kernels with a triangular factor (TC, DC: the long-record
         # routes); SS (a formed factor, L-BFGS-B) only when asked for: from a start near its
         # flat optimum L-BFGS-B ends less reproducibly (1e-9 relative across units of the data)
-        wanted = start == "pilot" or (start == "auto" and route in ("triangular", "upper"))
+        # and, under "auto", only for long windows (at least CHOLESKY_MIN_N coefficients), where
+        # an evaluation costs seconds: on Case II (1001 coefficients) the pilot's lower starting
+        # objective led to a lower optimum (log ML 6091.44 against 6091.58 from the given start)
+        wanted = start == "pilot" or (start == "auto" and route in ("triangular", "upper")
+                                      and data.n_params >= CHOLESKY_MIN_N)
         pilot = pilot_kernel(data, kernel) if wanted and criterion == "ml" and par.x0.size else None
         if pilot is not None:
             par_p = _Parametrisation(pilot, noise_start, tune_noise)

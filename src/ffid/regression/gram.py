@@ -267,8 +267,10 @@ def channel_statistics(
     records: ChannelRecords, window: LagWindow, edges: str
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], int]:
     """``Phi^T Phi``, ``Phi^T Y``, ``Y^T Y`` and the number of rows for several inputs and
-    outputs, ``Phi = [Phi(u_1) ... Phi(u_m)]``, without forming Phi (records already validated
-    and checked against the window).
+    outputs, without forming Phi.
+
+    ``Phi = [Phi(u_1) ... Phi(u_m)]``; the records are already validated and checked against
+    the window.
 
     Returns ``G`` (m n_theta, m n_theta), exactly symmetric; ``C`` (m n_theta, p);
     ``Y^T Y`` (p, p) over the regression rows; the number of rows of all records. Each pair of
