@@ -707,29 +707,21 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
             log.info("wrote %s", path)
         _emit({"case": "case1", "summary": study.summary(), "files": [str(p) for p in written]})
         return 0
-    if args.case == "case2":
-        from ffid.cases.case2 import CASE2_FILES, run_case2, write_case2
-
-        out = Path(args.out or "results/case2")
-        _check_output_folder(out, CASE2_FILES, args.force)
-        log.info("case2: seed %d (printer stand-in, docs/printer.md)", args.seed)
-        study = run_case2(seed=args.seed)
-        written = write_case2(study, out)
+    if args.case in ("case2", "mimo"):  # one seeded experiment each
+        if args.case == "case2":
+            from ffid.cases.case2 import CASE2_FILES as files, run_case2 as run, write_case2 as write
+            what = "printer stand-in, docs/printer.md"
+        else:
+            from ffid.cases.mimo import MIMO_FILES as files, run_mimo as run, write_mimo as write
+            what = "the two-axis stand-in, docs/twoaxis.md"
+        out = Path(args.out or f"results/{args.case}")
+        _check_output_folder(out, files, args.force)
+        log.info("%s: seed %d (%s)", args.case, args.seed, what)
+        study = run(seed=args.seed)
+        written = write(study, out)
         for path in written:
             log.info("wrote %s", path)
-        _emit({"case": "case2", "summary": study.summary(), "files": [str(p) for p in written]})
-        return 0
-    if args.case == "mimo":
-        from ffid.cases.mimo import MIMO_FILES, run_mimo, write_mimo
-
-        out = Path(args.out or "results/mimo")
-        _check_output_folder(out, MIMO_FILES, args.force)
-        log.info("mimo: seed %d (the two-axis stand-in, docs/twoaxis.md)", args.seed)
-        study = run_mimo(seed=args.seed)
-        written = write_mimo(study, out)
-        for path in written:
-            log.info("wrote %s", path)
-        _emit({"case": "mimo", "summary": study.summary(), "files": [str(p) for p in written]})
+        _emit({"case": args.case, "summary": study.summary(), "files": [str(p) for p in written]})
         return 0
     raise _BadInput(f"case must be one of 'case1', 'case2', 'mimo'; got {args.case!r}")  # pragma: no cover
 

@@ -60,6 +60,17 @@ class NonCausalFilter(Protocol):
     def coef(self) -> NDArray[np.float64]: ...  # pragma: no cover
 
 
+def _window_of(lags: NDArray[np.int64]) -> tuple[int, int]:
+    """``(n_ac, n_c)`` of a filter's lags, which must be the contiguous window ``-n_ac..n_c``."""
+    lo, hi = int(lags[0]), int(lags[-1])
+    if lo > 0 or hi < 0 or not np.array_equal(lags, np.arange(lo, hi + 1)):
+        raise ValidationError(
+            "filter lags must be the contiguous window -n_ac..n_c (n_ac, n_c >= 0); got "
+            f"lags from {lo} to {hi} ({lags.size} values)"
+        )
+    return -lo, hi
+
+
 def as_fir(filt: Any, *, n_ac: int | None = None) -> tuple[NDArray[np.float64], int, int]:
     """Return ``(coef, n_ac, n_c)`` of a non-causal FIR given as an object or an array.
 
@@ -85,13 +96,7 @@ def as_fir(filt: Any, *, n_ac: int | None = None) -> tuple[NDArray[np.float64], 
                 f"filter lags must be integers with the shape of coef {coef.shape}; got "
                 f"dtype {lags.dtype} and shape {lags.shape}"
             )
-        lo, hi = int(lags[0]), int(lags[-1])
-        if lo > 0 or hi < 0 or not np.array_equal(lags, np.arange(lo, hi + 1)):
-            raise ValidationError(
-                "filter lags must be the contiguous window -n_ac..n_c (n_ac, n_c >= 0); got "
-                f"lags from {lo} to {hi} ({lags.size} values)"
-            )
-        return coef, -lo, hi
+        return (coef, *_window_of(lags))
     if n_ac is None:
         raise ValidationError(
             "n_ac must be given when the filter is an array of coefficients (lag order "
@@ -497,13 +502,7 @@ def as_mimo_fir(filt: Any, *, n_ac: int | None = None) -> tuple[NDArray[np.float
                 f"filter lags must be integers, one per tap ({coef.shape[-1]}); got dtype {lags.dtype} and "
                 f"shape {lags.shape}"
             )
-        lo, hi = int(lags[0]), int(lags[-1])
-        if lo > 0 or hi < 0 or not np.array_equal(lags, np.arange(lo, hi + 1)):
-            raise ValidationError(
-                "filter lags must be the contiguous window -n_ac..n_c (n_ac, n_c >= 0); got "
-                f"lags from {lo} to {hi} ({lags.size} values)"
-            )
-        return coef, -lo, hi
+        return (coef, *_window_of(lags))
     if n_ac is None:
         raise ValidationError(
             "n_ac must be given when the filter is an array of coefficients (lag order "

@@ -33,8 +33,8 @@ import numpy as np
 import scipy.optimize
 from numpy.typing import NDArray
 
-from ffid.estimation.realization import (HANKEL_LENGTH, MAX_RADIUS, MIN_RADIUS, RANK_RTOL, as_max_radius,
-                                         block_era_poles, block_hankel_singular_values, channel_parts,
+from ffid.estimation.realization import (HANKEL_LENGTH, MAX_RADIUS, MIN_RADIUS, as_max_radius, block_era_poles,
+                                         block_hankel_singular_values, channel_parts, gap_order, numerical_rank,
                                          pole_locations)
 from ffid.estimation.results import TuningResult
 from ffid.estimation.solvers import kernel_solve
@@ -124,18 +124,6 @@ def _quiet_tune(data: Any, kernel: Any, noise_variance: Any) -> TuningResult:
         return tune_kernel(data, kernel, criterion="ml", noise_variance=noise_variance)
 
 
-def _gap(sv: NDArray[np.float64], limit: int) -> int:
-    """The order at the largest drop of the singular values within 1..limit."""
-    if limit < 1 or sv.size < 2 or sv[0] <= 0:
-        return 0
-    s = np.maximum(sv[: limit + 1], sv[0] * RANK_RTOL)
-    return int(np.argmax(np.log(s[:-1]) - np.log(s[1:])) + 1) if s.size > 1 else 1
-
-
-def _rank(sv: NDArray[np.float64]) -> int:
-    return int(np.sum(sv > sv[0] * RANK_RTOL)) if sv.size and sv[0] > 0 else 0
-
-
 def find_shared_obf(
     data: ChannelData,
     *,
@@ -196,7 +184,7 @@ def find_shared_obf(
     sv = {k: block_hankel_singular_values(v, hankel_length=hankel_length) if v.shape[0] >= 3 else np.zeros(0)
           for k, v in sides.items()}
     hsv = {k: (v[: 2 * max_order + 2] / v[0]).tolist() if v.size and v[0] > 0 else [] for k, v in sv.items()}
-    limits = [max(0, min(max_order, (v.shape[0] - 1) // 2, _rank(sv[k]))) for k, v in sides.items()]
+    limits = [max(0, min(max_order, (v.shape[0] - 1) // 2, numerical_rank(sv[k]))) for k, v in sides.items()]
 
     @functools.cache
     def realised(n_causal: int, n_anticausal: int) -> tuple[complex, ...] | None:
@@ -230,7 +218,7 @@ def find_shared_obf(
         return -np.inf if c is None else c.bic
 
     upper = (limits[0], limits[1], max_n_inf)
-    start = (_gap(sv["causal"], limits[0]), _gap(sv["anticausal"], limits[1]), 0)
+    start = (gap_order(sv["causal"], limits[0]), gap_order(sv["anticausal"], limits[1]), 0)
     if not any(start) and max_n_inf >= 1:
         start = (0, 0, 1)
     steps = [(1, 0, 0), (2, 0, 0), (0, 1, 0), (0, 2, 0), (0, 0, 1)]

@@ -521,16 +521,23 @@ def estimate_channels(
         rotation = np.eye(p)
         rows = [estimate(data.output(i), kernel=prior, noise_variance=noise_variance, tune=tune,
                          n_restarts=n_restarts, rng=rng) for i in range(p)]
-        variances = np.array([r.noise_variance for r in rows])
-        sigma = np.diag(variances)
     else:
         lam, rotation = np.linalg.eigh(sigma)
         rows = [estimate(data.combination(rotation[:, k]), kernel=prior, noise_variance=float(lam[k]), tune=tune,
                          n_restarts=n_restarts, rng=rng) for k in range(p)]
-    coef = rows_to_coef([r.coef for r in rows], rotation, m)
+    return _channel_result(data, rows, rotation, sigma, method)
+
+
+def _channel_result(data: ChannelData, rows: Sequence[FIRResult], rotation: NDArray[np.float64], sigma: Any,
+                    method: str, pole_search: Any = None) -> MIMOResult:
+    """The :class:`MIMOResult` of the rows' estimates (rotated back by `rotation`); with
+    `sigma` None, the diagonal noise covariance of the rows' variances."""
+    if sigma is None:
+        sigma = np.diag([r.noise_variance for r in rows])
+    coef = rows_to_coef([r.coef for r in rows], rotation, data.n_inputs)
     return MIMOResult(lags=readonly(data.window.lags), coef=readonly(coef), noise_covariance=readonly(sigma),
                       noise_covariance_method=method, rows=tuple(rows), rotation=readonly(rotation),
-                      n_samples=data.n_samples, n_records=data.n_records, edges=data.edges)
+                      n_samples=data.n_samples, n_records=data.n_records, edges=data.edges, pole_search=pole_search)
 
 
 def _estimate_shared_obf(data: ChannelData, sigma: Any, method: str, *, per_pair: bool,
@@ -544,18 +551,10 @@ def _estimate_shared_obf(data: ChannelData, sigma: Any, method: str, *, per_pair
         lam, rotation = np.linalg.eigh(sigma)
         rotated, variances = data.rotated(rotation), [float(x) for x in lam]
     search = find_shared_obf(rotated, per_pair=per_pair, noise_variance=variances)
-    rows = []
-    for k, tuning in enumerate(search.rows):
-        row = rotated.output(k)
-        common = dict(lags=readonly(data.window.lags), n_samples=data.n_samples, n_records=data.n_records,
-                      edges=data.edges)
-        rows.append(_tuned_result(row, common, tuning))
-    if sigma is None:
-        sigma = np.diag([r.noise_variance for r in rows])
-    coef = rows_to_coef([r.coef for r in rows], rotation, data.n_inputs)
-    return MIMOResult(lags=readonly(data.window.lags), coef=readonly(coef), noise_covariance=readonly(sigma),
-                      noise_covariance_method=method, rows=tuple(rows), rotation=readonly(rotation),
-                      n_samples=data.n_samples, n_records=data.n_records, edges=data.edges, pole_search=search)
+    common = dict(lags=readonly(data.window.lags), n_samples=data.n_samples, n_records=data.n_records,
+                  edges=data.edges)
+    rows = [_tuned_result(rotated.output(k), common, tuning) for k, tuning in enumerate(search.rows)]
+    return _channel_result(data, rows, rotation, sigma, method, pole_search=search)
 
 
 def _noise_covariance(data: ChannelData, noise_covariance: Any, noise_variance: Any) -> tuple[Any, str]:

@@ -100,7 +100,7 @@ class MIMOResult:
 
     @property
     def window(self) -> LagWindow:
-        return LagWindow(int(-self.lags[0]), int(self.lags[-1]))
+        return LagWindow(self.n_ac, self.n_c)
 
     @property
     def n_ac(self) -> int:

@@ -77,10 +77,11 @@ from ffid.estimation.frf import FRFEstimate, fit_rational_frf
 from ffid.estimation.realization import (
     HANKEL_LENGTH,
     MAX_RADIUS,
-    RANK_RTOL,
     HankelRealisation,
     as_max_radius,
+    gap_order,
     hankel_singular_values,
+    numerical_rank,
     pole_locations,
     two_sided_parts,
 )
@@ -102,23 +103,6 @@ log = logging.getLogger(__name__)
 
 
 Route = Literal["impulse", "frf"]
-
-
-def _numerical_rank(sv: NDArray[np.float64]) -> int:
-    return int(np.count_nonzero(sv > sv[0] * RANK_RTOL)) if sv.size and sv[0] > 0 else 0
-
-
-def _gap_order(sv: NDArray[np.float64], max_order: int) -> int:
-    """The order after which the Hankel singular values drop most (ratio ``s_k / s_{k+1}``).
-
-    Values below the numerical-rank floor count as the floor, so the tail of
-    round-off does not make a gap; ties go to the lower order.
-    """
-    k = min(max_order, sv.size - 1)
-    if k < 1 or not sv[0] > 0:
-        return 0
-    floored = np.maximum(sv[: k + 1], sv[0] * RANK_RTOL)
-    return int(np.argmax(floored[:-1] / floored[1:])) + 1
 
 
 def _n_free(kernel: Kernel) -> int:
@@ -358,7 +342,7 @@ def _impulse_route(data: RegressionData, pilot: Kernel | None, settings: _Search
           for k, v in sides.items()}
     hsv = {k: (v[: 2 * max_order + 2] / v[0]).tolist() if v.size and v[0] > 0 else [] for k, v in sv.items()}
     # orders up to the numerical rank of each side, so that every order on the grid is realisable
-    limits = [max(0, min(max_order, (v.size - 1) // 2, _numerical_rank(sv[k]))) for k, v in sides.items()]
+    limits = [max(0, min(max_order, (v.size - 1) // 2, numerical_rank(sv[k]))) for k, v in sides.items()]
 
     # one Hankel SVD per side for all orders (impulse_response_poles would compute it per order)
     eras = {k: HankelRealisation(v, hankel_length=hankel_length) for k, v in sides.items() if v.size >= 3}
@@ -377,7 +361,7 @@ def _impulse_route(data: RegressionData, pilot: Kernel | None, settings: _Search
 
     return _Route(
         "impulse", [0, 0, 0], limits + [settings.max_n_inf],
-        [_gap_order(sv["causal"], limits[0]), _gap_order(sv["anticausal"], limits[1]), 0],
+        [gap_order(sv["causal"], limits[0]), gap_order(sv["anticausal"], limits[1]), 0],
         [(1, 0, 0), (2, 0, 0), (0, 1, 0), (0, 2, 0), (0, 0, 1)],
         lambda order, n_inf: realised(*order),  # the poles at infinity do not enter the realisation
         {"kernel": pilot_tuning.kernel.to_dict(), "log_marginal_likelihood": pilot_tuning.value},

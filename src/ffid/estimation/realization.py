@@ -36,6 +36,8 @@ __all__ = [
     "pole_locations",
     "as_max_radius",
     "block_hankel_singular_values",
+    "numerical_rank",
+    "gap_order",
     "block_era_poles",
     "channel_parts",
 ]
@@ -164,6 +166,24 @@ class HankelRealisation:
         w = 1.0 / np.sqrt(sv[:order])
         a = (u[:, :order] * w).T @ self._h1 @ (vt[:order].T * w)
         return np.linalg.eigvals(a).astype(np.complex128)
+
+
+def numerical_rank(sv: NDArray[np.float64]) -> int:
+    """Number of singular values above ``RANK_RTOL`` times the largest (0 for none)."""
+    return int(np.count_nonzero(sv > sv[0] * RANK_RTOL)) if sv.size and sv[0] > 0 else 0
+
+
+def gap_order(sv: NDArray[np.float64], max_order: int) -> int:
+    """The order after which the Hankel singular values drop most (ratio ``s_k / s_{k+1}``).
+
+    Values below the numerical-rank floor count as the floor, so the tail of
+    round-off does not make a gap; ties go to the lower order.
+    """
+    k = min(max_order, sv.size - 1)
+    if k < 1 or not sv[0] > 0:
+        return 0
+    floored = np.maximum(sv[: k + 1], sv[0] * RANK_RTOL)
+    return int(np.argmax(floored[:-1] / floored[1:])) + 1
 
 
 def _safe_xi(xi: NDArray[np.complex128], max_radius: float) -> NDArray[np.complex128]:
