@@ -11,9 +11,10 @@ resident memory, ``ru_maxrss``, is that task's; it includes the interpreter and 
   ``CHOLESKY_MIN_N`` coefficients on, the exact QR as fallback).
 * ``tc-ml-given``: the same with ``start="given"`` (the old start).
 * ``tc-ml-qr``: the default start with every evaluation by the exact QR route (the old route).
-* each tuning line also prints its **floor**: the time of one evaluation of its route
-  (solve + gradient) times the evaluations, plus one Hessian times the Hessians, timed in
-  the same process after the tuning.
+* each tuning line also prints its **floor**: the time of one solve of its route times the
+  solves, plus one gradient times the gradients and one Hessian (from the triangular
+  inverse of its point's gradient, as the tuner forms it) times the Hessians, timed in the
+  same process after the tuning.
 * ``routes``: one evaluation by each route at the default start, alternately three times in
   one process (the Cholesky of the Gram form, with its one-off ``B^T B``, and the exact QR),
   minimum and median: the floor of each route in the same run.
@@ -120,9 +121,12 @@ def _tuning(task, data):
         sol.weight_gradient(f_n.gradients, f_n.weights)
         t_grad = time.perf_counter() - t0
         jac = np.array([f_n.gradients[h] for h in f_n.gradients])
+        # a Hessian as the tuner forms it: from the triangular inverse its gradient formed
+        rb_inv = sol.inverse_factor()
         t0 = time.perf_counter()
-        sol.weight_hessian(jac, np.zeros((jac.shape[0], jac.shape[0], jac.shape[1])), f_n.weights)
+        sol.weight_hessian(jac, np.zeros((jac.shape[0], jac.shape[0], jac.shape[1])), f_n.weights, rb_inv=rb_inv)
         t_hess = time.perf_counter() - t0
+        del rb_inv
         qr_value = tri.qr_solve(f_n.weights, s_n).log_ml
     del form
     floor = t_solve * counts["solve"] + t_grad * counts["gradient"] + t_hess * counts["hessian"]

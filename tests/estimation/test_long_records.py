@@ -163,3 +163,27 @@ def test_triangular_route_is_checked():
     form = TC().factor_form(data.window)
     with pytest.raises(ValueError, match="route"):
         TriangularData(data, form.f, route="lu")
+
+
+@pytest.mark.parametrize("route", ["qr", "cholesky"])
+def test_solves_of_one_arrangement_share_memory_without_overwriting_a_kept_one(route):
+    # the n x n work arrays come from the arrangement's workspace; a solve that is kept
+    # keeps its factor intact while other evaluations, gradients and Hessians run
+    data, _ = _two_sided(n=800, side=30)
+    kernel = TwoSided(TC(0.03, 0.9), TC(0.02, 0.7))
+    form = kernel.factor_form(data.window)
+    tri = TriangularData(data, form.f, route=route)
+    kept = tri.solve(form.weights, 0.3)
+    rb, value, coef = kept.rb.copy(), kept.log_ml, kept.coef.copy()
+    jac = np.array(list(form.gradients.values()))
+    jac2 = np.zeros((jac.shape[0], jac.shape[0], jac.shape[1]))
+    for scale in (0.5, 2.0, 4.0):
+        other = tri.solve(form.weights * scale, 0.3)
+        other.weight_gradient(form.gradients, form.weights * scale)
+        other.weight_hessian(jac, jac2, form.weights * scale)
+        del other
+    np.testing.assert_array_equal(kept.rb, rb)
+    np.testing.assert_array_equal(kept.coef, coef)
+    fresh = TriangularData(data, form.f, route=route).solve(form.weights, 0.3)
+    assert fresh.log_ml == value
+    assert 0 < len(tri.workspace) <= tri.workspace.keep

@@ -4,6 +4,7 @@
 import warnings
 
 import numpy as np
+import scipy.optimize
 import pytest
 
 import ffid
@@ -296,6 +297,71 @@ def test_structured_hessian_matches_differences_of_the_gradient(rational, which)
         step[j] = 1e-5
         fd[:, j] = (fun(x + step)[1] - fun(x - step)[1]) / 2e-5
     np.testing.assert_allclose(hess, fd, rtol=1e-5, atol=1e-6 * np.abs(fd).max())
+
+
+def test_derivatives_share_one_triangular_inverse(rational, monkeypatch):
+    """Gradient then Hessian from one ``trtri`` (the Hessian by ``lauum``) equal the Hessian
+    alone (``potri``); the stationarity check reuses the gradient Newton formed."""
+    import ffid.estimation.solvers as solvers
+    from ffid.estimation.tuning import _objective, _Parametrisation
+
+    data, _ = rational
+    par = _Parametrisation(TwoSided(causal=TC(1.0, 0.7), anticausal=TC(0.2, 0.4)), 0.02, False)
+    x = par.x0 + np.array([0.3, -0.2, 0.1, 0.4])
+    h_alone = _objective(par, data, "ml").newton(x)[1].hessian()
+    fun = _objective(par, data, "ml")
+    calls = {"inverse": 0, "gradient": 0}
+    inverse, gradient = solvers.TriangularSolve.inverse_factor, solvers.TriangularSolve.weight_gradient
+
+    def counted(name, f):
+        def wrapped(*a, **k):
+            calls[name] += 1
+            return f(*a, **k)
+        return wrapped
+
+    monkeypatch.setattr(solvers.TriangularSolve, "inverse_factor", counted("inverse", inverse))
+    monkeypatch.setattr(solvers.TriangularSolve, "weight_gradient", counted("gradient", gradient))
+    value, derivs = fun.newton(x)
+    g = derivs.gradient()
+    h = derivs.hessian()
+    assert calls == {"inverse": 1, "gradient": 1}
+    np.testing.assert_allclose(h, h_alone, rtol=1e-10, atol=1e-10 * np.abs(h).max())
+    np.testing.assert_array_equal(derivs()[0], g)
+    v2, g2 = fun(x)  # the stationarity check at the same point: nothing formed again
+    assert calls == {"inverse": 1, "gradient": 1}
+    assert v2 == value
+    np.testing.assert_array_equal(g2, g)
+
+
+def test_newton_chord_steps_near_the_optimum():
+    """Near the optimum Newton keeps the previous Hessian (a chord step) and still stops at the
+    minimiser."""
+    from ffid.estimation.tuning import _Derivatives, _newton
+
+    def problem(curvature):
+        hessians = []
+
+        def fun(x):
+            f = float(np.sum(np.log(np.cosh(x - 1.0))) + 0.05 * float(x @ x))
+            g = np.tanh(x - 1.0) + 0.1 * x
+
+            def hess(_):
+                hessians.append(x.copy())
+                return curvature(x)
+
+            return f, _Derivatives(lambda _: g, hess, lambda: None)
+
+        return fun, hessians
+
+    exact = lambda x: np.diag(1.0 / np.cosh(x - 1.0) ** 2 + 0.1)  # noqa: E731
+    fun, hessians = problem(exact)
+    lo, hi = np.full(2, -10.0), np.full(2, 10.0)
+    res = _newton(fun, np.array([2.5, -1.0]), lo, hi, 50)
+    ref = scipy.optimize.minimize(lambda x: fun(x)[0], np.zeros(2), jac=lambda x: fun(x)[1].gradient(),
+                                  method="BFGS", options={"gtol": 1e-10})
+    assert res.success and res.fun <= ref.fun + 1e-8  # its stopping rule: f to 1e7 eps
+    np.testing.assert_allclose(res.x, ref.x, atol=1e-3)
+    assert len(hessians) < res.nfev - 1  # some steps reused the previous Hessian
 
 
 def test_newton_reaches_the_lbfgsb_optimum(rational):

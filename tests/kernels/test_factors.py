@@ -240,3 +240,20 @@ def test_low_rank_scale_of_and_unit_go_together():
     with pytest.raises(ValueError, match="scale_of and unit go together"):
         LowRank(f, unit=f)
     assert LowRank(f).scale_of is None
+
+
+@pytest.mark.parametrize("block", [1, 2, 512])
+def test_all_ones_reads_rows_in_the_given_order_a_block_at_a_time(block):
+    f = np.zeros((6, 6))
+    f[:3, :3] = np.triu(np.ones((3, 3)))
+    f[3:, 3:] = np.triu(np.ones((3, 3)))
+    rows = np.array([2, 1, 0, 3, 4, 5])
+    shuffled = np.empty_like(f)
+    shuffled[rows] = f  # the rows of f in the order `rows` are f again
+    upper = UpperTriangular.all_ones(shuffled, rows, block=block)
+    assert upper is not None and [(lo, hi) for lo, hi, *_ in upper.blocks] == [(0, 3), (3, 6)]
+    np.testing.assert_array_equal(upper.matrix(), shuffled[rows])
+    assert UpperTriangular.all_ones(shuffled, block=block) is None  # not in its own order
+    broken = shuffled.copy()
+    broken[rows[5], 0] = 1.0  # below the diagonal in the last block of rows
+    assert UpperTriangular.all_ones(broken, rows, block=block) is None

@@ -213,3 +213,31 @@ def test_large_record_without_forming_phi():
     coef = estimate(data).coef
     # y(t) = 0.5 u(t + 1) + u(t) - 0.3 u(t - 1) + noise: lags -1, 0, 1.
     np.testing.assert_allclose(coef[w.n_ac - 1 : w.n_ac + 2], [0.5, 1.0, -0.3], atol=0.01)
+
+
+@pytest.mark.parametrize("order", ["C", "F"])
+def test_gram_factor_works_in_place_and_restores_g_where_it_fails(order):
+    from ffid.regression.compression import GRAM_MAX_CONDITION, _gram_factor
+
+    rng = np.random.default_rng(7)
+    phi = rng.standard_normal((60, 8))
+    y = rng.standard_normal(60)
+    g0, c, yty = phi.T @ phi, phi.T @ y, float(y @ y)
+    g0 = 0.5 * (g0 + g0.T)
+    g = np.array(g0, order=order)
+    r, problem = _gram_factor(g, c, yty, 0.0)
+    assert problem is None
+    np.testing.assert_allclose(r.T @ r, np.block([[g0, c[:, None]], [c[None, :], yty]]), rtol=1e-12, atol=1e-10)
+    np.testing.assert_array_equal(r, np.triu(r))
+    # not positive definite, and positive definite but too badly conditioned: g comes back as it was
+    bad = g0.copy()
+    bad[3, 3] = -1.0
+    w, v = np.linalg.eigh(g0)
+    tiny = np.full(w.size - 1, w[-1] / GRAM_MAX_CONDITION / 1e3)  # cond 1e15
+    ill = (v * np.r_[tiny, w[-1]]) @ v.T
+    ill = 0.5 * (ill + ill.T)
+    for m, why in [(bad, "Cholesky failed"), (ill, "badly conditioned")]:
+        work = np.array(m, order=order)
+        r, problem = _gram_factor(work, c, yty, 1e-300)
+        assert r.size == 0 and why in problem
+        np.testing.assert_array_equal(work, m)

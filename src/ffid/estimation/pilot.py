@@ -50,7 +50,7 @@ def pilot_estimate(data: RegressionData) -> NDArray[np.float64]:
     leaves, ``p tr(Phi^T Phi) = max(y^T y - N s, 1e-3 y^T y)`` with ``s`` the residual
     variance estimate (a tenth of ``y^T y / N`` where there are no spare rows).
     """
-    r = data.R_phi
+    r = np.asfortranarray(data.R_phi)  # one copy for LAPACK, not one per call
     n = r.shape[0]
     rcond, info = scipy.linalg.lapack.dtrcon(r, norm="1", uplo="U", diag="N")
     if info == 0 and rcond * PILOT_MAX_CONDITION >= 1.0:

@@ -46,6 +46,8 @@ from ffid.kernels.base import Kernel
 from ffid.kernels.factors import Diagonalised, FactorForm, LowRank, UpperTriangular
 from ffid.regression.compression import RegressionData
 from ffid.util.blas import blas_threads
+from ffid.util.inplace import mirror, one_norm
+from ffid.util.workspace import Workspace
 
 __all__ = [
     "Route",
@@ -270,13 +272,17 @@ def _checked(name: str, out: tuple[Any, ...]) -> Any:
     return out[0]
 
 
-def _diagonal_on_triangle_qr(s: float, lower: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
+def _diagonal_on_triangle_qr(s: float, lower: NDArray[np.float64],
+                             top: NDArray[np.float64] | None = None) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
     """``(Rb, beta, rho^2)`` of the QR ``[[sqrt(s) I, 0], [A, r]] = Q [[Rb, qb], [0, rho]]``,
     ``beta = Rb^{-1} qb``, for ``lower = [A r]`` (``n x (n+1)``, Fortran order, ``A`` upper
     triangular; overwritten). One LAPACK ``dtpqrt``; its block size (32 up to ``n = 2500``,
-    else 64) was the fastest measured on this project's 2-core machine."""
+    else 64) was the fastest measured on this project's 2-core machine. `top`, an
+    ``(n+1) x (n+1)`` array of zeros in Fortran order, holds the triangle (``Rb`` is a view
+    of it); by default a new one."""
     n = lower.shape[0]
-    top = np.zeros((n + 1, n + 1), order="F")
+    if top is None:
+        top = np.zeros((n + 1, n + 1), order="F")
     top[np.arange(n), np.arange(n)] = np.sqrt(s)
     nb = min(32 if n <= 2500 else 64, n + 1)
     r_aug = _checked("dtpqrt", scipy.linalg.lapack.dtpqrt(n, nb, top, lower, overwrite_a=1, overwrite_b=1))
@@ -345,19 +351,23 @@ class TriangularData:
         nonzero = f != 0.0
         first = np.argmax(nonzero, axis=1)
         perm = np.argsort(first, kind="stable")
-        fp = f[perm]
         # upper triangular after the permutation: every non-zero row i starts at column >= i
         # (O(n) from `first`, instead of forming the lower triangle of an n x n matrix)
         if np.any(nonzero.any(axis=1)[perm] & (first[perm] < np.arange(n))):
             raise ValueError("F has no row order in which it is upper triangular")
+        del nonzero
         moved = np.nonzero(perm != np.arange(n))[0]
         q = int(moved.max()) + 1 if moved.size else 0
         # Fortran order throughout: the QR works in place and solve() scales contiguous columns.
         # The columns of R_phi in the order perm, gathered as contiguous rows of its transpose.
+        # (a block of rows of R_phi^T at a time: no n x n temporaries, which on this project's
+        # virtual machine cost 2 s per 128 MB of new memory, ffid.util.workspace)
         rp = np.empty((n, n + 1), order="F")
-        rp[:, :n] = np.ascontiguousarray(data.R_phi.T)[perm].T
+        rows = rp[:, :n].T
+        for i0 in range(0, n, 512):
+            rows[i0:i0 + 512] = data.R_phi.T[perm[i0:i0 + 512]]
         rp[:, n] = data.r_proj
-        ones = UpperTriangular.all_ones(fp)
+        ones = UpperTriangular.all_ones(f, perm)
         #: Per-evaluation route: "qr" (dtpqrt, always), "cholesky" (Gram form first) or
         #: "auto" (the Gram form from CHOLESKY_MIN_N coefficients on).
         self.route = route if route != "auto" else ("cholesky" if n >= CHOLESKY_MIN_N else "qr")
@@ -382,11 +392,15 @@ class TriangularData:
             ones.right_multiply(self.b)  # column cumulative sums
             self._fp = None
         else:
+            fp = f[perm]
             self.r_proj = rp[:, n].copy()
             self.b = np.asfortranarray(np.triu(rp[:, :n] @ fp))
             self._fp = fp
         self._ones = ones
         self._gram_form: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+        # the n x n matrices of each evaluation (to factor, inverted for the derivatives) in
+        # memory the process holds already (ffid.util.workspace: new memory cost 2 s per 128 MB)
+        self.workspace = Workspace(keep=6)
         #: Evaluations by route: how many took the Cholesky of the Gram form, how many the QR.
         self.counts = {"cholesky": 0, "qr": 0}
 
@@ -399,9 +413,9 @@ class TriangularData:
         triangle, then mirrored; measured at ``n = 4001``, one thread, under load: 2.8 s, against
         8.1 s for ``b.T @ b`` on this Fortran-ordered view)."""
         if self._gram_form is None:
-            m = scipy.linalg.blas.dsyrk(1.0, self.b, trans=1, lower=0)
-            m += np.triu(m, 1).T
-            self._gram_form = (np.asfortranarray(m), self.b.T @ self.r_proj)
+            m = np.asfortranarray(scipy.linalg.blas.dsyrk(1.0, self.b, trans=1, lower=0))
+            mirror(m, "upper")
+            self._gram_form = (m, self.b.T @ self.r_proj)
         return self._gram_form
 
     def solve(self, w: NDArray[np.float64], s: float) -> "TriangularSolve":
@@ -430,11 +444,11 @@ class TriangularData:
         m, c = self.gram_form()
         n = self.n
         u = np.sqrt(w)
-        p = np.empty((n, n), order="F")
+        p = self.workspace.empty((n, n))
         np.multiply(m, u[:, None], out=p)
         p *= u[None, :]
         p[np.diag_indices(n)] += s
-        anorm = float(np.max(np.sum(np.abs(p), axis=0))) if n else 0.0
+        anorm = one_norm(p)
         chol, info = scipy.linalg.lapack.dpotrf(p, lower=0, clean=1, overwrite_a=1)
         if info != 0:
             return None
@@ -462,10 +476,10 @@ class TriangularData:
         n = self.n
         u = np.sqrt(w)
         # Fortran order, so that LAPACK works in place (no copies of the two n x n blocks)
-        lower = np.empty((n, n + 1), order="F")
+        lower = self.workspace.empty((n, n + 1))
         np.multiply(self.b, u, out=lower[:, :n])
         lower[:, n] = self.r_proj
-        rb, beta, rho2 = _diagonal_on_triangle_qr(s, lower)
+        rb, beta, rho2 = _diagonal_on_triangle_qr(s, lower, self.workspace.zeros((n + 1, n + 1)))
         return TriangularSolve(self.data, float(s), rb, beta, rho2, self, u)
 
     def times_f(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -524,8 +538,16 @@ class TriangularSolve(FactoredSolve):
         e = self.tri.r_proj - self.tri.b @ (self.u * self.beta)
         return e, self.tri.b.T @ e / self.noise_variance
 
+    def inverse_factor(self) -> NDArray[np.float64]:
+        """``Rb^{-1}`` (upper triangular; LAPACK ``trtri``, ``n^3 / 3`` flops), in an array of the
+        arrangement's workspace: the gradient needs its row norms, the Hessian ``Rb^{-1} Rb^{-T}``
+        (pass it to both, :meth:`weight_gradient` and then :meth:`weight_hessian`, to invert once)."""
+        work = self.tri.workspace.copy(self.rb)
+        return _checked("dtrtri", scipy.linalg.lapack.dtrtri(work, lower=0, overwrite_c=1))
+
     def weight_gradient(self, dw: dict[str, NDArray[np.float64]], w: NDArray[np.float64],
-                        *, noise: bool = False) -> tuple[dict[str, float], float | None]:
+                        *, noise: bool = False,
+                        rb_inv: NDArray[np.float64] | None = None) -> tuple[dict[str, float], float | None]:
         """``d log p / d h`` for ``dw = dw/dh`` (weights in ``F``'s column order), and by ``s``.
 
         ``d log p / d w_k = 1/2 (f_k^2 - X_kk)`` with ``f = F^T Phi^T Sigma^{-1} y``
@@ -534,11 +556,13 @@ class TriangularSolve(FactoredSolve):
         ``diag(P^{-1})`` (row norms of ``Rb^{-1}``) is needed:
         ``dw_k X_kk = (dw_k / w_k)(1 - s P^{-1}_kk)`` (0 where ``w_k = 0``).
         By ``s``: ``1/2 (||e||^2 / s^2 - (N - n) / s - tr(P^{-1}))``.
+        `rb_inv` is :meth:`inverse_factor` where the caller has it (it is only read).
         """
         s = self.noise_variance
         e, f = self._data_term()
-        rb_inv = _checked("dtrtri", scipy.linalg.lapack.dtrtri(self.rb, lower=0))
-        d = np.einsum("ij,ij->i", rb_inv, rb_inv)
+        inv = self.inverse_factor() if rb_inv is None else rb_inv
+        d = np.einsum("ij,ij->i", inv, inv)
+        del inv
         one_minus = 1.0 - s * d
         f2 = f * f
         pos = w > 0
@@ -554,8 +578,8 @@ class TriangularSolve(FactoredSolve):
             g_s = float(0.5 * (rss / s - (self.tri.data.n_samples - self.tri.n) - s * np.sum(d))) / s
         return out, g_s
 
-    def weight_hessian(self, jac: NDArray[np.float64], jac2: NDArray[np.float64],
-                       w: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def weight_hessian(self, jac: NDArray[np.float64], jac2: NDArray[np.float64], w: NDArray[np.float64],
+                       *, rb_inv: NDArray[np.float64] | None = None) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Gradient and Hessian of ``log p`` by coordinates ``x`` with ``w = w(x)``.
 
         `jac` is ``dw/dx`` (``p x n``), `jac2` is ``d^2 w / dx_i dx_j`` (``p x p x n``).
@@ -568,11 +592,17 @@ class TriangularSolve(FactoredSolve):
         and, with ``U X U = Y = I - s P^{-1}`` (full ``P^{-1}``, LAPACK ``potri``)
         and ``l_i = jac_i / w`` (0 where ``w = 0``), the Hessian by ``x`` is
         ``-(l_i u f)^T Y (l_j u f) + 1/2 l_i^T (Y o Y) l_j + sum_k jac2_ijk d log p / d w_k``.
+
+        With `rb_inv` (:meth:`inverse_factor`, overwritten) ``P^{-1}`` is its product with its
+        transpose (LAPACK ``lauum``, ``n^3 / 3``), else ``potri`` of ``Rb`` (``2 n^3 / 3``).
         """
         s = self.noise_variance
         _, f = self._data_term()
         # Upper triangle of P^{-1}; its strict lower part is the zero lower part of rb.
-        t = _checked("dpotri", scipy.linalg.lapack.dpotri(self.rb, lower=0))
+        if rb_inv is None:
+            t = _checked("dpotri", scipy.linalg.lapack.dpotri(self.tri.workspace.copy(self.rb), lower=0, overwrite_c=1))
+        else:
+            t = _checked("dlauum", scipy.linalg.lapack.dlauum(rb_inv, lower=0, overwrite_c=1))
         diag_t = np.diag(t).copy()
         diag_y = 1.0 - s * diag_t
         pos = w > 0

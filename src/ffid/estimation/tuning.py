@@ -75,7 +75,7 @@ from ffid.estimation.evidence import (
 from ffid.estimation.noise import NoiseVariance, enough_spare_rows, resolve_noise_variance
 from ffid.estimation.pilot import pilot_kernel
 from ffid.estimation.results import StartRecord, TuningResult
-from ffid.estimation.solvers import CHOLESKY_MIN_N, Route, TriangularData, choose_route, kernel_solve, solve
+from ffid.estimation.solvers import CHOLESKY_MIN_N, Route, TriangularData, TriangularSolve, choose_route, kernel_solve, solve
 from ffid.kernels.base import Kernel, check_bounds
 from ffid.kernels.factors import Diagonalised, FactorForm, LowRank, UpperTriangular
 from ffid.kernels.obf import OBF
@@ -283,6 +283,43 @@ _SCALAR_KINDS: dict[str, Callable[[float], float]] = {
 }
 
 
+class _Derivatives:
+    """The gradient and the exact Hessian of an objective at one point, each formed when first
+    asked for, sharing the triangular inverse ``Rb^{-1}`` that both need (formed once: the
+    gradient reads its row norms, the Hessian then turns it into ``P^{-1}`` in place).
+
+    Calling it gives ``(gradient, Hessian)``.
+    """
+
+    def __init__(self, gradient: Callable[[Any], NDArray[np.float64]],
+                 hessian: Callable[[Any], NDArray[np.float64]], inverse: Callable[[], Any]) -> None:
+        self._gradient_fn, self._hessian_fn, self._inverse_fn = gradient, hessian, inverse
+        self._inverse: Any = None
+        self._g: NDArray[np.float64] | None = None
+        self._h: NDArray[np.float64] | None = None
+
+    @classmethod
+    def constant(cls, g: NDArray[np.float64], h: NDArray[np.float64]) -> "_Derivatives":
+        return cls(lambda _: g, lambda _: h, lambda: None)
+
+    def gradient(self) -> NDArray[np.float64]:
+        if self._g is None:
+            if self._h is None:
+                self._inverse = self._inverse_fn()
+            self._g = self._gradient_fn(self._inverse)
+        return self._g.copy()
+
+    def hessian(self) -> NDArray[np.float64]:
+        if self._h is None:
+            # the inverse is overwritten by P^{-1}: the gradient first, if it is to share it
+            self._h = self._hessian_fn(self._inverse)
+            self._inverse = None
+        return self._h.copy()
+
+    def __call__(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        return self.gradient(), self.hessian()
+
+
 def _structured_objective(par: _Parametrisation, tri: TriangularData) -> Callable[[NDArray[np.float64]], Any]:
     """Marginal likelihood for kernels ``D = F diag(w) F^T`` with ``F`` fixed (TC kernels).
 
@@ -293,10 +330,11 @@ def _structured_objective(par: _Parametrisation, tri: TriangularData) -> Callabl
     (:meth:`ffid.estimation.solvers.TriangularSolve.weight_gradient`).
 
     With the noise variance fixed, the returned function has a ``newton``
-    attribute that gives the value and a function of no arguments for the
-    gradient and the exact Hessian in the optimiser's coordinates (formed only
-    where :func:`_newton` needs them: not at line-search trials, nor at the
-    point where it stops)
+    attribute that gives the value and the derivatives (:class:`_Derivatives`:
+    the gradient and the exact Hessian in the optimiser's coordinates, each
+    formed only where :func:`_newton` asks for it: not at line-search trials,
+    the Hessian not where the previous one serves, and sharing one triangular
+    inverse)
     (:meth:`ffid.estimation.solvers.TriangularSolve.weight_hessian`; the second
     derivatives of the weights by central differences of their analytic first
     derivatives), for :func:`_newton`.
@@ -311,25 +349,42 @@ def _structured_objective(par: _Parametrisation, tri: TriangularData) -> Callabl
         return np.array([dw[co.hp] * _SCALAR_KINDS[co.kind](params[co.hp]) for co in coords])
 
     last: dict[str, Any] = {}
+    names = {co.hp for co in coords}
+
+    def gradient_at(x: NDArray[np.float64], sol: TriangularSolve, kernel: Kernel, s: float,
+                    rb_inv: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+        """``-d log p / dx`` (the optimiser's coordinates)."""
+        form = _diagonalised(kernel, window)
+        g, g_s = sol.weight_gradient({h: form.gradients[h] for h in names}, form.weights,
+                                     noise=par.tune_noise, rb_inv=rb_inv)
+        params = kernel.get_params()
+        grad = np.zeros(x.size)
+        for i, co in enumerate(par.coords):
+            if co.kind == "noise":
+                grad[i] = g_s * s  # type: ignore[operator]
+            else:
+                grad[i] = g[co.hp] * _SCALAR_KINDS[co.kind](params[co.hp])
+        return -grad
 
     def evaluate(x: NDArray[np.float64], hessian: bool) -> tuple[Any, ...]:
         kernel, s = par.kernel_at(x)
         form = _diagonalised(kernel, window)
-        w, dw = form.weights, form.gradients
+        w = form.weights
         # the last factorisation is kept: Newton's end point is evaluated again for its gradient
-        # (the stationarity check), which then costs no second O(n^3) factorisation
+        # (the stationarity check), which then costs no second O(n^3) factorisation, and
+        # neither does that gradient where Newton formed it there
         key = np.asarray(x, dtype=float).tobytes()
         if last.get("key") != key:
+            last.clear()
             last.update(key=key, sol=tri.solve(w, s))
         sol = last["sol"]
         value = sol.log_ml
         if not np.isfinite(value):
             if hessian:
-                return 1e300, lambda: (np.zeros(x.size), np.eye(x.size))
+                return 1e300, _Derivatives.constant(np.zeros(x.size), np.eye(x.size))
             return 1e300, np.zeros(x.size)
         if hessian:
-            @functools.cache
-            def derivatives() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+            def hessian_at(rb_inv: NDArray[np.float64] | None) -> NDArray[np.float64]:
                 jac = jacobian(x)
                 jac2 = np.empty((x.size, x.size, w.size))
                 lower, upper = par.lower, par.upper
@@ -339,20 +394,18 @@ def _structured_objective(par: _Parametrisation, tri: TriangularData) -> Callabl
                     dn[j] = max(x[j] - _FD_STEP_HESSIAN, lower[j])
                     jac2[:, j] = (jacobian(up) - jacobian(dn)) / (up[j] - dn[j])
                 jac2 = 0.5 * (jac2 + jac2.transpose(1, 0, 2))
-                grad, hess = sol.weight_hessian(jac, jac2, w)
-                return -grad, -hess
+                return -sol.weight_hessian(jac, jac2, w, rb_inv=rb_inv)[1]
 
-            return -value, derivatives
-        names = {co.hp for co in coords}
-        g, g_s = sol.weight_gradient({h: dw[h] for h in names}, w, noise=par.tune_noise)
-        params = kernel.get_params()
-        grad = np.zeros(x.size)
-        for i, co in enumerate(par.coords):
-            if co.kind == "noise":
-                grad[i] = g_s * s  # type: ignore[operator]
-            else:
-                grad[i] = g[co.hp] * _SCALAR_KINDS[co.kind](params[co.hp])
-        return -value, -grad
+            def gradient_kept(rb_inv: NDArray[np.float64]) -> NDArray[np.float64]:
+                grad = gradient_at(x, sol, kernel, s, rb_inv)
+                if last.get("key") == key:
+                    last["grad"] = grad.copy()
+                return grad
+
+            return -value, _Derivatives(gradient_kept, hessian_at, sol.inverse_factor)
+        if "grad" not in last:
+            last["grad"] = gradient_at(x, sol, kernel, s)
+        return -value, last["grad"].copy()
 
     def ml(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
         return evaluate(x, False)  # type: ignore[return-value]
@@ -369,26 +422,38 @@ _FTOL = 1e7 * np.finfo(float).eps
 _PGTOL = 1e-5
 
 
-def _newton(fun: Callable[[NDArray[np.float64]], tuple[float, Callable[[], tuple[NDArray[np.float64], NDArray[np.float64]]]]],
+#: Newton keeps the previous point's Hessian where it predicts a reduction below this many
+#: nats (near the optimum, where the Hessian changes little): a chord step, which needs only
+#: the gradient (a new Hessian is formed if that step fails its line search).
+_LAGGED_HESSIAN_NATS = 1e-3
+
+
+def _newton(fun: Callable[[NDArray[np.float64]], tuple[float, Any]],
             x0: NDArray[np.float64], lower: NDArray[np.float64], upper: NDArray[np.float64],
             maxiter: int) -> scipy.optimize.OptimizeResult:
     """Bounded Newton with backtracking, for objectives with an exact Hessian.
 
-    `fun` gives the value and a function of no arguments for ``(gradient, Hessian)``,
-    called only at accepted points from which the iteration goes on.
+    `fun` gives the value and the derivatives there: an object whose ``gradient()`` and
+    ``hessian()`` form them on request (:class:`_Derivatives`), asked for only at
+    accepted points from which the iteration goes on.
 
     Coordinates on a bound whose gradient points outward are held; on the
     others the step solves the Hessian system with eigenvalues replaced by
     their absolute values (floored at 1e-6 of the largest), so that it is a
     descent direction also away from a minimum; steps longer than 3 (in the
     transformed coordinates) are shortened; Armijo backtracking, then
-    projection on the box. Stops with L-BFGS-B's rules: projected gradient
-    below ``1e-5`` or relative decrease below ``1e7 eps`` (achieved, or
-    predicted by a convex quadratic model: the Newton decrement).
+    projection on the box. Near the optimum (the previous Hessian, convex,
+    predicts a reduction below ``_LAGGED_HESSIAN_NATS``) the previous Hessian
+    is used again (a chord step: the gradient costs a third of the Hessian on
+    the TC route); where such a step fails its line search, a new Hessian is
+    formed. Stops with L-BFGS-B's rules: projected gradient below ``1e-5`` or
+    relative decrease below ``1e7 eps`` (achieved, or predicted by a convex
+    quadratic model: the Newton decrement, also of the previous Hessian).
     """
     x = np.clip(np.asarray(x0, dtype=float), lower, upper)
-    f, derivatives = fun(x)
-    g, h = derivatives()
+    f, derivs = fun(x)
+    g = derivs.gradient()
+    h_prev: NDArray[np.float64] | None = None
     nfev = 1
     for _ in range(maxiter):
         held = ((x <= lower) & (g > 0)) | ((x >= upper) & (g < 0))
@@ -396,37 +461,51 @@ def _newton(fun: Callable[[NDArray[np.float64]], tuple[float, Callable[[], tuple
         if not np.any(free) or np.max(np.abs(g[free])) <= _PGTOL:
             return scipy.optimize.OptimizeResult(x=x, fun=f, success=True, nfev=nfev,
                                                  message="Newton: projected gradient below 1e-5")
-        lam, vec = np.linalg.eigh(h[np.ix_(free, free)])
-        convex = bool(lam[0] > 0)
-        lam = np.maximum(np.abs(lam), 1e-6 * max(float(np.max(np.abs(lam))), 1e-300))
-        coeffs = vec.T @ g[free]
-        # Newton decrement: where the model is convex and predicts a decrease below the
-        # relative tolerance, the step is not worth an evaluation.
-        if convex and 0.5 * float(coeffs @ (coeffs / lam)) <= _FTOL * max(abs(f), 1.0):
-            return scipy.optimize.OptimizeResult(x=x, fun=f, success=True, nfev=nfev,
-                                                 message="Newton: predicted reduction below 1e7 eps")
-        step = np.zeros_like(x)
-        step[free] = -(vec @ (coeffs / lam))
-        longest = float(np.max(np.abs(step)))
-        if longest > 3.0:
-            step *= 3.0 / longest
-        t = 1.0
-        for _ in range(12):
-            x_new = np.clip(x + t * step, lower, upper)
-            f_new, derivatives = fun(x_new)
-            nfev += 1
-            if f_new <= f + 1e-4 * float(g @ (x_new - x)):
-                break
-            t *= 0.25
-        else:
-            return scipy.optimize.OptimizeResult(x=x, fun=f, success=False, nfev=nfev,
-                                                 message="Newton: no decrease along the step")
+        lagged = False
+        if h_prev is not None:
+            lam, vec = np.linalg.eigh(h_prev[np.ix_(free, free)])
+            coeffs = vec.T @ g[free]
+            lagged = bool(lam[0] > 0) and 0.5 * float(coeffs @ (coeffs / lam)) <= _LAGGED_HESSIAN_NATS
+        for attempt in range(2):
+            if not lagged:
+                h = derivs.hessian()
+                lam, vec = np.linalg.eigh(h[np.ix_(free, free)])
+                coeffs = vec.T @ g[free]
+            convex = bool(lam[0] > 0)
+            lam = np.maximum(np.abs(lam), 1e-6 * max(float(np.max(np.abs(lam))), 1e-300))
+            # Newton decrement: where the model is convex and predicts a decrease below the
+            # relative tolerance, the step is not worth an evaluation.
+            if convex and 0.5 * float(coeffs @ (coeffs / lam)) <= _FTOL * max(abs(f), 1.0):
+                return scipy.optimize.OptimizeResult(x=x, fun=f, success=True, nfev=nfev,
+                                                     message="Newton: predicted reduction below 1e7 eps")
+            step = np.zeros_like(x)
+            step[free] = -(vec @ (coeffs / lam))
+            longest = float(np.max(np.abs(step)))
+            if longest > 3.0:
+                step *= 3.0 / longest
+            t = 1.0
+            for _ in range(12):
+                x_new = np.clip(x + t * step, lower, upper)
+                f_new, derivs_new = fun(x_new)
+                nfev += 1
+                if f_new <= f + 1e-4 * float(g @ (x_new - x)):
+                    break
+                t *= 0.25
+            else:
+                if lagged:  # the chord step failed: again with this point's own Hessian
+                    lagged = False
+                    continue
+                return scipy.optimize.OptimizeResult(x=x, fun=f, success=False, nfev=nfev,
+                                                     message="Newton: no decrease along the step")
+            break
         small = f - f_new <= _FTOL * max(abs(f), abs(f_new), 1.0)
-        x, f = x_new, f_new
+        if not lagged:
+            h_prev = h
+        x, f, derivs = x_new, f_new, derivs_new
         if small:
             return scipy.optimize.OptimizeResult(x=x, fun=f, success=True, nfev=nfev,
                                                  message="Newton: relative reduction below 1e7 eps")
-        g, h = derivatives()
+        g = derivs.gradient()
     return scipy.optimize.OptimizeResult(x=x, fun=f, success=False, nfev=nfev,
                                          message="Newton: iteration limit reached")
 
@@ -1118,9 +1197,14 @@ class _StartEvaluations:
         return float(out[0] if isinstance(out, tuple) else out)
 
     def newton(self, x: NDArray[np.float64]) -> Any:
-        """``fun.newton(x)``: the kept evaluation where `x` is a start."""
+        """``fun.newton(x)``: the kept evaluation where `x` is a start, handed over once (from
+        then on only its value is kept: its derivatives hold the solve's ``n_theta^2`` factors)."""
         key = self._key(x)
-        return self._kept[key] if key in self._kept else self.fun.newton(x)  # type: ignore[attr-defined]
+        out = self._kept.get(key)
+        if isinstance(out, tuple) and out[1] is not None:
+            self._kept[key] = (out[0], None)
+            return out
+        return self.fun.newton(x)  # type: ignore[attr-defined]
 
 
 #: Stationarity: largest projected gradient of ``-log ML`` (nats per unit of a coordinate).

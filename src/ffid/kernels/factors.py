@@ -190,21 +190,28 @@ class UpperTriangular(FactorForm):
         return self.left_multiply(np.eye(self.n))
 
     @classmethod
-    def all_ones(cls, f: NDArray[np.float64]) -> "UpperTriangular | None":
-        """`f` as a factor if it is block-diagonal with upper-triangular all-ones blocks
-        (generators ``pre = 1``, ``rho = 1``, ``post = 1``); else None."""
+    def all_ones(cls, f: NDArray[np.float64], rows: NDArray[np.intp] | None = None,
+                 *, block: int = 512) -> "UpperTriangular | None":
+        """`f` (its rows in the order `rows`, by default as they are) as a factor if it is
+        block-diagonal with upper-triangular all-ones blocks (generators ``pre = 1``,
+        ``rho = 1``, ``post = 1``); else None. Checked `block` rows at a time, so that no
+        permuted copy of `f` is formed."""
         n = f.shape[0]
+        rows = np.arange(n) if rows is None else np.asarray(rows)
         spans, start = [], 0
         for k in range(1, n + 1):
-            if k == n or f[k - 1, k] == 0.0:
+            if k == n or f[rows[k - 1], k] == 0.0:
                 spans.append((start, k))
                 start = k
-        # f[i, j] must be 1 where i <= j in the same span and 0 elsewhere (boolean n x n, no float copies)
+        # f[i, j] must be 1 where i <= j in the same span and 0 elsewhere (boolean blocks, no float copies)
         span = np.repeat(np.arange(len(spans)), [b - a for a, b in spans])
         idx = np.arange(n)
-        expected = (span[:, None] == span[None, :]) & (idx[:, None] <= idx[None, :])
-        if not (np.array_equal(f == 1.0, expected) and np.all((f == 0.0) | expected)):
-            return None
+        for i0 in range(0, n, block):
+            i1 = min(i0 + block, n)
+            fb = f[rows[i0:i1]]
+            expected = (span[i0:i1, None] == span[None, :]) & (idx[i0:i1, None] <= idx[None, :])
+            if not (np.array_equal(fb == 1.0, expected) and np.all((fb == 0.0) | expected)):
+                return None
         return cls([(a, b, None, np.ones(b - a), np.ones(b - a)) for a, b in spans])
 
 

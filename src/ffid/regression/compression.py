@@ -26,6 +26,7 @@ from ffid.regression.records import ChannelRecords, Records
 from ffid.regression.regressor import channel_block, regression_block
 from ffid.regression.window import EDGES, Edges, LagWindow, n_rows
 from ffid.util.blas import blas_threads
+from ffid.util.inplace import copy_upper, mirror, one_norm
 from ffid.util.validation import NumericalWarning, ValidationError, as_choice, as_nonneg_int, renamed_keyword
 
 __all__ = ["ChannelData", "RegressionData", "COMPRESSIONS", "QR_MEMORY_BUDGET", "GRAM_MAX_CONDITION"]
@@ -82,26 +83,39 @@ def _qr_factor(records: Records, window: LagWindow, edges: str) -> NDArray[np.fl
 
 def _gram_factor(g: NDArray[np.float64], c: NDArray[np.float64], yty: float,
                  jitter: float) -> tuple[NDArray[np.float64], str | None]:
-    """Upper ``R`` with ``R^T R = [[G + jitter I, c], [c^T, yty]]``, and what went wrong (or None)."""
+    """Upper ``R`` with ``R^T R = [[G + jitter I, c], [c^T, yty]]``, and what went wrong (or None).
+
+    `g` (``G``, symmetric) is the work array of the Cholesky factorisation, so that no copy
+    of it is made (``n_theta^2`` new memory, ffid.util.inplace): LAPACK factors one of its
+    triangles in place; where that fails, that triangle is restored from the other (and the
+    diagonal from a copy), so `g` is as it was; after a success `g` is overwritten.
+    """
     n = g.shape[0]
-    a = g.copy()
+    # the matrix in Fortran order without a copy: G is symmetric, so its transpose is G too
+    a = g if g.flags.f_contiguous else (g.T if g.flags.c_contiguous else np.asfortranarray(g))
+    diag = np.diag(a).copy()
     if jitter:
         a[np.diag_indices(n)] += jitter
-    anorm = float(np.max(np.sum(np.abs(a), axis=0))) if n else 0.0
-    chol, info = scipy.linalg.lapack.dpotrf(a, lower=0, clean=1, overwrite_a=1)
-    del a
+    anorm = one_norm(a)
+    chol, info = scipy.linalg.lapack.dpotrf(a, lower=0, clean=0, overwrite_a=1)
+    problem = None
     if info != 0:
-        return np.zeros((0, 0)), "not numerically positive definite (Cholesky failed)"
-    rcond, info = scipy.linalg.lapack.dpocon(chol, anorm, uplo="U")
-    if info != 0 or not rcond * GRAM_MAX_CONDITION >= 1.0:
-        cond = np.inf if rcond <= 0 else 1.0 / rcond
-        return np.zeros((0, 0)), (
-            f"too badly conditioned (estimated cond_1 = {cond:.2g} > {GRAM_MAX_CONDITION:.0g})"
-        )
-    r = np.zeros((n + 1, n + 1))
-    r[:n, :n] = chol
+        problem = "not numerically positive definite (Cholesky failed)"
+    else:
+        rcond, info = scipy.linalg.lapack.dpocon(chol, anorm, uplo="U")
+        if info != 0 or not rcond * GRAM_MAX_CONDITION >= 1.0:
+            cond = np.inf if rcond <= 0 else 1.0 / rcond
+            problem = f"too badly conditioned (estimated cond_1 = {cond:.2g} > {GRAM_MAX_CONDITION:.0g})"
+    if problem is not None:
+        if chol is a:  # restore G: its upper triangle from the untouched lower one
+            mirror(a, "lower")
+            a[np.diag_indices(n)] = diag
+        return np.zeros((0, 0)), problem
+    r = np.empty((n + 1, n + 1))  # C order, as the QR path gives it
+    copy_upper(r, chol)  # the factor's triangle; LAPACK left G's values below it
     proj = scipy.linalg.solve_triangular(chol, c, trans="T", check_finite=False)
     r[:n, n] = proj
+    r[n, :n] = 0.0
     r[n, n] = np.sqrt(max(yty - float(proj @ proj), 0.0))
     return r, None
 
