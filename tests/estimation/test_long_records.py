@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 import ffid
+import scipy.linalg
 import scipy.signal
 
 import ffid.estimation.pilot as pilot_mod
@@ -187,3 +188,36 @@ def test_solves_of_one_arrangement_share_memory_without_overwriting_a_kept_one(r
     fresh = TriangularData(data, form.f, route=route).solve(form.weights, 0.3)
     assert fresh.log_ml == value
     assert 0 < len(tri.workspace) <= tri.workspace.keep
+
+
+@pytest.mark.parametrize("kernel", [TC(0.03, 0.9), TwoSided(TC(0.03, 0.9), TC(0.02, 0.7))], ids=["TC", "two-sided TC"])
+@pytest.mark.parametrize("route", ["qr", "cholesky"])
+def test_arrangement_from_the_forms_block_structure_equals_the_one_from_f(kernel, route):
+    # TC forms give F's row order and all-ones blocks: the data are arranged without forming F,
+    # with the same permutation, the same triangle and the same solves
+    data, _ = _two_sided(n=600, side=25)
+    form = kernel.factor_form(data.window)
+    assert form.ones is not None
+    rows, spans = form.ones
+    np.testing.assert_array_equal(form.f[rows], scipy.linalg.block_diag(*[np.triu(np.ones((b - a, b - a)))
+                                                                          for a, b in spans]))
+    by_form = TriangularData(data, kernel.factor_form(data.window), route=route)
+    assert by_form._f is None  # F not formed
+    by_f = TriangularData(data, form.f, route=route)
+    np.testing.assert_array_equal(by_form.perm, by_f.perm)
+    np.testing.assert_array_equal(by_form.b, by_f.b)
+    a, b = by_form.solve(form.weights, 0.3), by_f.solve(form.weights, 0.3)
+    assert a.log_ml == b.log_ml
+    np.testing.assert_array_equal(a.coef, b.coef)
+    np.testing.assert_array_equal(by_form.f, form.f)  # formed on request
+
+
+def test_block_kernels_combine_the_block_structure():
+    from ffid.kernels.blocks import BlockDiagonal, Repeated
+
+    w = LagWindow(4, 6)
+    for kernel in (Repeated(TC(), 2), BlockDiagonal((TC(0.5, 0.8), TwoSided(TC(), TC(0.1, 0.5))))):
+        form = kernel.factor_form(w)
+        rows, spans = form.ones
+        np.testing.assert_array_equal(form.f[rows], scipy.linalg.block_diag(*[np.triu(np.ones((b - a, b - a)))
+                                                                              for a, b in spans]))

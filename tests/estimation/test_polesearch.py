@@ -10,7 +10,7 @@ import pytest
 import ffid
 from ffid.estimation import estimate
 from ffid.estimation.frf import FRFEstimate, frf_estimate
-from ffid.estimation.polesearch import find_obf_kernel, select_obf_structure
+from ffid.estimation.polesearch import SCREEN, find_obf_kernel, select_obf_structure
 from ffid.estimation.tuning import BoundaryWarning
 from ffid.kernels import OBF, TC
 from ffid.regression import LagWindow
@@ -32,7 +32,7 @@ def searched():
 
 
 @pytest.mark.parametrize("route", ["impulse", "frf"])
-@pytest.mark.parametrize("screen", [3, None])
+@pytest.mark.parametrize("screen", [SCREEN, None])
 def test_search_is_a_local_optimum_of_its_criterion_on_the_grid(searched, route, screen):
     *_, out = searched
     s = out[route] if screen else out[route, None]

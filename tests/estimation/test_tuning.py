@@ -465,3 +465,55 @@ def test_tuning_reports_its_starts_on_the_progress_logger(monkeypatch, caplog):
         tune(data, TCKernel(), n_restarts=2, rng=0)
     lines = [r.getMessage() for r in caplog.records if r.name == "ffid.progress"]
     assert lines[0].startswith("tuning (ml): 0/3 starts") and lines[-1].startswith("tuning (ml): 3/3 starts")
+
+
+def test_normalisation_kept_for_a_block_gives_the_same_tunings(rational, monkeypatch):
+    """Within ``normalisation_kept`` the data are checked and normalised once for every tuning
+    (the pole searches tune dozens of candidates), with the same results; nothing is kept after."""
+    import ffid.estimation.tuning as tuning
+    from ffid.kernels import OBF
+
+    data, _ = rational
+    kernels = [OBF((0.7,), scale=1.0, poles_bounds="fixed"), TC(), TwoSided(causal=TC(), anticausal=TC())]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BoundaryWarning)
+        alone = [tune_kernel(data, k) for k in kernels]
+        calls = {"n": 0}
+        of = tuning._Units.of.__func__
+
+        def counted(cls, d):
+            calls["n"] += 1
+            return of(cls, d)
+
+        monkeypatch.setattr(tuning._Units, "of", classmethod(counted))
+        with tuning.normalisation_kept(data):
+            with tuning.normalisation_kept(data):  # nested: the outer block keeps it
+                kept = [tune_kernel(data, k) for k in kernels]
+            assert id(data) in tuning._KEPT_NORMALISATION
+    assert calls["n"] == 1
+    assert id(data) not in tuning._KEPT_NORMALISATION
+    for a, b in zip(alone, kept):
+        assert a.value == b.value and a.kernel == b.kernel
+
+
+def test_ray_check_of_the_scale_route_reads_the_objectives_spectrum(rational):
+    """The ray check on the low-rank scale route uses the objective's SVD of ``R_phi Psi``
+    (scaled by the scale at the point) and finds what it finds from its own SVD."""
+    from ffid.estimation.tuning import _objective, _Parametrisation, _ray_start, _StartEvaluations
+    from ffid.kernels import OBF
+
+    data, _ = rational
+    par = _Parametrisation(OBF((0.7, 0.5 + 0.3j, 0.5 - 0.3j), scale=1e-6, poles_bounds="fixed"), 0.01, True)
+    fun = _objective(par, data, "ml")
+    assert hasattr(fun, "spectrum")
+
+    def plain(x):  # the same objective without the attribute: the ray check forms its own SVD
+        return fun(x)
+
+    x = par.x0
+    with_spectrum = _StartEvaluations(fun)
+    without = _StartEvaluations(plain)
+    a = _ray_start(par, data, x, "ml", with_spectrum, with_spectrum.value(x))
+    b = _ray_start(par, data, x, "ml", without, without.value(x))
+    assert a is not None and b is not None  # the start is decades off: the ray finds better
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)

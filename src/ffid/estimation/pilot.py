@@ -35,6 +35,7 @@ from ffid.kernels.factors import UpperTriangular
 from ffid.kernels.standard import DC, SS, ScaleDecay
 from ffid.kernels.twosided import TwoSided
 from ffid.regression.compression import RegressionData
+from ffid.util.workspace import Workspace
 
 __all__ = ["PILOT_MAX_CONDITION", "pilot_estimate", "pilot_kernel"]
 
@@ -42,15 +43,19 @@ __all__ = ["PILOT_MAX_CONDITION", "pilot_estimate", "pilot_kernel"]
 PILOT_MAX_CONDITION: float = 1e6
 
 
-def pilot_estimate(data: RegressionData) -> NDArray[np.float64]:
+def pilot_estimate(data: RegressionData, *, workspace: Workspace | None = None) -> NDArray[np.float64]:
     """A pilot estimate of the coefficients (lag order): least squares where ``R_phi`` is
     well conditioned, else ridge regression (module docstring).
+
+    LAPACK reads ``R_phi`` from a copy in Fortran order: in an array of `workspace` where
+    given (a tuner's, whose evaluations then reuse that memory).
 
     The ridge prior variance ``p`` matches the output power the least-squares residual
     leaves, ``p tr(Phi^T Phi) = max(y^T y - N s, 1e-3 y^T y)`` with ``s`` the residual
     variance estimate (a tenth of ``y^T y / N`` where there are no spare rows).
     """
-    r = np.asfortranarray(data.R_phi)  # one copy for LAPACK, not one per call
+    # one copy for LAPACK, not one per call
+    r = workspace.copy(data.R_phi) if workspace is not None else np.asfortranarray(data.R_phi)
     n = r.shape[0]
     rcond, info = scipy.linalg.lapack.dtrcon(r, norm="1", uplo="U", diag="N")
     if info == 0 and rcond * PILOT_MAX_CONDITION >= 1.0:
@@ -135,7 +140,8 @@ def _rate_bounds(part: Kernel) -> tuple[float, float]:
 
 
 def pilot_kernel(data: RegressionData, kernel: Kernel,
-                 theta: NDArray[np.float64] | None = None) -> Kernel | None:
+                 theta: NDArray[np.float64] | None = None, *,
+                 workspace: Workspace | None = None) -> Kernel | None:
     """`kernel` with its free scale and decay hyperparameters read from a pilot estimate
     (module docstring); None where the kernel is not TC, DC or SS (one- or two-sided) or
     nothing is free.
@@ -148,6 +154,8 @@ def pilot_kernel(data: RegressionData, kernel: Kernel,
         a :class:`~ffid.kernels.twosided.TwoSided` of them (each side its own envelope).
     theta : ndarray, optional
         The pilot estimate (lag order); :func:`pilot_estimate` when not given.
+    workspace : ffid.util.workspace.Workspace, optional
+        Passed to :func:`pilot_estimate`.
     """
     window = data.window
     lags = window.lags
@@ -164,7 +172,7 @@ def pilot_kernel(data: RegressionData, kernel: Kernel,
     if not any(not h.fixed and h.name.split("__")[-1] in ("scale", "decay") for h in kernel.hyperparameters):
         return None
     if theta is None:
-        theta = pilot_estimate(data)
+        theta = pilot_estimate(data, workspace=workspace)
     values: dict[str, float] = {}
     for names, part in groups:
         parts = [(sides[nm][0], theta[sides[nm][1]]) for nm in names if np.any(sides[nm][1])]

@@ -36,8 +36,8 @@ if that raises the criterion, and stops when none does. An order whose
 realisation fails (a side of numerical rank below it) is skipped. Every
 candidate it evaluated is kept with its likelihood.
 
-By default (``screen=3``) the search evaluates each order cheaply, at its extracted poles
-with only the scale tuned (one SVD of ``R_phi Psi``), and only the three best orders by that
+By default (``screen=2``) the search evaluates each order cheaply, at its extracted poles
+with only the scale tuned (one SVD of ``R_phi Psi``), and only the two best orders by that
 screening criterion are then tuned fully (poles and scale, from the screened scale); the
 chosen order is the best of those (``docs/tuning.md`` has the cost and the choices before
 and after on Case I, Case II and the printer stand-in). ``screen=None`` tunes every order
@@ -87,7 +87,7 @@ from ffid.estimation.realization import (
 )
 from ffid.estimation.results import PoleCandidate, PoleSearch, StructureCandidate, StructureSelection, TuningResult
 from ffid.estimation.solvers import kernel_solve
-from ffid.estimation.tuning import RADIUS_FLOOR, BoundaryWarning, ConvergenceWarning, tune_kernel
+from ffid.estimation.tuning import RADIUS_FLOOR, BoundaryWarning, ConvergenceWarning, normalisation_kept, tune_kernel
 from ffid.kernels.base import Kernel
 from ffid.kernels.obf import OBF
 from ffid.kernels.standard import TC
@@ -114,7 +114,7 @@ def _n_free(kernel: Kernel) -> int:
 #: Seconds a search runs before it writes progress lines (ffid.util.progress): short searches stay quiet.
 _PROGRESS_DELAY = 2.0
 #: Default number of orders :func:`find_obf_kernel` tunes fully after screening.
-SCREEN = 3
+SCREEN = 2
 
 
 def find_obf_kernel(
@@ -206,7 +206,7 @@ def find_obf_kernel(
             raise ValidationError(f"screen must be an integer >= 1 or None; got {screen}")
     # one BLAS thread for the whole search, as in tuning: the pilot's Hankel SVDs (200 x 200)
     # took 1-3 s on two threads of a loaded 2-core machine, against tens of ms on one
-    with one_blas_thread():
+    with one_blas_thread(), normalisation_kept(data):
         return _search(data, frf, pilot, settings, start, screen)
 
 
@@ -560,7 +560,7 @@ def select_obf_structure(
     candidates = []
     structures = list(_structures(groups, mults, infs, separate_repeats))
     with Progress("OBF structure selection", total=len(structures), unit="structures tuned",
-                  delay=_PROGRESS_DELAY) as progress:
+                  delay=_PROGRESS_DELAY) as progress, normalisation_kept(data):
         for combo, poles, k_inf in structures:
             kernel = OBF(tuple(poles), n_inf=k_inf, scale=scale,
                          poles_bounds=None if tune_poles and poles else "fixed")

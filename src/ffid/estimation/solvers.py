@@ -252,7 +252,7 @@ def solve(data: RegressionData, form: FactorForm, noise_variance: float) -> "Fac
         return upper_solve(data, upper, noise_variance)  # type: ignore[arg-type]
     if route == "triangular":
         assert isinstance(form, Diagonalised)
-        return TriangularData(data, form.f).solve(form.weights, noise_variance)
+        return TriangularData(data, form).solve(form.weights, noise_variance)
     return factored_solve(data, form.matrix(), noise_variance)
 
 
@@ -320,7 +320,10 @@ class TriangularData:
 
     Formed once per (data, ``F``); then :meth:`solve` gives the factored solve
     for any weights ``w >= 0`` and noise variance ``s`` with one QR of a
-    triangle on a diagonal.
+    triangle on a diagonal. ``F`` is an array, or a kernel's
+    :class:`~ffid.kernels.factors.Diagonalised` form: where the form gives the
+    row order and all-ones blocks of ``F`` (``form.ones``, TC kernels), ``F``
+    itself is not formed (:attr:`f` forms it on request).
 
     Notes
     -----
@@ -342,20 +345,32 @@ class TriangularData:
     and nothing else, so the likelihood is the same as with them dropped).
     """
 
-    def __init__(self, data: RegressionData, f: NDArray[np.float64], *, route: str = "auto") -> None:
+    def __init__(self, data: RegressionData, f: NDArray[np.float64] | Diagonalised, *, route: str = "auto") -> None:
         if route not in TRIANGULAR_ROUTES:
             raise ValueError(f"route must be one of {TRIANGULAR_ROUTES}; got {route!r}")
         n = data.n_params
-        if f.shape != (n, n):
-            raise ValueError(f"F must be {n} x {n} for this window; got {f.shape}")
-        nonzero = f != 0.0
-        first = np.argmax(nonzero, axis=1)
-        perm = np.argsort(first, kind="stable")
-        # upper triangular after the permutation: every non-zero row i starts at column >= i
-        # (O(n) from `first`, instead of forming the lower triangle of an n x n matrix)
-        if np.any(nonzero.any(axis=1)[perm] & (first[perm] < np.arange(n))):
-            raise ValueError("F has no row order in which it is upper triangular")
-        del nonzero
+        ones: UpperTriangular | None = None
+        if isinstance(f, Diagonalised) and f.ones is not None and f.weights.shape == (n,):
+            # the row order and all-ones blocks from the form: F is formed only on request
+            rows, spans = f.ones
+            perm = np.asarray(rows, dtype=np.intp)
+            ones = UpperTriangular([(a, b, None, np.ones(b - a), np.ones(b - a)) for a, b in spans])
+            self._f: NDArray[np.float64] | None = None
+            self._form: Diagonalised | None = f
+        else:
+            if isinstance(f, Diagonalised):
+                f = f.f
+            if f.shape != (n, n):
+                raise ValueError(f"F must be {n} x {n} for this window; got {f.shape}")
+            nonzero = f != 0.0
+            first = np.argmax(nonzero, axis=1)
+            perm = np.argsort(first, kind="stable")
+            # upper triangular after the permutation: every non-zero row i starts at column >= i
+            # (O(n) from `first`, instead of forming the lower triangle of an n x n matrix)
+            if np.any(nonzero.any(axis=1)[perm] & (first[perm] < np.arange(n))):
+                raise ValueError("F has no row order in which it is upper triangular")
+            del nonzero
+            self._f, self._form = f, None
         moved = np.nonzero(perm != np.arange(n))[0]
         q = int(moved.max()) + 1 if moved.size else 0
         # Fortran order throughout: the QR works in place and solve() scales contiguous columns.
@@ -367,7 +382,8 @@ class TriangularData:
         for i0 in range(0, n, 512):
             rows[i0:i0 + 512] = data.R_phi.T[perm[i0:i0 + 512]]
         rp[:, n] = data.r_proj
-        ones = UpperTriangular.all_ones(f, perm)
+        if self._f is not None:
+            ones = UpperTriangular.all_ones(self._f, perm)
         #: Per-evaluation route: "qr" (dtpqrt, always), "cholesky" (Gram form first) or
         #: "auto" (the Gram form from CHOLESKY_MIN_N coefficients on).
         self.route = route if route != "auto" else ("cholesky" if n >= CHOLESKY_MIN_N else "qr")
@@ -384,7 +400,6 @@ class TriangularData:
         self.perm = perm
         self.inverse_perm = np.empty_like(perm)
         self.inverse_perm[perm] = np.arange(n)
-        self.f = f  # in the lag order: L = P^T F' diag(sqrt w) = F diag(sqrt w)
         if ones is not None:
             self._rp = rp
             self.b = rp[:, :n]
@@ -392,7 +407,7 @@ class TriangularData:
             ones.right_multiply(self.b)  # column cumulative sums
             self._fp = None
         else:
-            fp = f[perm]
+            fp = self.f[perm]
             self.r_proj = rp[:, n].copy()
             self.b = np.asfortranarray(np.triu(rp[:, :n] @ fp))
             self._fp = fp
@@ -403,6 +418,15 @@ class TriangularData:
         self.workspace = Workspace(keep=6)
         #: Evaluations by route: how many took the Cholesky of the Gram form, how many the QR.
         self.counts = {"cholesky": 0, "qr": 0}
+
+    @property
+    def f(self) -> NDArray[np.float64]:
+        """``F`` in the lag order (``L = P^T F' diag(sqrt w) = F diag(sqrt w)``), formed on request
+        where the arrangement came from the form's block structure."""
+        if self._f is None:
+            assert self._form is not None
+            self._f = self._form.f
+        return self._f
 
     @property
     def n(self) -> int:

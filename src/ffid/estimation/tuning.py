@@ -309,6 +309,11 @@ class _Derivatives:
             self._g = self._gradient_fn(self._inverse)
         return self._g.copy()
 
+    def release(self) -> None:
+        """Let go of the triangular inverse (an ``n_theta^2`` array) where the Hessian will
+        likely not be needed; :meth:`hessian` then inverts again."""
+        self._inverse = None
+
     def hessian(self) -> NDArray[np.float64]:
         if self._h is None:
             # the inverse is overwritten by P^{-1}: the gradient first, if it is to share it
@@ -466,6 +471,8 @@ def _newton(fun: Callable[[NDArray[np.float64]], tuple[float, Any]],
             lam, vec = np.linalg.eigh(h_prev[np.ix_(free, free)])
             coeffs = vec.T @ g[free]
             lagged = bool(lam[0] > 0) and 0.5 * float(coeffs @ (coeffs / lam)) <= _LAGGED_HESSIAN_NATS
+            if lagged:  # the point's inverse is not needed unless the chord step fails
+                derivs.release()
         for attempt in range(2):
             if not lagged:
                 h = derivs.hessian()
@@ -538,10 +545,11 @@ def _scale_objective(par: _Parametrisation, data: RegressionData, form: LowRank)
     rest = data.rss_ls + float(outside @ outside)  # the part of y^T y no kernel direction explains
     sig2, c2 = sig**2, c**2
     n_rows, rank = data.n_samples, psi.shape[1]
+    given_scale = par.kernel.get_params()[scale_name]
 
     def ml(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
-        kernel, s = par.kernel_at(x)
-        lam = kernel.get_params()[scale_name]
+        params, s = par.values(x)  # the scale alone: no kernel is built per evaluation
+        lam = params.get(scale_name, given_scale)  # a fixed scale is not among the coordinates
         den = s + lam * sig2
         value = -0.5 * (rest / s + np.sum(c2 / den) + (n_rows - rank) * np.log(s) + np.sum(np.log(den))
                         + n_rows * np.log(2 * np.pi))
@@ -553,6 +561,9 @@ def _scale_objective(par: _Parametrisation, data: RegressionData, form: LowRank)
                 grad[i] = -0.5 * lam * (np.sum(sig2 / den) - np.sum(c2 * sig2 / den**2))
         return -float(value), -grad
 
+    # the ray check (_ray_start) of this route reads the spectrum instead of forming it again:
+    # the kernel at any point is its scale times the unit basis
+    ml.spectrum = (sig2, c, rest, scale_name)  # type: ignore[attr-defined]
     return ml
 
 
@@ -605,7 +616,7 @@ def _objective(par: _Parametrisation, data: RegressionData, criterion: str,
     if route == "low-rank-scale":
         return _scale_objective(par, data, form)  # type: ignore[arg-type]
     if route == "triangular" and criterion == "ml":
-        return _structured_objective(par, TriangularData(data, form.f) if tri is None else tri)  # type: ignore[attr-defined]
+        return _structured_objective(par, TriangularData(data, form) if tri is None else tri)  # type: ignore[attr-defined]
     return _general_objective(par, data, criterion)
 
 
@@ -873,6 +884,39 @@ def _rescaled(kernel: Kernel, mantissa: float, exponent: int) -> Kernel:
 # ---------------------------------------------------------------------- tune
 
 
+#: The normalisation of data that :func:`normalisation_kept` keeps, by ``id``: (data, units, normalised).
+_KEPT_NORMALISATION: dict[int, tuple[RegressionData, _Units, RegressionData]] = {}
+
+
+@contextlib.contextmanager
+def normalisation_kept(data: RegressionData) -> Iterator[None]:
+    """Within the block, every :func:`tune_kernel` of `data` checks and normalises it once
+    (:class:`_Units`: three ``O(n_theta^2)`` passes and a copy of ``R`` per call otherwise): the pole searches tune
+    dozens of candidates on the same data. Nothing is kept after the block."""
+    key = id(data)
+    outer = key in _KEPT_NORMALISATION and _KEPT_NORMALISATION[key][0] is data
+    if not outer:
+        require_excitation(data.R_phi, "u")
+        units = _Units.of(data)
+        _KEPT_NORMALISATION[key] = (data, units, units.normalised(data))
+    try:
+        yield
+    finally:
+        if not outer:
+            _KEPT_NORMALISATION.pop(key, None)
+
+
+def _normalisation(data: RegressionData) -> tuple[_Units, RegressionData]:
+    """The units of `data` and `data` in them (kept ones within :func:`normalisation_kept`), after
+    :func:`~ffid.util.validation.require_excitation` (an ``O(n_theta^2)`` pass, once per data there)."""
+    kept = _KEPT_NORMALISATION.get(id(data))
+    if kept is not None and kept[0] is data:
+        return kept[1], kept[2]
+    require_excitation(data.R_phi, "u")
+    units = _Units.of(data)
+    return units, units.normalised(data)
+
+
 def _matched_scale(data: RegressionData, kernel: Kernel, tri: TriangularData | None = None) -> Kernel:
     """The start kernel, with its free scale hyperparameters moved to the data if far off.
 
@@ -991,12 +1035,10 @@ def tune_kernel(
     criterion = as_choice(criterion, "tune", CRITERIA)  # type: ignore[assignment]
     start = as_choice(start, "start", STARTS)  # type: ignore[assignment]
     _check_folds(folds, data, criterion)
-    require_excitation(data.R_phi, "u")
+    units, norm = _normalisation(data)  # refuses a regressor that is identically zero
     n_restarts = as_nonneg_int(n_restarts, "n_restarts")
     maxiter = as_nonneg_int(maxiter, "maxiter")
     gen = as_rng(rng)
-    units = _Units.of(data)
-    norm = units.normalised(data)
     nv, fixed_noise = _noise_in_units(data, norm, units, noise_variance, criterion)
     sign = -1.0 if criterion == "ml" else 1.0  # stored values: log ML (higher better), GCV, CV (lower better)
     with blas_threads("solve"):  # the training sets of the folds: one QR each, as the tuning runs
@@ -1124,7 +1166,7 @@ def _tuning_problem(data: RegressionData, kernel: Kernel, criterion: str, noise_
     with blas_threads("solve"):
         free = [c.hp for c in _Parametrisation(kernel, noise_start, tune_noise).coords]
         route, form = tuning_route(data, kernel, criterion, free)
-        tri = TriangularData(data, form.f) if route == "triangular" and criterion == "ml" else None  # type: ignore[attr-defined]
+        tri = TriangularData(data, form) if route == "triangular" and criterion == "ml" else None  # type: ignore[attr-defined]
         kernel = _matched_scale(data, kernel, tri)
         par = _Parametrisation(kernel, noise_start, tune_noise)
         evaluations = _StartEvaluations(_objective(par, data, criterion, tri, cv))
@@ -1137,7 +1179,8 @@ def _tuning_problem(data: RegressionData, kernel: Kernel, criterion: str, noise_
         # objective led to a lower optimum (log ML 6091.44 against 6091.58 from the given start)
         wanted = start == "pilot" or (start == "auto" and route in ("triangular", "upper")
                                       and data.n_params >= CHOLESKY_MIN_N)
-        pilot = pilot_kernel(data, kernel) if wanted and criterion == "ml" and par.x0.size else None
+        pilot = (pilot_kernel(data, kernel, workspace=tri.workspace if tri is not None else None)
+                 if wanted and criterion == "ml" and par.x0.size else None)
         if pilot is not None:
             par_p = _Parametrisation(pilot, noise_start, tune_noise)
             evaluations_p = _StartEvaluations(_objective(par_p, data, criterion, tri, cv))
@@ -1377,19 +1420,30 @@ def _ray_start(par: _Parametrisation, data: RegressionData, x: NDArray[np.float6
         return None
     k_x, s_x = par.kernel_at(x)
     n = data.n_params
-    if isinstance(k_x.factor_form(data.window), (Diagonalised, UpperTriangular)) and n ** 3 > _RAY_MAX_WORK:
-        return None  # a full-rank factor (TC, DC) too large for the SVD: decided before forming it
-    factor = k_x.factor(data.window)
-    n, r = factor.shape
-    if r == 0 or n * r * min(n, r) > _RAY_MAX_WORK:
-        return None
-    v, sig, _ = np.linalg.svd(data.R_phi @ factor, full_matrices=False)
-    sig2 = np.zeros(r)
-    sig2[: sig.size] = sig**2
-    c2 = np.zeros(r)
-    c = v.T @ data.r_proj
-    c2[: c.size] = c**2
-    rest = data.rss_ls + float(np.sum((data.r_proj - v @ c) ** 2))
+    spectrum = getattr(evaluations.fun, "spectrum", None)  # the low-rank scale route's, formed once
+    if spectrum is not None:
+        sig2_unit, c, rest, scale_name = spectrum
+        r = k_x.factor_form(data.window).unit.shape[1]
+        if r == 0:
+            return None
+        sig2 = np.zeros(r)
+        sig2[: sig2_unit.size] = k_x.get_params()[scale_name] * sig2_unit
+        c2 = np.zeros(r)
+        c2[: c.size] = c**2
+    else:
+        if isinstance(k_x.factor_form(data.window), (Diagonalised, UpperTriangular)) and n ** 3 > _RAY_MAX_WORK:
+            return None  # a full-rank factor (TC, DC) too large for the SVD: decided before forming it
+        factor = k_x.factor(data.window)
+        n, r = factor.shape
+        if r == 0 or n * r * min(n, r) > _RAY_MAX_WORK:
+            return None
+        v, sig, _ = np.linalg.svd(data.R_phi @ factor, full_matrices=False)
+        sig2 = np.zeros(r)
+        sig2[: sig.size] = sig**2
+        c2 = np.zeros(r)
+        c = v.T @ data.r_proj
+        c2[: c.size] = c**2
+        rest = data.rss_ls + float(np.sum((data.r_proj - v @ c) ** 2))
     n_rows = data.n_samples
     lower, upper = par.lower, par.upper
 

@@ -67,9 +67,13 @@ def _combine(forms: Sequence[FactorForm], kernels: Sequence[Kernel], window: Lag
                 sum((f.gradients[old] for old, new in g.items() if new == name and old in f.gradients),
                     np.zeros(n))
                 for f, g in zip(diag, gradient_names)])
+        ones = None
+        if all(f.ones is not None for f in diag):  # the blocks' row orders and spans, offset
+            ones = (np.concatenate([f.ones[0] + j * n for j, f in enumerate(diag)]),  # type: ignore[index]
+                    tuple((lo + j * n, hi + j * n) for j, f in enumerate(diag) for lo, hi in f.ones[1]))  # type: ignore[index]
         return Diagonalised(np.concatenate([f.weights for f in diag]), grads,
                             lambda: scipy.linalg.block_diag(*[f.f for f in diag]),
-                            upper=_upper([f.upper for f in diag], sizes))
+                            upper=_upper([f.upper for f in diag], sizes), ones=ones)
     uppers = [f if isinstance(f, UpperTriangular) else f.upper if isinstance(f, Diagonalised) else None
               for f in forms]
     if all(u is not None for u in uppers):  # upper-triangular factors (DC, TC and DC mixed)

@@ -230,14 +230,20 @@ class Diagonalised(FactorForm):
     upper : UpperTriangular or None
         The same ``D`` by an upper-triangular factor in the lag order (the
         route for fits at fixed hyperparameters), where the kernel has one.
+    ones : (ndarray of int, tuple of (int, int)) or None
+        ``(rows, spans)`` where ``F[rows]`` is block-diagonal with all-ones upper
+        triangles on the column spans ``spans`` (TC kernels): the tuners then arrange
+        the data without forming ``F`` (an ``n_theta x n_theta`` array).
     """
 
     def __init__(self, weights: NDArray[np.float64], gradients: dict[str, NDArray[np.float64]],
-                 make_f: Callable[[], NDArray[np.float64]], upper: UpperTriangular | None = None) -> None:
+                 make_f: Callable[[], NDArray[np.float64]], upper: UpperTriangular | None = None,
+                 ones: tuple[NDArray[np.intp], tuple[tuple[int, int], ...]] | None = None) -> None:
         self.weights = weights
         self.gradients = gradients
         self._make_f = make_f
         self.upper = upper
+        self.ones = ones
 
     @functools.cached_property
     def f(self) -> NDArray[np.float64]:

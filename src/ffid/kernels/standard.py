@@ -97,7 +97,7 @@ class OneSided(Kernel):
             names = [h.name for h in self.hyperparameters]
             g = form.gradients
             return Diagonalised(form.weights, {n: g[f"anticausal__{n}"] + g[f"causal__{n}"] for n in names},
-                                lambda: form.f, form.upper)
+                                lambda: form.f, form.upper, ones=form.ones)
         return form
 
     def upper_generators(

@@ -83,7 +83,10 @@ class TwoSided(Kernel):
                 f[n:, n:] = self.causal.block_weights(m_c)[0]  # type: ignore[attr-defined]
                 return f
 
-            return Diagonalised(w, dw, make_f, upper)
+            # F[order[k], j] = [k <= j] in each side's block (TC.block_weights)
+            rows = np.concatenate([np.argsort(m_ac, kind="stable"), n + np.argsort(m_c, kind="stable")])
+            spans = tuple(sp for sp in ((0, n), (n, n_theta)) if sp[1] > sp[0])
+            return Diagonalised(w, dw, make_f, upper, ones=(rows, spans))
         if upper is not None:
             return upper
         return LowRank(self.factor(window))
