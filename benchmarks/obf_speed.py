@@ -12,8 +12,9 @@ Issue 17's targets, measured side by side on the same data:
   estimators; target ratio <= 3. ``obf-auto`` is timed there too.
 
 Every fit is :func:`ffid.estimate` with ``tune="ml"`` (the call a user makes; the noise
-variance from the LS residuals), timed ``--repeats`` times; the table gives the median and
-the fastest. Beside the times it prints what the fits found (the chosen order, ``n_inf``,
+variance from the LS residuals), timed ``--repeats`` times, the fits of one data set in turn
+(A, B, A, B, ...: each meets the machine's load and memory in the same states); the table
+gives the median and the fastest, the ratios are of medians. Beside the times it prints what the fits found (the chosen order, ``n_inf``,
 the log marginal likelihood; on Case I the coefficient fit in % against the true response on
 the window; on the printer, whose true inverse has a sampling-zero mode the smooth reference
 never excites, the Case II measure instead: ``||e||_2`` of the feedforward on the estimation
@@ -93,25 +94,38 @@ def main(argv=None) -> int:
 
     rows = []
 
-    def timed(fn):
-        """An estimator for run_case2 that fits `repeats` times and keeps the times."""
-        def run(data):
-            res, times = _timed(lambda: fn(data), args.repeats)
-            timed.times = times
-            return res
-        return run
+    def alternately(fits, data):
+        """Time the fits in turn, `repeats` rounds (fit A, fit B, fit A, ...), so that every fit
+        meets the machine (its load, its memory) in the same states; the times and last results."""
+        times = {name: [] for name in fits}
+        results = {}
+        for _ in range(args.repeats):
+            for name, fn in fits.items():
+                res, (t,) = _timed(lambda: fn(data), 1)
+                times[name].append(t)
+                results[name] = res
+        return times, results
 
     printer_fits = {
         "TC-ML (two-sided)": lambda d: estimate(d, kernel=TwoSided(causal=TC(), anticausal=TC()), tune="ml"),
         "obf-auto": lambda d: estimate(d, kernel="obf-auto"),
     }
-    for name, fn in printer_fits.items():
-        wrapped = timed(fn)
-        study = run_case2(seed=args.seed, estimators={name: wrapped})
+    # the Case II study once (its data, and the tracking of each fit's feedforward)
+    captured = {}
+
+    def keeping(fn):
+        def run(data):
+            captured["data"] = data
+            return fn(data)
+        return run
+
+    study = run_case2(seed=args.seed, estimators={name: keeping(fn) for name, fn in printer_fits.items()})
+    times, _ = alternately(printer_fits, captured["data"])
+    task1, task2 = (t.name for t in study.setup.tasks)
+    for name in printer_fits:
         res = study.estimates[name]
-        task1, task2 = (t.name for t in study.setup.tasks)
-        row = {"data": "printer", "fit": name, "median_s": statistics.median(timed.times),
-               "min_s": min(timed.times), **_describe(res, None),
+        row = {"data": "printer", "fit": name, "median_s": statistics.median(times[name]),
+               "min_s": min(times[name]), "times_s": times[name], **_describe(res, None),
                "e2_estimation_task": study.norm2(task1, name), "e2_second_task": study.norm2(task2, name)}
         rows.append(row)
         print(f"  printer  {name:30s} {row['median_s']:8.3f} s", file=sys.stderr, flush=True)
@@ -123,10 +137,10 @@ def main(argv=None) -> int:
                                                           tune="ml"),
         "obf-auto": lambda d: estimate(d, kernel="obf-auto"),
     }
-    for name, fn in case1_fits.items():
-        res, times = _timed(lambda: fn(case1), args.repeats)
-        row = {"data": "case1", "fit": name, "median_s": statistics.median(times), "min_s": min(times),
-               **_describe(res, case1_truth)}
+    times, results = alternately(case1_fits, case1)
+    for name in case1_fits:
+        row = {"data": "case1", "fit": name, "median_s": statistics.median(times[name]), "min_s": min(times[name]),
+               "times_s": times[name], **_describe(results[name], case1_truth)}
         rows.append(row)
         print(f"  case1    {name:30s} {row['median_s']:8.3f} s", file=sys.stderr, flush=True)
 
