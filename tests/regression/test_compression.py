@@ -3,6 +3,7 @@ statistics (ffid.regression.compression)."""
 
 from __future__ import annotations
 
+import dataclasses
 import tracemalloc
 
 import numpy as np
@@ -241,3 +242,19 @@ def test_gram_factor_works_in_place_and_restores_g_where_it_fails(order):
         r, problem = _gram_factor(work, c, yty, 1e-300)
         assert r.size == 0 and why in problem
         np.testing.assert_array_equal(work, m)
+
+
+@pytest.mark.parametrize("compression", ["qr", "gram"])
+def test_r_phi_product_equals_the_general_product(compression):
+    rng = np.random.default_rng(11)
+    u = rng.standard_normal(800)
+    y = np.convolve(u, [0.5, 1.0, -0.3])[:800] + 0.1 * rng.standard_normal(800)
+    data = RegressionData.from_signals(u, y, LagWindow(12, 30), compression=compression)
+    b = rng.standard_normal((data.n_params, 5))
+    for transpose in (False, True):
+        ref = (data.R_phi.T if transpose else data.R_phi) @ b
+        np.testing.assert_allclose(data.r_phi_product(b, transpose=transpose), ref, rtol=1e-12, atol=1e-12)
+    # a vector, or an R that is not a C-ordered triangle: the general product
+    np.testing.assert_array_equal(data.r_phi_product(b[:, 0]), data.R_phi @ b[:, 0])
+    full = dataclasses.replace(data, R=np.asfortranarray(data.R))
+    np.testing.assert_array_equal(full.r_phi_product(b), full.R_phi @ b)

@@ -36,3 +36,15 @@ def test_copy_upper_into_a_larger_array(n):
     copy_upper(dst, src, block=256)
     np.testing.assert_array_equal(dst[:n, :n], np.triu(src))
     assert np.all(dst[n, :] == 7.0) and np.all(dst[:, n] == 7.0)
+
+
+def test_is_upper():
+    from ffid.util.inplace import is_upper
+
+    a = np.triu(np.random.default_rng(3).standard_normal((700, 700)))
+    assert is_upper(a, block=256) and is_upper(np.zeros((0, 0)))
+    a[650, 3] = 1e-300
+    assert not is_upper(a, block=256)
+    b = np.triu(np.ones((5, 5)))
+    b[2, 1] = 1.0
+    assert not is_upper(b, block=2)

@@ -122,7 +122,6 @@ def factor_gradient(sol: FactoredSolve, d_factors: dict[str, NDArray[np.float64]
     if not names:
         return {}
     s = sol.noise_variance
-    r = sol.data.R_phi
     a = sol.r_factor()
     rank = sol.rank
     e = sol.residual_in_column_space()
@@ -132,7 +131,7 @@ def factor_gradient(sol: FactoredSolve, d_factors: dict[str, NDArray[np.float64]
         g = (a - q1 @ (q1.T @ a)) / s
     else:
         g = a / s
-    w = r.T @ (np.outer(e / s, lm) - g)
+    w = sol.data.r_phi_product(np.outer(e / s, lm) - g, transpose=True)
     return {h: float(np.sum(d_factors[h] * w)) for h in names}
 
 

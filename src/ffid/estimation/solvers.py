@@ -89,7 +89,7 @@ class FactoredSolve:
     def r_factor(self) -> NDArray[np.float64]:
         """``R_phi L``: kept from the QR where it was formed, else formed now."""
         if self._r_factor is None:
-            self._r_factor = self.data.R_phi @ self.factor
+            self._r_factor = self.data.r_phi_product(self.factor)
         return self._r_factor
 
     @property
@@ -188,7 +188,7 @@ def factored_solve(data: RegressionData, factor: NDArray[np.float64], noise_vari
     if rank == 0:
         return FactoredSolve(data, factor, s, np.zeros((0, 0)), np.zeros(0), float(data.r_proj @ data.r_proj))
     aug = np.zeros((n + rank, rank + 1))
-    product = data.R_phi @ factor
+    product = data.r_phi_product(factor)
     aug[:n, :rank] = product
     aug[:n, rank] = data.r_proj
     aug[n:, :rank] = np.sqrt(s) * np.eye(rank)

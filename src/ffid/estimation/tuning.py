@@ -539,7 +539,7 @@ def _scale_objective(par: _Parametrisation, data: RegressionData, form: LowRank)
     """
     psi = form.unit
     scale_name = form.scale_of
-    v, sig, _ = np.linalg.svd(data.R_phi @ psi, full_matrices=False)
+    v, sig, _ = np.linalg.svd(data.r_phi_product(psi), full_matrices=False)
     c = v.T @ data.r_proj
     outside = data.r_proj - v @ c
     rest = data.rss_ls + float(outside @ outside)  # the part of y^T y no kernel direction explains
@@ -938,7 +938,7 @@ def _matched_scale(data: RegressionData, kernel: Kernel, tri: TriangularData | N
         w = _diagonalised(kernel, data.window).weights
         prior_power = float(w @ np.einsum("ij,ij->j", tri.b, tri.b))
     else:
-        a = data.R_phi @ kernel.factor(data.window)
+        a = data.r_phi_product(kernel.factor(data.window))
         prior_power = float(np.sum(a * a))
     if not (prior_power > 0 and data.yty > 0 and np.isfinite(prior_power)):
         return kernel
@@ -1437,7 +1437,7 @@ def _ray_start(par: _Parametrisation, data: RegressionData, x: NDArray[np.float6
         n, r = factor.shape
         if r == 0 or n * r * min(n, r) > _RAY_MAX_WORK:
             return None
-        v, sig, _ = np.linalg.svd(data.R_phi @ factor, full_matrices=False)
+        v, sig, _ = np.linalg.svd(data.r_phi_product(factor), full_matrices=False)
         sig2 = np.zeros(r)
         sig2[: sig.size] = sig**2
         c2 = np.zeros(r)

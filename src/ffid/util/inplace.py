@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["one_norm", "mirror", "copy_upper"]
+__all__ = ["one_norm", "mirror", "copy_upper", "is_upper"]
 
 
 def one_norm(a: NDArray[np.float64], block: int = 256) -> float:
@@ -52,3 +52,13 @@ def copy_upper(dst: NDArray[np.float64], src: NDArray[np.float64], block: int = 
         dst[j1:n, j0:j1] = 0.0
         d = dst[j0:j1, j0:j1]
         d[np.tril_indices(j1 - j0, -1)] = 0.0
+
+
+def is_upper(a: NDArray[np.float64], block: int = 512) -> bool:
+    """Whether the square `a` is zero below its diagonal."""
+    n = a.shape[0]
+    for j0 in range(0, n, block):
+        j1 = min(j0 + block, n)
+        if np.any(a[j1:, j0:j1]) or np.any(np.tril(a[j0:j1, j0:j1], -1)):
+            return False
+    return True
