@@ -49,6 +49,7 @@ from ffid.estimation.solvers import FactoredSolve, kernel_solve
 from ffid.kernels.base import Kernel
 from ffid.regression.compression import RegressionData
 from ffid.regression.folds import Folds
+from ffid.util.inplace import mirror
 from ffid.util.validation import as_positive_float
 
 __all__ = [
@@ -210,7 +211,7 @@ def gcv_gradient(data: RegressionData, matrix: NDArray[np.float64], noise_varian
     w = scipy.linalg.blas.dtrmm(1.0, c_inv, scipy.linalg.blas.dtrmm(1.0, c_inv, r, trans_a=1))
     del c_inv
     big = scipy.linalg.blas.dsyrk(1.0, w, trans=1)  # R_phi^T M^{-2} R_phi, upper triangle
-    big = np.triu(big) + np.triu(big, 1).T
+    mirror(big, "upper")
     u = w.T @ alpha  # R_phi^T M^{-1} alpha
     v = r.T @ alpha  # R_phi^T alpha
     out = {}

@@ -300,7 +300,7 @@ def _diagonal_on_triangle_qr(s: float, lower: NDArray[np.float64],
 def _p_inverse(rb: NDArray[np.float64]) -> NDArray[np.float64]:
     """``P^{-1} = Rb^{-1} Rb^{-T}``, the full symmetric matrix (LAPACK ``potri``)."""
     p_inv = _checked("dpotri", scipy.linalg.lapack.dpotri(rb, lower=0))
-    p_inv += np.triu(p_inv, 1).T  # its strict lower part is the zero lower part of rb
+    mirror(p_inv, "upper")  # its strict lower part was the zero lower part of rb
     return p_inv
 
 
@@ -354,7 +354,7 @@ class TriangularData:
             # the row order and all-ones blocks from the form: F is formed only on request
             rows, spans = f.ones
             perm = np.asarray(rows, dtype=np.intp)
-            ones = UpperTriangular([(a, b, None, np.ones(b - a), np.ones(b - a)) for a, b in spans])
+            ones = UpperTriangular.ones_blocks(spans)
             self._f: NDArray[np.float64] | None = None
             self._form: Diagonalised | None = f
         else:

@@ -356,10 +356,9 @@ def _structured_objective(par: _Parametrisation, tri: TriangularData) -> Callabl
     last: dict[str, Any] = {}
     names = {co.hp for co in coords}
 
-    def gradient_at(x: NDArray[np.float64], sol: TriangularSolve, kernel: Kernel, s: float,
+    def gradient_at(x: NDArray[np.float64], sol: TriangularSolve, kernel: Kernel, form: Diagonalised, s: float,
                     rb_inv: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
-        """``-d log p / dx`` (the optimiser's coordinates)."""
-        form = _diagonalised(kernel, window)
+        """``-d log p / dx`` (the optimiser's coordinates); `form` is `kernel`'s."""
         g, g_s = sol.weight_gradient({h: form.gradients[h] for h in names}, form.weights,
                                      noise=par.tune_noise, rb_inv=rb_inv)
         params = kernel.get_params()
@@ -402,14 +401,14 @@ def _structured_objective(par: _Parametrisation, tri: TriangularData) -> Callabl
                 return -sol.weight_hessian(jac, jac2, w, rb_inv=rb_inv)[1]
 
             def gradient_kept(rb_inv: NDArray[np.float64]) -> NDArray[np.float64]:
-                grad = gradient_at(x, sol, kernel, s, rb_inv)
+                grad = gradient_at(x, sol, kernel, form, s, rb_inv)
                 if last.get("key") == key:
                     last["grad"] = grad.copy()
                 return grad
 
             return -value, _Derivatives(gradient_kept, hessian_at, sol.inverse_factor)
         if "grad" not in last:
-            last["grad"] = gradient_at(x, sol, kernel, s)
+            last["grad"] = gradient_at(x, sol, kernel, form, s)
         return -value, last["grad"].copy()
 
     def ml(x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
@@ -460,6 +459,12 @@ def _newton(fun: Callable[[NDArray[np.float64]], tuple[float, Any]],
     g = derivs.gradient()
     h_prev: NDArray[np.float64] | None = None
     nfev = 1
+
+    def model(h: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """Eigenvalues and vectors of `h` on the free coordinates, and the gradient in them."""
+        lam, vec = np.linalg.eigh(h[np.ix_(free, free)])
+        return lam, vec, vec.T @ g[free]
+
     for _ in range(maxiter):
         held = ((x <= lower) & (g > 0)) | ((x >= upper) & (g < 0))
         free = ~held
@@ -468,16 +473,14 @@ def _newton(fun: Callable[[NDArray[np.float64]], tuple[float, Any]],
                                                  message="Newton: projected gradient below 1e-5")
         lagged = False
         if h_prev is not None:
-            lam, vec = np.linalg.eigh(h_prev[np.ix_(free, free)])
-            coeffs = vec.T @ g[free]
+            lam, vec, coeffs = model(h_prev)
             lagged = bool(lam[0] > 0) and 0.5 * float(coeffs @ (coeffs / lam)) <= _LAGGED_HESSIAN_NATS
             if lagged:  # the point's inverse is not needed unless the chord step fails
                 derivs.release()
         for attempt in range(2):
             if not lagged:
                 h = derivs.hessian()
-                lam, vec = np.linalg.eigh(h[np.ix_(free, free)])
-                coeffs = vec.T @ g[free]
+                lam, vec, coeffs = model(h)
             convex = bool(lam[0] > 0)
             lam = np.maximum(np.abs(lam), 1e-6 * max(float(np.max(np.abs(lam))), 1e-300))
             # Newton decrement: where the model is convex and predicts a decrease below the
@@ -563,7 +566,7 @@ def _scale_objective(par: _Parametrisation, data: RegressionData, form: LowRank)
 
     # the ray check (_ray_start) of this route reads the spectrum instead of forming it again:
     # the kernel at any point is its scale times the unit basis
-    ml.spectrum = (sig2, c, rest, scale_name)  # type: ignore[attr-defined]
+    ml.spectrum = (sig2, c, rest, rank, scale_name)  # type: ignore[attr-defined]
     return ml
 
 
@@ -1422,8 +1425,7 @@ def _ray_start(par: _Parametrisation, data: RegressionData, x: NDArray[np.float6
     n = data.n_params
     spectrum = getattr(evaluations.fun, "spectrum", None)  # the low-rank scale route's, formed once
     if spectrum is not None:
-        sig2_unit, c, rest, scale_name = spectrum
-        r = k_x.factor_form(data.window).unit.shape[1]
+        sig2_unit, c, rest, r, scale_name = spectrum
         if r == 0:
             return None
         sig2 = np.zeros(r)

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import functools
 import warnings
-from typing import Callable, Optional
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -212,6 +212,12 @@ class UpperTriangular(FactorForm):
             expected = (span[i0:i1, None] == span[None, :]) & (idx[i0:i1, None] <= idx[None, :])
             if not (np.array_equal(fb == 1.0, expected) and np.all((fb == 0.0) | expected)):
                 return None
+        return cls.ones_blocks(spans)
+
+    @classmethod
+    def ones_blocks(cls, spans: Sequence[tuple[int, int]]) -> "UpperTriangular":
+        """The factor of upper-triangular all-ones blocks on the column `spans` (generators
+        ``pre = 1``, ``rho = 1``, ``post = 1``)."""
         return cls([(a, b, None, np.ones(b - a), np.ones(b - a)) for a, b in spans])
 
 
